@@ -1,12 +1,46 @@
-//! `pgmotion`: the command-line tool.
+//! `pgmotion`: the command-line tool. Each subcommand lives in its own
+//! module with its `Args` and `run`.
+
+mod bench;
+mod eval;
+mod features;
+mod load;
+mod render;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser, Debug)]
+#[command(name = "pgmotion", version, about = "Search motion-capture clips by example")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Print one pose per frame of each motion file.
+    Features(features::Args),
+    /// Load a folder or labels CSV of clips into a PostgreSQL table.
+    Load(load::Args),
+    /// Evaluate retrieval quality in memory on a labels CSV.
+    Eval(eval::Args),
+    /// Draw clips as stick-figure key frames.
+    Render(render::Args),
+    /// Run benchmarks.
+    Bench(bench::Args),
+}
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    match args.first().map(String::as_str) {
-        Some("--version") | Some("-V") => println!("pgmotion {}", env!("CARGO_PKG_VERSION")),
-        _ => {
-            eprintln!("usage: pgmotion <features|load|eval|render|bench> ...");
-            std::process::exit(2);
-        }
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Features(a) => features::run(a),
+        Command::Load(a) => load::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::Render(a) => render::run(a),
+        Command::Bench(a) => bench::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("pgmotion: {e}");
+        std::process::exit(1);
     }
 }
