@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Runs every pgmotion test: pure-Rust unit and integration tests, in-database
+# #[pg_test]s (cargo pgrx test, as the postgres user), and the SQL regression
+# suites (pg_regress against a private cluster). Installs what a fresh
+# machine lacks first. Exits non-zero when any test fails.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export PATH="$HOME/.cargo/bin:$PATH"
+RUN=${PGMOTION_RUN:-/tmp/pgmotion}
+
+step() { printf '\n==> %s\n' "$*"; }
+
+step "toolchain and packages"
+bash scripts/install-deps.sh
+
+step "pure-Rust tests (core and CLI)"
+cargo test --release -p pgmotion-core -p pgmotion-cli
+
+step "in-database tests (cargo pgrx test, as postgres)"
+pgrx_data="$RUN/pgrx-test-data"
+mkdir -p "$RUN"; chmod 1777 "$RUN" 2>/dev/null || true
+if [ "$(id -u)" -eq 0 ]; then
+  mkdir -p "$pgrx_data"; chown postgres:postgres "$pgrx_data"
+  cargo pgrx test pg15 --runas postgres --pgdata "$pgrx_data"
+else
+  cargo pgrx test pg15
+fi
+
+step "install the extension into the system PostgreSQL"
+cargo pgrx install --release --pg-config /usr/bin/pg_config >/dev/null
+
+step "SQL regression suites (pg_regress)"
+bash scripts/regress.sh
+
+step "all tests passed"
