@@ -1,1 +1,557 @@
-//! (in progress)
+//! IDF-weighted L1 scoring of clips against a query, as the founding thesis
+//! defines it (after Nistér & Stewénius 2006), with an exhaustive reference
+//! scorer and a fast one over posting lists.
+//!
+//! # Formulas
+//!
+//! A clip or a query is a sequence of *units* `(pose, count)` (frames, or
+//! segments counting 1 each: [`crate::segment::units`]). Every unit passes
+//! through the nodes of its path in the vocabulary ([`Vocabulary`]: for the
+//! tree, the root-to-leaf path of its pose). For node i:
+//!
+//! ```text
+//! n_i   = Σ count of the query's units passing through node i
+//! m_i   = Σ count of database clip d's units passing through node i
+//! N     = number of clips in the index
+//! N_i   = number of clips with m_i > 0
+//! w_i   = ln(N / N_i)            (w_i = 0 when N_i = 0: no clip to match)
+//! q_i   = n_i · w_i,   d_i = m_i · w_i
+//! s(q,d) = ‖ q/‖q‖₁ − d/‖d‖₁ ‖₁     summed over all nodes
+//! ```
+//!
+//! 0 means identical normalised vectors, 2 means no node in common; lower is
+//! better. A zero vector (‖·‖₁ = 0, e.g. every node it reaches holds every
+//! clip) is left at 0 rather than divided.
+//!
+//! # The fast identity
+//!
+//! With q̂ = q/‖q‖₁ and d̂ = d/‖d‖₁ both non-negative, |a − b| = a + b −
+//! 2·min(a, b) gives
+//!
+//! ```text
+//! s(q,d) = ‖q̂‖₁ + ‖d̂‖₁ − 2 Σ_{i : n_i>0, m_i>0, w_i>0} min(q̂_i, d̂_i)
+//! ```
+//!
+//! where ‖q̂‖₁, ‖d̂‖₁ ∈ {0, 1}. Only nodes that **both** sides reach
+//! contribute, so [`FastScorer`] walks the posting lists of the query's
+//! nodes only, accumulates the sum of minima per clip, and every clip it
+//! never touches scores ‖q̂‖₁ + ‖d̂‖₁ (2 in general). It needs, from a
+//! [`PostingSource`]: N, N_i for the query's nodes, each of those nodes'
+//! postings `(clip, m_i)`, and each touched clip's ‖d‖₁.
+//!
+//! # What to store for ‖d‖₁
+//!
+//! ‖d‖₁ = Σ_i m_i ln(N/N_i) depends on N and on the N_i of the clip's nodes,
+//! which change when clips are inserted or deleted. Splitting the logarithm
+//! (every node with m_i > 0 has N_i ≥ 1):
+//!
+//! ```text
+//! ‖d‖₁ = L_d · ln N − T_d,    L_d = Σ_i m_i (integer, fixed),
+//!                             T_d = Σ_i m_i · ln N_i
+//! ```
+//!
+//! ([`ClipNormParts`]). L_d never changes; a change of N alone costs nothing
+//! (ln N is shared); a change of N_i by an insert or delete changes T_d by
+//! m_i(d)·(ln N_i' − ln N_i) for exactly the clips in node i's posting list,
+//! so an access method can store (L_d, T_d) per clip and update T_d along
+//! the posting lists of the nodes an insert or delete touched — or store
+//! nothing and recompute all norms in one pass over the postings
+//! ([`MemIndex::refresh`] does the latter). Either way the norm is the one
+//! of the **current** statistics, and the fast score equals the reference
+//! to rounding (the tests check 1e-9).
+//!
+//! # Rankings
+//!
+//! A ranking orders clips by score ascending; to make it immune to rounding
+//! noise, scores are compared on a 1e-12 grid ([`rank_key`]), and ties are
+//! broken by ascending clip id.
+
+use crate::pose::Pose;
+use crate::vocabtree::VocabTree;
+use std::collections::HashMap;
+
+/// A clip's dense id in an index (0, 1, 2, …). An access method maps its
+/// own keys (heap TIDs) to dense slots, e.g. through a clip directory.
+pub type ClipId = u32;
+
+/// Maps a pose to the nodes a unit of it passes through.
+pub trait Vocabulary {
+    /// Number of nodes (ids are `0..num_nodes()`).
+    fn num_nodes(&self) -> usize;
+    /// The nodes a pose passes through, written into `out` (cleared first).
+    fn nodes_into(&self, pose: Pose, out: &mut Vec<u32>);
+}
+
+impl Vocabulary for VocabTree {
+    fn num_nodes(&self) -> usize {
+        self.nodes.len()
+    }
+    fn nodes_into(&self, pose: Pose, out: &mut Vec<u32>) {
+        self.path_into(pose, out);
+    }
+}
+
+/// The flat-vocabulary baseline: every distinct pose of the vocabulary's
+/// poses is a word (a node); a pose outside the vocabulary reaches no node.
+#[derive(Clone, Debug, Default)]
+pub struct FlatVocabulary {
+    words: HashMap<u64, u32>,
+}
+
+impl FlatVocabulary {
+    /// Words from the given poses, numbered in order of first appearance.
+    pub fn new<I: IntoIterator<Item = Pose>>(poses: I) -> FlatVocabulary {
+        let mut words = HashMap::new();
+        for p in poses {
+            let n = words.len() as u32;
+            words.entry(p.bits()).or_insert(n);
+        }
+        FlatVocabulary { words }
+    }
+}
+
+impl Vocabulary for FlatVocabulary {
+    fn num_nodes(&self) -> usize {
+        self.words.len()
+    }
+    fn nodes_into(&self, pose: Pose, out: &mut Vec<u32>) {
+        out.clear();
+        if let Some(&w) = self.words.get(&pose.bits()) {
+            out.push(w);
+        }
+    }
+}
+
+/// The node counts of a unit sequence: `(node, Σ count)` for every node
+/// reached, ascending by node. These are n_i (query) or m_i (clip).
+pub fn node_counts<V: Vocabulary + ?Sized>(vocab: &V, units: &[(Pose, u32)]) -> Vec<(u32, u64)> {
+    let mut by_pose: HashMap<u64, u64> = HashMap::new();
+    for &(p, c) in units {
+        *by_pose.entry(p.bits()).or_insert(0) += c as u64;
+    }
+    let mut acc: HashMap<u32, u64> = HashMap::new();
+    let mut path = Vec::new();
+    for (bits, c) in by_pose {
+        vocab.nodes_into(Pose::from_bits_truncate(bits), &mut path);
+        for &n in &path {
+            *acc.entry(n).or_insert(0) += c;
+        }
+    }
+    let mut v: Vec<(u32, u64)> = acc.into_iter().filter(|x| x.1 > 0).collect();
+    v.sort_unstable();
+    v
+}
+
+/// w_i = ln(N / N_i), 0 when N_i = 0.
+#[inline]
+pub fn idf(num_clips: u64, node_clips: u64) -> f64 {
+    if node_clips == 0 || num_clips == 0 {
+        0.0
+    } else {
+        (num_clips as f64 / node_clips as f64).ln()
+    }
+}
+
+/// The score from its parts: ‖q̂‖₁ + ‖d̂‖₁ − 2·Σ min.
+#[inline]
+pub fn score_from_parts(query_nonzero: bool, clip_nonzero: bool, sum_min: f64) -> f64 {
+    (query_nonzero as u8 as f64) + (clip_nonzero as u8 as f64) - 2.0 * sum_min
+}
+
+/// The comparison key of a score in a ranking: the score on a 1e-12 grid.
+#[inline]
+pub fn rank_key(score: f64) -> i64 {
+    (score * 1e12).round() as i64
+}
+
+/// Sorts `(clip, score)` by score (on the [`rank_key`] grid), then clip id.
+pub fn sort_ranking(r: &mut [(ClipId, f64)]) {
+    r.sort_by(|a, b| rank_key(a.1).cmp(&rank_key(b.1)).then(a.0.cmp(&b.0)));
+}
+
+/// ‖d‖₁ as stored parts (see the module documentation): L_d and T_d.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ClipNormParts {
+    /// L_d = Σ_i m_i (fixed for a clip).
+    pub visits: u64,
+    /// T_d = Σ_i m_i · ln N_i (changes with the N_i of the clip's nodes).
+    pub log_sum: f64,
+}
+
+impl ClipNormParts {
+    /// The parts from a clip's node counts and the current N_i.
+    pub fn new<F: Fn(u32) -> u64>(counts: &[(u32, u64)], node_clips: F) -> ClipNormParts {
+        let mut p = ClipNormParts::default();
+        for &(i, m) in counts {
+            p.visits += m;
+            p.log_sum += m as f64 * (node_clips(i) as f64).ln();
+        }
+        p
+    }
+    /// Adjusts T_d for node i's N_i changing from `old` to `new` (both ≥ 1),
+    /// where the clip has `m` there.
+    pub fn node_changed(&mut self, m: u64, old: u64, new: u64) {
+        self.log_sum += m as f64 * ((new as f64).ln() - (old as f64).ln());
+    }
+    /// ‖d‖₁ = L_d · ln N − T_d, snapped to 0 when it is within rounding of
+    /// 0 (the exact value is 0 or at least ln(N/(N−1)) ≥ 1/N).
+    pub fn norm(&self, num_clips: u64) -> f64 {
+        let v = self.visits as f64 * (num_clips as f64).ln() - self.log_sum;
+        let tol = 1e-12 * (self.visits as f64 * (num_clips.max(2) as f64).ln());
+        if v <= tol {
+            0.0
+        } else {
+            v
+        }
+    }
+}
+
+/// Everything the fast scorer reads from an index. Clip ids are dense:
+/// `clip < clip_slots()`; deleted clips simply appear in no posting.
+pub trait PostingSource {
+    /// N: clips in the index.
+    fn num_clips(&self) -> u64;
+    /// Upper bound on clip ids (for the scorer's dense accumulators).
+    fn clip_slots(&self) -> usize;
+    /// N_i: clips with at least one unit through node i.
+    fn node_clips(&self, node: u32) -> u64;
+    /// ‖d‖₁ of a clip under the current N and N_i.
+    fn clip_norm(&self, clip: ClipId) -> f64;
+    /// Calls `f(clip, m_i)` for every clip with m_i > 0 at node i.
+    fn for_each_posting<F: FnMut(ClipId, u64)>(&self, node: u32, f: F);
+}
+
+/// The result of one fast query: the clips sharing a weighted node with the
+/// query, with their exact scores.
+#[derive(Clone, Debug, PartialEq)]
+pub struct QueryResult {
+    /// Whether ‖q‖₁ > 0.
+    pub query_nonzero: bool,
+    /// `(clip, score)` for every clip sharing a node of w_i > 0 with the
+    /// query, in ascending clip id. Any other clip d scores
+    /// `‖q̂‖₁ + ‖d̂‖₁` (see [`QueryResult::untouched_score`]).
+    pub touched: Vec<(ClipId, f64)>,
+}
+
+impl QueryResult {
+    /// The score of a clip the query never touched, given its ‖d‖₁.
+    pub fn untouched_score(&self, clip_norm: f64) -> f64 {
+        score_from_parts(self.query_nonzero, clip_norm > 0.0, 0.0)
+    }
+}
+
+/// The fast scorer: walks only the posting lists of the nodes the query
+/// reaches. Keeps its scratch buffers between queries.
+#[derive(Clone, Debug, Default)]
+pub struct FastScorer {
+    acc: Vec<f64>,
+    seen: Vec<bool>,
+    touched: Vec<ClipId>,
+}
+
+impl FastScorer {
+    /// A scorer with empty scratch buffers.
+    pub fn new() -> FastScorer {
+        FastScorer::default()
+    }
+
+    /// Scores the query's node counts `(node, n_i)` (as [`node_counts`]
+    /// gives them) against every clip sharing a weighted node with it.
+    pub fn query<S: PostingSource>(&mut self, src: &S, query: &[(u32, u64)]) -> QueryResult {
+        let big_n = src.num_clips();
+        let slots = src.clip_slots();
+        if self.acc.len() < slots {
+            self.acc.resize(slots, 0.0);
+            self.seen.resize(slots, false);
+        }
+        // q_i and ‖q‖₁ over the query's nodes.
+        let mut qs: Vec<(u32, f64, f64)> = Vec::with_capacity(query.len()); // (node, q_i, w_i)
+        let mut qnorm = 0.0;
+        for &(i, n) in query {
+            if n == 0 {
+                continue;
+            }
+            let w = idf(big_n, src.node_clips(i));
+            if w > 0.0 {
+                let q = n as f64 * w;
+                qnorm += q;
+                qs.push((i, q, w));
+            }
+        }
+        if qnorm > 0.0 {
+            for &(i, q, w) in &qs {
+                let qh = q / qnorm;
+                let acc = &mut self.acc;
+                let seen = &mut self.seen;
+                let touched = &mut self.touched;
+                src.for_each_posting(i, |d, m| {
+                    let du = d as usize;
+                    if !seen[du] {
+                        seen[du] = true;
+                        touched.push(d);
+                    }
+                    // ‖d‖₁ ≥ m·w > 0 here.
+                    let dh = m as f64 * w / src.clip_norm(d);
+                    acc[du] += if qh < dh { qh } else { dh };
+                });
+            }
+        }
+        self.touched.sort_unstable();
+        let mut out = Vec::with_capacity(self.touched.len());
+        for &d in &self.touched {
+            let du = d as usize;
+            let nz = src.clip_norm(d) > 0.0;
+            out.push((d, score_from_parts(qnorm > 0.0, nz, self.acc[du])));
+            self.acc[du] = 0.0;
+            self.seen[du] = false;
+        }
+        self.touched.clear();
+        QueryResult { query_nonzero: qnorm > 0.0, touched: out }
+    }
+
+    /// The full ranking of `clips` (every live clip id to rank) for a query.
+    pub fn rank<S: PostingSource>(
+        &mut self,
+        src: &S,
+        query: &[(u32, u64)],
+        clips: &[ClipId],
+    ) -> Vec<(ClipId, f64)> {
+        let r = self.query(src, query);
+        let mut scored: HashMap<ClipId, f64> = r.touched.iter().copied().collect();
+        let mut out: Vec<(ClipId, f64)> = clips
+            .iter()
+            .map(|&c| (c, scored.remove(&c).unwrap_or_else(|| r.untouched_score(src.clip_norm(c)))))
+            .collect();
+        sort_ranking(&mut out);
+        out
+    }
+}
+
+/// An in-memory index: per-node posting lists (inner nodes hold the union
+/// of their children's, with summed counts), N_i, and cached ‖d‖₁.
+#[derive(Clone, Debug, Default)]
+pub struct MemIndex {
+    postings: Vec<Vec<(ClipId, u64)>>,
+    clips: Vec<Option<Vec<(u32, u64)>>>,
+    num_clips: u64,
+    norms: Vec<f64>,
+    dirty: bool,
+}
+
+impl MemIndex {
+    /// An empty index over a vocabulary of `num_nodes` nodes.
+    pub fn new(num_nodes: usize) -> MemIndex {
+        MemIndex { postings: vec![Vec::new(); num_nodes], ..MemIndex::default() }
+    }
+
+    /// Adds a clip from its node counts ([`node_counts`]); returns its id.
+    /// Norms go stale until [`MemIndex::refresh`].
+    pub fn insert(&mut self, counts: Vec<(u32, u64)>) -> ClipId {
+        let id = self.clips.len() as ClipId;
+        for &(i, m) in &counts {
+            if m > 0 {
+                self.postings[i as usize].push((id, m));
+            }
+        }
+        self.clips.push(Some(counts));
+        self.norms.push(0.0);
+        self.num_clips += 1;
+        self.dirty = true;
+        id
+    }
+
+    /// Adds a clip from its units.
+    pub fn insert_units<V: Vocabulary + ?Sized>(&mut self, vocab: &V, units: &[(Pose, u32)]) -> ClipId {
+        self.insert(node_counts(vocab, units))
+    }
+
+    /// Removes a clip (its id is not reused). Returns whether it was live.
+    pub fn remove(&mut self, id: ClipId) -> bool {
+        let Some(slot) = self.clips.get_mut(id as usize) else { return false };
+        let Some(counts) = slot.take() else { return false };
+        for (i, _) in counts {
+            let p = &mut self.postings[i as usize];
+            if let Ok(k) = p.binary_search_by_key(&id, |x| x.0) {
+                p.remove(k);
+            }
+        }
+        self.num_clips -= 1;
+        self.dirty = true;
+        true
+    }
+
+    /// Recomputes every ‖d‖₁ = Σ_i m_i w_i from the current statistics.
+    pub fn refresh(&mut self) {
+        let big_n = self.num_clips;
+        let w: Vec<f64> = self.postings.iter().map(|p| idf(big_n, p.len() as u64)).collect();
+        for (d, c) in self.clips.iter().enumerate() {
+            self.norms[d] = match c {
+                Some(counts) => counts.iter().map(|&(i, m)| m as f64 * w[i as usize]).sum(),
+                None => 0.0,
+            };
+        }
+        self.dirty = false;
+    }
+
+    /// Whether norms are stale (an insert or remove since the last refresh).
+    pub fn is_stale(&self) -> bool {
+        self.dirty
+    }
+
+    /// Ids of the live clips, ascending.
+    pub fn live_clips(&self) -> Vec<ClipId> {
+        (0..self.clips.len() as ClipId).filter(|&c| self.clips[c as usize].is_some()).collect()
+    }
+
+    /// A clip's node counts, if live.
+    pub fn clip_counts(&self, id: ClipId) -> Option<&[(u32, u64)]> {
+        self.clips.get(id as usize)?.as_deref()
+    }
+
+    /// The posting list of a node: `(clip, m_i)` ascending by clip.
+    pub fn postings(&self, node: u32) -> &[(ClipId, u64)] {
+        &self.postings[node as usize]
+    }
+
+    /// Total postings over all nodes.
+    pub fn total_postings(&self) -> usize {
+        self.postings.iter().map(|p| p.len()).sum()
+    }
+}
+
+impl PostingSource for MemIndex {
+    fn num_clips(&self) -> u64 {
+        self.num_clips
+    }
+    fn clip_slots(&self) -> usize {
+        self.clips.len()
+    }
+    fn node_clips(&self, node: u32) -> u64 {
+        self.postings[node as usize].len() as u64
+    }
+    fn clip_norm(&self, clip: ClipId) -> f64 {
+        debug_assert!(!self.dirty, "MemIndex norms are stale: call refresh()");
+        self.norms[clip as usize]
+    }
+    fn for_each_posting<F: FnMut(ClipId, u64)>(&self, node: u32, mut f: F) {
+        for &(c, m) in &self.postings[node as usize] {
+            f(c, m);
+        }
+    }
+}
+
+/// The exhaustive reference scorer: builds the dense vectors q and d over
+/// all nodes for every clip from the units, from scratch, and returns
+/// s(q, d) for each clip of `db` in order (`None` entries are deleted clips,
+/// scored `f64::NAN` and not counted in N).
+pub fn reference_scores<V: Vocabulary + ?Sized>(
+    vocab: &V,
+    db: &[Option<Vec<(Pose, u32)>>],
+    query: &[(Pose, u32)],
+) -> Vec<f64> {
+    let nn = vocab.num_nodes();
+    let mut path = Vec::new();
+    let mut dense = |units: &[(Pose, u32)]| {
+        let mut v = vec![0f64; nn];
+        for &(p, c) in units {
+            vocab.nodes_into(p, &mut path);
+            for &i in &path {
+                v[i as usize] += c as f64;
+            }
+        }
+        v
+    };
+    let m: Vec<Option<Vec<f64>>> = db.iter().map(|c| c.as_ref().map(|u| dense(u))).collect();
+    let big_n = m.iter().filter(|c| c.is_some()).count() as u64;
+    let mut ni = vec![0u64; nn];
+    for d in m.iter().flatten() {
+        for (i, &x) in d.iter().enumerate() {
+            if x > 0.0 {
+                ni[i] += 1;
+            }
+        }
+    }
+    let w: Vec<f64> = ni.iter().map(|&x| idf(big_n, x)).collect();
+    let normalise = |v: &[f64]| -> Vec<f64> {
+        let x: Vec<f64> = v.iter().zip(&w).map(|(a, b)| a * b).collect();
+        let s: f64 = x.iter().sum();
+        if s > 0.0 {
+            x.iter().map(|a| a / s).collect()
+        } else {
+            x
+        }
+    };
+    let q = normalise(&dense(query));
+    m.iter()
+        .map(|d| match d {
+            None => f64::NAN,
+            Some(d) => {
+                let d = normalise(d);
+                q.iter().zip(&d).map(|(a, b)| (a - b).abs()).sum()
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(b: u64) -> Pose {
+        Pose::from_bits(b).unwrap()
+    }
+
+    #[test]
+    fn flat_identical_and_disjoint() {
+        let db: Vec<Vec<(Pose, u32)>> = vec![
+            vec![(p(1), 2), (p(2), 1)],
+            vec![(p(3), 1)],
+            vec![(p(1), 2), (p(2), 1)],
+            vec![(p(4), 5)],
+        ];
+        let vocab = FlatVocabulary::new(db.iter().flatten().map(|u| u.0));
+        let mut idx = MemIndex::new(vocab.num_nodes());
+        for c in &db {
+            idx.insert_units(&vocab, c);
+        }
+        idx.refresh();
+        let q = node_counts(&vocab, &db[0]);
+        let r = FastScorer::new().rank(&idx, &q, &idx.live_clips());
+        assert_eq!(r[0], (0, 0.0));
+        assert_eq!(r[1], (2, 0.0));
+        assert_eq!(r[2], (1, 2.0));
+        assert_eq!(r[3], (3, 2.0));
+        let refs = reference_scores(&vocab, &db.iter().cloned().map(Some).collect::<Vec<_>>(), &db[0]);
+        assert_eq!(refs, vec![0.0, 2.0, 0.0, 2.0]);
+    }
+
+    #[test]
+    fn norm_parts_follow_inserts() {
+        let db: Vec<Vec<(Pose, u32)>> = (0..12u64)
+            .map(|c| (0..5u64).map(|j| (p((c * 7 + j * 3) % 9), 1 + (j % 2) as u32)).collect())
+            .collect();
+        let vocab = FlatVocabulary::new((0..9).map(p));
+        let mut idx = MemIndex::new(vocab.num_nodes());
+        let mut parts: Vec<ClipNormParts> = Vec::new();
+        for c in &db {
+            let counts = node_counts(&vocab, c);
+            // N_i before and after this insert, for the nodes it touches.
+            for &(i, _) in &counts {
+                let old = idx.node_clips(i);
+                if old > 0 {
+                    for &(d, m) in idx.postings(i) {
+                        parts[d as usize].node_changed(m, old, old + 1);
+                    }
+                }
+            }
+            let id = idx.insert(counts.clone());
+            parts.push(ClipNormParts::new(&counts, |i| idx.node_clips(i)));
+            assert_eq!(id as usize + 1, parts.len());
+            idx.refresh();
+            for d in idx.live_clips() {
+                let a = parts[d as usize].norm(idx.num_clips());
+                assert!((a - idx.clip_norm(d)).abs() < 1e-9, "{a} vs {}", idx.clip_norm(d));
+            }
+        }
+    }
+}
