@@ -1,14 +1,283 @@
-//! `pgmotion eval` (in progress).
+//! `pgmotion eval`: retrieval quality in memory on a labels CSV.
+//!
+//! ```text
+//! pgmotion eval --labels DATA/labels.csv [--poses-csv DATA/poses-reference.csv]
+//!               [--method tree|flat|nn] [--build all|first:N|per-label:N|random:N[:SEED]]
+//!               [--populate …] [--segmented] [--frame-step 4] [--min-label-clips 5]
+//!               [--include-self] [--format table|json]
+//! ```
+//!
+//! The labels CSV has a header and rows `file,label[,skeleton]`; paths are
+//! relative to the CSV's folder unless absolute. Each clip's poses are
+//! computed from its file (BVH, or AMC with its ASF skeleton), or, with
+//! `--poses-csv`, read from a CSV of rows `file,frame,pose[,…]` (the shared
+//! `poses-reference.csv` form: `file` as the labels CSV names it, `frame`
+//! from 1, `pose` packed with bit i−1 = F_i). The second path separates
+//! feature errors from retrieval errors.
+
+use pgmotion_core::eval::{evaluate, EvalClip, EvalConfig, EvalReport, Method, Selection};
+use pgmotion_core::vocabtree::Sampling;
+use pgmotion_core::Pose;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `pgmotion eval`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Arguments, not yet interpreted.
-    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
-    pub rest: Vec<String>,
+    /// Labels CSV: `file,label[,skeleton]` with a header row.
+    #[arg(long)]
+    pub labels: PathBuf,
+    /// Take each clip's poses from this CSV (`file,frame,pose,…`) instead of
+    /// computing them from the motion files.
+    #[arg(long)]
+    pub poses_csv: Option<PathBuf>,
+    /// Retrieval method: the vocabulary tree, the flat vocabulary, or
+    /// frame-level Hamming nearest-neighbour voting.
+    #[arg(long, default_value = "tree", value_parser = ["tree", "flat", "nn"])]
+    pub method: String,
+    /// Clips that build the vocabulary: all, first:N, per-label:N, random:N[:SEED].
+    #[arg(long, default_value = "all")]
+    pub build: String,
+    /// Clips that populate the index (same forms as --build).
+    #[arg(long, default_value = "all")]
+    pub populate: String,
+    /// Adaptive segmentation (runs of identical poses count once) for
+    /// database clips and queries.
+    #[arg(long)]
+    pub segmented: bool,
+    /// Keep every N-th frame (frames 1, 1+N, …) before anything else.
+    #[arg(long, default_value_t = 1)]
+    pub frame_step: usize,
+    /// Only labels with at least this many clips query.
+    #[arg(long, default_value_t = 5)]
+    pub min_label_clips: usize,
+    /// Keep the query's own clip in its ranking and in R (the thesis's way).
+    #[arg(long)]
+    pub include_self: bool,
+    /// Fewest / most clusters per tree node.
+    #[arg(long, default_value_t = 5)]
+    pub min_clusters: usize,
+    #[arg(long, default_value_t = 20)]
+    pub max_clusters: usize,
+    /// Most distinct poses AP clusters at once (more are subsampled).
+    #[arg(long, default_value_t = 500)]
+    pub max_points: usize,
+    /// A node with fewer build frames is a leaf.
+    #[arg(long, default_value_t = 20)]
+    pub min_node_frames: u64,
+    /// Build sampling: largest stride and frames per clip at least.
+    #[arg(long, default_value_t = 10)]
+    pub sample_stride: usize,
+    #[arg(long, default_value_t = 20)]
+    pub sample_min: usize,
+    /// Output: a table or one JSON object.
+    #[arg(long, default_value = "table", value_parser = ["table", "json"])]
+    pub format: String,
+}
+
+/// One row of the labels CSV.
+#[derive(Clone, Debug)]
+pub struct LabelRow {
+    /// The file as written in the CSV.
+    pub file: String,
+    pub label: String,
+    pub skeleton: Option<String>,
+}
+
+/// Splits one CSV line (double quotes allowed around fields).
+pub fn split_csv(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '"' if quoted && chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
+}
+
+/// Reads a labels CSV.
+pub fn read_labels(path: &Path) -> Result<Vec<LabelRow>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let mut rows = Vec::new();
+    for (n, line) in text.lines().enumerate().skip(1) {
+        let line = line.trim_end_matches('\r');
+        if line.trim().is_empty() {
+            continue;
+        }
+        let f = split_csv(line);
+        if f.len() < 2 {
+            return Err(format!("{}:{}: expected file,label[,skeleton]", path.display(), n + 1));
+        }
+        rows.push(LabelRow {
+            file: f[0].clone(),
+            label: f[1].clone(),
+            skeleton: f.get(2).filter(|s| !s.is_empty()).cloned(),
+        });
+    }
+    Ok(rows)
+}
+
+/// Reads a poses CSV (`file,frame,pose,…` with a header) into each file's
+/// poses in frame order.
+pub fn read_poses_csv(path: &Path) -> Result<HashMap<String, Vec<Pose>>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let mut by_file: HashMap<String, Vec<(u64, Pose)>> = HashMap::new();
+    for (n, line) in text.lines().enumerate().skip(1) {
+        let line = line.trim_end_matches('\r');
+        if line.is_empty() {
+            continue;
+        }
+        let f = split_csv(line);
+        let bad = || format!("{}:{}: expected file,frame,pose", path.display(), n + 1);
+        if f.len() < 3 {
+            return Err(bad());
+        }
+        let frame: u64 = f[1].trim().parse().map_err(|_| bad())?;
+        let bits: u64 = f[2].trim().parse().map_err(|_| bad())?;
+        let pose = Pose::from_bits(bits).map_err(|e| format!("{}:{}: {e}", path.display(), n + 1))?;
+        by_file.entry(f[0].clone()).or_default().push((frame, pose));
+    }
+    Ok(by_file
+        .into_iter()
+        .map(|(k, mut v)| {
+            v.sort_by_key(|x| x.0);
+            (k, v.into_iter().map(|x| x.1).collect())
+        })
+        .collect())
+}
+
+/// A labels-CSV path resolved against the CSV's folder.
+fn resolve(base: &Path, p: &str) -> PathBuf {
+    let q = Path::new(p);
+    if q.is_absolute() {
+        q.to_path_buf()
+    } else {
+        base.join(q)
+    }
+}
+
+/// Computes a clip's poses from its motion file with the project's parsers
+/// and features. (Wired to `formats::load_path` + `features::extract_poses`
+/// once the parsers land on main; until then it says to use --poses-csv.)
+pub fn compute_poses(file: &Path, skeleton: Option<&Path>) -> Result<Vec<Pose>, String> {
+    let _ = (file, skeleton);
+    Err("computing poses from motion files is not wired up yet; pass --poses-csv".into())
+}
+
+/// Loads the clips of a labels CSV, poses from `poses_csv` or computed.
+pub fn load_clips(labels: &Path, poses_csv: Option<&Path>) -> Result<Vec<EvalClip>, String> {
+    let rows = read_labels(labels)?;
+    let base = labels.parent().unwrap_or(Path::new("."));
+    let table = match poses_csv {
+        Some(p) => Some(read_poses_csv(p)?),
+        None => None,
+    };
+    let mut clips = Vec::with_capacity(rows.len());
+    for r in rows {
+        let poses = match &table {
+            Some(t) => t
+                .get(&r.file)
+                .cloned()
+                .ok_or_else(|| format!("{} has no poses in the poses CSV", r.file))?,
+            None => {
+                let sk = r.skeleton.as_deref().map(|s| resolve(base, s));
+                compute_poses(&resolve(base, &r.file), sk.as_deref()).map_err(|e| format!("{}: {e}", r.file))?
+            }
+        };
+        clips.push(EvalClip { key: r.file, label: r.label, poses });
+    }
+    Ok(clips)
+}
+
+impl Args {
+    /// The evaluation settings these arguments ask for.
+    pub fn config(&self) -> Result<EvalConfig, String> {
+        let mut cfg = EvalConfig {
+            method: match self.method.as_str() {
+                "flat" => Method::Flat,
+                "nn" => Method::NearestNeighbour,
+                _ => Method::Tree,
+            },
+            build: Selection::parse(&self.build)?,
+            populate: Selection::parse(&self.populate)?,
+            segmented: self.segmented,
+            frame_step: self.frame_step.max(1),
+            min_label_clips: self.min_label_clips,
+            include_self: self.include_self,
+            sampling: Sampling { max_stride: self.sample_stride, min_per_clip: self.sample_min },
+            ..EvalConfig::default()
+        };
+        cfg.tree.ap.min_clusters = self.min_clusters;
+        cfg.tree.ap.max_clusters = self.max_clusters;
+        cfg.tree.ap.max_points = self.max_points;
+        cfg.tree.min_node_frames = self.min_node_frames;
+        Ok(cfg)
+    }
+}
+
+/// The report as a text table.
+pub fn table(r: &EvalReport) -> String {
+    let mut s = String::new();
+    let w = r.labels.keys().map(|k| k.len()).max().unwrap_or(5).max(7);
+    s.push_str(&format!(
+        "{:<w$}  {:>7}  {:>10}  {:>6}  {:>6}  {:>8}\n",
+        "label", "queries", "rank score", "mAP", "P@10", "query ms"
+    ));
+    let row = |name: &str, x: &pgmotion_core::eval::Summary| {
+        format!(
+            "{:<w$}  {:>7}  {:>10.3}  {:>6.3}  {:>6.3}  {:>8.3}\n",
+            name, x.queries, x.rank_score, x.map, x.p_at_10, x.query_ms
+        )
+    };
+    for (l, x) in &r.labels {
+        s.push_str(&row(l, x));
+    }
+    s.push_str(&row("average", &r.average));
+    s.push_str(&row("(queries)", &r.query_average));
+    s.push_str(&format!(
+        "{} clips, {} build, {} populated ({} units), {} vocabulary nodes, {} skipped queries, build {:.0} ms\n",
+        r.clips, r.build_clips, r.populated_clips, r.populated_units, r.vocabulary_nodes, r.skipped_queries, r.build_ms
+    ));
+    if let Some(t) = &r.tree_stats {
+        s.push_str(&format!(
+            "tree: {} build frames ({} distinct), {} leaves, depth {}, {} AP runs, {} unconverged, {} subsampled, {} off-target nodes\n",
+            t.frames, t.distinct, t.leaves, t.depth, t.ap_runs, t.unconverged_nodes, t.subsampled_nodes, t.off_target_nodes
+        ));
+    }
+    s
 }
 
 /// Runs `pgmotion eval`.
-pub fn run(_args: Args) -> Result<(), String> {
-    Err("pgmotion eval is not implemented yet".into())
+pub fn run(args: Args) -> Result<(), String> {
+    let cfg = args.config()?;
+    let clips = load_clips(&args.labels, args.poses_csv.as_deref())?;
+    let report = evaluate(&clips, &cfg);
+    if args.format == "json" {
+        println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?);
+    } else {
+        print!("{}", table(&report));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_fields() {
+        assert_eq!(split_csv("a,b,c"), vec!["a", "b", "c"]);
+        assert_eq!(split_csv("\"a,1\",b"), vec!["a,1", "b"]);
+        assert_eq!(split_csv("a,"), vec!["a", ""]);
+    }
 }
