@@ -38,7 +38,7 @@ mod spec;
 use crate::canonical::{CanonicalMotion, Frame, Joint, Vec3};
 use crate::pose::{Pose, FEATURE_COUNT};
 
-use geom::{angle_deg, norm, plane_normal, proj, sub, unit};
+use geom::{angle_cos, cos_to_deg, norm, plane_normal, proj, sub, unit};
 pub use smooth::{smoothed_velocity, window_frames};
 use smooth::{smooth_group, Scratch};
 pub use spec::{BodyMeasures, FeatureSpec, Measure, Test, Thresholds, FEATURE_SPECS};
@@ -140,7 +140,8 @@ impl FeatureExtractor {
         let th = Thresholds::new(&BodyMeasures::from_frame(first));
         let mut state = 0u64;
         self.run(motion, |_, x| {
-            let (on, hold) = th.eval(x);
+            // Angles are compared as cosines (same results, no acos).
+            let (on, hold) = th.eval_angle_cosines(x);
             state = hold & (state | on);
             out.push(Pose::from_bits_truncate(state));
         });
@@ -162,6 +163,7 @@ impl FeatureExtractor {
         };
         let mut state = 0u64;
         self.run(motion, |_, x| {
+            cosines_to_degrees(x);
             let (on, hold) = thresholds.eval(x);
             state = hold & (state | on);
             tr.values.push(*x);
@@ -172,9 +174,9 @@ impl FeatureExtractor {
         tr
     }
 
-    /// Computes the 39 values of every frame and hands them to `sink` in
-    /// frame order.
-    fn run(&mut self, motion: &CanonicalMotion, mut sink: impl FnMut(usize, &[f64; FEATURE_COUNT])) {
+    /// Computes the 39 values of every frame (angles as cosines, see
+    /// [`frame_values`]) and hands them to `sink` in frame order.
+    fn run(&mut self, motion: &CanonicalMotion, mut sink: impl FnMut(usize, &mut [f64; FEATURE_COUNT])) {
         let frames = &motion.frames;
         let n = frames.len();
         if n == 0 {
@@ -246,13 +248,27 @@ impl FeatureExtractor {
                 [v0_root_rw, v0_root_lw, v0_root],
                 &mut x,
             );
-            sink(t, &x);
+            sink(t, &mut x);
         }
     }
 }
 
+/// The 0-based indices of the angle features (F7, F8, F20, F21, F27–F30,
+/// F32): [`frame_values`] leaves their cosine, [`cosines_to_degrees`] turns
+/// it into the angle.
+const ANGLE_FEATURES: [usize; 9] = [6, 7, 19, 20, 26, 27, 28, 29, 31];
+
+/// Replaces the cosines of the angle features by their angles in degrees.
+#[inline]
+fn cosines_to_degrees(x: &mut [f64; FEATURE_COUNT]) {
+    for i in ANGLE_FEATURES {
+        x[i] = cos_to_deg(x[i]);
+    }
+}
+
 /// The 39 values x of one frame (`features.md` §3), given the frame's
-/// smoothed velocities.
+/// smoothed velocities, except that the angle features ([`ANGLE_FEATURES`])
+/// hold the angle's cosine.
 #[inline]
 fn frame_values(
     f: &Frame,
@@ -302,8 +318,8 @@ fn frame_values(
     x[4] = proj(up_spine, v250[S_RW_NECK]);
     x[5] = proj(up_spine, v250[S_LW_NECK]);
     // F7/F8: elbow angle.
-    x[6] = angle_deg(sub(rsh, relb), sub(rwr, relb));
-    x[7] = angle_deg(sub(lsh, lelb), sub(lwr, lelb));
+    x[6] = angle_cos(sub(rsh, relb), sub(rwr, relb));
+    x[7] = angle_cos(sub(lsh, lelb), sub(lwr, lelb));
     // F9: wrist separation along the shoulder line.
     x[8] = proj(unit(sub(rsh, lsh)), sub(rwr, lwr)).abs();
     // F10: n = unit(rwrist − lwrist); x = n · V100(lwrist − rwrist).
@@ -328,8 +344,8 @@ fn frame_values(
     let ankles = sub(rankle, lankle);
     x[18] = proj(u_hips, ankles).abs();
     // F20/F21: knee angle (F20 right).
-    x[19] = angle_deg(sub(rhip, rknee), sub(rankle, rknee));
-    x[20] = angle_deg(sub(lhip, lknee), sub(lankle, lknee));
+    x[19] = angle_cos(sub(rhip, rknee), sub(rankle, rknee));
+    x[20] = angle_cos(sub(lhip, lknee), sub(lankle, lknee));
     x[21] = proj(u_hips, ankles);
     // F23: u · V100(lankle − rankle); F24 its negative.
     let f23 = proj(u_hips, v100[S_LA_RA]);
@@ -342,15 +358,15 @@ fn frame_values(
     // ---- Whole body ----
     let spine = sub(neck, root);
     // F27/F28: spine vs upper arm.
-    x[26] = angle_deg(spine, sub(relb, rsh));
-    x[27] = angle_deg(spine, sub(lelb, lsh));
+    x[26] = angle_cos(spine, sub(relb, rsh));
+    x[27] = angle_cos(spine, sub(lelb, lsh));
     // F29/F30: spine vs thigh (hip − knee).
-    x[28] = angle_deg(spine, sub(rhip, rknee));
-    x[29] = angle_deg(spine, sub(lhip, lknee));
+    x[28] = angle_cos(spine, sub(rhip, rknee));
+    x[29] = angle_cos(spine, sub(lhip, lknee));
     // F31: n = plane(lankle, neck, rankle) (forward); x = n · (root − rankle).
     x[30] = proj(plane_normal(lankle, neck, rankle), sub(root, rankle));
     // F32: angle between the spine and +Y.
-    x[31] = angle_deg(spine, [0.0, 1.0, 0.0]);
+    x[31] = angle_cos(spine, [0.0, 1.0, 0.0]);
     // F33/F34: fingers above the lowest other joint.
     x[32] = rfy - ymin_no_r;
     x[33] = lfy - ymin_no_l;

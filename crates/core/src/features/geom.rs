@@ -59,16 +59,28 @@ pub(crate) fn proj(n: Option<Vec3>, v: Vec3) -> f64 {
     }
 }
 
-/// Angle between two vectors in degrees, in [0, 180]; NaN when either is
-/// zero.
+/// Cosine of the angle between two vectors, clamped to [−1, 1]; NaN when
+/// either is zero.
 #[inline(always)]
-pub(crate) fn angle_deg(a: Vec3, b: Vec3) -> f64 {
-    let na = norm(a);
-    let nb = norm(b);
-    let den = na * nb;
+pub(crate) fn angle_cos(a: Vec3, b: Vec3) -> f64 {
+    let den = norm(a) * norm(b);
     if den > 0.0 && den.is_finite() {
-        (dot(a, b) / den).clamp(-1.0, 1.0).acos().to_degrees()
+        (dot(a, b) / den).clamp(-1.0, 1.0)
     } else {
         f64::NAN
     }
+}
+
+/// The angle in degrees, in [0, 180], of a cosine from [`angle_cos`].
+#[inline(always)]
+pub(crate) fn cos_to_deg(c: f64) -> f64 {
+    c.acos().to_degrees()
+}
+
+/// Angle between two vectors in degrees, in [0, 180]; NaN when either is
+/// zero.
+#[inline(always)]
+#[allow(dead_code)]
+pub(crate) fn angle_deg(a: Vec3, b: Vec3) -> f64 {
+    cos_to_deg(angle_cos(a, b))
 }

@@ -210,19 +210,111 @@ pub struct Thresholds {
     pub on: [Test; FEATURE_COUNT],
     /// Lenient tests, F1 first.
     pub hold: [Test; FEATURE_COUNT],
+    /// The same tests as closed intervals `lo ≤ x ≤ hi` (strict bounds moved
+    /// to the adjacent float, which is exact), for branch-free evaluation.
+    on_lo: [f64; FEATURE_COUNT],
+    on_hi: [f64; FEATURE_COUNT],
+    hold_lo: [f64; FEATURE_COUNT],
+    hold_hi: [f64; FEATURE_COUNT],
+    /// For the angle features: the on and hold intervals on the angle's
+    /// cosine, and the cosines of their bounds (where the decision needs the
+    /// angle itself).
+    cos: [AngleCos; 9],
+}
+
+/// The tests of one angle feature in the cosine domain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct AngleCos {
+    index: usize,
+    on: (f64, f64),
+    hold: (f64, f64),
+}
+
+/// Cosines closer than this to an interval bound are decided on the angle.
+/// Thresholds lie between 45° and 155°, where acos is well conditioned, so
+/// outside this band the cosine decides exactly as the angle would.
+const COS_GUARD: f64 = 1e-9;
+
+/// The interval of cosines whose angle (degrees) lies in [lo, hi].
+fn cos_interval((lo, hi): (f64, f64)) -> (f64, f64) {
+    let c = |deg: f64| deg.to_radians().cos();
+    let clo = if hi >= 180.0 { f64::NEG_INFINITY } else { c(hi) };
+    let chi = if lo <= 0.0 { f64::INFINITY } else { c(lo) };
+    (clo, chi)
+}
+
+#[inline(always)]
+fn near(c: f64, (a, b): (f64, f64)) -> bool {
+    (c - a).abs() < COS_GUARD || (c - b).abs() < COS_GUARD
+}
+
+/// `(lo, hi)` with `t.eval(x) ⇔ lo ≤ x ≤ hi` for every x (NaN fails both).
+fn interval(t: Test) -> (f64, f64) {
+    match t {
+        Test::Gt(a) => (a.next_up(), f64::INFINITY),
+        Test::Ge(a) => (a, f64::INFINITY),
+        Test::Lt(a) => (f64::NEG_INFINITY, a.next_down()),
+        Test::Le(a) => (f64::NEG_INFINITY, a),
+        Test::Between(a, b) => (a, b),
+    }
 }
 
 impl Thresholds {
     /// The thresholds of a clip with these measures.
     pub fn new(m: &BodyMeasures) -> Thresholds {
-        let mut on = [Test::Ge(0.0); FEATURE_COUNT];
-        let mut hold = [Test::Ge(0.0); FEATURE_COUNT];
+        let mut th = Thresholds {
+            on: [Test::Ge(0.0); FEATURE_COUNT],
+            hold: [Test::Ge(0.0); FEATURE_COUNT],
+            on_lo: [0.0; FEATURE_COUNT],
+            on_hi: [0.0; FEATURE_COUNT],
+            hold_lo: [0.0; FEATURE_COUNT],
+            hold_hi: [0.0; FEATURE_COUNT],
+            cos: [AngleCos { index: 0, on: (0.0, 0.0), hold: (0.0, 0.0) }; 9],
+        };
+        let mut nc = 0;
         for (i, s) in FEATURE_SPECS.iter().enumerate() {
             let k = m.get(s.measure);
-            on[i] = s.on.scaled(k);
-            hold[i] = s.hold.scaled(k);
+            th.on[i] = s.on.scaled(k);
+            th.hold[i] = s.hold.scaled(k);
+            (th.on_lo[i], th.on_hi[i]) = interval(th.on[i]);
+            (th.hold_lo[i], th.hold_hi[i]) = interval(th.hold[i]);
+            if s.measure == Measure::Deg && nc < th.cos.len() {
+                th.cos[nc] = AngleCos {
+                    index: i,
+                    on: cos_interval((th.on_lo[i], th.on_hi[i])),
+                    hold: cos_interval((th.hold_lo[i], th.hold_hi[i])),
+                };
+                nc += 1;
+            }
         }
-        Thresholds { on, hold }
+        th
+    }
+
+    /// [`Thresholds::eval`] for values whose angle features hold the
+    /// angle's cosine instead of the angle: the same results, computing the
+    /// angle only for a cosine within 1e-9 of a threshold's.
+    #[inline]
+    pub(crate) fn eval_angle_cosines(&self, x: &[f64; FEATURE_COUNT]) -> (u64, u64) {
+        let mut on = 0u64;
+        let mut hold = 0u64;
+        for i in 0..FEATURE_COUNT {
+            let v = x[i];
+            on |= (((self.on_lo[i] <= v) & (v <= self.on_hi[i])) as u64) << i;
+            hold |= (((self.hold_lo[i] <= v) & (v <= self.hold_hi[i])) as u64) << i;
+        }
+        for a in &self.cos {
+            let i = a.index;
+            let c = x[i];
+            let (o, h) = if near(c, a.on) || near(c, a.hold) {
+                let d = c.acos().to_degrees();
+                (self.on[i].eval(d), self.hold[i].eval(d))
+            } else {
+                (a.on.0 <= c && c <= a.on.1, a.hold.0 <= c && c <= a.hold.1)
+            };
+            on = on & !(1 << i) | (o as u64) << i;
+            hold = hold & !(1 << i) | (h as u64) << i;
+        }
+        (on, hold)
     }
 
     /// The strict and lenient test results of one frame's values, packed
@@ -232,9 +324,72 @@ impl Thresholds {
         let mut on = 0u64;
         let mut hold = 0u64;
         for i in 0..FEATURE_COUNT {
-            on |= (self.on[i].eval(x[i]) as u64) << i;
-            hold |= (self.hold[i].eval(x[i]) as u64) << i;
+            let v = x[i];
+            on |= (((self.on_lo[i] <= v) & (v <= self.on_hi[i])) as u64) << i;
+            hold |= (((self.hold_lo[i] <= v) & (v <= self.hold_hi[i])) as u64) << i;
         }
         (on, hold)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn intervals_are_exact() {
+        let xs = [-1.0, -0.5, 0.0, 0.3, 1.0, 1.0f64.next_up(), 1.0f64.next_down(), 2.0, f64::NAN, f64::INFINITY];
+        for t in [Test::Gt(1.0), Test::Ge(1.0), Test::Lt(1.0), Test::Le(1.0), Test::Between(0.0, 1.0), Test::Lt(-0.5), Test::Gt(0.0)] {
+            let (lo, hi) = interval(t);
+            for &x in &xs {
+                assert_eq!(t.eval(x), lo <= x && x <= hi, "{t:?} at {x}");
+            }
+        }
+    }
+
+    #[test]
+    fn cosine_evaluation_matches_angles() {
+        let th = Thresholds::new(&BodyMeasures { hl_r: 1.0, hl_l: 1.0, sw: 1.0, hw: 1.0, cl: 1.0, bl: 1.0 });
+        let mut cosines = vec![f64::NAN, -1.0, 1.0, 0.0];
+        for k in 0..=200_000 {
+            cosines.push(-1.0 + k as f64 * 1e-5);
+        }
+        // Exactly at and around every threshold.
+        for deg in [45.0f64, 50.0, 60.0, 70.0, 110.0, 120.0, 150.0, 155.0] {
+            let c = deg.to_radians().cos();
+            let mut u = c;
+            let mut d = c;
+            for _ in 0..50 {
+                cosines.push(u);
+                cosines.push(d);
+                u = u.next_up();
+                d = d.next_down();
+            }
+            cosines.push(c + 2e-9);
+            cosines.push(c - 2e-9);
+        }
+        for &c in &cosines {
+            let mut xc = [0.0; FEATURE_COUNT];
+            let mut xd = [0.0; FEATURE_COUNT];
+            for a in &th.cos {
+                xc[a.index] = c;
+                xd[a.index] = c.acos().to_degrees();
+            }
+            assert_eq!(th.eval_angle_cosines(&xc), th.eval(&xd), "cos {c}");
+        }
+    }
+
+    #[test]
+    fn strict_tests_imply_lenient_ones() {
+        // on ⇒ hold for all 39 features, for any positive measure.
+        for (i, s) in FEATURE_SPECS.iter().enumerate() {
+            assert_eq!(s.number, i + 1);
+            for k in 0..2000 {
+                let x = -400.0 + 0.4 * k as f64;
+                if s.on.eval(x) {
+                    assert!(s.hold.eval(x), "F{} at {x}", s.number);
+                }
+            }
+        }
     }
 }
