@@ -50,6 +50,9 @@ CREATE OPERATOR CLASS pose_hash_ops DEFAULT FOR TYPE pose USING hash AS
     FUNCTION 1 pose_hash(pose),
     FUNCTION 2 pose_hash_extended(pose, bigint);
 
+CREATE AGGREGATE min(pose) (SFUNC = pose_smaller, STYPE = pose, SORTOP = <, COMBINEFUNC = pose_smaller, PARALLEL = SAFE);
+CREATE AGGREGATE max(pose) (SFUNC = pose_larger, STYPE = pose, SORTOP = >, COMBINEFUNC = pose_larger, PARALLEL = SAFE);
+
 CREATE CAST (pose AS bit) WITH FUNCTION pose_to_bit(pose);
 CREATE CAST (bit AS pose) WITH FUNCTION pose_from_bit(bit);
 -- The packed integer: bit i-1 holds feature F_i (F1 is the least significant

@@ -11,7 +11,7 @@
 pub mod pose;
 
 #[cfg(any(test, feature = "pg_test"))]
-#[pg_schema]
+#[pgrx::pg_schema]
 mod tests {
     use pgrx::prelude::*;
 
@@ -52,11 +52,10 @@ mod tests {
     fn distinct_and_group_by_over_a_million_poses() {
         Spi::run(
             "CREATE TEMP TABLE rp AS
-             SELECT ((floor(random() * 4096))::bigint * 134217728
-                     + (floor(random() * 3))::bigint)::bit(39) AS b
-             FROM generate_series(1, 1000000);
-             ALTER TABLE rp ADD COLUMN p pose;
-             UPDATE rp SET p = b::pose;
+             SELECT b, b::pose AS p FROM (
+               SELECT ((floor(random() * 4096))::bigint * 134217728
+                       + (floor(random() * 3))::bigint)::bit(39) AS b
+               FROM generate_series(1, 1000000)) s;
              ANALYZE rp;",
         )
         .unwrap();
@@ -76,10 +75,17 @@ mod tests {
             assert_eq!(groups_differ, Some(0));
         }
         Spi::run("RESET enable_hashagg; RESET enable_sort").unwrap();
-        // A unique btree index and a hash index on poses.
-        Spi::run("CREATE TEMP TABLE up AS SELECT DISTINCT p FROM rp; CREATE UNIQUE INDEX ON up (p); CREATE INDEX ON up USING hash (p);").unwrap();
-        let dup = Spi::run("INSERT INTO up SELECT p FROM up LIMIT 1");
-        assert!(dup.is_err(), "unique index must reject a duplicate pose");
+        // A unique btree index builds over the distinct poses (it would fail
+        // on a duplicate), and a hash index answers lookups.
+        Spi::run("CREATE TEMP TABLE up AS SELECT DISTINCT p FROM rp; CREATE UNIQUE INDEX ON up (p); CREATE INDEX up_hash ON rp USING hash (p);").unwrap();
+        let via_hash = Spi::get_one::<i64>(
+            "SET LOCAL enable_seqscan = off; SELECT count(*) FROM rp WHERE p = (SELECT min(p) FROM up)",
+        );
+        let direct = Spi::get_one::<i64>(
+            "SELECT count(*) FROM rp WHERE b = (SELECT b FROM rp ORDER BY b LIMIT 1)",
+        )
+        .unwrap();
+        assert_eq!(via_hash.unwrap(), direct);
     }
 
     /// A hash join on poses finds the same pairs as a join on bit(39).
@@ -92,7 +98,7 @@ mod tests {
              SET enable_mergejoin = off; SET enable_nestloop = off;",
         )
         .unwrap();
-        let plan = Spi::get_one::<pgrx::JsonB>(
+        let plan = Spi::get_one::<pgrx::Json>(
             "EXPLAIN (FORMAT JSON) SELECT count(*) FROM a JOIN c ON a.b::pose = c.b::pose",
         )
         .unwrap()

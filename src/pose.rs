@@ -435,6 +435,16 @@ fn pose_ge(a: Pose, b: Pose) -> bool {
     a.0 >= b.0
 }
 
+#[pg_extern(immutable, strict, parallel_safe)]
+fn pose_smaller(a: Pose, b: Pose) -> Pose {
+    if b.0 < a.0 { b } else { a }
+}
+
+#[pg_extern(immutable, strict, parallel_safe)]
+fn pose_larger(a: Pose, b: Pose) -> Pose {
+    if b.0 > a.0 { b } else { a }
+}
+
 /// btree support: the order of the `bit(39)` form.
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_cmp(a: Pose, b: Pose) -> i32 {

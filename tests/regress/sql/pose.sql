@@ -115,6 +115,10 @@ CREATE TABLE poses AS
   SELECT i, ((i % 7) * 1234567)::bigint::pose AS p FROM generate_series(1, 700) i;
 SELECT count(DISTINCT p) FROM poses;
 SELECT p, count(*) FROM poses GROUP BY p ORDER BY p;
+SELECT min(p), max(p),
+       min(p)::bit(39) = (SELECT p::bit(39) FROM poses ORDER BY 1 LIMIT 1) AS min_ok,
+       max(p)::bit(39) = (SELECT p::bit(39) FROM poses ORDER BY 1 DESC LIMIT 1) AS max_ok
+FROM poses;
 CREATE TABLE distinct_poses AS SELECT DISTINCT p FROM poses;
 CREATE UNIQUE INDEX distinct_poses_p ON distinct_poses (p);
 INSERT INTO distinct_poses SELECT p FROM distinct_poses LIMIT 1;
