@@ -2,6 +2,7 @@
 //! module with its `Args` and `run`.
 
 mod bench;
+mod bench_ingest;
 mod eval;
 mod features;
 mod load;
