@@ -1,1 +1,448 @@
-//! (in progress)
+//! Forward kinematics: rig joint rotations and translations per frame to
+//! world positions.
+//!
+//! Both formats compile their skeleton into an [`FkProgram`]: one
+//! [`FkNode`] per rig point (BVH joint or End Site, ASF root or bone), with
+//! parents before children, each reading its per-frame values from a flat
+//! row of channels (one row per frame, the BVH MOTION row or an AMC frame
+//! laid out the same way). [`FkProgram::run`] then computes, for every
+//! frame, the world position of the requested points only, skipping the
+//! rotations that no requested point depends on.
+//!
+//! Conventions (column vectors, right-handed, angles in the file's unit and
+//! scaled by [`FkNode::angle_scale`] to radians):
+//! * A node's local rotation is `pre · E₁(θ₁) · E₂(θ₂) · E₃(θ₃) · post`,
+//!   where `Eᵢ` are elementary rotations about X, Y or Z in the order of
+//!   [`FkNode::rotations`] (leftmost first). BVH lists its channels in
+//!   exactly this order (`Zrotation Xrotation Yrotation` is `Rz·Rx·Ry`,
+//!   intrinsic); ASF uses `pre = C`, `post = C⁻¹`.
+//! * World rotation `R_j = R_parent · L_j` (the root: `R_j = L_j`).
+//! * World position, [`OffsetFrame::Parent`] (BVH): `P_j = P_parent +
+//!   R_parent · t_j`, the origin of the joint's frame.
+//!   [`OffsetFrame::Own`] (ASF): `P_j = P_parent + R_j · t_j`, the bone's
+//!   end point. A root (no parent) is at `t_j` in either case.
+//! * `t_j` is [`FkNode::offset`], with the components named in
+//!   [`FkNode::translation`] replaced by ([`TranslationMode::Replace`],
+//!   BVH position channels) or added to ([`TranslationMode::Add`], the ASF
+//!   root) the channel values, times [`FkNode::length_scale`].
+
+use crate::canonical::Vec3;
+
+/// A 3×3 matrix, row-major: `m[row][col]`.
+pub type Mat3 = [[f64; 3]; 3];
+
+/// The identity matrix.
+pub const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// A coordinate axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Axis {
+    X,
+    Y,
+    Z,
+}
+
+impl Axis {
+    /// The axis for `x`, `y` or `z` (any case).
+    pub fn from_letter(c: u8) -> Option<Axis> {
+        match c.to_ascii_lowercase() {
+            b'x' => Some(Axis::X),
+            b'y' => Some(Axis::Y),
+            b'z' => Some(Axis::Z),
+            _ => None,
+        }
+    }
+
+    /// Index 0, 1 or 2.
+    pub const fn index(self) -> usize {
+        match self {
+            Axis::X => 0,
+            Axis::Y => 1,
+            Axis::Z => 2,
+        }
+    }
+}
+
+/// Product `a · b`.
+#[inline]
+pub fn mat_mul(a: &Mat3, b: &Mat3) -> Mat3 {
+    let mut m = [[0.0; 3]; 3];
+    for (r, row) in m.iter_mut().enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            *v = a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c];
+        }
+    }
+    m
+}
+
+/// Product `m · v`.
+#[inline]
+pub fn mat_vec(m: &Mat3, v: &Vec3) -> Vec3 {
+    [
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    ]
+}
+
+/// Transpose (the inverse of a rotation).
+#[inline]
+pub fn transpose(m: &Mat3) -> Mat3 {
+    [
+        [m[0][0], m[1][0], m[2][0]],
+        [m[0][1], m[1][1], m[2][1]],
+        [m[0][2], m[1][2], m[2][2]],
+    ]
+}
+
+/// Elementary rotation by `radians` about `axis` (right-handed).
+pub fn rotation(axis: Axis, radians: f64) -> Mat3 {
+    let mut m = IDENTITY;
+    post_rotate(&mut m, axis, radians.sin(), radians.cos());
+    m
+}
+
+/// `m ← m · E(axis, θ)` given `s = sin θ`, `c = cos θ`. Only two columns
+/// change, so this costs 12 multiplications instead of 27.
+#[inline(always)]
+pub fn post_rotate(m: &mut Mat3, axis: Axis, s: f64, c: f64) {
+    // Columns (i, j) mix: col_i' = c·col_i + s·col_j, col_j' = c·col_j − s·col_i,
+    // with (i, j) = (y, z) for X, (z, x) for Y, (x, y) for Z.
+    let (i, j) = match axis {
+        Axis::X => (1, 2),
+        Axis::Y => (2, 0),
+        Axis::Z => (0, 1),
+    };
+    for row in m.iter_mut() {
+        let a = row[i];
+        let b = row[j];
+        row[i] = c * a + s * b;
+        row[j] = c * b - s * a;
+    }
+}
+
+/// Rotation by Euler angles (radians) applied in the given order: the
+/// matrix `E(axes[0], a[0]) · E(axes[1], a[1]) · …` (leftmost outermost).
+pub fn euler(axes: &[Axis], angles: &[f64]) -> Mat3 {
+    let mut m = IDENTITY;
+    for (ax, a) in axes.iter().zip(angles) {
+        post_rotate(&mut m, *ax, a.sin(), a.cos());
+    }
+    m
+}
+
+/// Where a node's offset is expressed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OffsetFrame {
+    /// BVH: in the parent's frame; the node's position is its joint origin.
+    Parent,
+    /// ASF: in the node's own (rotated) frame; the position is the bone's end.
+    Own,
+}
+
+/// How translation channels combine with the offset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TranslationMode {
+    /// The channel value replaces that offset component (BVH position channels).
+    Replace,
+    /// The channel value is added to it (ASF root: position + AMC translation).
+    Add,
+}
+
+/// One rig point in an [`FkProgram`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FkNode {
+    /// Index of the parent node (always smaller than this node's index).
+    pub parent: Option<usize>,
+    /// Rest translation (BVH OFFSET, ASF direction·length, ASF root position).
+    pub offset: Vec3,
+    /// Channel index of the X, Y, Z translation, if animated.
+    pub translation: [Option<u32>; 3],
+    /// How [`Self::translation`] combines with [`Self::offset`].
+    pub translation_mode: TranslationMode,
+    /// Factor applied to translation channel values (unit conversion).
+    pub length_scale: f64,
+    /// Rotation channels, outermost first: (axis, channel index). Up to 3.
+    pub rotations: Vec<(Axis, u32)>,
+    /// Factor from the file's angle unit to radians.
+    pub angle_scale: f64,
+    /// Fixed rotation before the channel rotations (ASF `C`).
+    pub pre: Option<Mat3>,
+    /// Fixed rotation after the channel rotations (ASF `C⁻¹`).
+    pub post: Option<Mat3>,
+    /// Frame of [`Self::offset`].
+    pub offset_frame: OffsetFrame,
+}
+
+impl FkNode {
+    /// A node with a fixed offset and no channels.
+    pub fn fixed(parent: Option<usize>, offset: Vec3, offset_frame: OffsetFrame) -> FkNode {
+        FkNode {
+            parent,
+            offset,
+            translation: [None; 3],
+            translation_mode: TranslationMode::Replace,
+            length_scale: 1.0,
+            rotations: Vec::new(),
+            angle_scale: 1.0,
+            pre: None,
+            post: None,
+            offset_frame,
+        }
+    }
+
+    /// True when the node's local rotation can differ from the identity.
+    fn rotates(&self) -> bool {
+        !self.rotations.is_empty() || self.pre.is_some() || self.post.is_some()
+    }
+}
+
+/// Why an [`FkProgram`] is inconsistent (a bug in a format reader, never
+/// caused by input once the reader validated it).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FkProgramError(pub String);
+
+impl std::fmt::Display for FkProgramError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for FkProgramError {}
+
+/// A compiled skeleton: nodes in topological order over a channel row of
+/// fixed width.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FkProgram {
+    /// The nodes, parents first.
+    pub nodes: Vec<FkNode>,
+    /// Number of values per frame row.
+    pub channels: usize,
+}
+
+impl FkProgram {
+    /// Checks that parents precede children, channel indices are in range
+    /// and there are at most 3 rotations per node.
+    pub fn validate(&self) -> Result<(), FkProgramError> {
+        for (i, n) in self.nodes.iter().enumerate() {
+            if let Some(p) = n.parent {
+                if p >= i {
+                    return Err(FkProgramError(format!(
+                        "node {i}: parent {p} does not precede it"
+                    )));
+                }
+            }
+            if n.rotations.len() > 3 {
+                return Err(FkProgramError(format!("node {i}: more than 3 rotations")));
+            }
+            let chans = n
+                .translation
+                .iter()
+                .flatten()
+                .chain(n.rotations.iter().map(|(_, c)| c));
+            for &c in chans {
+                if c as usize >= self.channels {
+                    return Err(FkProgramError(format!(
+                        "node {i}: channel {c} out of range {}",
+                        self.channels
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// World positions of the nodes in `outputs` for every frame of
+    /// `values` (`frames` rows of [`Self::channels`] values). Appends
+    /// `frames × outputs.len()` positions to `out`, frame-major.
+    ///
+    /// Fails (without touching `out`) when the program is inconsistent, an
+    /// output index is out of range or `values` is too short.
+    pub fn run(
+        &self,
+        values: &[f64],
+        frames: usize,
+        outputs: &[usize],
+        out: &mut Vec<Vec3>,
+    ) -> Result<(), FkProgramError> {
+        self.validate()?;
+        let n = self.nodes.len();
+        if let Some(&bad) = outputs.iter().find(|&&o| o >= n) {
+            return Err(FkProgramError(format!("output {bad} out of range {n}")));
+        }
+        let need = frames
+            .checked_mul(self.channels)
+            .ok_or_else(|| FkProgramError("frame data size overflows".into()))?;
+        if values.len() < need {
+            return Err(FkProgramError(format!(
+                "{} values for {frames} frames of {} channels",
+                values.len(),
+                self.channels
+            )));
+        }
+        // Which positions and rotations are needed (reverse topological pass).
+        let mut need_pos = vec![false; n];
+        let mut need_rot = vec![false; n];
+        for &o in outputs {
+            need_pos[o] = true;
+        }
+        for i in (0..n).rev() {
+            let node = &self.nodes[i];
+            if node.offset_frame == OffsetFrame::Own && need_pos[i] {
+                need_rot[i] = true;
+            }
+            if let Some(p) = node.parent {
+                if need_pos[i] {
+                    need_pos[p] = true;
+                    if node.offset_frame == OffsetFrame::Parent {
+                        need_rot[p] = true;
+                    }
+                }
+                if need_rot[i] {
+                    need_rot[p] = true;
+                }
+            }
+        }
+        let active: Vec<usize> = (0..n).filter(|&i| need_pos[i] || need_rot[i]).collect();
+
+        out.reserve(frames.saturating_mul(outputs.len()));
+        let mut pos = vec![[0.0; 3]; n];
+        let mut rot = vec![IDENTITY; n];
+        for f in 0..frames {
+            let row = &values[f * self.channels..(f + 1) * self.channels];
+            for &i in &active {
+                let node = &self.nodes[i];
+                // Translation.
+                let mut t = node.offset;
+                for (k, ch) in node.translation.iter().enumerate() {
+                    if let Some(c) = ch {
+                        let v = row[*c as usize] * node.length_scale;
+                        match node.translation_mode {
+                            TranslationMode::Replace => t[k] = v,
+                            TranslationMode::Add => t[k] += v,
+                        }
+                    }
+                }
+                let parent_rot = match node.parent {
+                    Some(p) => rot[p],
+                    None => IDENTITY,
+                };
+                // Rotation.
+                if need_rot[i] {
+                    let mut r = parent_rot;
+                    if node.rotates() {
+                        if let Some(pre) = &node.pre {
+                            r = mat_mul(&r, pre);
+                        }
+                        for &(axis, c) in &node.rotations {
+                            let (s, co) = (row[c as usize] * node.angle_scale).sin_cos();
+                            post_rotate(&mut r, axis, s, co);
+                        }
+                        if let Some(post) = &node.post {
+                            r = mat_mul(&r, post);
+                        }
+                    }
+                    rot[i] = r;
+                }
+                if need_pos[i] {
+                    pos[i] = match node.parent {
+                        None => t,
+                        Some(p) => {
+                            let frame_rot = match node.offset_frame {
+                                OffsetFrame::Parent => &parent_rot,
+                                OffsetFrame::Own => &rot[i],
+                            };
+                            let d = mat_vec(frame_rot, &t);
+                            [pos[p][0] + d[0], pos[p][1] + d[1], pos[p][2] + d[2]]
+                        }
+                    };
+                }
+            }
+            out.extend(outputs.iter().map(|&o| pos[o]));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: Vec3, b: Vec3) -> bool {
+        (0..3).all(|k| (a[k] - b[k]).abs() < 1e-9)
+    }
+
+    #[test]
+    fn elementary_rotations_are_right_handed() {
+        let h = std::f64::consts::FRAC_PI_2;
+        assert!(close(mat_vec(&rotation(Axis::X, h), &[0.0, 1.0, 0.0]), [0.0, 0.0, 1.0]));
+        assert!(close(mat_vec(&rotation(Axis::Y, h), &[0.0, 0.0, 1.0]), [1.0, 0.0, 0.0]));
+        assert!(close(mat_vec(&rotation(Axis::Z, h), &[1.0, 0.0, 0.0]), [0.0, 1.0, 0.0]));
+    }
+
+    #[test]
+    fn euler_is_leftmost_outermost() {
+        let (a, b) = (0.3, -1.1);
+        let m = euler(&[Axis::Z, Axis::X], &[a, b]);
+        let expect = mat_mul(&rotation(Axis::Z, a), &rotation(Axis::X, b));
+        for r in 0..3 {
+            for c in 0..3 {
+                assert!((m[r][c] - expect[r][c]).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn two_bone_chain_parent_frame() {
+        // Root at channel position, rotating 90° about Z; child offset (1,0,0)
+        // lands at root + (0,1,0); grandchild offset (0,2,0) in the child's
+        // frame, which is rotated by 90° + 90° about Z in total → (0,−2,0).
+        let deg = std::f64::consts::PI / 180.0;
+        let mut root = FkNode::fixed(None, [0.0; 3], OffsetFrame::Parent);
+        root.translation = [Some(0), Some(1), Some(2)];
+        root.rotations = vec![(Axis::Z, 3)];
+        root.angle_scale = deg;
+        let mut child = FkNode::fixed(Some(0), [1.0, 0.0, 0.0], OffsetFrame::Parent);
+        child.rotations = vec![(Axis::Z, 4)];
+        child.angle_scale = deg;
+        let tip = FkNode::fixed(Some(1), [0.0, 2.0, 0.0], OffsetFrame::Parent);
+        let prog = FkProgram { nodes: vec![root, child, tip], channels: 5 };
+        let mut out = Vec::new();
+        prog.run(&[10.0, 20.0, 30.0, 90.0, 90.0], 1, &[0, 1, 2], &mut out).unwrap();
+        assert!(close(out[0], [10.0, 20.0, 30.0]));
+        assert!(close(out[1], [10.0, 21.0, 30.0]));
+        assert!(close(out[2], [10.0, 19.0, 30.0]));
+    }
+
+    #[test]
+    fn own_frame_offsets_use_the_node_rotation() {
+        // ASF style: a bone rotated 90° about Y carries its own direction.
+        let mut root = FkNode::fixed(None, [1.0, 0.0, 0.0], OffsetFrame::Own);
+        root.translation = [Some(0), None, None];
+        root.translation_mode = TranslationMode::Add;
+        let mut bone = FkNode::fixed(Some(0), [0.0, 0.0, 3.0], OffsetFrame::Own);
+        bone.rotations = vec![(Axis::Y, 1)];
+        let prog = FkProgram { nodes: vec![root, bone], channels: 2 };
+        let mut out = Vec::new();
+        prog.run(&[2.0, std::f64::consts::FRAC_PI_2], 1, &[0, 1], &mut out).unwrap();
+        assert!(close(out[0], [3.0, 0.0, 0.0]));
+        assert!(close(out[1], [6.0, 0.0, 0.0]));
+    }
+
+    #[test]
+    fn rejects_inconsistent_programs() {
+        let bad = FkProgram {
+            nodes: vec![FkNode::fixed(Some(0), [0.0; 3], OffsetFrame::Parent)],
+            channels: 0,
+        };
+        assert!(bad.validate().is_err());
+        let ok = FkProgram {
+            nodes: vec![FkNode::fixed(None, [0.0; 3], OffsetFrame::Parent)],
+            channels: 1,
+        };
+        let mut out = Vec::new();
+        assert!(ok.run(&[], 1, &[0], &mut out).is_err());
+        assert!(ok.run(&[0.0], 1, &[1], &mut out).is_err());
+        assert!(out.is_empty());
+    }
+}

@@ -1,1 +1,933 @@
-//! (in progress)
+//! Rigs and their mapping onto the 22 canonical joints (`features.md` §4).
+//!
+//! A [`Rig`] is a format-independent description of a skeleton: its points
+//! (BVH joints and End Sites, or the ASF root and bone end points) with
+//! parents and rest offsets. [`resolve`] decides, for each canonical
+//! [`Joint`], where its position comes from (a [`Source`]), either
+//! automatically from the joint names of a known rig family or from a
+//! user-supplied [`SkeletonMapping`]; [`ResolvedMapping::build`] then turns
+//! per-frame rig positions into a [`CanonicalMotion`].
+//!
+//! # Automatic mapping
+//!
+//! Names are compared after stripping any namespace prefix up to the last
+//! `:` (`mixamorig:Hips`, `mixamorig1:Hips` → `Hips`), ignoring ASCII case.
+//! Each canonical joint has a list of candidate names, tried in order; the
+//! lists cover generic/Mixamo BVH (`Hips`, `LeftUpLeg`, `LeftArm`, …), the
+//! Bandai Namco rig (`UpperLeg_L`, `UpperArm_L`, …), the iClone
+//! `CC_Base_*` rig and CMU/HDM05 ASF bones. The decisions, following
+//! `features.md` §4 and the choices of `reference-poses.md`:
+//!
+//! * **root** is `Hips` (Bandai: *not* `joint_Root`, a constant reference
+//!   node), `CC_Base_Hip` (iClone; `RL_BoneRoot` is ignored), or the ASF root.
+//! * **hips, knees, ankles** are the thigh, shin and foot joints (`LeftUpLeg`,
+//!   `LeftLeg`, `LeftFoot`; `UpperLeg_L`, `LowerLeg_L`, `Foot_L`;
+//!   `CC_Base_L_Thigh`, `_Calf`, `_Foot`). ASF: the ends of `lhipjoint`,
+//!   `lfemur`, `ltibia`.
+//! * **toes**, in order of preference: a tip joint (`LeftToe_End`, or the End
+//!   Site under `CC_Base_L_MidToe1`, even though that End Site has zero
+//!   length); the End Site of the toe base if it has length; the toe base
+//!   itself (Bandai `Toes_L`, the ball of the foot). ASF: end of `ltoes`.
+//! * **chest** is the joint named `Chest`, `Spine2` or `CC_Base_Spine02`,
+//!   otherwise the parent of the neck. ASF: end of `upperback`.
+//! * **belly** is `Spine1` if it lies strictly between root and chest;
+//!   otherwise the middle joint of the chain strictly between them (for a
+//!   chain of k joints counted from the root, index k/2, i.e. the upper one
+//!   of two); otherwise the midpoint of root and chest. ASF: end of
+//!   `lowerback`.
+//! * **neck** is `Neck` (iClone `CC_Base_NeckTwist01`), **head** is `Head`.
+//!   ASF: ends of `thorax` and `upperneck`.
+//! * **headtop**: `HeadTop_End`; else the Head's End Site if it has length;
+//!   else synthesised. ASF: end of `head`.
+//! * **shoulders** are the upper-arm joints (`LeftArm`, `UpperArm_L`,
+//!   `CC_Base_L_Upperarm`; never the clavicle `LeftShoulder`/`Shoulder_L`),
+//!   **elbows** the forearm joints, **wrists** the hand joints. ASF: ends of
+//!   `lclavicle`, `lhumerus` and `lwrist` (not `lradius`; used only when an
+//!   ASF has no `lwrist` bone).
+//! * **fingers**: `LeftHandMiddle1` or `CC_Base_L_Mid1`; else the descendant
+//!   of the wrist whose distance from the wrist on frame 1 is nearest 0.4 hl
+//!   (points coinciding with the wrist, such as zero-length End Sites, do not
+//!   count); else synthesised. ASF: end of `lfingers`.
+//!
+//! # Synthesised points (`features.md` §4), with hl = |rshoulder − relbow| on frame 1
+//!
+//! * headtop = neck + 1.0·hl·unit(head − neck)
+//! * fingers = wrist + 0.4·hl·unit(wrist − elbow)
+//! * toe tip (only on request, see [`SkeletonMapping`]) = toe base +
+//!   0.3·hl·unit(toe base − ankle)
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::canonical::{CanonicalMotion, Frame, Joint, Vec3, JOINT_COUNT};
+use crate::formats::{ErrorKind, MotionError};
+
+/// The format a rig came from (it decides which naming rules apply).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum RigKind {
+    /// BVH: points are joint origins and End Sites.
+    Bvh,
+    /// ASF: points are the root and the bones' end points.
+    Asf,
+}
+
+/// One point of a rig.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RigPoint {
+    /// The name in the file (BVH End Sites: `"<parent>/End Site"`).
+    pub name: String,
+    /// Parent point (smaller index).
+    pub parent: Option<usize>,
+    /// Rest offset from the parent (BVH OFFSET; ASF direction·length).
+    pub offset: Vec3,
+    /// True for a BVH End Site.
+    pub end_site: bool,
+}
+
+/// A skeleton: its points in topological order (parents first).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Rig {
+    /// Which format it came from.
+    pub kind: RigKind,
+    /// The points.
+    pub points: Vec<RigPoint>,
+}
+
+/// The name used for matching: the part after the last `:`.
+pub fn base_name(name: &str) -> &str {
+    match name.rfind(':') {
+        Some(i) => &name[i + 1..],
+        None => name,
+    }
+}
+
+impl Rig {
+    /// Index of the first point whose [`base_name`] equals `name`, ignoring
+    /// ASCII case. End Sites only match their full `"<parent>/End Site"`.
+    pub fn find(&self, name: &str) -> Option<usize> {
+        let want = base_name(name);
+        self.points
+            .iter()
+            .position(|p| base_name(&p.name).eq_ignore_ascii_case(want))
+    }
+
+    /// Index of the point named exactly `name` (as in the file), else by
+    /// [`Rig::find`].
+    pub fn find_exact_or_base(&self, name: &str) -> Option<usize> {
+        self.points
+            .iter()
+            .position(|p| p.name == name)
+            .or_else(|| self.find(name))
+    }
+
+    /// Names of the non-End-Site points.
+    pub fn joint_names(&self) -> Vec<String> {
+        self.points
+            .iter()
+            .filter(|p| !p.end_site)
+            .map(|p| p.name.clone())
+            .collect()
+    }
+
+    /// True when `anc` is a proper ancestor of `p`.
+    pub fn is_ancestor(&self, anc: usize, p: usize) -> bool {
+        let mut cur = self.points.get(p).and_then(|q| q.parent);
+        let mut steps = 0;
+        while let Some(c) = cur {
+            if c == anc {
+                return true;
+            }
+            steps += 1;
+            if steps > self.points.len() {
+                return false;
+            }
+            cur = self.points.get(c).and_then(|q| q.parent);
+        }
+        false
+    }
+
+    /// The End Sites directly under point `p`.
+    pub fn end_sites_of(&self, p: usize) -> impl Iterator<Item = usize> + '_ {
+        self.points
+            .iter()
+            .enumerate()
+            .filter(move |(_, q)| q.end_site && q.parent == Some(p))
+            .map(|(i, _)| i)
+    }
+}
+
+/// A user-supplied mapping: canonical joint name (`features.md` §1, e.g.
+/// `"lshoulder"`) → rig joint name (as in the file, or without its
+/// namespace prefix; BVH End Sites as `"<parent>/End Site"`; ASF: the bone
+/// whose end point is meant, or `"root"`).
+///
+/// JSON form: `{"root": "pelvis", "lshoulder": "L_UpArm", …}`.
+///
+/// Canonical joints left out are resolved by the automatic rules; those the
+/// rules cannot find either are reported in the error. The value
+/// `"synthesised"` (or `"synthesized"`) asks for the synthesised point: for
+/// headtop and fingers the rule of `features.md` §4; for toes the toe tip
+/// 0.3 hl past the automatically found toe base along ankle → toe base.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct SkeletonMapping {
+    /// Canonical name → rig joint name.
+    pub joints: BTreeMap<String, String>,
+}
+
+impl SkeletonMapping {
+    /// Parses the JSON form.
+    pub fn from_json(text: &str) -> Result<SkeletonMapping, MotionError> {
+        serde_json::from_str(text).map_err(|e| {
+            MotionError::at(
+                ErrorKind::Mapping,
+                e.line(),
+                e.column(),
+                format!("skeleton mapping is not a JSON object of strings: {e}"),
+            )
+        })
+    }
+}
+
+/// The canonical joint named `name` (its [`Joint::name`], any case).
+pub fn joint_by_name(name: &str) -> Option<Joint> {
+    Joint::ALL
+        .iter()
+        .copied()
+        .find(|j| j.name().eq_ignore_ascii_case(name))
+}
+
+/// Where a canonical joint's position comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Source {
+    /// A rig point.
+    Point(usize),
+    /// The midpoint of two rig points (belly without a spine joint).
+    Midpoint(usize, usize),
+    /// neck + 1.0·hl·unit(head − neck).
+    HeadTop,
+    /// wrist + 0.4·hl·unit(wrist − elbow), same side as the joint.
+    Fingers,
+    /// base + 0.3·hl·unit(base − ankle), same side as the joint.
+    ToeTip(usize),
+}
+
+/// A complete decision for all 22 canonical joints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedMapping {
+    /// Which rule set was used: `"bandai"`, `"hdm05-asf"`, `"iclone-cc-base"`,
+    /// `"mixamo"`, `"generic-bvh"` or `"user"`.
+    pub label: String,
+    /// Indexed by [`Joint::index`].
+    pub sources: [Source; JOINT_COUNT],
+    /// (canonical name, source description) for each joint, in joint order.
+    pub mapped: Vec<(String, String)>,
+    /// hl = |rshoulder − relbow| on frame 1, as used for synthesis.
+    pub hl: f64,
+}
+
+fn sub(a: Vec3, b: Vec3) -> Vec3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn norm(a: Vec3) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+/// `p + k·unit(d)`; `p` when `d` is zero.
+fn along(p: Vec3, d: Vec3, k: f64) -> Vec3 {
+    let n = norm(d);
+    if n > 0.0 && n.is_finite() {
+        let s = k / n;
+        [p[0] + s * d[0], p[1] + s * d[1], p[2] + s * d[2]]
+    } else {
+        p
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Side {
+    L,
+    R,
+}
+
+fn side_of(j: Joint) -> Side {
+    match j {
+        Joint::RHip
+        | Joint::RKnee
+        | Joint::RAnkle
+        | Joint::RToes
+        | Joint::RShoulder
+        | Joint::RElbow
+        | Joint::RWrist
+        | Joint::RFingers => Side::R,
+        _ => Side::L,
+    }
+}
+
+/// Expands `{Side}` → Left/Right, `{side}` → left/right, `{S}` → L/R and
+/// `{s}` → l/r.
+fn sided(templates: &[&str], side: Side) -> Vec<String> {
+    let (long, s) = match side {
+        Side::L => ("Left", "L"),
+        Side::R => ("Right", "R"),
+    };
+    templates
+        .iter()
+        .map(|t| {
+            t.replace("{Side}", long)
+                .replace("{side}", &long.to_ascii_lowercase())
+                .replace("{S}", s)
+                .replace("{s}", &s.to_ascii_lowercase())
+        })
+        .collect()
+}
+
+const HIP_NAMES: &[&str] = &[
+    "{Side}UpLeg",
+    "UpperLeg_{S}",
+    "CC_Base_{S}_Thigh",
+    "{Side}UpperLeg",
+    "{Side}Thigh",
+    "{S}_Thigh",
+    "{Side}Hip",
+];
+const KNEE_NAMES: &[&str] = &[
+    "{Side}Leg",
+    "LowerLeg_{S}",
+    "CC_Base_{S}_Calf",
+    "{Side}LowerLeg",
+    "{Side}Shin",
+    "{S}_Calf",
+    "{Side}Knee",
+];
+const ANKLE_NAMES: &[&str] = &["{Side}Foot", "Foot_{S}", "CC_Base_{S}_Foot", "{Side}Ankle", "{S}_Foot"];
+const TOE_TIP_NAMES: &[&str] = &["{Side}Toe_End", "{Side}ToeBase_End", "{Side}Toes_End"];
+const TOE_TIP_PARENTS: &[&str] = &["CC_Base_{S}_MidToe1"];
+const TOE_BASE_NAMES: &[&str] = &[
+    "{Side}ToeBase",
+    "Toes_{S}",
+    "CC_Base_{S}_ToeBase",
+    "{Side}Toe",
+    "{Side}Toes",
+    "{S}_ToeBase",
+];
+const SHOULDER_NAMES: &[&str] = &["{Side}Arm", "UpperArm_{S}", "CC_Base_{S}_Upperarm", "{Side}UpperArm", "{S}_Upperarm"];
+const ELBOW_NAMES: &[&str] = &[
+    "{Side}ForeArm",
+    "LowerArm_{S}",
+    "CC_Base_{S}_Forearm",
+    "{Side}LowerArm",
+    "{Side}Elbow",
+    "{S}_Forearm",
+];
+const WRIST_NAMES: &[&str] = &["{Side}Hand", "Hand_{S}", "CC_Base_{S}_Hand", "{Side}Wrist", "{S}_Hand"];
+const FINGER_NAMES: &[&str] = &["{Side}HandMiddle1", "CC_Base_{S}_Mid1"];
+const ROOT_NAMES: &[&str] = &["Hips", "CC_Base_Hip", "Hip", "Pelvis"];
+const NECK_NAMES: &[&str] = &["Neck", "CC_Base_NeckTwist01", "Neck1"];
+const HEAD_NAMES: &[&str] = &["Head", "CC_Base_Head"];
+const CHEST_NAMES: &[&str] = &["Chest", "Spine2", "CC_Base_Spine02"];
+const HEADTOP_NAMES: &[&str] = &["HeadTop_End", "Head_End", "HeadEnd"];
+
+/// ASF bone names per canonical joint (end points), in preference order.
+fn asf_names(j: Joint) -> Vec<String> {
+    let side = side_of(j);
+    let t: &[&str] = match j {
+        Joint::Root => &["root"],
+        Joint::LHip | Joint::RHip => &["{s}hipjoint"],
+        Joint::LKnee | Joint::RKnee => &["{s}femur"],
+        Joint::LAnkle | Joint::RAnkle => &["{s}tibia"],
+        Joint::LToes | Joint::RToes => &["{s}toes"],
+        Joint::Belly => &["lowerback"],
+        Joint::Chest => &["upperback"],
+        Joint::Neck => &["thorax"],
+        Joint::Head => &["upperneck"],
+        Joint::HeadTop => &["head"],
+        Joint::LShoulder | Joint::RShoulder => &["{s}clavicle"],
+        Joint::LElbow | Joint::RElbow => &["{s}humerus"],
+        Joint::LWrist | Joint::RWrist => &["{s}wrist", "{s}radius"],
+        Joint::LFingers | Joint::RFingers => &["{s}fingers"],
+    };
+    sided(t, side)
+}
+
+fn first_found(rig: &Rig, names: &[String]) -> Option<usize> {
+    names.iter().find_map(|n| rig.find(n))
+}
+
+fn first_found_static(rig: &Rig, names: &[&str]) -> Option<usize> {
+    names.iter().find_map(|n| rig.find(n))
+}
+
+/// Names the automatic rules give to a rig (the `mapping` label).
+pub fn detect_family(rig: &Rig) -> &'static str {
+    if rig.kind == RigKind::Asf {
+        return "hdm05-asf";
+    }
+    let has = |n: &str| rig.find(n).is_some();
+    if rig.points.iter().any(|p| base_name(&p.name).starts_with("CC_Base_")) {
+        "iclone-cc-base"
+    } else if has("UpperArm_L") && has("LowerLeg_L") && has("Hips") {
+        "bandai"
+    } else if rig
+        .points
+        .iter()
+        .any(|p| p.name.contains(':') && p.name.to_ascii_lowercase().starts_with("mixamo"))
+        || has("HeadTop_End")
+        || has("LeftHandMiddle1")
+    {
+        "mixamo"
+    } else {
+        "generic-bvh"
+    }
+}
+
+/// Frame-1 world positions of all rig points (for the distance rules).
+pub type RestPositions = [Vec3];
+
+/// The automatic choice for one joint (`None` when not found).
+fn auto_source(rig: &Rig, first: &RestPositions, j: Joint, partial: &[Option<Source>; JOINT_COUNT]) -> Option<Source> {
+    let side = side_of(j);
+    let pt = |o: Option<usize>| o.map(Source::Point);
+    if rig.kind == RigKind::Asf {
+        return match j {
+            Joint::LFingers | Joint::RFingers => Some(pt(first_found(rig, &asf_names(j))).unwrap_or(Source::Fingers)),
+            Joint::HeadTop => Some(pt(first_found(rig, &asf_names(j))).unwrap_or(Source::HeadTop)),
+            _ => pt(first_found(rig, &asf_names(j))),
+        };
+    }
+    let has_len = |i: usize| {
+        rig.points
+            .get(i)
+            .map(|p| norm(p.offset) > 0.0)
+            .unwrap_or(false)
+    };
+    match j {
+        Joint::Root => pt(first_found_static(rig, ROOT_NAMES)),
+        Joint::LHip | Joint::RHip => pt(first_found(rig, &sided(HIP_NAMES, side))),
+        Joint::LKnee | Joint::RKnee => pt(first_found(rig, &sided(KNEE_NAMES, side))),
+        Joint::LAnkle | Joint::RAnkle => pt(first_found(rig, &sided(ANKLE_NAMES, side))),
+        Joint::LToes | Joint::RToes => {
+            if let Some(t) = first_found(rig, &sided(TOE_TIP_NAMES, side)) {
+                return Some(Source::Point(t));
+            }
+            for parent in sided(TOE_TIP_PARENTS, side) {
+                if let Some(p) = rig.find(&parent) {
+                    if let Some(e) = rig.end_sites_of(p).next() {
+                        return Some(Source::Point(e));
+                    }
+                }
+            }
+            let base = first_found(rig, &sided(TOE_BASE_NAMES, side))?;
+            if let Some(e) = rig.end_sites_of(base).find(|&e| has_len(e)) {
+                return Some(Source::Point(e));
+            }
+            Some(Source::Point(base))
+        }
+        Joint::Neck => pt(first_found_static(rig, NECK_NAMES)),
+        Joint::Head => pt(first_found_static(rig, HEAD_NAMES)),
+        Joint::Chest => {
+            if let Some(c) = first_found_static(rig, CHEST_NAMES) {
+                return Some(Source::Point(c));
+            }
+            let neck = match partial[Joint::Neck.index()] {
+                Some(Source::Point(n)) => n,
+                _ => first_found_static(rig, NECK_NAMES)?,
+            };
+            rig.points.get(neck)?.parent.map(Source::Point)
+        }
+        Joint::Belly => {
+            let root = match partial[Joint::Root.index()] {
+                Some(Source::Point(r)) => r,
+                _ => return None,
+            };
+            let chest = match partial[Joint::Chest.index()] {
+                Some(Source::Point(c)) => c,
+                _ => return None,
+            };
+            if let Some(s1) = rig.find("Spine1") {
+                if rig.is_ancestor(root, s1) && rig.is_ancestor(s1, chest) {
+                    return Some(Source::Point(s1));
+                }
+            }
+            if rig.is_ancestor(root, chest) {
+                // The chain strictly between root and chest, from the root up.
+                let mut chain = Vec::new();
+                let mut cur = rig.points.get(chest).and_then(|p| p.parent);
+                while let Some(c) = cur {
+                    if c == root || chain.len() > rig.points.len() {
+                        break;
+                    }
+                    chain.push(c);
+                    cur = rig.points.get(c).and_then(|p| p.parent);
+                }
+                chain.reverse();
+                if let Some(&m) = chain.get(chain.len() / 2) {
+                    return Some(Source::Point(m));
+                }
+            }
+            Some(Source::Midpoint(root, chest))
+        }
+        Joint::HeadTop => {
+            if let Some(t) = first_found_static(rig, HEADTOP_NAMES) {
+                return Some(Source::Point(t));
+            }
+            if let Some(Some(Source::Point(h))) = partial.get(Joint::Head.index()) {
+                if let Some(e) = rig.end_sites_of(*h).find(|&e| has_len(e)) {
+                    return Some(Source::Point(e));
+                }
+            }
+            Some(Source::HeadTop)
+        }
+        Joint::LShoulder | Joint::RShoulder => pt(first_found(rig, &sided(SHOULDER_NAMES, side))),
+        Joint::LElbow | Joint::RElbow => pt(first_found(rig, &sided(ELBOW_NAMES, side))),
+        Joint::LWrist | Joint::RWrist => pt(first_found(rig, &sided(WRIST_NAMES, side))),
+        Joint::LFingers | Joint::RFingers => {
+            if let Some(f) = first_found(rig, &sided(FINGER_NAMES, side)) {
+                return Some(Source::Point(f));
+            }
+            let wrist_j = if side == Side::L { Joint::LWrist } else { Joint::RWrist };
+            let wrist = match partial[wrist_j.index()] {
+                Some(Source::Point(w)) => w,
+                _ => return Some(Source::Fingers),
+            };
+            let hl = hl_from(partial, first);
+            let wp = first.get(wrist).copied()?;
+            let mut best: Option<(f64, usize)> = None;
+            for (i, p) in first.iter().enumerate() {
+                if !rig.is_ancestor(wrist, i) {
+                    continue;
+                }
+                let d = norm(sub(*p, wp));
+                if !(d > 1e-6 * hl.max(f64::MIN_POSITIVE)) || !d.is_finite() {
+                    continue;
+                }
+                let score = (d - 0.4 * hl).abs();
+                if best.map_or(true, |(b, _)| score < b) {
+                    best = Some((score, i));
+                }
+            }
+            Some(best.map(|(_, i)| Source::Point(i)).unwrap_or(Source::Fingers))
+        }
+    }
+}
+
+/// hl = |rshoulder − relbow| from frame-1 positions, when both are points.
+fn hl_from(partial: &[Option<Source>; JOINT_COUNT], first: &RestPositions) -> f64 {
+    match (partial[Joint::RShoulder.index()], partial[Joint::RElbow.index()]) {
+        (Some(Source::Point(s)), Some(Source::Point(e))) => match (first.get(s), first.get(e)) {
+            (Some(a), Some(b)) => norm(sub(*a, *b)),
+            _ => 0.0,
+        },
+        _ => 0.0,
+    }
+}
+
+/// The order in which joints are resolved: each rule only looks at joints
+/// resolved before it.
+const RESOLVE_ORDER: [Joint; JOINT_COUNT] = [
+    Joint::Root,
+    Joint::LHip,
+    Joint::RHip,
+    Joint::LKnee,
+    Joint::RKnee,
+    Joint::LAnkle,
+    Joint::RAnkle,
+    Joint::LToes,
+    Joint::RToes,
+    Joint::Neck,
+    Joint::Head,
+    Joint::Chest,
+    Joint::Belly,
+    Joint::LShoulder,
+    Joint::RShoulder,
+    Joint::LElbow,
+    Joint::RElbow,
+    Joint::LWrist,
+    Joint::RWrist,
+    Joint::HeadTop,
+    Joint::LFingers,
+    Joint::RFingers,
+];
+
+/// Decides the source of every canonical joint.
+///
+/// `first` holds the frame-1 world positions of all rig points (used by the
+/// fingers distance rule). With `user`, its entries take precedence and the
+/// label is `"user"`; joints it leaves out follow the automatic rules.
+/// Fails with [`ErrorKind::Mapping`] naming every canonical joint that could
+/// not be found (and every user entry that names an unknown canonical joint
+/// or rig joint).
+pub fn resolve(
+    rig: &Rig,
+    first: &RestPositions,
+    user: Option<&SkeletonMapping>,
+) -> Result<ResolvedMapping, MotionError> {
+    let mut partial: [Option<Source>; JOINT_COUNT] = [None; JOINT_COUNT];
+    let mut problems: Vec<String> = Vec::new();
+    let mut user_joints: [Option<&str>; JOINT_COUNT] = [None; JOINT_COUNT];
+    if let Some(m) = user {
+        for (canon, rigname) in &m.joints {
+            match joint_by_name(canon) {
+                Some(j) => user_joints[j.index()] = Some(rigname.as_str()),
+                None => problems.push(format!("\"{canon}\" is not a canonical joint")),
+            }
+        }
+    }
+    let mut missing: Vec<&'static str> = Vec::new();
+    for j in RESOLVE_ORDER {
+        let src = match user_joints[j.index()] {
+            Some(name) if name.eq_ignore_ascii_case("synthesised") || name.eq_ignore_ascii_case("synthesized") => {
+                match j {
+                    Joint::HeadTop => Some(Source::HeadTop),
+                    Joint::LFingers | Joint::RFingers => Some(Source::Fingers),
+                    Joint::LToes | Joint::RToes => {
+                        let side = side_of(j);
+                        match first_found(rig, &sided(TOE_BASE_NAMES, side)) {
+                            Some(b) => Some(Source::ToeTip(b)),
+                            None => {
+                                problems.push(format!(
+                                    "{}: no toe base joint to synthesise the toe tip from",
+                                    j.name()
+                                ));
+                                continue;
+                            }
+                        }
+                    }
+                    _ => {
+                        problems.push(format!("{} cannot be synthesised", j.name()));
+                        continue;
+                    }
+                }
+            }
+            Some(name) => match rig.find_exact_or_base(name) {
+                Some(i) => Some(Source::Point(i)),
+                None => {
+                    problems.push(format!("{}: rig has no joint \"{name}\"", j.name()));
+                    continue;
+                }
+            },
+            None => auto_source(rig, first, j, &partial),
+        };
+        match src {
+            Some(s) => partial[j.index()] = Some(s),
+            None => missing.push(j.name()),
+        }
+    }
+    if !missing.is_empty() {
+        problems.push(format!(
+            "could not find canonical joint{} {} in the rig ({})",
+            if missing.len() == 1 { "" } else { "s" },
+            missing.join(", "),
+            detect_family(rig)
+        ));
+    }
+    if !problems.is_empty() {
+        return Err(MotionError::new(ErrorKind::Mapping, problems.join("; ")));
+    }
+    let mut sources = [Source::HeadTop; JOINT_COUNT];
+    for j in Joint::ALL {
+        if let Some(s) = partial[j.index()] {
+            sources[j.index()] = s;
+        }
+    }
+    let hl = hl_from(&partial, first);
+    let name_of = |i: usize| rig.points.get(i).map(|p| p.name.clone()).unwrap_or_default();
+    let mapped = Joint::ALL
+        .iter()
+        .map(|j| {
+            let desc = match sources[j.index()] {
+                Source::Point(i) => name_of(i),
+                Source::Midpoint(a, b) => format!("midpoint({}, {})", name_of(a), name_of(b)),
+                Source::HeadTop | Source::Fingers | Source::ToeTip(_) => "synthesised".to_string(),
+            };
+            (j.name().to_string(), desc)
+        })
+        .collect();
+    let label = if user.is_some() {
+        "user".to_string()
+    } else {
+        detect_family(rig).to_string()
+    };
+    Ok(ResolvedMapping { label, sources, mapped, hl })
+}
+
+impl ResolvedMapping {
+    /// The rig points whose positions [`Self::build`] needs, sorted.
+    pub fn required_points(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = Vec::new();
+        for s in &self.sources {
+            match *s {
+                Source::Point(i) | Source::ToeTip(i) => v.push(i),
+                Source::Midpoint(a, b) => {
+                    v.push(a);
+                    v.push(b);
+                }
+                Source::HeadTop | Source::Fingers => {}
+            }
+        }
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+
+    /// Canonical frames from rig positions: `positions` holds `frames` rows
+    /// of `points.len()` positions, where `points` is
+    /// [`Self::required_points`] (or any superset, in the same order as the
+    /// rows). Returns `None` if a needed point is missing from `points` or
+    /// `positions` is too short.
+    pub fn build(&self, points: &[usize], positions: &[Vec3], frames: usize, frame_rate: f64) -> Option<CanonicalMotion> {
+        let w = points.len();
+        if positions.len() < frames.checked_mul(w)? {
+            return None;
+        }
+        let slot = |i: usize| points.iter().position(|&p| p == i);
+        #[derive(Clone, Copy)]
+        enum S {
+            P(usize),
+            M(usize, usize),
+            Top,
+            Fing(Joint, Joint),
+            Toe(usize, Joint),
+        }
+        let mut plan = Vec::with_capacity(JOINT_COUNT);
+        for j in Joint::ALL {
+            let s = match self.sources[j.index()] {
+                Source::Point(i) => S::P(slot(i)?),
+                Source::Midpoint(a, b) => S::M(slot(a)?, slot(b)?),
+                Source::HeadTop => S::Top,
+                Source::Fingers => {
+                    if side_of(j) == Side::L {
+                        S::Fing(Joint::LWrist, Joint::LElbow)
+                    } else {
+                        S::Fing(Joint::RWrist, Joint::RElbow)
+                    }
+                }
+                Source::ToeTip(b) => S::Toe(slot(b)?, if side_of(j) == Side::L { Joint::LAnkle } else { Joint::RAnkle }),
+            };
+            plan.push((j.index(), s));
+        }
+        let hl = self.hl;
+        let mut out: Vec<Frame> = Vec::with_capacity(frames);
+        for f in 0..frames {
+            let row = &positions[f * w..(f + 1) * w];
+            let mut fr: Frame = [[0.0; 3]; JOINT_COUNT];
+            for &(ji, s) in &plan {
+                match s {
+                    S::P(k) => fr[ji] = row[k],
+                    S::M(a, b) => {
+                        let (p, q) = (row[a], row[b]);
+                        fr[ji] = [(p[0] + q[0]) * 0.5, (p[1] + q[1]) * 0.5, (p[2] + q[2]) * 0.5];
+                    }
+                    _ => {}
+                }
+            }
+            for &(ji, s) in &plan {
+                match s {
+                    S::Top => {
+                        let neck = fr[Joint::Neck.index()];
+                        let head = fr[Joint::Head.index()];
+                        fr[ji] = along(neck, sub(head, neck), hl);
+                    }
+                    S::Fing(wj, ej) => {
+                        let wr = fr[wj.index()];
+                        let el = fr[ej.index()];
+                        fr[ji] = along(wr, sub(wr, el), 0.4 * hl);
+                    }
+                    S::Toe(b, aj) => {
+                        let base = row[b];
+                        let ankle = fr[aj.index()];
+                        fr[ji] = along(base, sub(base, ankle), 0.3 * hl);
+                    }
+                    _ => {}
+                }
+            }
+            out.push(fr);
+        }
+        Some(CanonicalMotion { frame_rate, frames: out })
+    }
+}
+
+/// A proper rotation that brings a clip's up axis to +Y, keeping
+/// handedness (so *forward = left × up* still holds).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UpAxis {
+    /// `'X'`, `'Y'` or `'Z'`.
+    pub axis: char,
+    /// +1 or −1: the direction of that axis that points up.
+    pub sign: i8,
+}
+
+impl UpAxis {
+    /// Y up: nothing to do.
+    pub const Y: UpAxis = UpAxis { axis: 'Y', sign: 1 };
+
+    /// Maps a point of the file's coordinates to Y-up coordinates.
+    #[inline]
+    pub fn apply(self, p: Vec3) -> Vec3 {
+        let [x, y, z] = p;
+        match (self.axis, self.sign > 0) {
+            ('Y', true) => p,
+            ('Y', false) => [x, -y, -z],  // 180° about X
+            ('Z', true) => [x, z, -y],    // −90° about X
+            ('Z', false) => [x, -z, y],   // +90° about X
+            ('X', true) => [-y, x, z],    // +90° about Z
+            ('X', false) => [y, -x, z],   // −90° about Z
+            _ => p,
+        }
+    }
+}
+
+/// Detects the up axis of a clip from the direction root → neck in each
+/// frame. A frame votes for a signed axis when that direction is within 45°
+/// of it. Y up is the default and wins whenever at least 5 % of the frames
+/// have the spine within 45° of +Y (someone stands upright at some point);
+/// otherwise ±Z or ±X wins if more than half of the frames vote for it.
+/// Averaging directions instead is fragile: HDM05 `depositFloorR` bends
+/// forward long enough to average to a horizontal spine, and
+/// `lieDownFloor` lies on the floor for most of the clip; both stay Y up
+/// here. A Y-up clip spent entirely lying along one horizontal axis would
+/// be misread; Y-up data never needs a negative Y (a clip upside down
+/// throughout is left alone).
+pub fn detect_up(motion: &CanonicalMotion) -> UpAxis {
+    // Votes for +X, −X, +Y, −Y, +Z, −Z.
+    let mut votes = [0usize; 6];
+    let mut n = 0usize;
+    let c45 = std::f64::consts::FRAC_1_SQRT_2;
+    for fr in &motion.frames {
+        let d = sub(fr[Joint::Neck.index()], fr[Joint::Root.index()]);
+        let l = norm(d);
+        if !(l > 0.0 && l.is_finite()) {
+            continue;
+        }
+        n += 1;
+        for k in 0..3 {
+            let c = d[k] / l;
+            if c > c45 {
+                votes[2 * k] += 1;
+            } else if c < -c45 {
+                votes[2 * k + 1] += 1;
+            }
+        }
+    }
+    if n == 0 || votes[2] * 20 >= n {
+        return UpAxis::Y;
+    }
+    for (slot, axis, sign) in [(4, 'Z', 1), (5, 'Z', -1), (0, 'X', 1), (1, 'X', -1)] {
+        if votes[slot] * 2 > n {
+            return UpAxis { axis, sign };
+        }
+    }
+    UpAxis::Y
+}
+
+/// Checks *forward = left × up* on a Y-up clip: left = lhip − rhip, up =
+/// neck − root, and the feet (ankle → toes, both sides) should point along
+/// left × up. Returns the mean cosine between the two over all frames
+/// (positive for a right-handed clip, negative for a mirrored one, near 0
+/// when undecidable).
+pub fn handedness_score(motion: &CanonicalMotion) -> f64 {
+    let mut acc = 0.0;
+    let mut n = 0usize;
+    for fr in &motion.frames {
+        let left = sub(fr[Joint::LHip.index()], fr[Joint::RHip.index()]);
+        let up = sub(fr[Joint::Neck.index()], fr[Joint::Root.index()]);
+        let fwd = [
+            left[1] * up[2] - left[2] * up[1],
+            left[2] * up[0] - left[0] * up[2],
+            left[0] * up[1] - left[1] * up[0],
+        ];
+        for (a, t) in [(Joint::LAnkle, Joint::LToes), (Joint::RAnkle, Joint::RToes)] {
+            let foot = sub(fr[t.index()], fr[a.index()]);
+            let d = norm(fwd) * norm(foot);
+            if d > 0.0 && d.is_finite() {
+                acc += (fwd[0] * foot[0] + fwd[1] * foot[1] + fwd[2] * foot[2]) / d;
+                n += 1;
+            }
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        acc / n as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pt(name: &str, parent: Option<usize>, offset: Vec3) -> RigPoint {
+        RigPoint { name: name.into(), parent, offset, end_site: false }
+    }
+
+    #[test]
+    fn base_name_strips_namespaces() {
+        assert_eq!(base_name("mixamorig:Hips"), "Hips");
+        assert_eq!(base_name("a:b:LeftArm"), "LeftArm");
+        assert_eq!(base_name("Hips"), "Hips");
+    }
+
+    #[test]
+    fn up_axis_rotations_are_proper() {
+        // Each mapping must send its up axis to +Y and keep X × Y = Z.
+        for (axis, sign, up) in [
+            ('Y', 1, [0.0, 1.0, 0.0]),
+            ('Y', -1, [0.0, -1.0, 0.0]),
+            ('Z', 1, [0.0, 0.0, 1.0]),
+            ('Z', -1, [0.0, 0.0, -1.0]),
+            ('X', 1, [1.0, 0.0, 0.0]),
+            ('X', -1, [-1.0, 0.0, 0.0]),
+        ] {
+            let u = UpAxis { axis, sign };
+            assert_eq!(u.apply(up), [0.0, 1.0, 0.0], "{axis}{sign}");
+            let x = u.apply([1.0, 0.0, 0.0]);
+            let y = u.apply([0.0, 1.0, 0.0]);
+            let z = u.apply([0.0, 0.0, 1.0]);
+            let c = [x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]];
+            assert_eq!(c, z, "{axis}{sign} must be a proper rotation");
+        }
+    }
+
+    #[test]
+    fn mapping_json_round_trip_and_errors() {
+        let m = SkeletonMapping::from_json(r#"{"root":"pelvis","lshoulder":"L_UpArm"}"#).unwrap();
+        assert_eq!(m.joints.get("root").map(String::as_str), Some("pelvis"));
+        let e = SkeletonMapping::from_json("[1,2]").unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Mapping);
+    }
+
+    #[test]
+    fn belly_takes_the_middle_of_the_spine_chain() {
+        // Hips → LowerBack → Spine → Spine1 → Neck (CMU-style: Spine1 is the
+        // parent of Neck, so it is the chest and belly is Spine below it).
+        let rig = Rig {
+            kind: RigKind::Bvh,
+            points: vec![
+                pt("Hips", None, [0.0; 3]),
+                pt("LowerBack", Some(0), [0.0, 1.0, 0.0]),
+                pt("Spine", Some(1), [0.0, 1.0, 0.0]),
+                pt("Spine1", Some(2), [0.0, 1.0, 0.0]),
+                pt("Neck", Some(3), [0.0, 1.0, 0.0]),
+            ],
+        };
+        let first: Vec<Vec3> = (0..5).map(|i| [0.0, i as f64, 0.0]).collect();
+        let mut partial = [None; JOINT_COUNT];
+        partial[Joint::Root.index()] = Some(Source::Point(0));
+        partial[Joint::Neck.index()] = Some(Source::Point(4));
+        let chest = auto_source(&rig, &first, Joint::Chest, &partial);
+        assert_eq!(chest, Some(Source::Point(3)));
+        partial[Joint::Chest.index()] = chest;
+        assert_eq!(auto_source(&rig, &first, Joint::Belly, &partial), Some(Source::Point(2)));
+    }
+
+    #[test]
+    fn missing_joints_are_named() {
+        let rig = Rig { kind: RigKind::Bvh, points: vec![pt("Hips", None, [0.0; 3])] };
+        let e = resolve(&rig, &[[0.0; 3]], None).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Mapping);
+        assert!(e.message.contains("lshoulder"), "{}", e.message);
+        assert!(!e.message.contains("root,"), "{}", e.message);
+    }
+}

@@ -1,1 +1,479 @@
-//! (in progress)
+//! BVH (Biovision Hierarchy) reader.
+//!
+//! Accepts `HIERARCHY` with one or more `ROOT`s (including wrapper roots
+//! such as iClone's `RL_BoneRoot` or Bandai's `joint_Root`), `JOINT`s with
+//! any `CHANNELS` list (up to three of `Xposition Yposition Zposition` and up
+//! to three of `Xrotation Yrotation Zrotation`, in any order, any case),
+//! `End Site`s, then `MOTION`, `Frames:`, `Frame Time:` and exactly that many
+//! rows of exactly as many values as there are channels. Lines may end in
+//! LF, CRLF or CR; blanks may be spaces or tabs; numbers may use scientific
+//! notation.
+//!
+//! Kinematics ([`BvhFile::fk_program`]): rotation channels compose in the
+//! order listed (`Zrotation Xrotation Yrotation` gives `Rz·Rx·Ry`, the usual
+//! intrinsic reading), in degrees. A joint's position is its parent's
+//! position plus the parent's world rotation applied to its translation.
+//! The translation is OFFSET, except that position channels *replace* the
+//! matching OFFSET components (the Bandai rig gives every joint six
+//! channels whose positions are the real bone vectors; roots' OFFSET is the
+//! rest position that the channels supersede). End Sites are rig points at
+//! their OFFSET from the last joint.
+
+use crate::canonical::Vec3;
+use crate::kinematics::{Axis, FkNode, FkProgram, OffsetFrame, TranslationMode};
+use crate::skeleton::{Rig, RigKind, RigPoint};
+
+use super::{
+    parse_f64, show, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES, MAX_POINTS, MAX_VALUES,
+};
+
+/// One BVH channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Channel {
+    /// Translation along an axis.
+    Position(Axis),
+    /// Rotation about an axis, in degrees.
+    Rotation(Axis),
+}
+
+impl Channel {
+    fn parse(tok: &[u8]) -> Option<Channel> {
+        if tok.len() != 9 {
+            return None;
+        }
+        let axis = Axis::from_letter(tok[0])?;
+        let rest = tok.get(1..)?.to_ascii_lowercase();
+        match rest.as_slice() {
+            b"position" => Some(Channel::Position(axis)),
+            b"rotation" => Some(Channel::Rotation(axis)),
+            _ => None,
+        }
+    }
+}
+
+/// A joint or End Site of the hierarchy.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BvhNode {
+    /// The joint name; End Sites are named `"<parent>/End Site"`.
+    pub name: String,
+    /// Parent node index (always smaller).
+    pub parent: Option<usize>,
+    /// OFFSET.
+    pub offset: Vec3,
+    /// CHANNELS, in file order (empty for End Sites).
+    pub channels: Vec<Channel>,
+    /// Index of this node's first channel in a frame row.
+    pub first_channel: usize,
+    /// True for an End Site.
+    pub end_site: bool,
+    /// Line of its ROOT/JOINT/End keyword.
+    pub line: usize,
+}
+
+/// A parsed BVH file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BvhFile {
+    /// Joints and End Sites in file order (parents first).
+    pub nodes: Vec<BvhNode>,
+    /// Values per frame row.
+    pub channels: usize,
+    /// `Frame Time:` in seconds.
+    pub frame_time: f64,
+    /// Number of frames.
+    pub frames: usize,
+    /// `frames × channels` values, frame-major.
+    pub values: Vec<f64>,
+}
+
+impl BvhFile {
+    /// The values of frame `t` (empty past the end).
+    pub fn frame(&self, t: usize) -> &[f64] {
+        self.values
+            .get(t * self.channels..(t + 1) * self.channels)
+            .unwrap_or(&[])
+    }
+
+    /// The skeleton as a [`Rig`] (one point per node, same indices).
+    pub fn rig(&self) -> Rig {
+        Rig {
+            kind: RigKind::Bvh,
+            points: self
+                .nodes
+                .iter()
+                .map(|n| RigPoint {
+                    name: n.name.clone(),
+                    parent: n.parent,
+                    offset: n.offset,
+                    end_site: n.end_site,
+                })
+                .collect(),
+        }
+    }
+
+    /// The forward-kinematics program (one node per BVH node).
+    pub fn fk_program(&self) -> FkProgram {
+        let deg = std::f64::consts::PI / 180.0;
+        let nodes = self
+            .nodes
+            .iter()
+            .map(|n| {
+                let mut f = FkNode::fixed(n.parent, n.offset, OffsetFrame::Parent);
+                f.translation_mode = TranslationMode::Replace;
+                f.angle_scale = deg;
+                for (k, ch) in n.channels.iter().enumerate() {
+                    let idx = (n.first_channel + k) as u32;
+                    match ch {
+                        Channel::Position(a) => f.translation[a.index()] = Some(idx),
+                        Channel::Rotation(a) => f.rotations.push((*a, idx)),
+                    }
+                }
+                f
+            })
+            .collect();
+        FkProgram { nodes, channels: self.channels }
+    }
+}
+
+fn expect_keyword(c: &mut Cursor<'_>, kw: &str) -> Result<(), MotionError> {
+    c.skip_ws();
+    let save = c.clone();
+    let tok = c.token();
+    if tok.eq_ignore_ascii_case(kw.as_bytes()) {
+        Ok(())
+    } else {
+        let found = if tok.is_empty() { "the end of the file".to_string() } else { format!("\"{}\"", show(tok)) };
+        let kind = if tok.is_empty() { ErrorKind::Truncated } else { ErrorKind::Syntax };
+        Err(save.err(kind, format!("expected {kw}, found {found}")))
+    }
+}
+
+/// Parses a whole BVH file.
+pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
+    let mut c = Cursor::new(bytes);
+    expect_keyword(&mut c, "HIERARCHY")?;
+    let mut nodes: Vec<BvhNode> = Vec::new();
+    let mut channels = 0usize;
+    // Stack of open nodes: (index, saw OFFSET, saw CHANNELS).
+    struct Open {
+        idx: usize,
+        offset: bool,
+        channels: bool,
+        children: bool,
+    }
+    let mut stack: Vec<Open> = Vec::new();
+    loop {
+        c.skip_ws();
+        let at = c.clone();
+        let tok = c.token();
+        if tok.is_empty() {
+            return Err(at.err(
+                ErrorKind::Truncated,
+                if stack.is_empty() { "expected ROOT or MOTION, found the end of the file" } else { "expected \"}\", found the end of the file" },
+            ));
+        }
+        let upper = tok.to_ascii_uppercase();
+        match upper.as_slice() {
+            b"MOTION" if stack.is_empty() => {
+                if nodes.is_empty() {
+                    return Err(at.err(ErrorKind::Syntax, "expected ROOT before MOTION"));
+                }
+                break;
+            }
+            b"ROOT" | b"JOINT" | b"END" => {
+                let is_end = upper.as_slice() == b"END";
+                if upper.as_slice() == b"ROOT" && !stack.is_empty() {
+                    return Err(at.err(ErrorKind::Syntax, "ROOT inside a joint (missing \"}\"?)"));
+                }
+                if upper.as_slice() != b"ROOT" && stack.is_empty() {
+                    return Err(at.err(ErrorKind::Syntax, format!("{} outside any ROOT", show(tok))));
+                }
+                if let Some(top) = stack.last_mut() {
+                    if nodes.get(top.idx).is_some_and(|n| n.end_site) {
+                        return Err(at.err(ErrorKind::Syntax, format!("expected \"}}\" closing the End Site, found {}", show(tok))));
+                    }
+                    if !top.offset || !top.channels {
+                        let what = if top.offset { "CHANNELS" } else { "OFFSET" };
+                        return Err(at.err(ErrorKind::Syntax, format!("expected {what} before {}", show(tok))));
+                    }
+                    top.children = true;
+                }
+                if nodes.len() >= MAX_POINTS {
+                    return Err(at.err(ErrorKind::TooLarge, format!("more than {MAX_POINTS} joints")));
+                }
+                if stack.len() >= MAX_DEPTH {
+                    return Err(at.err(ErrorKind::TooLarge, format!("joints nested deeper than {MAX_DEPTH}")));
+                }
+                let parent = stack.last().map(|o| o.idx);
+                let name = if is_end {
+                    let site = c.token();
+                    if !site.eq_ignore_ascii_case(b"Site") {
+                        return Err(c.err(ErrorKind::Syntax, format!("expected \"Site\" after End, found \"{}\"", show(site))));
+                    }
+                    let pname = parent.and_then(|p| nodes.get(p)).map(|n| n.name.as_str()).unwrap_or("");
+                    let count = parent.map_or(0, |p| nodes.iter().filter(|n| n.end_site && n.parent == Some(p)).count());
+                    if count == 0 {
+                        format!("{pname}/End Site")
+                    } else {
+                        format!("{pname}/End Site {}", count + 1)
+                    }
+                } else {
+                    let name = c.token();
+                    if name.is_empty() || name == b"{" {
+                        return Err(c.err(ErrorKind::Syntax, format!("expected a joint name after {}", show(tok))));
+                    }
+                    if name.len() > 256 {
+                        return Err(c.err(ErrorKind::TooLarge, "joint name longer than 256 bytes"));
+                    }
+                    String::from_utf8_lossy(name).into_owned()
+                };
+                if !is_end && nodes.iter().any(|n| !n.end_site && n.name == name) {
+                    return Err(at.err(ErrorKind::UnknownJoint, format!("duplicate joint name \"{name}\"")));
+                }
+                expect_keyword(&mut c, "{")?;
+                nodes.push(BvhNode {
+                    name,
+                    parent,
+                    offset: [0.0; 3],
+                    channels: Vec::new(),
+                    first_channel: channels,
+                    end_site: is_end,
+                    line: at.line,
+                });
+                stack.push(Open { idx: nodes.len() - 1, offset: false, channels: is_end, children: false });
+            }
+            b"OFFSET" if !stack.is_empty() => {
+                let top = stack.last_mut().ok_or_else(|| at.err(ErrorKind::Syntax, "OFFSET outside a joint"))?;
+                if top.offset || top.children {
+                    return Err(at.err(ErrorKind::Syntax, "unexpected OFFSET (one per joint, before its children)"));
+                }
+                let mut v = [0.0; 3];
+                for (k, slot) in v.iter_mut().enumerate() {
+                    *slot = c.number(&format!("OFFSET {} value", ["X", "Y", "Z"][k]))?;
+                }
+                if let Some(n) = nodes.get_mut(top.idx) {
+                    n.offset = v;
+                }
+                top.offset = true;
+            }
+            b"CHANNELS" if !stack.is_empty() => {
+                let top = stack.last_mut().ok_or_else(|| at.err(ErrorKind::Syntax, "CHANNELS outside a joint"))?;
+                if top.channels || top.children {
+                    let what = if nodes.get(top.idx).is_some_and(|n| n.end_site) { "an End Site has no CHANNELS" } else { "one CHANNELS per joint, before its children" };
+                    return Err(at.err(ErrorKind::Syntax, format!("unexpected CHANNELS ({what})")));
+                }
+                let count_at = c.clone();
+                let count = c.integer("the number of channels")?;
+                if count > 6 {
+                    return Err(count_at.err(ErrorKind::TooLarge, format!("{count} channels; a joint has at most 6")));
+                }
+                let mut list = Vec::with_capacity(count as usize);
+                for _ in 0..count {
+                    c.skip_ws();
+                    let ch_at = c.clone();
+                    let t = c.token();
+                    let ch = Channel::parse(t).ok_or_else(|| {
+                        ch_at.err(
+                            if t.is_empty() { ErrorKind::Truncated } else { ErrorKind::Syntax },
+                            format!("expected a channel name (Xposition … Zrotation), found \"{}\"", show(t)),
+                        )
+                    })?;
+                    if list.contains(&ch) {
+                        return Err(ch_at.err(ErrorKind::Syntax, format!("channel {} listed twice", show(t))));
+                    }
+                    list.push(ch);
+                }
+                if let Some(n) = nodes.get_mut(top.idx) {
+                    n.first_channel = channels;
+                    n.channels = list;
+                }
+                channels += count as usize;
+                top.channels = true;
+            }
+            b"}" if !stack.is_empty() => {
+                let top = stack.pop().ok_or_else(|| at.err(ErrorKind::Syntax, "unbalanced \"}\""))?;
+                if !top.offset {
+                    return Err(at.err(ErrorKind::Syntax, "expected OFFSET before \"}\""));
+                }
+                if !top.channels {
+                    return Err(at.err(ErrorKind::Syntax, "expected CHANNELS before \"}\""));
+                }
+            }
+            _ => {
+                let expected = if stack.is_empty() {
+                    "ROOT or MOTION"
+                } else {
+                    "OFFSET, CHANNELS, JOINT, End Site or \"}\""
+                };
+                return Err(at.err(ErrorKind::Syntax, format!("expected {expected}, found \"{}\"", show(tok))));
+            }
+        }
+    }
+    if channels == 0 {
+        return Err(c.err_line(ErrorKind::Syntax, "the hierarchy has no channels"));
+    }
+    // MOTION header.
+    c.skip_ws();
+    let at = c.clone();
+    let tok = c.token();
+    let frames = if tok.eq_ignore_ascii_case(b"Frames:") {
+        c.integer("the number of frames")?
+    } else if tok.len() > 7 && tok[..7].eq_ignore_ascii_case(b"Frames:") {
+        super::parse_uint(&tok[7..]).ok_or_else(|| at.err(ErrorKind::Syntax, format!("expected \"Frames: <count>\", found \"{}\"", show(tok))))?
+    } else {
+        let kind = if tok.is_empty() { ErrorKind::Truncated } else { ErrorKind::Syntax };
+        return Err(at.err(kind, format!("expected \"Frames:\", found \"{}\"", show(tok))));
+    };
+    if frames == 0 {
+        return Err(at.err(ErrorKind::NoFrames, "the file has no frames (Frames: 0)"));
+    }
+    if frames > MAX_FRAMES as u64 {
+        return Err(at.err(ErrorKind::TooLarge, format!("{frames} frames; at most {MAX_FRAMES} are accepted")));
+    }
+    let frames = frames as usize;
+    let total = frames
+        .checked_mul(channels)
+        .filter(|&t| t <= MAX_VALUES)
+        .ok_or_else(|| at.err(ErrorKind::TooLarge, format!("{frames} frames of {channels} channels; at most {MAX_VALUES} values are accepted")))?;
+    c.skip_ws();
+    let at = c.clone();
+    let t1 = c.token();
+    let t2 = if t1.eq_ignore_ascii_case(b"Frame") { c.token() } else { &[][..] };
+    if !t1.eq_ignore_ascii_case(b"Frame") || !t2.eq_ignore_ascii_case(b"Time:") {
+        let kind = if t1.is_empty() { ErrorKind::Truncated } else { ErrorKind::Syntax };
+        return Err(at.err(kind, format!("expected \"Frame Time:\", found \"{}\"", show(t1))));
+    }
+    let ft_at = { let mut x = c.clone(); x.skip_blanks(); x };
+    let frame_time = c.number("the frame time in seconds")?;
+    if !(frame_time > 0.0 && frame_time <= 3600.0) {
+        return Err(ft_at.err(ErrorKind::BadNumber, format!("frame time {frame_time} is not a positive number of seconds")));
+    }
+    c.skip_blanks();
+    if !c.at_eol() {
+        return Err(c.err(ErrorKind::Syntax, "expected the end of the line after the frame time"));
+    }
+    c.eat_newline();
+    // Every value needs at least two bytes ("0 "), so a short file cannot
+    // make us reserve much more than it holds.
+    let remaining = bytes.len().saturating_sub(c.pos);
+    let mut values: Vec<f64> = Vec::with_capacity(total.min(remaining / 2 + 1));
+    read_rows(&mut c, frames, channels, &mut values)?;
+    c.skip_ws();
+    if !c.at_end() {
+        let tok = c.clone().token();
+        return Err(c.err(
+            ErrorKind::ChannelCount,
+            format!("expected the end of the file after {frames} frames (Frames: says {frames}), found \"{}\"", show(tok)),
+        ));
+    }
+    Ok(BvhFile { nodes, channels, frame_time, frames, values })
+}
+
+/// Reads `frames` rows of `channels` values, one row per line (blank lines
+/// between rows are allowed). The hot loop of the reader.
+fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Vec<f64>) -> Result<(), MotionError> {
+    let b = c.b;
+    let n = b.len();
+    let mut i = c.pos;
+    for f in 0..frames {
+        // Skip blank lines.
+        loop {
+            while i < n && super::is_blank(b[i]) {
+                i += 1;
+            }
+            c.pos = i;
+            if c.eat_newline() {
+                i = c.pos;
+            } else {
+                break;
+            }
+        }
+        if i >= n {
+            c.pos = i;
+            return Err(c.err_line(
+                ErrorKind::Truncated,
+                format!("the file ends after {f} of {frames} frames (Frames: says {frames})"),
+            ));
+        }
+        for k in 0..channels {
+            while i < n && super::is_blank(b[i]) {
+                i += 1;
+            }
+            match parse_f64(b, i) {
+                Some((v, end)) if super::end_of_token(b, end) && v.is_finite() => {
+                    values.push(v);
+                    i = end;
+                }
+                _ => {
+                    c.pos = i;
+                    if c.at_eol() {
+                        return Err(c.err(
+                            if i >= n { ErrorKind::Truncated } else { ErrorKind::ChannelCount },
+                            format!("frame {} has {k} values, expected {channels} (one per channel)", f + 1),
+                        ));
+                    }
+                    let tok = c.clone().token();
+                    let what = match parse_f64(tok, 0) {
+                        Some((v, e)) if e == tok.len() && !v.is_finite() => "is out of range",
+                        _ => "is not a number",
+                    };
+                    return Err(c.err(
+                        ErrorKind::BadNumber,
+                        format!("frame {}, value {} of {channels}: \"{}\" {what}", f + 1, k + 1, show(tok)),
+                    ));
+                }
+            }
+        }
+        while i < n && super::is_blank(b[i]) {
+            i += 1;
+        }
+        c.pos = i;
+        if !c.at_eol() {
+            return Err(c.err(
+                ErrorKind::ChannelCount,
+                format!("frame {} has more than {channels} values (one per channel)", f + 1),
+            ));
+        }
+        c.eat_newline();
+        i = c.pos;
+    }
+    c.pos = i;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TINY: &str = "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n  JOINT Spine\n  {\n    OFFSET 0 10 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n    End Site\n    {\n      OFFSET 0 5 0\n    }\n  }\n}\nMOTION\nFrames: 2\nFrame Time: 0.0333333\n1 2 3 0 0 0 0 0 0\n0 0 0 90 0 0 0 0 0\n";
+
+    #[test]
+    fn parses_a_tiny_file() {
+        let f = parse(TINY.as_bytes()).unwrap();
+        assert_eq!(f.nodes.len(), 3);
+        assert_eq!(f.nodes[2].name, "Spine/End Site");
+        assert_eq!(f.channels, 9);
+        assert_eq!(f.frames, 2);
+        assert_eq!(f.frame(1)[3], 90.0);
+        assert_eq!(f.nodes[1].channels[0], Channel::Rotation(Axis::Z));
+    }
+
+    #[test]
+    fn crlf_tabs_and_cr() {
+        let crlf = TINY.replace('\n', "\r\n").replace("  ", "\t");
+        assert_eq!(parse(crlf.as_bytes()).unwrap().frames, 2);
+        let cr = TINY.replace('\n', "\r");
+        assert_eq!(parse(cr.as_bytes()).unwrap().frames, 2);
+    }
+
+    #[test]
+    fn errors_name_lines() {
+        let short = TINY.replace("0 0 0 90 0 0 0 0 0", "0 0 0 90 0 0 0 0");
+        let e = parse(short.as_bytes()).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::ChannelCount);
+        assert_eq!(e.line, Some(20));
+        let nan = TINY.replace("0 0 0 90", "0 0 nan 90");
+        let e = parse(nan.as_bytes()).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::BadNumber);
+        assert_eq!((e.line, e.column), (Some(20), Some(5)));
+    }
+}

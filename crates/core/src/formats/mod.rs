@@ -1,4 +1,854 @@
-//! Motion file formats: BVH and ASF/AMC (in progress).
+//! Motion file formats: BVH and ASF/AMC, read into a [`CanonicalMotion`].
+//!
+//! [`load_bvh`], [`load_asf_amc`] and [`load_path`] parse a file, run
+//! forward kinematics ([`crate::kinematics`]), map the rig onto the 22
+//! canonical joints ([`crate::skeleton`]) and bring the result to Y up. The
+//! `*_with_rig` variants also return the world positions of every rig point
+//! ([`RigMotion`]), for drawing stick figures. The parsers themselves are
+//! [`bvh::parse`], [`asf::parse_asf`] and [`asf::parse_amc`].
+//!
+//! All readers work on bytes (files need not be UTF-8), never panic on any
+//! input and report malformed input as a [`MotionError`] that names the
+//! line (and column where useful) and what was expected. Sizes are capped
+//! ([`MAX_POINTS`], [`MAX_FRAMES`], [`MAX_VALUES`]) so that a hostile file
+//! cannot make a backend allocate without bound.
+//!
+//! Frame rate (`features.md` §0, `reference-poses.md`): the caller's
+//! [`LoadOptions::frame_rate`] if given; BVH: 1/`Frame Time`, snapped to the
+//! nearest integer when within 0.1 %; AMC: `:SAMPLES-PER-SECOND` if the file
+//! says it, else an HDM05-style `_NNN.amc` file-name suffix, else 120 Hz.
 
 pub mod asf;
 pub mod bvh;
+
+use std::fmt;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::canonical::{CanonicalMotion, Vec3};
+use crate::kinematics::FkProgram;
+use crate::skeleton::{self, Rig, SkeletonMapping, UpAxis};
+
+/// Most rig points (joints, End Sites, bones) a file may declare.
+pub const MAX_POINTS: usize = 4096;
+/// Most frames a clip may have (over 2 hours at 120 Hz).
+pub const MAX_FRAMES: usize = 1_000_000;
+/// Most values (frames × channels) a clip may have: 512 MiB of `f64`.
+pub const MAX_VALUES: usize = 64 * 1024 * 1024;
+/// Deepest nesting of a hierarchy.
+pub const MAX_DEPTH: usize = 256;
+
+/// What went wrong, broadly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum ErrorKind {
+    /// A keyword, brace or token other than the one expected.
+    Syntax,
+    /// The file ended early (fewer frames or values than declared).
+    Truncated,
+    /// A frame row with the wrong number of values.
+    ChannelCount,
+    /// A value that is not a finite number.
+    BadNumber,
+    /// A joint or bone name that the skeleton does not have, or a duplicate.
+    UnknownJoint,
+    /// A clip without frames.
+    NoFrames,
+    /// More joints, channels, frames or nesting than the caps allow.
+    TooLarge,
+    /// Something the reader does not support (e.g. ASF translation dofs).
+    Unsupported,
+    /// The rig could not be mapped onto the canonical joints.
+    Mapping,
+    /// The file could not be read.
+    Io,
+}
+
+/// A load failure, naming the position in the file and what was expected.
+///
+/// Display form: `file:line:column: message` (parts omitted when unknown).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MotionError {
+    /// The broad category.
+    pub kind: ErrorKind,
+    /// The file, when known.
+    pub file: Option<String>,
+    /// 1-based line.
+    pub line: Option<usize>,
+    /// 1-based byte column.
+    pub column: Option<usize>,
+    /// What was found and what was expected.
+    pub message: String,
+}
+
+impl MotionError {
+    /// An error without a position.
+    pub fn new(kind: ErrorKind, message: impl Into<String>) -> MotionError {
+        MotionError { kind, file: None, line: None, column: None, message: message.into() }
+    }
+
+    /// An error at a line and column (0 means unknown).
+    pub fn at(kind: ErrorKind, line: usize, column: usize, message: impl Into<String>) -> MotionError {
+        MotionError {
+            kind,
+            file: None,
+            line: (line > 0).then_some(line),
+            column: (column > 0).then_some(column),
+            message: message.into(),
+        }
+    }
+
+    /// The same error, attributed to `file` (unless it already names one).
+    pub fn in_file(mut self, file: impl Into<String>) -> MotionError {
+        if self.file.is_none() {
+            self.file = Some(file.into());
+        }
+        self
+    }
+}
+
+impl fmt::Display for MotionError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mut sep = false;
+        if let Some(file) = &self.file {
+            write!(f, "{file}")?;
+            sep = true;
+        }
+        if let Some(line) = self.line {
+            write!(f, "{}line {line}", if sep { ":" } else { "" })?;
+            if let Some(col) = self.column {
+                write!(f, ", column {col}")?;
+            }
+            sep = true;
+        }
+        if sep {
+            write!(f, ": ")?;
+        }
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for MotionError {}
+
+/// Caller choices for a load.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LoadOptions {
+    /// Frame rate override (frames per second), taking precedence over the file.
+    pub frame_rate: Option<f64>,
+    /// A user mapping of canonical joints to rig joints.
+    pub mapping: Option<SkeletonMapping>,
+    /// The file's name, for hints such as HDM05's `_120.amc` and for errors.
+    pub file_name: Option<String>,
+}
+
+/// What a load found, for reports and the `load` command.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClipInfo {
+    /// Number of frames.
+    pub frames: usize,
+    /// Frames per second actually used.
+    pub frame_rate: f64,
+    /// The rig's joint names (BVH joints, ASF `root` and bones), in file order.
+    pub joints_found: Vec<String>,
+    /// The rule set used: `"bandai"`, `"hdm05-asf"`, `"iclone-cc-base"`,
+    /// `"generic-bvh"`, `"mixamo"` or `"user"`.
+    pub mapping: String,
+    /// (canonical joint, rig joint or `"synthesised"` or `"midpoint(a, b)"`).
+    pub mapped: Vec<(String, String)>,
+    /// The file's up axis (`'Y'` or `'Z'`, rarely `'X'`); the motion is
+    /// converted to Y up.
+    pub up_axis: char,
+    /// `"bvh"` or `"asf/amc"`.
+    pub format: &'static str,
+    /// Length unit of the positions when known (`"cm"`), else `None`.
+    pub units: Option<String>,
+    /// Anything else worth telling (conversions applied, and so on).
+    pub notes: Vec<String>,
+}
+
+/// A loaded clip: canonical motion plus what was found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Clip {
+    /// Motion on the 22 canonical joints, Y up.
+    pub motion: CanonicalMotion,
+    /// What the load found and decided.
+    pub info: ClipInfo,
+}
+
+/// World positions of every rig point, per frame, in the same (Y-up)
+/// coordinates as the clip's canonical motion.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RigMotion {
+    /// The skeleton (names, parents, End Site flags, rest offsets).
+    pub rig: Rig,
+    /// Frames per second.
+    pub frame_rate: f64,
+    /// Number of frames.
+    pub frames: usize,
+    /// `frames × rig.points.len()` positions, frame-major.
+    pub positions: Vec<Vec3>,
+}
+
+impl RigMotion {
+    /// The positions of all rig points in frame `t` (empty past the end).
+    pub fn frame(&self, t: usize) -> &[Vec3] {
+        let w = self.rig.points.len();
+        self.positions.get(t * w..(t + 1) * w).unwrap_or(&[])
+    }
+}
+
+/// Reads a BVH file into canonical motion.
+pub fn load_bvh(bytes: &[u8], opts: &LoadOptions) -> Result<Clip, MotionError> {
+    load_bvh_inner(bytes, opts, false).map(|(c, _)| c)
+}
+
+/// [`load_bvh`], also returning the world positions of all rig points.
+pub fn load_bvh_with_rig(bytes: &[u8], opts: &LoadOptions) -> Result<(Clip, RigMotion), MotionError> {
+    let (c, r) = load_bvh_inner(bytes, opts, true)?;
+    match r {
+        Some(r) => Ok((c, r)),
+        None => Err(internal("rig motion missing")),
+    }
+}
+
+/// Reads an ASF skeleton and an AMC motion into canonical motion.
+pub fn load_asf_amc(asf: &[u8], amc: &[u8], opts: &LoadOptions) -> Result<Clip, MotionError> {
+    load_asf_amc_inner(asf, amc, opts, false).map(|(c, _)| c)
+}
+
+/// [`load_asf_amc`], also returning the world positions of all rig points.
+pub fn load_asf_amc_with_rig(asf: &[u8], amc: &[u8], opts: &LoadOptions) -> Result<(Clip, RigMotion), MotionError> {
+    let (c, r) = load_asf_amc_inner(asf, amc, opts, true)?;
+    match r {
+        Some(r) => Ok((c, r)),
+        None => Err(internal("rig motion missing")),
+    }
+}
+
+/// Reads a `.bvh` or `.amc` file (extension in any case). An AMC needs its
+/// ASF `skeleton`. Fills [`LoadOptions::file_name`] from `path` when unset.
+pub fn load_path(path: &Path, skeleton: Option<&Path>, opts: &LoadOptions) -> Result<Clip, MotionError> {
+    load_path_inner(path, skeleton, opts, false).map(|(c, _)| c)
+}
+
+/// [`load_path`], also returning the world positions of all rig points.
+pub fn load_path_with_rig(
+    path: &Path,
+    skeleton: Option<&Path>,
+    opts: &LoadOptions,
+) -> Result<(Clip, RigMotion), MotionError> {
+    let (c, r) = load_path_inner(path, skeleton, opts, true)?;
+    match r {
+        Some(r) => Ok((c, r)),
+        None => Err(internal("rig motion missing")),
+    }
+}
+
+fn load_path_inner(
+    path: &Path,
+    skeleton: Option<&Path>,
+    opts: &LoadOptions,
+    want_rig: bool,
+) -> Result<(Clip, Option<RigMotion>), MotionError> {
+    let shown = path.display().to_string();
+    let read = |p: &Path| {
+        std::fs::read(p).map_err(|e| {
+            MotionError::new(ErrorKind::Io, format!("cannot read {}: {e}", p.display()))
+        })
+    };
+    let mut opts = opts.clone();
+    if opts.file_name.is_none() {
+        opts.file_name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+    }
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    match ext.as_str() {
+        "bvh" => {
+            let bytes = read(path)?;
+            load_bvh_inner(&bytes, &opts, want_rig).map_err(|e| e.in_file(shown))
+        }
+        "amc" => {
+            let skel = skeleton.ok_or_else(|| {
+                MotionError::new(ErrorKind::Io, format!("{shown}: an AMC file needs its ASF skeleton"))
+            })?;
+            let asf_bytes = read(skel)?;
+            let amc_bytes = read(path)?;
+            let asf_shown = skel.display().to_string();
+            let parsed = asf::parse_asf(&asf_bytes).map_err(|e| e.in_file(asf_shown))?;
+            load_amc_parsed(parsed, &amc_bytes, &opts, want_rig).map_err(|e| e.in_file(shown))
+        }
+        _ => Err(MotionError::new(
+            ErrorKind::Unsupported,
+            format!("{shown}: unknown extension (expected .bvh or .amc)"),
+        )),
+    }
+}
+
+fn internal(what: &str) -> MotionError {
+    MotionError::new(ErrorKind::Syntax, format!("internal error: {what}"))
+}
+
+/// Checks and returns the caller's frame-rate override.
+fn override_rate(opts: &LoadOptions) -> Result<Option<f64>, MotionError> {
+    match opts.frame_rate {
+        Some(r) if !(r.is_finite() && r > 0.0 && r <= 1.0e6) => Err(MotionError::new(
+            ErrorKind::BadNumber,
+            format!("frame rate override {r} is not a positive number of frames per second"),
+        )),
+        other => Ok(other),
+    }
+}
+
+/// 1/`frame_time`, snapped to the nearest integer when within 0.1 %.
+pub fn rate_from_frame_time(frame_time: f64) -> f64 {
+    let r = 1.0 / frame_time;
+    let n = r.round();
+    if n >= 1.0 && (r - n).abs() <= 0.001 * r {
+        n
+    } else {
+        r
+    }
+}
+
+fn load_bvh_inner(bytes: &[u8], opts: &LoadOptions, want_rig: bool) -> Result<(Clip, Option<RigMotion>), MotionError> {
+    let res = (|| {
+        let rate_override = override_rate(opts)?;
+        let file = bvh::parse(bytes)?;
+        let rig = file.rig();
+        let program = file.fk_program();
+        let rate = rate_override.unwrap_or_else(|| rate_from_frame_time(file.frame_time));
+        let units = match skeleton::detect_family(&rig) {
+            "bandai" | "iclone-cc-base" => Some("cm".to_string()),
+            _ => None,
+        };
+        finish(Prepared {
+            joints_found: rig.joint_names(),
+            rig,
+            program,
+            values: &file.values,
+            frames: file.frames,
+            frame_rate: rate,
+            format: "bvh",
+            units,
+            notes: Vec::new(),
+        }, opts, want_rig)
+    })();
+    res.map_err(|e| match &opts.file_name {
+        Some(n) => e.in_file(n.clone()),
+        None => e,
+    })
+}
+
+fn load_asf_amc_inner(
+    asf_bytes: &[u8],
+    amc: &[u8],
+    opts: &LoadOptions,
+    want_rig: bool,
+) -> Result<(Clip, Option<RigMotion>), MotionError> {
+    let parsed = asf::parse_asf(asf_bytes).map_err(|e| e.in_file("ASF"))?;
+    load_amc_parsed(parsed, amc, opts, want_rig).map_err(|e| match &opts.file_name {
+        Some(n) => e.in_file(n.clone()),
+        None => e,
+    })
+}
+
+fn load_amc_parsed(
+    skel: asf::AsfSkeleton,
+    amc: &[u8],
+    opts: &LoadOptions,
+    want_rig: bool,
+) -> Result<(Clip, Option<RigMotion>), MotionError> {
+    let rate_override = override_rate(opts)?;
+    let motion = asf::parse_amc(&skel, amc)?;
+    let mut notes = Vec::new();
+    let rate = if let Some(r) = rate_override {
+        r
+    } else if let Some(r) = motion.samples_per_second {
+        r
+    } else if let Some(r) = opts.file_name.as_deref().and_then(asf::rate_from_file_name) {
+        notes.push(format!("frame rate {r} Hz from the file name"));
+        r
+    } else {
+        asf::DEFAULT_AMC_RATE
+    };
+    let rig = skel.rig();
+    let program = skel.fk_program();
+    finish(
+        Prepared {
+            joints_found: rig.joint_names(),
+            rig,
+            program,
+            values: &motion.values,
+            frames: motion.frames,
+            frame_rate: rate,
+            format: "asf/amc",
+            units: skel.units_name(),
+            notes,
+        },
+        opts,
+        want_rig,
+    )
+}
+
+struct Prepared<'a> {
+    rig: Rig,
+    program: FkProgram,
+    values: &'a [f64],
+    frames: usize,
+    frame_rate: f64,
+    format: &'static str,
+    units: Option<String>,
+    joints_found: Vec<String>,
+    notes: Vec<String>,
+}
+
+/// FK, mapping and up-axis conversion, shared by both formats.
+fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, Option<RigMotion>), MotionError> {
+    let Prepared { rig, program, values, frames, frame_rate, format, units, joints_found, mut notes } = p;
+    if frames == 0 {
+        return Err(MotionError::new(ErrorKind::NoFrames, "the clip has no frames"));
+    }
+    let fk_err = |e: crate::kinematics::FkProgramError| internal(&e.0);
+    let all: Vec<usize> = (0..rig.points.len()).collect();
+    // Frame 1 of every point, for the distance rules of the mapping.
+    let mut first = Vec::with_capacity(all.len());
+    program.run(values, 1, &all, &mut first).map_err(fk_err)?;
+    let mapping = skeleton::resolve(&rig, &first, opts.mapping.as_ref())?;
+    let (points, positions) = if want_rig {
+        let mut pos = Vec::new();
+        program.run(values, frames, &all, &mut pos).map_err(fk_err)?;
+        (all, pos)
+    } else {
+        let req = mapping.required_points();
+        let mut pos = Vec::new();
+        program.run(values, frames, &req, &mut pos).map_err(fk_err)?;
+        (req, pos)
+    };
+    let mut motion = mapping
+        .build(&points, &positions, frames, frame_rate)
+        .ok_or_else(|| internal("mapping refers to a point FK did not compute"))?;
+    drop(points);
+    let up = skeleton::detect_up(&motion);
+    let mut positions = positions;
+    if up != UpAxis::Y {
+        for fr in motion.frames.iter_mut() {
+            for p in fr.iter_mut() {
+                *p = up.apply(*p);
+            }
+        }
+        if want_rig {
+            for p in positions.iter_mut() {
+                *p = up.apply(*p);
+            }
+        }
+        notes.push(format!(
+            "converted {}{}-up to Y-up",
+            if up.sign < 0 { "-" } else { "" },
+            up.axis
+        ));
+    }
+    let hand = skeleton::handedness_score(&motion);
+    if hand < -0.5 {
+        notes.push(format!(
+            "feet point against left × up (mean cosine {hand:.2}): the file may be mirrored (left-handed); left as is"
+        ));
+    }
+    let rig_motion = want_rig.then(|| RigMotion { rig, frame_rate, frames, positions });
+    let info = ClipInfo {
+        frames,
+        frame_rate,
+        joints_found,
+        mapping: mapping.label,
+        mapped: mapping.mapped,
+        up_axis: up.axis,
+        format,
+        units,
+        notes,
+    };
+    Ok((Clip { motion, info }, rig_motion))
+}
+
+// ---------------------------------------------------------------------------
+// Byte-level lexing shared by the readers.
+
+/// A position in a byte buffer with line tracking. Lines end at `\n`, at
+/// `\r\n`, or at a lone `\r`.
+#[derive(Debug, Clone)]
+pub(crate) struct Cursor<'a> {
+    pub b: &'a [u8],
+    pub pos: usize,
+    /// 1-based line of `pos`.
+    pub line: usize,
+    /// Offset of the first byte of the current line.
+    pub line_start: usize,
+}
+
+#[inline]
+pub(crate) fn is_blank(c: u8) -> bool {
+    c == b' ' || c == b'\t' || c == 0x0b || c == 0x0c
+}
+
+impl<'a> Cursor<'a> {
+    pub fn new(b: &'a [u8]) -> Cursor<'a> {
+        // Skip a UTF-8 byte-order mark.
+        let pos = if b.starts_with(&[0xef, 0xbb, 0xbf]) { 3 } else { 0 };
+        Cursor { b, pos, line: 1, line_start: 0 }
+    }
+
+    /// 1-based byte column of `pos`.
+    pub fn col(&self) -> usize {
+        self.pos.saturating_sub(self.line_start) + 1
+    }
+
+    pub fn at_end(&self) -> bool {
+        self.pos >= self.b.len()
+    }
+
+    pub fn err(&self, kind: ErrorKind, msg: impl Into<String>) -> MotionError {
+        MotionError::at(kind, self.line, self.col(), msg)
+    }
+
+    pub fn err_line(&self, kind: ErrorKind, msg: impl Into<String>) -> MotionError {
+        MotionError::at(kind, self.line, 0, msg)
+    }
+
+    /// If a line break starts at `pos`, its length (1 or 2).
+    #[inline]
+    pub fn newline_len(&self) -> usize {
+        match self.b.get(self.pos) {
+            Some(b'\n') => 1,
+            Some(b'\r') => {
+                if self.b.get(self.pos + 1) == Some(&b'\n') {
+                    2
+                } else {
+                    1
+                }
+            }
+            _ => 0,
+        }
+    }
+
+    /// Consumes a line break at `pos`, if any.
+    #[inline]
+    pub fn eat_newline(&mut self) -> bool {
+        let n = self.newline_len();
+        if n == 0 {
+            return false;
+        }
+        self.pos += n;
+        self.line += 1;
+        self.line_start = self.pos;
+        true
+    }
+
+    /// Skips spaces and tabs (not line breaks).
+    #[inline]
+    pub fn skip_blanks(&mut self) {
+        while let Some(&c) = self.b.get(self.pos) {
+            if is_blank(c) {
+                self.pos += 1;
+            } else {
+                break;
+            }
+        }
+    }
+
+    /// Skips all whitespace including line breaks.
+    pub fn skip_ws(&mut self) {
+        loop {
+            self.skip_blanks();
+            if !self.eat_newline() {
+                break;
+            }
+        }
+    }
+
+    /// True at a line break or the end (after blanks were skipped).
+    #[inline]
+    pub fn at_eol(&self) -> bool {
+        matches!(self.b.get(self.pos), None | Some(b'\n') | Some(b'\r'))
+    }
+
+    /// The next whitespace-delimited token on this line (empty at end of line).
+    pub fn token(&mut self) -> &'a [u8] {
+        self.skip_blanks();
+        let start = self.pos;
+        while let Some(&c) = self.b.get(self.pos) {
+            if is_blank(c) || c == b'\n' || c == b'\r' {
+                break;
+            }
+            self.pos += 1;
+        }
+        self.b.get(start..self.pos).unwrap_or(&[])
+    }
+
+    /// The rest of the current line, without the line break (not consumed).
+    pub fn rest_of_line(&mut self) -> &'a [u8] {
+        let start = self.pos;
+        while let Some(&c) = self.b.get(self.pos) {
+            if c == b'\n' || c == b'\r' {
+                break;
+            }
+            self.pos += 1;
+        }
+        self.b.get(start..self.pos).unwrap_or(&[])
+    }
+
+    /// Skips to just past the next line break (or to the end).
+    pub fn next_line(&mut self) {
+        self.rest_of_line();
+        self.eat_newline();
+    }
+
+    /// A finite number at `pos` (after blanks), ending at whitespace or the
+    /// end. `what` names it in errors.
+    #[inline]
+    pub fn number(&mut self, what: &str) -> Result<f64, MotionError> {
+        self.skip_blanks();
+        match parse_f64(self.b, self.pos) {
+            Some((v, end)) if end_of_token(self.b, end) => {
+                if !v.is_finite() {
+                    return Err(self.err(ErrorKind::BadNumber, format!("{what}: value {} is out of range", show(&self.b[self.pos..end]))));
+                }
+                self.pos = end;
+                Ok(v)
+            }
+            _ => {
+                let save = self.pos;
+                let tok = self.clone().token().to_vec();
+                let e = if tok.is_empty() {
+                    self.err(ErrorKind::Truncated, format!("expected {what}, found the end of the line"))
+                } else {
+                    self.err(ErrorKind::BadNumber, format!("expected {what}, found \"{}\"", show(&tok)))
+                };
+                self.pos = save;
+                Err(e)
+            }
+        }
+    }
+
+    /// A non-negative integer token at `pos` (after blanks).
+    pub fn integer(&mut self, what: &str) -> Result<u64, MotionError> {
+        self.skip_blanks();
+        let save = self.pos;
+        let tok = self.token();
+        match parse_uint(tok) {
+            Some(v) => Ok(v),
+            None => {
+                self.pos = save;
+                if tok.is_empty() {
+                    Err(self.err(ErrorKind::Truncated, format!("expected {what}, found the end of the line")))
+                } else {
+                    Err(self.err(ErrorKind::Syntax, format!("expected {what}, found \"{}\"", show(tok))))
+                }
+            }
+        }
+    }
+}
+
+/// A token for an error message: lossy UTF-8, at most 40 characters.
+pub(crate) fn show(tok: &[u8]) -> String {
+    let s = String::from_utf8_lossy(tok);
+    if s.chars().count() > 40 {
+        let t: String = s.chars().take(40).collect();
+        format!("{t}…")
+    } else {
+        s.into_owned()
+    }
+}
+
+#[inline]
+pub(crate) fn end_of_token(b: &[u8], i: usize) -> bool {
+    match b.get(i) {
+        None => true,
+        Some(&c) => is_blank(c) || c == b'\n' || c == b'\r',
+    }
+}
+
+/// A plain decimal integer (digits only, no sign), at most 18 digits.
+pub(crate) fn parse_uint(tok: &[u8]) -> Option<u64> {
+    if tok.is_empty() || tok.len() > 18 || !tok.iter().all(u8::is_ascii_digit) {
+        return None;
+    }
+    Some(tok.iter().fold(0u64, |a, &d| a * 10 + u64::from(d - b'0')))
+}
+
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+];
+
+/// Parses a decimal floating-point number (`-1.5`, `+2`, `.5`, `3.`,
+/// `1e-7`, `6.02E23`) starting at `b[start]`. Returns the value and the
+/// index just past it, or `None` when there is no number there. Does not
+/// accept `inf`/`nan`. Correctly rounded: numbers of at most 15
+/// significant digits with a decimal exponent within ±22 take Clinger's
+/// exact fast path (one multiplication or division of exact values); all
+/// others fall back to the standard library's parser.
+#[inline]
+pub fn parse_f64(b: &[u8], start: usize) -> Option<(f64, usize)> {
+    let n = b.len();
+    let mut i = start;
+    let neg = match b.get(i) {
+        Some(b'-') => {
+            i += 1;
+            true
+        }
+        Some(b'+') => {
+            i += 1;
+            false
+        }
+        _ => false,
+    };
+    let mut mant: u64 = 0;
+    let mut ndig: u32 = 0; // significant digits in `mant`
+    let mut exp10: i64 = 0;
+    let mut any = false;
+    let mut lossy = false; // digits dropped from `mant`
+    while i < n {
+        let d = b[i].wrapping_sub(b'0');
+        if d > 9 {
+            break;
+        }
+        any = true;
+        if mant == 0 && d == 0 {
+        } else if ndig < 19 {
+            mant = mant * 10 + u64::from(d);
+            ndig += 1;
+        } else {
+            exp10 += 1;
+            lossy = true;
+        }
+        i += 1;
+    }
+    if i < n && b[i] == b'.' {
+        i += 1;
+        while i < n {
+            let d = b[i].wrapping_sub(b'0');
+            if d > 9 {
+                break;
+            }
+            any = true;
+            if mant == 0 && d == 0 {
+                exp10 -= 1;
+            } else if ndig < 19 {
+                mant = mant * 10 + u64::from(d);
+                ndig += 1;
+                exp10 -= 1;
+            } else {
+                lossy = true;
+            }
+            i += 1;
+        }
+    }
+    if !any {
+        return None;
+    }
+    if i < n && (b[i] == b'e' || b[i] == b'E') {
+        i += 1;
+        let eneg = match b.get(i) {
+            Some(b'-') => {
+                i += 1;
+                true
+            }
+            Some(b'+') => {
+                i += 1;
+                false
+            }
+            _ => false,
+        };
+        let mut e: i64 = 0;
+        let mut edig = false;
+        while i < n {
+            let d = b[i].wrapping_sub(b'0');
+            if d > 9 {
+                break;
+            }
+            edig = true;
+            if e < 1_000_000 {
+                e = e * 10 + i64::from(d);
+            }
+            i += 1;
+        }
+        if !edig {
+            return None;
+        }
+        exp10 += if eneg { -e } else { e };
+    }
+    let v = if mant == 0 {
+        0.0
+    } else if !lossy && ndig <= 15 && (-22..=22).contains(&exp10) {
+        let m = mant as f64;
+        if exp10 >= 0 {
+            m * POW10[exp10 as usize]
+        } else {
+            m / POW10[(-exp10) as usize]
+        }
+    } else {
+        let s = std::str::from_utf8(b.get(start..i)?).ok()?;
+        let v: f64 = s.parse().ok()?;
+        return Some((v, i));
+    };
+    Some((if neg { -v } else { v }, i))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn float_parser_matches_std() {
+        let cases = [
+            "0", "-0", "1", "-1.5", "+2", ".5", "3.", "1e-7", "6.02E23", "-5.51765e-07",
+            "0.000000", "105.214226", "1.87007e-05", "-176.511", "123456789012345678901234",
+            "0.1234567890123456789", "1e308", "1e-320", "9007199254740993", "4.9e-324",
+            "0.0333333", "00012.50", "1E+2",
+        ];
+        for c in cases {
+            let (v, end) = parse_f64(c.as_bytes(), 0).unwrap();
+            assert_eq!(end, c.len(), "{c}");
+            let want: f64 = c.parse().unwrap();
+            assert_eq!(v.to_bits(), want.to_bits(), "{c}");
+        }
+        for bad in ["", "-", ".", "e5", "1e", "1e+", "nan", "inf", "+"] {
+            assert!(parse_f64(bad.as_bytes(), 0).is_none(), "{bad}");
+        }
+        // Overflow gives infinity, which readers reject.
+        assert!(parse_f64(b"1e999", 0).unwrap().0.is_infinite());
+        // Stops at the first non-number byte.
+        assert_eq!(parse_f64(b"1.5abc", 0), Some((1.5, 3)));
+    }
+
+    #[test]
+    fn float_parser_random_round_trip() {
+        // Deterministic LCG; values printed the ways mocap writers do.
+        let mut s: u64 = 0x1234_5678;
+        for _ in 0..20000 {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let x = f64::from_bits(s >> 2) % 1000.0;
+            let x = if x.is_finite() { x } else { 1.0 };
+            for t in [format!("{x}"), format!("{x:.6}"), format!("{x:e}"), format!("{:.4e}", x * 1e-9)] {
+                let (v, _) = parse_f64(t.as_bytes(), 0).unwrap();
+                assert_eq!(v.to_bits(), t.parse::<f64>().unwrap().to_bits(), "{t}");
+            }
+        }
+    }
+
+    #[test]
+    fn frame_time_snapping() {
+        assert_eq!(rate_from_frame_time(0.0333333), 30.0);
+        assert_eq!(rate_from_frame_time(0.016667), 60.0);
+        assert_eq!(rate_from_frame_time(1.0 / 120.0), 120.0);
+        let r = rate_from_frame_time(0.034);
+        assert!((r - 29.4117647).abs() < 1e-6);
+    }
+
+    #[test]
+    fn error_display_names_the_position() {
+        let e = MotionError::at(ErrorKind::Syntax, 3, 7, "expected OFFSET").in_file("a.bvh");
+        assert_eq!(e.to_string(), "a.bvh:line 3, column 7: expected OFFSET");
+        assert_eq!(MotionError::new(ErrorKind::NoFrames, "no frames").to_string(), "no frames");
+    }
+}
