@@ -7,6 +7,7 @@ mod eval;
 mod features;
 mod load;
 mod render;
+mod synth;
 
 use clap::{Parser, Subcommand};
 
@@ -29,6 +30,8 @@ enum Command {
     Render(render::Args),
     /// Run benchmarks.
     Bench(bench::Args),
+    /// Write the synthetic demo corpus (labelled BVH clips).
+    Synth(synth::Args),
 }
 
 fn main() {
@@ -39,6 +42,7 @@ fn main() {
         Command::Eval(a) => eval::run(a),
         Command::Render(a) => render::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Synth(a) => synth::run(a),
     };
     if let Err(e) = result {
         eprintln!("pgmotion: {e}");

@@ -1,0 +1,60 @@
+//! `pgmotion synth`: writes the synthetic demo corpus.
+//!
+//! ```text
+//! pgmotion synth --out demo-corpus                  # 12 actions × 10 clips, seed 1
+//! pgmotion synth --out DIR --seed 7 --per-action 20 --actions walk,run,hop
+//! ```
+//!
+//! Writes `DIR/<label>_<NNN>.bvh`, `DIR/labels.csv` (`file,label`) and
+//! `DIR/meta.csv` (the parameters each clip was drawn with). See
+//! `pgmotion_core::synth` for what varies between clips.
+
+use std::path::PathBuf;
+
+use pgmotion_core::synth::{write_corpus, Action, SynthConfig};
+
+/// Arguments of `pgmotion synth`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Output folder (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seed: the same seed writes byte-identical clips.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Clips per action.
+    #[arg(long, default_value_t = 10)]
+    pub per_action: usize,
+    /// Comma-separated labels to synthesize (default: all). Labels: walk,
+    /// run, hop, squat, wave_right, wave_left, kick_right, kick_left, bow,
+    /// jumping_jack, punch, sit.
+    #[arg(long, value_delimiter = ',')]
+    pub actions: Vec<String>,
+}
+
+/// Runs `pgmotion synth`.
+pub fn run(args: Args) -> Result<(), String> {
+    let actions = if args.actions.is_empty() {
+        Action::ALL.to_vec()
+    } else {
+        args.actions
+            .iter()
+            .map(|l| {
+                Action::from_label(l.trim()).ok_or_else(|| {
+                    let all: Vec<&str> = Action::ALL.iter().map(|a| a.label()).collect();
+                    format!("unknown action {l:?} (known: {})", all.join(", "))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?
+    };
+    let cfg = SynthConfig { seed: args.seed, per_action: args.per_action, actions };
+    let clips = write_corpus(&args.out, &cfg).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let frames: usize = clips.iter().map(|c| c.params.frames).sum();
+    eprintln!(
+        "wrote {} clips ({} actions, {frames} frames) and labels.csv to {}",
+        clips.len(),
+        cfg.actions.len(),
+        args.out.display()
+    );
+    Ok(())
+}
