@@ -60,8 +60,11 @@ pub struct Args {
     #[arg(long, default_value_t = 20)]
     pub max_clusters: usize,
     /// Most distinct poses AP clusters at once (more are subsampled).
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = 1000)]
     pub max_points: usize,
+    /// Seed of AP's tie-breaking jitter.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
     /// A node with fewer build frames is a leaf.
     #[arg(long, default_value_t = 20)]
     pub min_node_frames: u64,
@@ -167,11 +170,13 @@ fn resolve(base: &Path, p: &str) -> PathBuf {
 }
 
 /// Computes a clip's poses from its motion file with the project's parsers
-/// and features. (Wired to `formats::load_path` + `features::extract_poses`
-/// once the parsers land on main; until then it says to use --poses-csv.)
+/// and features: [`pgmotion_core::formats::load_path`] (an AMC needs its
+/// ASF, the labels CSV's `skeleton` column) then
+/// [`pgmotion_core::features::extract_poses`].
 pub fn compute_poses(file: &Path, skeleton: Option<&Path>) -> Result<Vec<Pose>, String> {
-    let _ = (file, skeleton);
-    Err("computing poses from motion files is not wired up yet; pass --poses-csv".into())
+    let clip = pgmotion_core::formats::load_path(file, skeleton, &pgmotion_core::formats::LoadOptions::default())
+        .map_err(|e| e.to_string())?;
+    Ok(pgmotion_core::features::extract_poses(&clip.motion))
 }
 
 /// Loads the clips of a labels CSV, poses from `poses_csv` or computed.
@@ -220,6 +225,7 @@ impl Args {
         cfg.tree.ap.min_clusters = self.min_clusters;
         cfg.tree.ap.max_clusters = self.max_clusters;
         cfg.tree.ap.max_points = self.max_points;
+        cfg.tree.ap.seed = self.seed;
         cfg.tree.min_node_frames = self.min_node_frames;
         Ok(cfg)
     }

@@ -25,7 +25,8 @@
 //! a run does not converge, run again from scratch at λ = 0.97. To break the
 //! exact ties that make the messages oscillate, every entry of S (the
 //! diagonal too) is multiplied by `1 + 1e-3·u(i,k)` where `u` ∈ [0, 1) is a
-//! fixed hash of (i, k) (splitmix64, no randomness). That factor is smaller
+//! fixed hash of (seed, i, k) (splitmix64, no randomness; `seed` is
+//! [`ApParams::seed`], 0 by default). That factor is smaller
 //! than the relative gap between two different Hamming distances (≥ 1/39),
 //! so it never reorders two similarities that differ.
 //!
@@ -54,7 +55,21 @@
 //! fewer than `min_clusters` exemplars lowers |p| and one with more than
 //! `max_clusters` raises it: by a factor 4 until the target is bracketed,
 //! then by geometric bisection of the bracket, for at most
-//! `max_tuning_runs` runs. If none lands in range, the run whose exemplar
+//! `max_tuning_runs` runs.
+//!
+//! A too large |p| has a degenerate outcome that the search must not read
+//! as "too many clusters". In the first iterations every a(i,k) (i ≠ k)
+//! drops to about r(k,k) ≈ p, so the self-term a(i,i) + p beats every
+//! off-diagonal a(i,k) + s(i,k) and every r(i,k) turns positive: for a
+//! while, every point is an exemplar. With λ = 0.9 that transient can hold
+//! the exemplar set still for `conv_iter` iterations, so the run "converges"
+//! with n exemplars (seen on 1,000 weighted synthetic poses: |p| = 384 gave
+//! 1,000 exemplars at `conv_iter` 20, and 4 at 50; for larger |p| the
+//! messages oscillate between the two states). The search reads a run as
+//! **degenerate**, i.e. |p| too large, when it has no exemplar, or every
+//! point is an exemplar with |p| above the median's (and more points than
+//! `max_clusters`), or it has more exemplars than a run at a smaller |p|
+//! (the count is non-increasing in |p|); a degenerate run is never kept. If none lands in range, the run whose exemplar
 //! count is nearest the range is kept (earliest on a tie). With no more
 //! distinct poses than `min_clusters`, every distinct pose is its own
 //! cluster and AP is not run.
@@ -63,7 +78,9 @@
 //!
 //! AP needs O(n²) memory and time per iteration, so at most `max_points`
 //! distinct poses take part. When there are more, the distinct poses are
-//! ordered by multiplicity (descending, then packed value ascending), the
+//! ordered by multiplicity (descending, then by a fixed hash of the packed
+//! value, so that the cut through equal multiplicities is not biased towards
+//! any feature), the
 //! first `max_points` are kept, and each dropped pose adds its multiplicity
 //! to its nearest kept pose (Hamming; ties to the earliest kept pose in that
 //! order), so the weighted distribution is kept up to that quantisation.
@@ -87,10 +104,15 @@ pub struct ApParams {
     pub min_clusters: usize,
     /// Most clusters the preference search aims for (default 20).
     pub max_clusters: usize,
-    /// Most distinct poses given to AP; more are subsampled (default 500).
+    /// Most distinct poses given to AP; more are subsampled (default 1000).
     pub max_points: usize,
     /// Most AP runs of the preference search (default 12).
     pub max_tuning_runs: usize,
+    /// Seed of the tie-breaking jitter hash (default 0). Different seeds
+    /// give equally valid clusterings; the spread they give measures how
+    /// much a result owes to tie-breaking.
+    #[serde(default)]
+    pub seed: u64,
 }
 
 impl Default for ApParams {
@@ -102,8 +124,9 @@ impl Default for ApParams {
             conv_iter: 20,
             min_clusters: 5,
             max_clusters: 20,
-            max_points: 500,
+            max_points: 1000,
             max_tuning_runs: 12,
+            seed: 0,
         }
     }
 }
@@ -137,6 +160,7 @@ pub fn affinity_propagation(
     let mut r = vec![0f32; n * n];
     let mut a = vec![0f32; n * n];
     let mut colsum = vec![0f32; n];
+    let mut tmp = vec![0f32; n];
     let mut ex: Vec<usize> = Vec::new();
     let mut prev: Vec<usize> = Vec::new();
     let mut stable = 0usize;
@@ -144,25 +168,20 @@ pub fn affinity_propagation(
     let mut converged = false;
     while it < max_iter {
         it += 1;
-        // Responsibilities.
+        // Responsibilities (written as plain passes so that they vectorise).
         for i in 0..n {
             let srow = &s[i * n..(i + 1) * n];
             let arow = &a[i * n..(i + 1) * n];
-            let (mut m1, mut m2, mut k1) = (f32::NEG_INFINITY, f32::NEG_INFINITY, 0usize);
             for k in 0..n {
-                let v = arow[k] + srow[k];
-                if v > m1 {
-                    m2 = m1;
-                    m1 = v;
-                    k1 = k;
-                } else if v > m2 {
-                    m2 = v;
-                }
+                tmp[k] = arow[k] + srow[k];
             }
+            let m1 = max_of(&tmp);
+            let k1 = tmp.iter().position(|&v| v == m1).unwrap_or(0); // lowest index
+            tmp[k1] = f32::NEG_INFINITY;
+            let m2 = max_of(&tmp);
             let rrow = &mut r[i * n..(i + 1) * n];
             for k in 0..n {
-                let new = srow[k] - m1;
-                rrow[k] = lam * rrow[k] + om * new;
+                rrow[k] = lam * rrow[k] + om * (srow[k] - m1);
             }
             rrow[k1] += om * (m1 - m2); // s − m2 instead of s − m1 at the argmax
         }
@@ -212,6 +231,26 @@ pub fn affinity_propagation(
     ApRun { exemplars: ex, converged, iterations: it, damping }
 }
 
+/// The maximum of a slice (−∞ when empty), in eight lanes so that it
+/// vectorises; NaN never occurs here.
+#[inline]
+fn max_of(v: &[f32]) -> f32 {
+    let mut lanes = [f32::NEG_INFINITY; 8];
+    let mut chunks = v.chunks_exact(8);
+    for c in &mut chunks {
+        for j in 0..8 {
+            lanes[j] = if c[j] > lanes[j] { c[j] } else { lanes[j] };
+        }
+    }
+    let mut m = f32::NEG_INFINITY;
+    for &x in chunks.remainder().iter().chain(lanes.iter()) {
+        if x > m {
+            m = x;
+        }
+    }
+    m
+}
+
 /// One clustering of weighted poses.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PoseClustering {
@@ -222,6 +261,8 @@ pub struct PoseClustering {
     pub preference: f64,
     /// AP runs done (retries included).
     pub runs: usize,
+    /// AP iterations done over all runs.
+    pub iterations: usize,
     /// Whether the kept run converged (true when AP was not run).
     pub converged: bool,
     /// Distinct poses given to AP.
@@ -242,13 +283,15 @@ pub(crate) fn splitmix64(mut z: u64) -> u64 {
 }
 
 #[inline]
-fn jitter(i: usize, k: usize) -> f32 {
-    let h = splitmix64(((i as u64) << 32) ^ k as u64);
+fn jitter(seed: u64, i: usize, k: usize) -> f32 {
+    let h = splitmix64(splitmix64(seed) ^ ((i as u64) << 32) ^ k as u64);
     1.0 + 1e-3 * ((h >> 40) as f32 / (1u64 << 24) as f32)
 }
 
 /// Merges duplicate poses and orders them by multiplicity descending, then
-/// by packed value ascending.
+/// by a fixed hash of the packed value (splitmix64, ascending; then the
+/// value itself), so that a cut through poses of equal multiplicity is an
+/// unbiased but deterministic sample.
 pub fn distinct_weighted(points: &[(Pose, u64)]) -> Vec<(Pose, u64)> {
     let mut v: Vec<(Pose, u64)> = points.iter().copied().filter(|p| p.1 > 0).collect();
     v.sort_unstable_by_key(|p| p.0.bits());
@@ -259,7 +302,11 @@ pub fn distinct_weighted(points: &[(Pose, u64)]) -> Vec<(Pose, u64)> {
             _ => out.push((p, w)),
         }
     }
-    out.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.bits().cmp(&b.0.bits())));
+    out.sort_by(|a, b| {
+        b.1.cmp(&a.1)
+            .then(splitmix64(a.0.bits()).cmp(&splitmix64(b.0.bits())))
+            .then(a.0.bits().cmp(&b.0.bits()))
+    });
     out
 }
 
@@ -293,6 +340,7 @@ pub fn cluster_poses(points: &[(Pose, u64)], params: &ApParams) -> PoseClusterin
             exemplars,
             preference: 0.0,
             runs: 0,
+            iterations: 0,
             converged: true,
             points: distinct,
             distinct,
@@ -332,7 +380,7 @@ pub fn cluster_poses(points: &[(Pose, u64)], params: &ApParams) -> PoseClusterin
     drop(off);
     for i in 0..n {
         for k in 0..n {
-            base[i * n + k] *= jitter(i, k);
+            base[i * n + k] *= jitter(params.seed, i, k);
         }
     }
 
@@ -340,15 +388,25 @@ pub fn cluster_poses(points: &[(Pose, u64)], params: &ApParams) -> PoseClusterin
     let hi = params.max_clusters.max(lo);
     let mut s = base.clone();
     let mut runs = 0usize;
-    let mut run_at = |m: f64, runs: &mut usize| -> ApRun {
+    let mut iterations = 0usize;
+    let mut run_at = |m: f64, runs: &mut usize, iterations: &mut usize| -> ApRun {
         for i in 0..n {
-            s[i * n + i] = (-m as f32) * jitter(i, i);
+            s[i * n + i] = (-m as f32) * jitter(params.seed, i, i);
         }
         *runs += 1;
         let mut r = affinity_propagation(&s, n, params.damping, params.max_iter, params.conv_iter);
+        *iterations += r.iterations;
+        if r.exemplars.len() == n && n > hi && m > -median {
+            // Probably the all-exemplar transient (module docs): run again,
+            // asking for five times as long a stable stretch.
+            *runs += 1;
+            r = affinity_propagation(&s, n, params.damping, params.max_iter, params.conv_iter * 5);
+            *iterations += r.iterations;
+        }
         if !r.converged {
             *runs += 1;
             r = affinity_propagation(&s, n, params.retry_damping, params.max_iter, params.conv_iter);
+            *iterations += r.iterations;
         }
         r
     };
@@ -365,12 +423,20 @@ pub fn cluster_poses(points: &[(Pose, u64)], params: &ApParams) -> PoseClusterin
     let mut too_large: Option<f64> = None; // |p| giving too few clusters
     let mut too_small: Option<f64> = None; // |p| giving too many clusters
     let mut best: Option<(usize, f64, ApRun)> = None;
+    let mut history: Vec<(f64, usize)> = Vec::new(); // (|p|, exemplars)
     for _ in 0..params.max_tuning_runs.max(1) {
-        let r = run_at(m, &mut runs);
+        let r = run_at(m, &mut runs, &mut iterations);
         let k = r.exemplars.len();
+        // The degenerate outcomes of a too large |p| (module docs): none at
+        // all, every point its own exemplar above the median's |p|, or more
+        // clusters than a run at a smaller |p| gave.
+        let degenerate = k == 0
+            || (k == n && n > hi && m > -median)
+            || history.iter().any(|&(m2, k2)| m2 < m && k2 < k);
+        history.push((m, k));
         let better = match &best {
             None => true,
-            Some((d, _, _)) => dist(k) < *d,
+            Some((d, _, _)) => !degenerate && dist(k) < *d,
         };
         if better {
             best = Some((dist(k), m, r));
@@ -378,7 +444,7 @@ pub fn cluster_poses(points: &[(Pose, u64)], params: &ApParams) -> PoseClusterin
         if dist(k) == 0 {
             break;
         }
-        if k < lo {
+        if k < lo || degenerate {
             too_large = Some(too_large.map_or(m, |t: f64| t.min(m)));
         } else {
             too_small = Some(too_small.map_or(m, |t: f64| t.max(m)));
@@ -401,6 +467,7 @@ pub fn cluster_poses(points: &[(Pose, u64)], params: &ApParams) -> PoseClusterin
         exemplars,
         preference: -m,
         runs,
+        iterations,
         converged: r.converged,
         points: n,
         distinct,
@@ -426,7 +493,7 @@ mod tests {
         for i in 0..n {
             for k in 0..n {
                 if i != k {
-                    s[i * n + k] = -(xs[i] - xs[k]).powi(2) * jitter(i, k);
+                    s[i * n + k] = -(xs[i] - xs[k]).powi(2) * jitter(0, i, k);
                     off.push(s[i * n + k]);
                 }
             }
@@ -434,7 +501,7 @@ mod tests {
         off.sort_by(|a, b| a.partial_cmp(b).unwrap());
         let med = off[off.len() / 2];
         for i in 0..n {
-            s[i * n + i] = med * jitter(i, i);
+            s[i * n + i] = med * jitter(0, i, i);
         }
         let r = affinity_propagation(&s, n, 0.9, 1000, 20);
         assert!(r.converged);
@@ -523,3 +590,4 @@ mod tests {
         assert_eq!(c.distinct, 300);
     }
 }
+

@@ -98,6 +98,8 @@ pub struct BuildStats {
     pub distinct: usize,
     /// AP runs, retries included.
     pub ap_runs: usize,
+    /// AP iterations over all runs.
+    pub ap_iterations: usize,
     /// Nodes clustered by AP.
     pub clustered_nodes: usize,
     /// Clustered nodes whose kept AP run did not converge.
@@ -184,6 +186,7 @@ impl VocabTree {
             }
             let c = cluster_poses(&pts, &params.ap);
             stats.ap_runs += c.runs;
+            stats.ap_iterations += c.iterations;
             stats.clustered_nodes += 1;
             stats.unconverged_nodes += usize::from(!c.converged);
             stats.subsampled_nodes += usize::from(c.subsampled);
