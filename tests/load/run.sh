@@ -1,0 +1,107 @@
+#!/usr/bin/env bash
+# Integration test of `pgmotion load` against a real PostgreSQL 15 with the
+# pgmotion extension installed (scripts/install-deps.sh / the extension's
+# install). Starts a private cluster (scripts/pg-cluster.sh, name loadtest,
+# port 54331 unless PGMOTION_LOAD_PORT says otherwise), then:
+#   1. writes the synthetic corpus (`pgmotion synth`) and loads it;
+#      checks row count, labels, frame counts, cardinality(poses), and that
+#      one clip's poses equal `pgmotion features` output; loads it again and
+#      checks that nothing was duplicated;
+#   2. bad files: a folder with a good and a broken clip loads the good one
+#      and reports the bad one (exit 0), fails with --strict, and a folder of
+#      only bad files fails;
+#   3. if ../shared/data/bandai-namco-1/labels.csv exists: loads it and
+#      checks the same things.
+# Exits non-zero on any failure; prints "N passed, N failed".
+set -uo pipefail
+cd "$(dirname "$0")/../.."
+ROOT=$PWD
+PORT=${PGMOTION_LOAD_PORT:-54331}
+DB=pgmotion_loadtest
+export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$ROOT/target}
+
+pass=0; fail=0
+ok()   { pass=$((pass+1)); echo "ok   - $*"; }
+bad()  { fail=$((fail+1)); echo "FAIL - $*"; }
+check() { # check DESCRIPTION ACTUAL EXPECTED
+  if [ "$2" == "$3" ]; then ok "$1"; else bad "$1: got '$2', expected '$3'"; fi
+}
+finish() { echo "$pass passed, $fail failed"; [ "$fail" -eq 0 ]; exit $?; }
+
+cargo build -q -p pgmotion-cli || { bad "build pgmotion-cli"; finish; }
+PGM="$CARGO_TARGET_DIR/debug/pgmotion"
+
+if [ ! -f "$(pg_config --sharedir 2>/dev/null || echo /usr/share/postgresql/15)/extension/pgmotion.control" ] \
+   && [ ! -f /usr/share/postgresql/15/extension/pgmotion.control ]; then
+  bad "the pgmotion extension is not installed into PostgreSQL (pgmotion.control missing)"; finish
+fi
+bash scripts/pg-cluster.sh start loadtest "$PORT" || { bad "start cluster"; finish; }
+eval "$(bash scripts/pg-cluster.sh env loadtest "$PORT")"
+dropdb --if-exists "$DB" >/dev/null 2>&1
+createdb "$DB" || { bad "createdb"; finish; }
+psql -q -d "$DB" -c "CREATE EXTENSION pgmotion" || { bad "CREATE EXTENSION pgmotion"; finish; }
+URL="host=$PGHOST port=$PGPORT user=$PGUSER dbname=$DB"
+q() { psql -X -A -t -d "$DB" -c "$1"; }
+
+TMP=$(mktemp -d); trap 'rm -rf "$TMP"' EXIT
+
+# Compares the poses of one row with `pgmotion features` of its file.
+same_poses() { # TABLE FILE [--skeleton ASF]
+  local table=$1 file=$2; shift 2
+  local src; src=$(realpath "$file")
+  "$PGM" features --format csv "$@" "$file" | tail -n +2 | cut -d, -f4 >"$TMP/want.txt"
+  q "SELECT unnest(poses)::text FROM $table WHERE source_path = '$src'" >"$TMP/got.txt"
+  [ -s "$TMP/want.txt" ] && cmp -s "$TMP/want.txt" "$TMP/got.txt"
+}
+
+# 1. The synthetic corpus.
+"$PGM" synth --out "$TMP/synth" --seed 3 --per-action 4 2>/dev/null || bad "pgmotion synth"
+n_clips=$(($(wc -l <"$TMP/synth/labels.csv") - 1))
+n_frames=$(tail -n +2 "$TMP/synth/meta.csv" | awk -F, '{s += $10} END {print s}')
+if "$PGM" load --quiet --db "$URL" --table synth "$TMP/synth" 2>"$TMP/load1.err"; then ok "load synthetic corpus"; else bad "load synthetic corpus: $(cat "$TMP/load1.err")"; fi
+check "synth: one row per clip" "$(q 'SELECT count(*) FROM synth')" "$n_clips"
+check "synth: every row labelled" "$(q 'SELECT count(*) FROM synth WHERE label IS NULL')" "0"
+check "synth: labels as in labels.csv" \
+  "$(q "SELECT string_agg(name || '.bvh,' || label, ' ' ORDER BY name) FROM synth")" \
+  "$(tail -n +2 "$TMP/synth/labels.csv" | sort | tr '\n' ' ' | sed 's/ $//')"
+check "synth: total frames" "$(q 'SELECT sum(frame_count) FROM synth')" "$n_frames"
+check "synth: cardinality(poses) = frame_count" "$(q 'SELECT count(*) FROM synth WHERE cardinality(poses) <> frame_count')" "0"
+check "synth: frame counts per clip match meta.csv" \
+  "$(q "SELECT string_agg(name || '=' || frame_count || '@' || frame_rate, ' ' ORDER BY name) FROM synth")" \
+  "$(tail -n +2 "$TMP/synth/meta.csv" | awk -F, '{sub(/\.bvh$/, "", $1); print $1 "=" $10 "@" $9}' | sort | tr '\n' ' ' | sed 's/ $//')"
+for f in walk_000 squat_003 wave_left_002; do
+  if same_poses synth "$TMP/synth/$f.bvh"; then ok "synth: poses of $f equal pgmotion features"; else bad "synth: poses of $f differ from pgmotion features"; fi
+done
+"$PGM" load --quiet --db "$URL" --table synth "$TMP/synth" 2>"$TMP/load2.err" && ok "reload runs" || bad "reload: $(cat "$TMP/load2.err")"
+check "synth: reload adds no rows" "$(q 'SELECT count(*) FROM synth')" "$n_clips"
+grep -q "skipped $n_clips already" "$TMP/load2.err" && ok "reload reports the skipped clips" || bad "reload report: $(cat "$TMP/load2.err")"
+
+# 2. Bad files.
+mkdir -p "$TMP/mixed/sub" "$TMP/allbad"
+cp "$TMP/synth/bow_000.bvh" "$TMP/mixed/good.bvh"
+head -c 3000 "$TMP/synth/run_001.bvh" >"$TMP/mixed/sub/truncated.bvh"
+printf 'HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n}\nMOTION\nFrames: 1\nFrame Time: 0.03\n0 0 0 0 nan 0\n' >"$TMP/allbad/nan.bvh"
+if "$PGM" load --quiet --db "$URL" --table mixed "$TMP/mixed" 2>"$TMP/mixed.err"; then ok "a bad file does not stop the load"; else bad "mixed folder exited non-zero: $(cat "$TMP/mixed.err")"; fi
+check "mixed: the good clip is loaded" "$(q 'SELECT count(*) FROM mixed')" "1"
+grep -q "truncated.bvh" "$TMP/mixed.err" && ok "the bad file is reported" || bad "bad file not reported: $(cat "$TMP/mixed.err")"
+"$PGM" load --quiet --strict --db "$URL" --table mixed2 "$TMP/mixed" 2>/dev/null && bad "--strict with a bad file exits 0" || ok "--strict with a bad file exits non-zero"
+"$PGM" load --quiet --db "$URL" --table allbad "$TMP/allbad" 2>"$TMP/allbad.err" && bad "a folder of only bad files exits 0" || ok "a folder of only bad files exits non-zero"
+grep -q "nan.bvh" "$TMP/allbad.err" && ok "its bad file is reported" || bad "not reported: $(cat "$TMP/allbad.err")"
+"$PGM" load --dry-run --quiet "$TMP/synth" 2>"$TMP/dry.err" && grep -q "parsed $n_clips clips" "$TMP/dry.err" && ok "--dry-run parses without a database" || bad "--dry-run: $(cat "$TMP/dry.err")"
+
+# 3. Real data, when present.
+BANDAI="$ROOT/../shared/data/bandai-namco-1/labels.csv"
+if [ -f "$BANDAI" ]; then
+  n=$(tail -n +2 "$BANDAI" | grep -c .)
+  if "$PGM" load --quiet --db "$URL" --table bandai "$BANDAI" 2>"$TMP/bandai.err"; then ok "load bandai-namco-1"; else bad "load bandai-namco-1: $(cat "$TMP/bandai.err")"; fi
+  check "bandai: one row per labels.csv entry" "$(q 'SELECT count(*) FROM bandai')" "$n"
+  check "bandai: cardinality(poses) = frame_count" "$(q 'SELECT count(*) FROM bandai WHERE cardinality(poses) <> frame_count OR frame_count < 1')" "0"
+  check "bandai: 30 fps" "$(q "SELECT string_agg(DISTINCT frame_rate::text, ',') FROM bandai")" "30"
+  f=$(dirname "$BANDAI")/$(tail -n +2 "$BANDAI" | head -1 | cut -d, -f1)
+  want_frames=$(sed -n 's/^Frames:[[:space:]]*\([0-9]*\).*/\1/p' "$f" | head -1)
+  check "bandai: frame count of $(basename "$f") as in the file" "$(q "SELECT frame_count FROM bandai WHERE source_path = '$(realpath "$f")'")" "$want_frames"
+  if same_poses bandai "$f"; then ok "bandai: poses of $(basename "$f") equal pgmotion features"; else bad "bandai: poses of $(basename "$f") differ"; fi
+else
+  echo "skip - ../shared/data/bandai-namco-1 not present"
+fi
+finish
