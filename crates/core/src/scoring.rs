@@ -60,6 +60,48 @@
 //! of the **current** statistics, and the fast score equals the reference
 //! to rounding (the tests check 1e-9).
 //!
+//! # What an index must store (for an access method)
+//!
+//! Everything [`FastScorer`] reads goes through [`PostingSource`]; an
+//! implementation over index pages gives the same scores (to 1e-9, and
+//! bit for bit if it follows the evaluation order below) when it stores:
+//!
+//! * **The tree**: [`VocabTree::nodes`] as they are (node ids are arena
+//!   indices; a node's children are `first_child .. first_child +
+//!   num_children`; each non-root node's exemplar). Descent is
+//!   [`VocabTree::descend`] / [`VocabTree::path_into`]; the nodes a unit
+//!   passes through are its whole root-to-leaf path, root included.
+//! * **Per index**: N, the number of live clips.
+//! * **Per node i**: its posting list of `(clip, m_i)` with m_i > 0 only,
+//!   where m_i is the sum of the counts of the clip's units whose path
+//!   passes through i — so an inner node's list is the union of its
+//!   children's with the counts summed; and N_i, the number of live
+//!   clips in that list (its length once deleted clips are removed). The
+//!   root's N_i is always N (w = 0), so the root's list need not be stored:
+//!   a node with N_i = N contributes nothing to any score and may be
+//!   skipped.
+//! * **Per clip d**: its id (the ranking tie-break: equal scores rank by
+//!   ascending id, so ids must follow the same order as the clip keys the
+//!   caller ranks by) and ‖d‖₁ = Σ_i m_i w_i under the current N and N_i —
+//!   either recomputed, or from the two stored parts L_d = Σ_i m_i
+//!   (integer, fixed at insert) and T_d = Σ_i m_i ln N_i (updated along the
+//!   posting lists of the nodes whose N_i an insert or delete changed) as
+//!   ‖d‖₁ = L_d ln N − T_d ([`ClipNormParts`], which snaps values within
+//!   rounding of 0 to 0).
+//! * **Per query** nothing is stored: n_i = [`node_counts`] of the query's
+//!   units, made with the same segmentation setting as the clips'
+//!   ([`crate::segment::units`]: segmented, a run of identical poses counts
+//!   1; unsegmented, its length).
+//!
+//! The evaluation order of [`FastScorer::query`]: w_i = ln(N/N_i) ([`idf`]) for
+//! the query's nodes in ascending node id, skipping w_i = 0; q̂_i = n_i w_i /
+//! Σ_j n_j w_j; then for each such node in ascending id and each posting in
+//! ascending clip id, `acc[d] += min(q̂_i, m_i w_i / ‖d‖₁)` in f64; finally
+//! s = `score_from_parts(‖q‖₁ > 0, ‖d‖₁ > 0, acc[d])` ([`score_from_parts`]) for touched clips
+//! and `score_from_parts(‖q‖₁ > 0, ‖d‖₁ > 0, 0)` for the others (a clip
+//! reaching no weighted node: 1 or 2). Scores can come out a few ulps below
+//! 0 for an identical clip; rankings compare [`rank_key`]s.
+//!
 //! # Rankings
 //!
 //! A ranking orders clips by score ascending; to make it immune to rounding
