@@ -46,6 +46,19 @@ pub(crate) fn pose_error(err: PoseError) -> ! {
     raise(code, err.to_string());
 }
 
+/// The poses of a `pose[]`; a NULL element is an error naming `what`.
+pub(crate) fn array_poses(a: &Array<Pose>, what: &str) -> Vec<pgmotion_core::Pose> {
+    a.iter()
+        .map(|p| match p {
+            Some(p) => p.0,
+            None => raise(
+                PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED,
+                format!("{what}: pose arrays must not contain NULL"),
+            ),
+        })
+        .collect()
+}
+
 /// Raises an SQL error with this code and message.
 pub(crate) fn raise(code: PgSqlErrorCode, message: impl Into<String>) -> ! {
     let message: String = message.into();
