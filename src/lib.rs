@@ -4,11 +4,23 @@
 //! Postgres-free `pgmotion-core` crate (`crates/core`).
 //!
 //! * [`pose`]: the `pose` type, its operators, casts and operator classes.
+//! * [`motion`]: clips (BVH, ASF+AMC) to `pose[]`, clip facts, segmentation,
+//!   and the `motion_extract_poses` trigger.
+//! * [`am`]: the `vocabtree` index access method and the search functions
+//!   `motion_similar`, `motion_score`, `motion_index_check`.
 
 
 ::pgrx::pg_module_magic!(name, version);
 
+pub mod am;
+pub mod motion;
 pub mod pose;
+
+/// Registers the vocabtree reloptions when the library is loaded.
+#[pgrx::pg_guard]
+pub extern "C-unwind" fn _PG_init() {
+    unsafe { am::options::register() }
+}
 
 #[cfg(any(test, feature = "pg_test"))]
 #[pgrx::pg_schema]

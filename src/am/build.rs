@@ -1,0 +1,401 @@
+//! `ambuild` and `ambuildempty`: scan the table, build the vocabulary tree
+//! from sampled frames, write the metapage, the tree pages and the clip
+//! entries.
+//!
+//! Progress (`pg_stat_progress_create_index`): the heap scan reports blocks
+//! as every index build does, in sub-phase *sampling*; then *clustering*
+//! (affinity propagation), then *populating* (writing the pages), with
+//! `tuples_done` of `tuples_total` entries.
+
+use std::collections::HashMap;
+use std::ffi::c_void;
+
+use pgrx::pg_sys;
+use pgrx::PgSqlErrorCode;
+use pgmotion_core::vocabtree::{sample_build_frames, Sampling, VocabTree};
+use pgmotion_core::Pose;
+
+use super::*;
+use crate::pose::raise;
+
+const PHASE_SAMPLING: i64 = 1;
+const PHASE_CLUSTERING: i64 = 2;
+const PHASE_POPULATING: i64 = 3;
+
+/// Names of the build's sub-phases.
+#[pgrx::pg_guard]
+pub unsafe extern "C-unwind" fn ambuildphasename(phase: i64) -> *mut std::ffi::c_char {
+    let name: &std::ffi::CStr = match phase {
+        PHASE_SAMPLING => c"sampling",
+        PHASE_CLUSTERING => c"clustering",
+        PHASE_POPULATING => c"populating",
+        _ => return std::ptr::null_mut(),
+    };
+    pg_sys::pstrdup(name.as_ptr())
+}
+
+fn progress(param: u32, value: i64) {
+    unsafe { pg_sys::pgstat_progress_update_param(param as i32, value) }
+}
+
+/// The heap's single-column integer primary key: (attribute number, type).
+pub unsafe fn primary_key(heap: pg_sys::Relation) -> (i16, pg_sys::Oid) {
+    let table = rel_name(heap);
+    let pk = pg_sys::RelationGetPrimaryKeyIndex(heap);
+    let fail = || -> ! {
+        raise(
+            PgSqlErrorCode::ERRCODE_INVALID_TABLE_DEFINITION,
+            format!(
+                "vocabtree needs table \"{table}\" to have a single-column integer primary key (the clip id motion_similar returns)"
+            ),
+        )
+    };
+    if pk == pg_sys::InvalidOid {
+        fail();
+    }
+    let idx = pg_sys::index_open(pk, pg_sys::AccessShareLock as i32);
+    let form = (*idx).rd_index;
+    let nkeys = (*form).indnkeyatts;
+    let attnum = *(*form).indkey.values.as_ptr();
+    pg_sys::index_close(idx, pg_sys::AccessShareLock as i32);
+    if nkeys != 1 || attnum <= 0 {
+        fail();
+    }
+    let tupdesc = (*heap).rd_att;
+    let att = (*tupdesc).attrs.as_slice((*tupdesc).natts as usize)[attnum as usize - 1];
+    if ![pg_sys::INT2OID, pg_sys::INT4OID, pg_sys::INT8OID].contains(&att.atttypid) {
+        fail();
+    }
+    (attnum, att.atttypid)
+}
+
+/// Fetches heap tuples by TID (following HOT chains) and reads their key.
+pub struct KeyFetcher {
+    fetch: *mut pg_sys::IndexFetchTableData,
+    slot: *mut pg_sys::TupleTableSlot,
+    attnum: i16,
+    typ: pg_sys::Oid,
+}
+
+impl KeyFetcher {
+    pub unsafe fn new(heap: pg_sys::Relation, attnum: i16, typ: pg_sys::Oid) -> KeyFetcher {
+        KeyFetcher {
+            fetch: pg_sys::table_index_fetch_begin(heap),
+            slot: pg_sys::table_slot_create(heap, std::ptr::null_mut()),
+            attnum,
+            typ,
+        }
+    }
+
+    /// The key of the tuple at `tid` visible to `snapshot`, if any.
+    pub unsafe fn key(&mut self, tid: &pg_sys::ItemPointerData, snapshot: pg_sys::Snapshot) -> Option<i64> {
+        self.fetch_slot(tid, snapshot)?;
+        let mut isnull = false;
+        let d = pg_sys::slot_getattr(self.slot, self.attnum as i32, &mut isnull);
+        if isnull {
+            return None;
+        }
+        Some(match self.typ {
+            pg_sys::INT2OID => d.value() as i16 as i64,
+            pg_sys::INT4OID => d.value() as i32 as i64,
+            _ => d.value() as i64,
+        })
+    }
+
+    /// Fetches the tuple at `tid` visible to `snapshot` into the slot.
+    pub unsafe fn fetch_slot(
+        &mut self,
+        tid: &pg_sys::ItemPointerData,
+        snapshot: pg_sys::Snapshot,
+    ) -> Option<*mut pg_sys::TupleTableSlot> {
+        let mut t = *tid;
+        let mut call_again = false;
+        let mut all_dead = false;
+        let found =
+            pg_sys::table_index_fetch_tuple(self.fetch, &mut t, snapshot, self.slot, &mut call_again, &mut all_dead);
+        found.then_some(self.slot)
+    }
+}
+
+impl Drop for KeyFetcher {
+    fn drop(&mut self) {
+        unsafe {
+            pg_sys::table_index_fetch_end(self.fetch);
+            pg_sys::ExecDropSingleTupleTableSlot(self.slot);
+        }
+    }
+}
+
+/// SnapshotAny.
+pub fn snapshot_any() -> pg_sys::Snapshot {
+    &raw mut pg_sys::SnapshotAnyData
+}
+
+/// The poses of a `pose[]` datum; NULL elements are an error.
+pub unsafe fn datum_poses(d: pg_sys::Datum, what: &str) -> Vec<Pose> {
+    use pgrx::FromDatum;
+    let a = pgrx::Array::<crate::pose::Pose>::from_datum(d, false);
+    match a {
+        Some(a) => crate::pose::array_poses(&a, what),
+        None => Vec::new(),
+    }
+}
+
+/// What the heap scan collects.
+struct BuildState {
+    fetcher: KeyFetcher,
+    segmentation: bool,
+    sampling: Sampling,
+    build_clips: usize,
+    clips_seen: usize,
+    points: HashMap<u64, u64>,
+    entries: Vec<ClipEntry>,
+    rows: usize,
+}
+
+#[pgrx::pg_guard]
+unsafe extern "C-unwind" fn build_callback(
+    _index: pg_sys::Relation,
+    tid: pg_sys::ItemPointer,
+    values: *mut pg_sys::Datum,
+    isnull: *mut bool,
+    _alive: bool,
+    state: *mut c_void,
+) {
+    let st = &mut *(state as *mut BuildState);
+    if *isnull {
+        return;
+    }
+    let poses = datum_poses(*values, "vocabtree");
+    let key = match st.fetcher.key(&*tid, snapshot_any()) {
+        Some(k) => k,
+        None => raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, "vocabtree: could not read the key of a row being indexed"),
+    };
+    if st.build_clips == 0 || st.clips_seen < st.build_clips {
+        for p in sample_build_frames(&poses, &st.sampling) {
+            *st.points.entry(p.bits()).or_insert(0) += 1;
+        }
+    }
+    st.clips_seen += 1;
+    st.rows += 1;
+    st.entries.extend(split_entry(&*tid, key, aggregate_units(&poses, st.segmentation)));
+}
+
+/// The tree from weighted build points.
+pub fn build_tree(points: HashMap<u64, u64>, opts: &options::VocabtreeOptions) -> VocabTree {
+    let mut pts: Vec<(Pose, u64)> = points.into_iter().map(|(b, w)| (Pose::from_bits_truncate(b), w)).collect();
+    pts.sort_unstable_by_key(|p| p.0.bits());
+    VocabTree::build(&pts, &opts.tree_params())
+}
+
+#[pgrx::pg_guard]
+pub unsafe extern "C-unwind" fn ambuild(
+    heap: pg_sys::Relation,
+    index: pg_sys::Relation,
+    index_info: *mut pg_sys::IndexInfo,
+) -> *mut pg_sys::IndexBuildResult {
+    let name = rel_name(index);
+    if pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM) != 0 {
+        raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, format!("index \"{name}\" already contains data"));
+    }
+    let (pk_attnum, pk_type) = primary_key(heap);
+    let opts = options::of(index);
+    progress(pg_sys::PROGRESS_CREATEIDX_SUBPHASE, PHASE_SAMPLING);
+    let mut st = BuildState {
+        fetcher: KeyFetcher::new(heap, pk_attnum, pk_type),
+        segmentation: opts.segmentation,
+        sampling: opts.sampling(),
+        build_clips: opts.build_clips.max(0) as usize,
+        clips_seen: 0,
+        points: HashMap::new(),
+        entries: Vec::new(),
+        rows: 0,
+    };
+    let reltuples = pg_sys::table_index_build_scan(
+        heap,
+        index,
+        index_info,
+        true,
+        true,
+        Some(build_callback),
+        &mut st as *mut BuildState as *mut c_void,
+        std::ptr::null_mut(),
+    );
+    progress(pg_sys::PROGRESS_CREATEIDX_SUBPHASE, PHASE_CLUSTERING);
+    let points = std::mem::take(&mut st.points);
+    let tree = (!points.is_empty()).then(|| build_tree(points, &opts));
+    progress(pg_sys::PROGRESS_CREATEIDX_SUBPHASE, PHASE_POPULATING);
+    progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_TOTAL, st.entries.len() as i64);
+    write_index(index, pk_attnum, pk_type, opts.segmentation, tree.as_ref(), &st.entries);
+    let rows = st.rows;
+    drop(st);
+    let r = pg_sys::palloc0(std::mem::size_of::<pg_sys::IndexBuildResult>()) as *mut pg_sys::IndexBuildResult;
+    (*r).heap_tuples = reltuples;
+    (*r).index_tuples = rows as f64;
+    r
+}
+
+/// Writes a whole index: metapage, tree pages, clip pages.
+unsafe fn write_index(
+    index: pg_sys::Relation,
+    pk_attnum: i16,
+    pk_type: pg_sys::Oid,
+    segmentation: bool,
+    tree: Option<&VocabTree>,
+    entries: &[ClipEntry],
+) {
+    let mut meta = MetaData {
+        magic: META_MAGIC,
+        version: VERSION,
+        pk_attnum,
+        segmentation: segmentation as u8,
+        _pad: 0,
+        pk_type: pk_type.to_u32(),
+        tree_start: INVALID_BLOCK,
+        tree_nblocks: 0,
+        tree_nbytes: 0,
+        tree_nodes: 0,
+        tree_version: 0,
+        insert_target: INVALID_BLOCK,
+        tree_frames: 0,
+    };
+    {
+        let b = LockedBuffer::extend(index);
+        if b.block() != META_BLOCK {
+            raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, "vocabtree: metapage is not block 0");
+        }
+        let mut w = PageWriter::start(index);
+        let p = w.register(b, true);
+        init_page(p, META_FLAG);
+        write_meta(p, &meta);
+        w.finish();
+    }
+    if let Some(t) = tree {
+        let (start, nblocks, nbytes) = write_tree(index, t);
+        meta.tree_start = start;
+        meta.tree_nblocks = nblocks;
+        meta.tree_nbytes = nbytes;
+        meta.tree_nodes = t.nodes.len() as u32;
+        meta.tree_version = 1;
+        meta.tree_frames = t.nodes[0].build_frames;
+    }
+    let mut cur: Option<(PageWriter, pg_sys::Page, pg_sys::BlockNumber)> = None;
+    for (k, e) in entries.iter().enumerate() {
+        let bytes = e.encode();
+        loop {
+            if cur.is_none() {
+                let b = LockedBuffer::extend(index);
+                let blk = b.block();
+                let mut w = PageWriter::start(index);
+                let p = w.register(b, true);
+                init_page(p, CLIP_FLAG);
+                cur = Some((w, p, blk));
+            }
+            let (p, blk) = cur.as_ref().map(|c| (c.1, c.2)).unwrap();
+            if add_item(p, &bytes) {
+                meta.insert_target = blk;
+                break;
+            }
+            let (w, _, _) = cur.take().unwrap();
+            if pg_sys::PageGetMaxOffsetNumber(p) == 0 {
+                raise(PgSqlErrorCode::ERRCODE_PROGRAM_LIMIT_EXCEEDED, "vocabtree: clip entry does not fit a page");
+            }
+            w.finish();
+        }
+        if k % 1024 == 0 {
+            progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_DONE, k as i64);
+        }
+    }
+    if let Some((w, _, _)) = cur.take() {
+        w.finish();
+    }
+    progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_DONE, entries.len() as i64);
+    let b = LockedBuffer::read(index, META_BLOCK, pg_sys::BUFFER_LOCK_EXCLUSIVE);
+    let mut w = PageWriter::start(index);
+    let p = w.register(b, false);
+    write_meta(p, &meta);
+    w.finish();
+}
+
+/// Adds an item to a page; false when it does not fit.
+pub unsafe fn add_item(page: pg_sys::Page, bytes: &[u8]) -> bool {
+    let need = (bytes.len() + 7) & !7;
+    if pg_sys::PageGetFreeSpace(page) < need {
+        return false;
+    }
+    let off = pg_sys::PageAddItemExtended(
+        page,
+        bytes.as_ptr() as pg_sys::Item,
+        bytes.len(),
+        pg_sys::InvalidOffsetNumber,
+        0,
+    );
+    off != pg_sys::InvalidOffsetNumber
+}
+
+/// Writes a tree to new blocks at the end of the index; returns (first
+/// block, blocks, bytes).
+pub unsafe fn write_tree(index: pg_sys::Relation, tree: &VocabTree) -> (u32, u32, u32) {
+    let bytes = encode_tree(tree);
+    let cap = page_capacity() / NODE_BYTES * NODE_BYTES;
+    let mut start = INVALID_BLOCK;
+    let mut n = 0u32;
+    for chunk in bytes.chunks(cap) {
+        let b = LockedBuffer::extend(index);
+        let blk = b.block();
+        if start == INVALID_BLOCK {
+            start = blk;
+        } else if blk != start + n {
+            raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, "vocabtree: tree pages are not consecutive");
+        }
+        let mut w = PageWriter::start(index);
+        let p = w.register(b, true);
+        init_page(p, TREE_FLAG);
+        std::ptr::copy_nonoverlapping(chunk.as_ptr(), pg_sys::PageGetContents(p) as *mut u8, chunk.len());
+        set_contents_len(p, chunk.len());
+        w.finish();
+        n += 1;
+    }
+    (start, n, bytes.len() as u32)
+}
+
+/// `ambuildempty`: the init fork of an unlogged index: just a metapage.
+#[pgrx::pg_guard]
+pub unsafe extern "C-unwind" fn ambuildempty(index: pg_sys::Relation) {
+    let buf = pg_sys::ReadBufferExtended(
+        index,
+        pg_sys::ForkNumber::INIT_FORKNUM,
+        pg_sys::InvalidBlockNumber,
+        pg_sys::ReadBufferMode::RBM_NORMAL,
+        std::ptr::null_mut(),
+    );
+    pg_sys::LockBuffer(buf, pg_sys::BUFFER_LOCK_EXCLUSIVE as i32);
+    let b = LockedBuffer { buf };
+    let (pk_attnum, pk_type) = {
+        let heap = pg_sys::relation_open(pg_sys::IndexGetRelation((*index).rd_id, false), pg_sys::NoLock as i32);
+        let r = primary_key(heap);
+        pg_sys::relation_close(heap, pg_sys::NoLock as i32);
+        r
+    };
+    let opts = options::of(index);
+    let meta = MetaData {
+        magic: META_MAGIC,
+        version: VERSION,
+        pk_attnum,
+        segmentation: opts.segmentation as u8,
+        _pad: 0,
+        pk_type: pk_type.to_u32(),
+        tree_start: INVALID_BLOCK,
+        tree_nblocks: 0,
+        tree_nbytes: 0,
+        tree_nodes: 0,
+        tree_version: 0,
+        insert_target: INVALID_BLOCK,
+        tree_frames: 0,
+    };
+    let mut w = PageWriter::start(index);
+    let p = w.register(b, true);
+    init_page(p, META_FLAG);
+    write_meta(p, &meta);
+    w.finish();
+}

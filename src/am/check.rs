@@ -1,0 +1,200 @@
+//! `amvalidate`, and `motion_index_check(index)`: an amcheck-style
+//! verification of a vocabtree index.
+//!
+//! `motion_index_check` verifies, raising an error at the first problem:
+//! * the metapage (magic, version, key column still the table's primary key);
+//! * the tree: its pages are tree pages, it decodes, it is well formed
+//!   (parents precede children, children ranges in bounds, one root);
+//! * every page is a known kind, every clip-page item a well-formed entry;
+//! * every entry points into the table: a TID inside the heap whose tuple
+//!   (any version, following HOT) has the entry's key and exactly the
+//!   entry's units (recomputed from the row's poses); entries whose tuple is
+//!   gone are dead ones that VACUUM removes, and are counted, not errors;
+//! * every live row's entry has all its parts; no two live entries share a key;
+//! * the statistics agree: N_i of each node is the number of clips with
+//!   m_i > 0, and each inner node's m_i is the sum of its children's;
+//! * every row the caller's snapshot sees with non-NULL poses has an entry.
+//!
+//! It returns a one-line summary.
+
+use std::collections::{HashMap, HashSet};
+
+use pgrx::prelude::*;
+use pgrx::PgSqlErrorCode;
+use pgmotion_core::scoring::{node_counts, PostingSource};
+
+use super::build::{datum_poses, primary_key, snapshot_any, KeyFetcher};
+use super::scan::{group_clips, open_target, page_entries, read_contents, read_tree, sql_names};
+use super::*;
+use crate::pose::raise;
+
+/// `amvalidate`: the operator class must be for `pose[]` and have no members.
+#[pgrx::pg_guard]
+pub unsafe extern "C-unwind" fn amvalidate(opclass: pg_sys::Oid) -> bool {
+    let tup = pg_sys::SearchSysCache1(pg_sys::SysCacheIdentifier::CLAOID as i32, pg_sys::Datum::from(opclass));
+    if tup.is_null() {
+        return false;
+    }
+    let form = pg_sys::GETSTRUCT(tup) as *mut pg_sys::FormData_pg_opclass;
+    let intype = (*form).opcintype;
+    pg_sys::ReleaseSysCache(tup);
+    let pose_array = pg_sys::get_array_type(crate::pose::pose_type_oid());
+    if intype != pose_array {
+        pgrx::warning!("vocabtree operator classes must be for pose[]");
+        return false;
+    }
+    true
+}
+
+fn fail(name: &str, what: impl std::fmt::Display) -> ! {
+    corrupt(name, what)
+}
+
+/// Verifies a vocabtree index; see the module documentation.
+#[pg_extern(volatile, strict)]
+fn motion_index_check(index: pgrx::PgRelation) -> String {
+    let t = open_target(Some(index.oid()), "motion_index_check");
+    unsafe {
+        let name = rel_name(t.index);
+        let meta = read_meta(t.index);
+        let (pk_attnum, pk_type) = primary_key(t.heap);
+        if pk_attnum != meta.pk_attnum || pk_type.to_u32() != meta.pk_type {
+            fail(&name, "the table's primary key is no longer the one the index was built with; REINDEX it");
+        }
+        let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(t.index, pg_sys::ForkNumber::MAIN_FORKNUM);
+        if meta.tree_nodes > 0 {
+            if meta.tree_start == 0 || meta.tree_start.saturating_add(meta.tree_nblocks) > nblocks {
+                fail(&name, "the tree lies outside the index");
+            }
+            let tree = read_tree(t.index, &meta);
+            if tree.nodes.iter().filter(|n| n.parent == u32::MAX).count() != 1 || tree.nodes[0].parent != u32::MAX {
+                fail(&name, "the tree does not have exactly one root, at node 0");
+            }
+        }
+        if meta.insert_target != INVALID_BLOCK && meta.insert_target >= nblocks {
+            fail(&name, format!("insert target block {} is past the end ({nblocks} blocks)", meta.insert_target));
+        }
+        // Pages and entries.
+        let mut entries = Vec::new();
+        let mut clip_pages = 0;
+        for blk in 1..nblocks {
+            let b = LockedBuffer::read(t.index, blk, pg_sys::BUFFER_LOCK_SHARE);
+            let page = b.page();
+            let flags = page_flags(page);
+            let in_tree = (meta.tree_start..meta.tree_start.saturating_add(meta.tree_nblocks)).contains(&blk);
+            match flags {
+                TREE_FLAG | DELETED_FLAG if !in_tree => {}
+                TREE_FLAG if in_tree => {}
+                CLIP_FLAG if !in_tree => {
+                    clip_pages += 1;
+                    entries.extend(page_entries(&name, blk, page));
+                }
+                0 if pg_sys::PageIsNew(page) && !in_tree => {} // extended, not yet written (crash)
+                f => fail(&name, format!("block {blk} has page kind {f}")),
+            }
+        }
+        let clips = group_clips(entries.into_iter());
+        // Entries against the heap.
+        let heap_blocks = pg_sys::RelationGetNumberOfBlocksInFork(t.heap, pg_sys::ForkNumber::MAIN_FORKNUM);
+        let pose_att = *(*(*t.index).rd_index).indkey.values.as_ptr();
+        let mut fetcher = KeyFetcher::new(t.heap, meta.pk_attnum, pk_type);
+        let mut dead = 0usize;
+        let mut live_keys: HashMap<i64, (u32, u16)> = HashMap::new();
+        for c in &clips {
+            if c.tid.0 >= heap_blocks || c.tid.1 == 0 {
+                fail(&name, format!("entry for clip {} points to ({},{}), outside the table", c.key, c.tid.0, c.tid.1));
+            }
+            let tid = c.tid();
+            let Some(slot) = fetcher.fetch_slot(&tid, snapshot_any()) else {
+                dead += 1;
+                continue;
+            };
+            let mut isnull = false;
+            let k = pg_sys::slot_getattr(slot, meta.pk_attnum as i32, &mut isnull);
+            let key = match pk_type {
+                pg_sys::INT2OID => k.value() as i16 as i64,
+                pg_sys::INT4OID => k.value() as i32 as i64,
+                _ => k.value() as i64,
+            };
+            if isnull || key != c.key {
+                fail(&name, format!("entry for clip {} points to a row with key {key}", c.key));
+            }
+            if pose_att > 0 {
+                let d = pg_sys::slot_getattr(slot, pose_att as i32, &mut isnull);
+                if isnull {
+                    fail(&name, format!("entry for clip {} points to a row without poses", c.key));
+                }
+                let units = aggregate_units(&datum_poses(d, "motion_index_check"), meta.segmentation != 0);
+                if units != c.units {
+                    fail(&name, format!("entry for clip {} does not match the row's poses", c.key));
+                }
+            }
+            if c.parts != c.nparts {
+                fail(&name, format!("entry for clip {} has {} of its {} parts", c.key, c.parts, c.nparts));
+            }
+        }
+        // Visible rows: each has exactly one entry.
+        let snapshot = pg_sys::GetActiveSnapshot();
+        for c in &clips {
+            let tid = c.tid();
+            if fetcher.key(&tid, snapshot) == Some(c.key) {
+                if let Some(other) = live_keys.insert(c.key, c.tid) {
+                    fail(&name, format!("clip {} has two live entries, at {:?} and {:?}", c.key, other, c.tid));
+                }
+            }
+        }
+        drop(fetcher);
+        let (table, pk) = sql_names(t.heap, meta.pk_attnum);
+        let (_, col) = sql_names(t.heap, pose_att.max(1));
+        let visible: Vec<i64> = Spi::connect(|s| {
+            s.select(&format!("SELECT {pk}::bigint FROM {table} WHERE {col} IS NOT NULL"), None, &[])?
+                .map(|r| r.get::<i64>(1).map(|v| v.unwrap_or(i64::MIN)))
+                .collect::<Result<Vec<i64>, pgrx::spi::Error>>()
+        })
+        .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
+        let indexed: HashSet<i64> = live_keys.keys().copied().collect();
+        if pose_att > 0 {
+            for k in &visible {
+                if !indexed.contains(k) {
+                    fail(&name, format!("row with key {k} has poses but no entry"));
+                }
+            }
+        }
+        // Statistics.
+        let contents = read_contents(t.index);
+        if contents.clips.len() != clips.len() {
+            fail(&name, "the cached contents disagree with the pages");
+        }
+        let tree = &contents.tree;
+        let mut node_clips = vec![0u64; tree.nodes.len()];
+        for c in &clips {
+            let counts = node_counts(&**tree, &c.core_units());
+            let by: HashMap<u32, u64> = counts.iter().copied().collect();
+            for &(i, m) in &counts {
+                node_clips[i as usize] += 1;
+                let n = &tree.nodes[i as usize];
+                if !n.is_leaf() {
+                    let sum: u64 = n.children().map(|ch| by.get(&ch).copied().unwrap_or(0)).sum();
+                    if sum != m {
+                        fail(&name, format!("clip {}: node {i} counts {m} frames but its children {sum}", c.key));
+                    }
+                }
+            }
+        }
+        for (i, &n) in node_clips.iter().enumerate() {
+            if contents.mem.node_clips(i as u32) != n {
+                fail(&name, format!("node {i}: N_i is {} but {n} clips reach it", contents.mem.node_clips(i as u32)));
+            }
+        }
+        if contents.mem.num_clips() != clips.len() as u64 {
+            fail(&name, "N disagrees with the number of entries");
+        }
+        format!(
+            "ok: {} clips ({} live, {dead} dead awaiting VACUUM), {clip_pages} clip pages, tree of {} nodes{}",
+            clips.len(),
+            live_keys.len(),
+            tree.nodes.len(),
+            if contents.provisional { " (provisional: built in memory until VACUUM stores one)" } else { "" }
+        )
+    }
+}

@@ -1,0 +1,154 @@
+//! Reloptions of `vocabtree` indexes (`CREATE INDEX ... WITH (...)`), with
+//! the core's defaults:
+//!
+//! | option | default | meaning |
+//! |---|---|---|
+//! | `min_children` | 5 | fewest clusters AP aims for per node |
+//! | `max_children` | 20 | most clusters AP aims for per node |
+//! | `leaf_size` | 20 | a node with fewer build frames is a leaf |
+//! | `max_points` | 1000 | most distinct poses AP clusters at once (more are subsampled) |
+//! | `sample_stride` | 10 | build frames: 1 in this many for long clips |
+//! | `sample_min` | 20 | … but at least this many per clip (denser for short clips) |
+//! | `build_clips` | 0 | how many clips (in table order) build the tree; 0 = all |
+//! | `segmentation` | off | count runs of identical poses once (adaptive segmentation) |
+
+use pgrx::pg_sys;
+use pgmotion_core::vocabtree::{Sampling, TreeParams};
+use std::ffi::CStr;
+
+/// The options as `build_reloptions` lays them out.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct VocabtreeOptions {
+    vl_len_: i32,
+    pub min_children: i32,
+    pub max_children: i32,
+    pub leaf_size: i32,
+    pub max_points: i32,
+    pub sample_stride: i32,
+    pub sample_min: i32,
+    pub build_clips: i32,
+    pub segmentation: bool,
+}
+
+impl Default for VocabtreeOptions {
+    fn default() -> Self {
+        let t = TreeParams::default();
+        let s = Sampling::default();
+        VocabtreeOptions {
+            vl_len_: 0,
+            min_children: t.ap.min_clusters as i32,
+            max_children: t.ap.max_clusters as i32,
+            leaf_size: t.min_node_frames as i32,
+            max_points: t.ap.max_points as i32,
+            sample_stride: s.max_stride as i32,
+            sample_min: s.min_per_clip as i32,
+            build_clips: 0,
+            segmentation: false,
+        }
+    }
+}
+
+impl VocabtreeOptions {
+    /// The tree parameters these options give.
+    pub fn tree_params(&self) -> TreeParams {
+        let mut t = TreeParams::default();
+        t.ap.min_clusters = self.min_children as usize;
+        t.ap.max_clusters = self.max_children as usize;
+        t.ap.max_points = self.max_points as usize;
+        t.min_node_frames = self.leaf_size as u64;
+        t
+    }
+
+    /// The build-frame sampling these options give.
+    pub fn sampling(&self) -> Sampling {
+        Sampling { max_stride: self.sample_stride as usize, min_per_clip: self.sample_min as usize }
+    }
+}
+
+static mut KIND: pg_sys::relopt_kind::Type = 0;
+
+const NAMES: [&CStr; 8] = [
+    c"min_children",
+    c"max_children",
+    c"leaf_size",
+    c"max_points",
+    c"sample_stride",
+    c"sample_min",
+    c"build_clips",
+    c"segmentation",
+];
+
+/// Registers the options (from `_PG_init`).
+pub unsafe fn register() {
+    let d = VocabtreeOptions::default();
+    KIND = pg_sys::add_reloption_kind();
+    let lock = pg_sys::AccessExclusiveLock as pg_sys::LOCKMODE;
+    let ints: [(&CStr, &CStr, i32, i32, i32); 7] = [
+        (NAMES[0], c"fewest clusters per tree node", d.min_children, 2, 1000),
+        (NAMES[1], c"most clusters per tree node", d.max_children, 2, 1000),
+        (NAMES[2], c"a node with fewer build frames is a leaf", d.leaf_size, 2, 1_000_000),
+        (NAMES[3], c"most distinct poses affinity propagation clusters at once", d.max_points, 10, 20000),
+        (NAMES[4], c"build frames: one in this many for long clips", d.sample_stride, 1, 1000),
+        (NAMES[5], c"build frames: at least this many per clip", d.sample_min, 1, 100000),
+        (NAMES[6], c"clips (in table order) that build the tree, 0 for all", 0, 0, i32::MAX),
+    ];
+    for (name, desc, def, min, max) in ints {
+        pg_sys::add_int_reloption(KIND, name.as_ptr(), desc.as_ptr(), def, min, max, lock);
+    }
+    pg_sys::add_bool_reloption(
+        KIND,
+        NAMES[7].as_ptr(),
+        c"count runs of identical poses once (adaptive segmentation)".as_ptr(),
+        d.segmentation,
+        lock,
+    );
+}
+
+/// `amoptions`.
+#[pgrx::pg_guard]
+pub unsafe extern "C-unwind" fn amoptions(reloptions: pg_sys::Datum, validate: bool) -> *mut pg_sys::bytea {
+    let off = |f: usize| f as i32;
+    let tab: [pg_sys::relopt_parse_elt; 8] = [
+        elt(NAMES[0], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, min_children))),
+        elt(NAMES[1], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, max_children))),
+        elt(NAMES[2], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, leaf_size))),
+        elt(NAMES[3], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, max_points))),
+        elt(NAMES[4], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, sample_stride))),
+        elt(NAMES[5], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, sample_min))),
+        elt(NAMES[6], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, build_clips))),
+        elt(NAMES[7], pg_sys::relopt_type::RELOPT_TYPE_BOOL, off(std::mem::offset_of!(VocabtreeOptions, segmentation))),
+    ];
+    let r = pg_sys::build_reloptions(
+        reloptions,
+        validate,
+        KIND,
+        std::mem::size_of::<VocabtreeOptions>(),
+        tab.as_ptr(),
+        tab.len() as i32,
+    );
+    if validate && !r.is_null() {
+        let o = &*(r as *const VocabtreeOptions);
+        if o.min_children > o.max_children {
+            crate::pose::raise(
+                pgrx::PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+                format!("vocabtree: min_children ({}) must not exceed max_children ({})", o.min_children, o.max_children),
+            );
+        }
+    }
+    r as *mut pg_sys::bytea
+}
+
+fn elt(name: &CStr, t: pg_sys::relopt_type::Type, offset: i32) -> pg_sys::relopt_parse_elt {
+    pg_sys::relopt_parse_elt { optname: name.as_ptr(), opttype: t, offset }
+}
+
+/// The options of an index relation (defaults where none were given).
+pub unsafe fn of(index: pg_sys::Relation) -> VocabtreeOptions {
+    let p = (*index).rd_options as *const VocabtreeOptions;
+    if p.is_null() {
+        VocabtreeOptions::default()
+    } else {
+        *p
+    }
+}

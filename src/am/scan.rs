@@ -1,0 +1,586 @@
+//! Reading a vocabtree index into memory, and the search functions
+//! `motion_similar` and `motion_score`.
+//!
+//! # How a search works
+//!
+//! The index is read page by page (share locks, one page at a time) into
+//! the core's in-memory posting index (`pgmotion_core::scoring::MemIndex`):
+//! each clip entry's units descend the tree, giving the clip's
+//! `(node, m_i)` list; the posting list of node i is then every clip with
+//! m_i > 0, N_i its length, N the number of clips. The query's `(node,
+//! n_i)` list is scored against the postings by the core's `FastScorer`,
+//! which touches only the nodes the query reaches. The result is exactly
+//! the core's score, with the statistics of the entries present.
+//!
+//! Why per-clip entries on disk rather than per-leaf posting pages: w_i =
+//! ln(N/N_i) changes with every insert, so every clip's norm ‖d‖₁ changes
+//! too, and an exact score needs each clip's full node list at query time.
+//! Keeping the entries per clip makes an insert touch one page (no
+//! statistics to update, no contention on hot leaves), lets a new tree be
+//! adopted without rewriting the entries, and costs less space than leaf
+//! postings plus per-clip norms. The posting lists are built in memory.
+//!
+//! Each backend caches what it decoded, per index: the tree (by its
+//! version) and each clip page's entries (by the page's LSN), and the
+//! posting index as a whole while no page changed. Every search re-reads
+//! every page's LSN, so a committed insert is always seen.
+//!
+//! # Visibility and privileges
+//!
+//! Results are verified against the heap in rank order, in growing batches,
+//! with the query's snapshot (following HOT chains): rows rolled back,
+//! deleted, or not yet visible never appear. The caller needs SELECT on the
+//! table (or on its key and pose columns); with row-level security on, the
+//! keys the caller may see are read through SQL, so policies apply.
+
+use std::cell::RefCell;
+use std::collections::{HashMap, HashSet};
+use std::rc::Rc;
+
+use pgrx::prelude::*;
+use pgrx::PgSqlErrorCode;
+use pgmotion_core::scoring::{idf, node_counts, rank_key, FastScorer, MemIndex, PostingSource};
+use pgmotion_core::vocabtree::VocabTree;
+use pgmotion_core::Pose as CorePose;
+
+use super::build::{build_tree, KeyFetcher};
+use super::*;
+use crate::pose::{raise, Pose};
+
+/// One indexed clip (all parts of its entry).
+#[derive(Clone, Debug)]
+pub struct ClipRec {
+    pub tid: (u32, u16),
+    pub key: i64,
+    pub units: Vec<(u64, u32)>,
+    pub parts: u16,
+    pub nparts: u16,
+}
+
+impl ClipRec {
+    pub fn tid(&self) -> pg_sys::ItemPointerData {
+        ClipEntry { block: self.tid.0, offset: self.tid.1, part: 0, nparts: 1, key: 0, units: vec![] }.tid()
+    }
+    pub fn core_units(&self) -> Vec<(CorePose, u32)> {
+        self.units.iter().map(|&(p, c)| (CorePose::from_bits_truncate(p), c)).collect()
+    }
+}
+
+/// An index as read into memory.
+pub struct Contents {
+    pub tree: Rc<VocabTree>,
+    /// The tree was built in memory (the index has none stored yet).
+    pub provisional: bool,
+    pub clips: Vec<ClipRec>,
+    /// Posting index; ClipId k is `clips[k]`.
+    pub mem: MemIndex,
+    pub segmentation: bool,
+    pub meta: MetaData,
+    pub pages: usize,
+}
+
+impl Contents {
+    /// The query's (node, n_i) list.
+    pub fn query_counts(&self, query: &[CorePose]) -> Vec<(u32, u64)> {
+        node_counts(&*self.tree, &pgmotion_core::segment::units(query, self.segmentation))
+    }
+}
+
+#[derive(Default)]
+struct Cache {
+    relnode: u32,
+    tree_key: (u32, u32, u32),
+    tree: Option<Rc<VocabTree>>,
+    pages: HashMap<u32, (u64, Rc<Vec<ClipEntry>>)>,
+    signature: Vec<(u32, u64)>,
+    contents: Option<Rc<Contents>>,
+}
+
+thread_local! {
+    static CACHE: RefCell<HashMap<u32, Cache>> = RefCell::new(HashMap::new());
+}
+
+/// Decodes every item of a clip page.
+pub unsafe fn page_entries(name: &str, blk: u32, page: pg_sys::Page) -> Vec<ClipEntry> {
+    let n = pg_sys::PageGetMaxOffsetNumber(page);
+    let mut out = Vec::with_capacity(n as usize);
+    for off in 1..=n {
+        let id = pg_sys::PageGetItemId(page, off);
+        if (*id).lp_flags() != pg_sys::LP_NORMAL {
+            continue;
+        }
+        let len = (*id).lp_len() as usize;
+        let item = pg_sys::PageGetItem(page, id) as *const u8;
+        let bytes = std::slice::from_raw_parts(item, len);
+        match ClipEntry::decode(bytes) {
+            Some(e) => out.push(e),
+            None => corrupt(name, format!("block {blk}, item {off} is not a clip entry")),
+        }
+    }
+    out
+}
+
+/// Reads the stored tree.
+pub unsafe fn read_tree(index: pg_sys::Relation, meta: &MetaData) -> VocabTree {
+    let name = rel_name(index);
+    let mut bytes = Vec::with_capacity(meta.tree_nbytes as usize);
+    for k in 0..meta.tree_nblocks {
+        let b = LockedBuffer::read(index, meta.tree_start + k, pg_sys::BUFFER_LOCK_SHARE);
+        let page = b.page();
+        if page_flags(page) != TREE_FLAG {
+            corrupt(&name, format!("block {} is not a tree page", meta.tree_start + k));
+        }
+        let len = contents_len(page).min(page_capacity());
+        bytes.extend_from_slice(std::slice::from_raw_parts(pg_sys::PageGetContents(page) as *const u8, len));
+    }
+    if bytes.len() != meta.tree_nbytes as usize {
+        corrupt(&name, format!("tree has {} bytes, the metapage says {}", bytes.len(), meta.tree_nbytes));
+    }
+    match decode_tree(&bytes) {
+        Ok(t) if t.nodes.len() == meta.tree_nodes as usize => t,
+        Ok(t) => corrupt(&name, format!("tree has {} nodes, the metapage says {}", t.nodes.len(), meta.tree_nodes)),
+        Err(e) => corrupt(&name, e),
+    }
+}
+
+/// The weighted build points of a provisional tree: each clip's distinct
+/// poses, their counts divided by the clip's sampling stride (rounded up),
+/// approximating the build-frame sampling of CREATE INDEX.
+pub fn provisional_points(clips: &[ClipRec], opts: &options::VocabtreeOptions) -> HashMap<u64, u64> {
+    let sampling = opts.sampling();
+    let mut points = HashMap::new();
+    let limit = if opts.build_clips > 0 { opts.build_clips as usize } else { usize::MAX };
+    for c in clips.iter().take(limit) {
+        let len: u64 = c.units.iter().map(|u| u.1 as u64).sum();
+        let stride = sampling.stride(len as usize) as u64;
+        for &(p, n) in &c.units {
+            *points.entry(p).or_insert(0) += (n as u64).div_ceil(stride);
+        }
+    }
+    points
+}
+
+/// Every clip entry of the index, grouped by heap TID, in index order.
+pub fn group_clips(entries: impl Iterator<Item = ClipEntry>) -> Vec<ClipRec> {
+    let mut clips: Vec<ClipRec> = Vec::new();
+    let mut at: HashMap<(u32, u16), usize> = HashMap::new();
+    for e in entries {
+        let t = (e.block, e.offset);
+        match at.get(&t) {
+            Some(&k) if clips[k].key == e.key => {
+                let c = &mut clips[k];
+                c.units.extend(e.units);
+                c.parts += 1;
+            }
+            _ => {
+                at.insert(t, clips.len());
+                clips.push(ClipRec { tid: t, key: e.key, units: e.units, parts: 1, nparts: e.nparts });
+            }
+        }
+    }
+    for c in &mut clips {
+        if c.parts > 1 {
+            c.units.sort_unstable();
+        }
+    }
+    clips
+}
+
+/// The index's contents, from the backend's cache where nothing changed.
+pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
+    let name = rel_name(index);
+    let oid = (*index).rd_id.to_u32();
+    let relnode = (*index).rd_node.relNode.to_u32();
+    let cacheable = (*(*index).rd_rel).relpersistence == pg_sys::RELPERSISTENCE_PERMANENT as std::ffi::c_char;
+    let meta = read_meta(index);
+    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
+    CACHE.with(|cache| {
+        let mut cache = cache.borrow_mut();
+        let c = cache.entry(oid).or_default();
+        if !cacheable || c.relnode != relnode {
+            *c = Cache { relnode, ..Cache::default() };
+        }
+        let tree_key = (meta.tree_version, meta.tree_start, meta.tree_nodes);
+        if c.tree_key != tree_key {
+            c.tree = None;
+            c.contents = None;
+            c.tree_key = tree_key;
+        }
+        // Clip pages: reuse decoded entries of pages whose LSN is unchanged.
+        let mut signature = Vec::new();
+        let mut pages: HashMap<u32, (u64, Rc<Vec<ClipEntry>>)> = HashMap::new();
+        let tree_range = meta.tree_start..meta.tree_start.saturating_add(meta.tree_nblocks);
+        for blk in 1..nblocks {
+            if tree_range.contains(&blk) {
+                continue;
+            }
+            let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
+            let page = b.page();
+            let flags = page_flags(page);
+            if flags != CLIP_FLAG {
+                continue;
+            }
+            let lsn = if cacheable { page_lsn(page) } else { 0 };
+            let entries = match c.pages.get(&blk) {
+                Some((l, e)) if cacheable && *l == lsn && lsn != 0 => e.clone(),
+                _ => Rc::new(page_entries(&name, blk, page)),
+            };
+            signature.push((blk, lsn));
+            pages.insert(blk, (lsn, entries));
+        }
+        if cacheable && signature == c.signature && !signature.iter().any(|s| s.1 == 0) {
+            if let Some(contents) = &c.contents {
+                return contents.clone();
+            }
+        }
+        let mut order: Vec<u32> = pages.keys().copied().collect();
+        order.sort_unstable();
+        let clips = group_clips(order.iter().flat_map(|b| pages[b].1.iter().cloned()));
+        let opts = options::of(index);
+        let (tree, provisional) = if meta.tree_nodes > 0 {
+            let t = match &c.tree {
+                Some(t) => t.clone(),
+                None => Rc::new(read_tree(index, &meta)),
+            };
+            (t, false)
+        } else {
+            (Rc::new(build_tree(provisional_points(&clips, &opts), &opts)), true)
+        };
+        let mut mem = MemIndex::new(tree.nodes.len());
+        for clip in &clips {
+            mem.insert_units(&*tree, &clip.core_units());
+        }
+        mem.refresh();
+        let contents = Rc::new(Contents {
+            tree: tree.clone(),
+            provisional,
+            clips,
+            mem,
+            segmentation: meta.segmentation != 0,
+            meta,
+            pages: nblocks as usize,
+        });
+        if cacheable {
+            if !provisional {
+                c.tree = Some(tree);
+            }
+            c.pages = pages;
+            c.signature = signature;
+            c.contents = Some(contents.clone());
+        }
+        contents
+    })
+}
+
+// ---------------------------------------------------------------------------
+// Resolving the index and the table
+
+/// An open index and its table (closed on drop; locks stay to the end of
+/// the transaction).
+pub struct Target {
+    pub index: pg_sys::Relation,
+    pub heap: pg_sys::Relation,
+}
+
+impl Drop for Target {
+    fn drop(&mut self) {
+        unsafe {
+            pg_sys::relation_close(self.heap, pg_sys::NoLock as i32);
+            pg_sys::relation_close(self.index, pg_sys::NoLock as i32);
+        }
+    }
+}
+
+fn vocabtree_am() -> pg_sys::Oid {
+    unsafe { pg_sys::get_index_am_oid(c"vocabtree".as_ptr(), false) }
+}
+
+/// The one vocabtree index of the database, or a clear error.
+fn default_index(caller: &str) -> pg_sys::Oid {
+    let found: Vec<(pg_sys::Oid, String)> = Spi::connect(|c| {
+        c.select(
+            "SELECT c.oid, c.oid::regclass::text FROM pg_class c JOIN pg_am a ON a.oid = c.relam
+             WHERE a.amname = 'vocabtree' AND c.relkind = 'i' ORDER BY 2",
+            None,
+            &[],
+        )?
+        .map(|r| Ok((r.get::<pg_sys::Oid>(1)?.unwrap(), r.get::<String>(2)?.unwrap_or_default())))
+        .collect::<Result<Vec<_>, pgrx::spi::Error>>()
+    })
+    .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
+    match found.len() {
+        1 => found[0].0,
+        0 => raise(
+            PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT,
+            format!("{caller}: there is no vocabtree index in this database; create one with CREATE INDEX ... USING vocabtree (poses)"),
+        ),
+        _ => raise(
+            PgSqlErrorCode::ERRCODE_AMBIGUOUS_PARAMETER,
+            format!(
+                "{caller}: there are {} vocabtree indexes ({}); name the one to search as the last argument",
+                found.len(),
+                found.iter().map(|f| f.1.as_str()).collect::<Vec<_>>().join(", ")
+            ),
+        ),
+    }
+}
+
+/// Opens a vocabtree index and its table, checking the caller may read it.
+pub fn open_target(index: Option<pg_sys::Oid>, caller: &str) -> Target {
+    let oid = index.unwrap_or_else(|| default_index(caller));
+    unsafe {
+        let rel = pg_sys::try_relation_open(oid, pg_sys::AccessShareLock as i32);
+        if rel.is_null() {
+            raise(PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT, format!("{caller}: relation {oid:?} does not exist"));
+        }
+        let name = rel_name(rel);
+        if (*(*rel).rd_rel).relkind != pg_sys::RELKIND_INDEX as std::ffi::c_char || (*(*rel).rd_rel).relam != vocabtree_am() {
+            pg_sys::relation_close(rel, pg_sys::AccessShareLock as i32);
+            raise(
+                PgSqlErrorCode::ERRCODE_WRONG_OBJECT_TYPE,
+                format!("{caller}: \"{name}\" is not a vocabtree index"),
+            );
+        }
+        let heap_oid = pg_sys::IndexGetRelation(oid, false);
+        let heap = pg_sys::relation_open(heap_oid, pg_sys::AccessShareLock as i32);
+        let t = Target { index: rel, heap };
+        check_select(&t, caller);
+        t
+    }
+}
+
+/// The caller needs SELECT on the table, or on its key and pose columns.
+unsafe fn check_select(t: &Target, caller: &str) {
+    let heap_oid = (*t.heap).rd_id;
+    let user = pg_sys::GetUserId();
+    if pg_sys::pg_class_aclcheck(heap_oid, user, pg_sys::ACL_SELECT as pg_sys::AclMode) == pg_sys::AclResult::ACLCHECK_OK {
+        return;
+    }
+    let meta = read_meta(t.index);
+    let pose_att = *(*(*t.index).rd_index).indkey.values.as_ptr();
+    let ok = |att: i16| {
+        att > 0 && pg_sys::pg_attribute_aclcheck(heap_oid, att, user, pg_sys::ACL_SELECT as pg_sys::AclMode)
+            == pg_sys::AclResult::ACLCHECK_OK
+    };
+    if !(ok(meta.pk_attnum) && ok(pose_att)) {
+        raise(
+            PgSqlErrorCode::ERRCODE_INSUFFICIENT_PRIVILEGE,
+            format!("{caller}: permission denied for table {}", rel_name(t.heap)),
+        );
+    }
+}
+
+/// The table's qualified name and a column's quoted name, for SQL.
+pub unsafe fn sql_names(heap: pg_sys::Relation, att: i16) -> (String, String) {
+    let nsp = pg_sys::get_namespace_name((*(*heap).rd_rel).relnamespace);
+    let qual = pg_sys::quote_qualified_identifier(nsp, (*(*heap).rd_rel).relname.data.as_ptr());
+    let tupdesc = (*heap).rd_att;
+    let a = (*tupdesc).attrs.as_slice((*tupdesc).natts as usize)[att as usize - 1];
+    let col = pg_sys::quote_identifier(a.attname.data.as_ptr());
+    (
+        std::ffi::CStr::from_ptr(qual).to_string_lossy().into_owned(),
+        std::ffi::CStr::from_ptr(col).to_string_lossy().into_owned(),
+    )
+}
+
+/// With row-level security on for the caller, the keys it may see.
+unsafe fn rls_keys(t: &Target, pk_attnum: i16) -> Option<HashSet<i64>> {
+    if pg_sys::check_enable_rls((*t.heap).rd_id, pg_sys::InvalidOid, false) != pg_sys::CheckEnableRlsResult::RLS_ENABLED as i32 {
+        return None;
+    }
+    let (table, pk) = sql_names(t.heap, pk_attnum);
+    let keys: HashSet<i64> = Spi::connect(|c| {
+        c.select(&format!("SELECT {pk}::bigint FROM {table}"), None, &[])?
+            .map(|r| r.get::<i64>(1).map(|v| v.unwrap_or(i64::MIN)))
+            .collect::<Result<HashSet<i64>, pgrx::spi::Error>>()
+    })
+    .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
+    Some(keys)
+}
+
+/// The poses of the query argument, checked.
+fn query_poses(query: &Array<Pose>, caller: &str) -> Vec<CorePose> {
+    let poses = crate::pose::array_poses(query, caller);
+    if poses.is_empty() {
+        raise(PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE, format!("{caller}: the query clip has no poses"));
+    }
+    poses
+}
+
+// ---------------------------------------------------------------------------
+// motion_similar
+
+/// Ranked clips, verified against the heap in batches as they are read.
+pub struct Ranked {
+    heap_oid: pg_sys::Oid,
+    pk_attnum: i16,
+    pk_type: pg_sys::Oid,
+    ranked: Vec<(f64, i64, (u32, u16))>,
+    next: usize,
+    batch: usize,
+    ready: std::collections::VecDeque<(i64, f64)>,
+    allowed: Option<HashSet<i64>>,
+}
+
+impl Iterator for Ranked {
+    type Item = (i64, f64);
+    fn next(&mut self) -> Option<(i64, f64)> {
+        while self.ready.is_empty() && self.next < self.ranked.len() {
+            let end = (self.next + self.batch).min(self.ranked.len());
+            self.batch = (self.batch * 4).min(65536);
+            unsafe {
+                let heap = pg_sys::relation_open(self.heap_oid, pg_sys::AccessShareLock as i32);
+                let snapshot = pg_sys::GetActiveSnapshot();
+                {
+                    let mut f = KeyFetcher::new(heap, self.pk_attnum, self.pk_type);
+                    for &(score, key, tid) in &self.ranked[self.next..end] {
+                        if let Some(a) = &self.allowed {
+                            if !a.contains(&key) {
+                                continue;
+                            }
+                        }
+                        let t = ClipEntry { block: tid.0, offset: tid.1, part: 0, nparts: 1, key, units: vec![] }.tid();
+                        if f.key(&t, snapshot) == Some(key) {
+                            // A clip's score against itself is 0 up to rounding.
+                            self.ready.push_back((key, if score.abs() < 1e-12 { 0.0 } else { score }));
+                        }
+                    }
+                }
+                pg_sys::relation_close(heap, pg_sys::AccessShareLock as i32);
+            }
+            self.next = end;
+        }
+        self.ready.pop_front()
+    }
+}
+
+/// Ranks every clip of the index against the query.
+pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
+    unsafe {
+        let contents = read_contents(t.index);
+        let q = contents.query_counts(query);
+        let live: Vec<u32> = (0..contents.clips.len() as u32).collect();
+        let scored = FastScorer::new().rank(&contents.mem, &q, &live);
+        let mut ranked: Vec<(f64, i64, (u32, u16))> = scored
+            .into_iter()
+            .map(|(id, s)| {
+                let c = &contents.clips[id as usize];
+                (s, c.key, c.tid)
+            })
+            .collect();
+        ranked.sort_by(|a, b| rank_key(a.0).cmp(&rank_key(b.0)).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        let meta = contents.meta;
+        Ranked {
+            heap_oid: (*t.heap).rd_id,
+            pk_attnum: meta.pk_attnum,
+            pk_type: pg_sys::Oid::from(meta.pk_type),
+            ranked,
+            next: 0,
+            batch: 64,
+            ready: Default::default(),
+            allowed: rls_keys(t, meta.pk_attnum),
+        }
+    }
+}
+
+
+/// Clips ranked by similarity to the query clip's poses, best first
+/// (ascending score, ties by clip id), from the given vocabtree index or
+/// the database's only one.
+#[pg_extern(stable, parallel_safe, name = "motion_similar")]
+fn motion_similar_poses(query: Option<Array<Pose>>, index: default!(Option<pgrx::PgRelation>, "NULL")) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
+    let Some(query) = query else {
+        raise(PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED, "motion_similar: the query clip is NULL")
+    };
+    let poses = query_poses(&query, "motion_similar");
+    let t = open_target(index.map(|r| r.oid()), "motion_similar");
+    TableIterator::new(rank(&t, &poses))
+}
+
+/// The same, for the clip with this key in the index's table.
+#[pg_extern(stable, parallel_safe, name = "motion_similar")]
+fn motion_similar_key(clip_key: Option<i64>, index: default!(Option<pgrx::PgRelation>, "NULL")) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
+    let Some(key) = clip_key else {
+        raise(PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED, "motion_similar: the clip key is NULL")
+    };
+    let t = open_target(index.map(|r| r.oid()), "motion_similar");
+    let poses = unsafe { clip_poses_by_key(&t, key, "motion_similar") };
+    TableIterator::new(rank(&t, &poses))
+}
+
+/// The poses of the row with this key (read through SQL, so privileges and
+/// row-level security apply).
+unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> Vec<CorePose> {
+    let meta = read_meta(t.index);
+    let pose_att = *(*(*t.index).rd_index).indkey.values.as_ptr();
+    if pose_att <= 0 {
+        raise(PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED, format!("{caller}: the index is on an expression; pass the query poses"));
+    }
+    let (table, pk) = sql_names(t.heap, meta.pk_attnum);
+    let (_, col) = sql_names(t.heap, pose_att);
+    let poses: Option<Vec<Option<Pose>>> = Spi::connect(|c| {
+        let mut r = c.select(
+            &format!("SELECT {col} FROM {table} WHERE {pk} = $1"),
+            Some(1),
+            &[key.into()],
+        )?;
+        match r.next() {
+            Some(row) => Ok::<_, pgrx::spi::Error>(row.get::<Vec<Option<Pose>>>(1)?.or(Some(vec![]))),
+            None => Ok(None),
+        }
+    })
+    .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
+    let Some(poses) = poses else {
+        raise(PgSqlErrorCode::ERRCODE_NO_DATA_FOUND, format!("{caller}: no clip with key {key} in table {table}"))
+    };
+    let poses: Vec<CorePose> = poses
+        .into_iter()
+        .map(|p| p.map(|p| p.0).unwrap_or_else(|| raise(PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED, format!("{caller}: clip {key} has a NULL pose"))))
+        .collect();
+    if poses.is_empty() {
+        raise(PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE, format!("{caller}: clip {key} has no poses"));
+    }
+    poses
+}
+
+/// The score of one clip against a query, computed from scratch with the
+/// index's tree and current statistics (N, N_i of the entries present): the
+/// oracle `motion_similar` must agree with.
+#[pg_extern(stable, parallel_safe)]
+fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, clip: Option<Array<Pose>>) -> Option<f64> {
+    let index = index?;
+    let (query, clip) = (query?, clip?);
+    let q = crate::pose::array_poses(&query, "motion_score");
+    let d = crate::pose::array_poses(&clip, "motion_score");
+    let t = open_target(Some(index.oid()), "motion_score");
+    let contents = unsafe { read_contents(t.index) };
+    Some(pair_score(&contents, &q, &d))
+}
+
+/// ‖q/‖q‖₁ − d/‖d‖₁‖₁ with the index's statistics, by the definition.
+pub fn pair_score(c: &Contents, query: &[CorePose], clip: &[CorePose]) -> f64 {
+    let n = c.mem.num_clips();
+    let qc = c.query_counts(query);
+    let dc = c.query_counts(clip);
+    let weigh = |v: &[(u32, u64)]| -> (HashMap<u32, f64>, f64) {
+        let mut m = HashMap::new();
+        let mut norm = 0.0;
+        for &(i, k) in v {
+            let w = idf(n, c.mem.node_clips(i));
+            m.insert(i, k as f64 * w);
+            norm += k as f64 * w;
+        }
+        (m, norm)
+    };
+    let (qv, qn) = weigh(&qc);
+    let (dv, dn) = weigh(&dc);
+    let nodes: std::collections::BTreeSet<u32> = qv.keys().chain(dv.keys()).copied().collect();
+    nodes
+        .into_iter()
+        .map(|i| {
+            let a = if qn > 0.0 { qv.get(&i).copied().unwrap_or(0.0) / qn } else { 0.0 };
+            let b = if dn > 0.0 { dv.get(&i).copied().unwrap_or(0.0) / dn } else { 0.0 };
+            (a - b).abs()
+        })
+        .sum()
+}
