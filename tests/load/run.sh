@@ -76,6 +76,30 @@ done
 check "synth: reload adds no rows" "$(q 'SELECT count(*) FROM synth')" "$n_clips"
 grep -q "skipped $n_clips already" "$TMP/load2.err" && ok "reload reports the skipped clips" || bad "reload report: $(cat "$TMP/load2.err")"
 
+# Render: one clip, and a query beside its results. With the vocabtree
+# access method installed this goes through the real motion_similar;
+# without it, through a stand-in with the documented signature (ranking by
+# frame-count difference), so the client side is tested either way.
+"$PGM" render "$TMP/synth/jumping_jack_000.bvh" --out "$TMP/jj.png" 2>/dev/null \
+  && [ "$(head -c 4 "$TMP/jj.png" | od -An -c | tr -d ' ')" = "211PNG" ] && ok "render a clip to PNG" || bad "render a clip"
+if [ "$(q "SELECT count(*) FROM pg_am WHERE amname = 'vocabtree'")" = "1" ]; then
+  psql -q -d "$DB" -c "CREATE INDEX synth_motion ON synth USING vocabtree (poses)" && ok "CREATE INDEX … USING vocabtree" || bad "CREATE INDEX … USING vocabtree"
+  mode="motion_similar"
+else
+  psql -q -d "$DB" <<'SQL'
+CREATE INDEX synth_motion ON synth (id);
+CREATE FUNCTION motion_similar(q pose[], idx regclass) RETURNS TABLE (clip_id bigint, score double precision)
+LANGUAGE sql AS $$ SELECT id, abs(cardinality(poses) - cardinality(q))::float8 FROM synth ORDER BY 2, 1 $$;
+SQL
+  mode="a stand-in motion_similar"
+fi
+if "$PGM" render --query "$TMP/synth/walk_000.bvh" --db "$URL" --index synth_motion --top 3 --out "$TMP/q.png" 2>"$TMP/q.err" \
+   && grep -q "(3 results)" "$TMP/q.err" && [ -s "$TMP/q.png" ]; then
+  ok "render --query through $mode"
+else
+  bad "render --query through $mode: $(cat "$TMP/q.err")"
+fi
+
 # 2. Bad files.
 mkdir -p "$TMP/mixed/sub" "$TMP/allbad"
 cp "$TMP/synth/bow_000.bvh" "$TMP/mixed/good.bvh"

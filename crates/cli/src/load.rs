@@ -420,6 +420,20 @@ fn find_asf(amc: &Path, asfs: &[PathBuf]) -> Option<PathBuf> {
     None
 }
 
+/// The ASF of an AMC found near it: among the `.asf` files in its folder,
+/// its parent folder and their `asf` subfolders, by [`find_asf`].
+pub fn asf_near(amc: &Path) -> Option<PathBuf> {
+    let dir = amc.parent()?;
+    let mut asfs = Vec::new();
+    for d in [dir.to_path_buf(), dir.join("asf"), dir.join(".."), dir.join("..").join("asf")] {
+        if let Ok(rd) = std::fs::read_dir(&d) {
+            asfs.extend(rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| ext_is(p, "asf")));
+        }
+    }
+    asfs.sort();
+    find_asf(amc, &asfs)
+}
+
 fn collect(args: &Args) -> Result<Vec<Item>, String> {
     let input = &args.input;
     let mut items = Vec::new();
