@@ -8,15 +8,21 @@
 //!
 //! * **body size**: stature 150–195 cm and ±5–10 % per segment group (legs,
 //!   arms, torso, shoulder and hip width, feet);
-//! * **speed** (×0.75–1.3 on every duration) and **amplitude** (×0.8–1.15 on
+//! * **speed** (×0.75–1.3 on every duration) and **amplitude** (×0.75–1.2 on
 //!   the main joint excursions), plus per-clip style (arm swing, elbow bend,
-//!   lean, bow depth, arm carriage);
-//! * **facing direction** (any yaw; walks and runs also curve slightly);
+//!   lean, bow depth, arm carriage) and variants (strolls, walks that stop,
+//!   jogs, hops with hands on the hips or long forward hops, half jacks,
+//!   straight-arm waves, one-handed jabs, low guards), and with
+//!   probability 0.45 a side gesture of a free arm (hand to the face, hand
+//!   on the hip, pointing);
+//! * **facing direction** (any yaw; walks and runs also curve, up to 15°/s);
 //! * **timing**: the start phase of cyclic actions, idle lead-in and
 //!   lead-out around discrete ones, the number of repetitions, and the clip
 //!   length (about 2–6 s);
 //! * **frame rate** (30 or 60 Hz) and **noise**: every joint angle gets a
-//!   slow random drift (two sinusoids, 0.4–2.5° each) and a small jitter.
+//!   slow random drift (two sinusoids at 0.15–1.2 Hz, a per-clip scale of
+//!   0.5–3.5°, a quarter of it on the legs and half on the spine) and a
+//!   small per-frame jitter.
 //!
 //! Output is BVH text (Y up, character facing +Z at yaw 0, left at +X, cm),
 //! so a synthetic clip goes through exactly the parser, forward kinematics
@@ -489,6 +495,34 @@ fn idle(t: f64, sway: f64) -> Pose {
     p
 }
 
+/// `a` blended toward `b` by `w` in [0, 1].
+fn lerp_pose(a: &Pose, b: &Pose, w: f64) -> Pose {
+    let m = |x: f64, y: f64| x + (y - x) * w;
+    let leg = |x: &Leg, y: &Leg| Leg { flex: m(x.flex, y.flex), abd: m(x.abd, y.abd), twist: m(x.twist, y.twist), knee: m(x.knee, y.knee), foot: m(x.foot, y.foot) };
+    let arm = |x: &Arm, y: &Arm| Arm {
+        clav: m(x.clav, y.clav),
+        flex: m(x.flex, y.flex),
+        abd: m(x.abd, y.abd),
+        elbow: m(x.elbow, y.elbow),
+        elbow_side: m(x.elbow_side, y.elbow_side),
+    };
+    Pose {
+        pelvis_pitch: m(a.pelvis_pitch, b.pelvis_pitch),
+        pelvis_yaw: m(a.pelvis_yaw, b.pelvis_yaw),
+        pelvis_roll: m(a.pelvis_roll, b.pelvis_roll),
+        spine_bend: m(a.spine_bend, b.spine_bend),
+        spine_twist: m(a.spine_twist, b.spine_twist),
+        spine_side: m(a.spine_side, b.spine_side),
+        neck_bend: m(a.neck_bend, b.neck_bend),
+        head_bend: m(a.head_bend, b.head_bend),
+        head_turn: m(a.head_turn, b.head_turn),
+        legs: [leg(&a.legs[0], &b.legs[0]), leg(&a.legs[1], &b.legs[1])],
+        arms: [arm(&a.arms[0], &b.arms[0]), arm(&a.arms[1], &b.arms[1])],
+        lift: m(a.lift, b.lift),
+        fly: if w < 0.5 { a.fly } else { b.fly },
+    }
+}
+
 fn pos(x: f64) -> f64 {
     x.max(0.0)
 }
@@ -530,7 +564,7 @@ struct Plan {
     /// Discrete: (start time, side) of each repetition.
     reps: Vec<(f64, usize)>,
     /// Action-specific style numbers in [0, 1).
-    style: [f64; 4],
+    style: [f64; 6],
     /// Duration of the whole clip, seconds.
     length: f64,
     /// Discrete: duration of the action part (without lead-in and lead-out).
@@ -549,7 +583,7 @@ impl Plan {
     fn draw(rng: &mut Rng, action: Action) -> Plan {
         let speed = rng.range(0.75, 1.3);
         let amp = rng.range(0.75, 1.2);
-        let style = [rng.unit(), rng.unit(), rng.unit(), rng.unit()];
+        let style = [rng.unit(), rng.unit(), rng.unit(), rng.unit(), rng.unit(), rng.unit()];
         let sway = rng.range(0.0, 2.0 * PI);
         if cyclic(action) {
             let start = rng.unit();
@@ -590,10 +624,14 @@ impl Plan {
                 length = (rng.range(0.7, 1.2) + rng.range(0.3, 1.0) + rng.range(0.7, 1.1)) / speed;
             }
             Action::Punch => {
+                // A third of the clips jab with one hand only.
+                let one_hand = style[4] < 0.3;
                 let mut side = side0;
                 for _ in 0..n {
                     reps.push((t, side));
-                    side = 1 - side;
+                    if !one_hand {
+                        side = 1 - side;
+                    }
                     t += rng.range(0.45, 0.8) / speed;
                 }
                 length = t - lead + 0.2;
@@ -616,7 +654,7 @@ impl Plan {
     /// With probability 0.35, a gesture of an arm the action leaves free:
     /// hand to the face, hand on the hip or pointing forward.
     fn draw_fidget(rng: &mut Rng, action: Action, length: f64) -> Option<(f64, f64, usize, usize)> {
-        let (go, side, kind, dur) = (rng.chance(0.35), rng.int(0, 1), rng.int(0, 2), rng.range(0.8, 1.6));
+        let (go, side, kind, dur) = (rng.chance(0.45), rng.int(0, 1), rng.int(0, 2), rng.range(0.8, 1.6));
         let start = rng.range(0.0, (length - dur).max(0.0));
         let side = match action {
             Action::Punch | Action::JumpingJack | Action::Hop => return None,
@@ -658,7 +696,11 @@ impl Plan {
         let st = &self.style;
         match self.action {
             Action::Walk => {
-                let phi = 2.0 * PI * (self.start + t * 0.9 * sp);
+                // Variants: a slow stroll, a walk that stops, a plain walk.
+                let stroll = st[4] < 0.25;
+                let stops = (0.25..0.5).contains(&st[4]);
+                let (cadence, a) = if stroll { (0.65, a * 0.8) } else { (0.9, a) };
+                let phi = 2.0 * PI * (self.start + t * cadence * sp);
                 let mut p = idle(t, self.sway);
                 let swing = if st[3] < 0.2 { 3.0 } else { 12.0 + 14.0 * st[0] };
                 for s in [L, R] {
@@ -683,19 +725,26 @@ impl Plan {
                 p.spine_twist = -6.0 * a * phi.sin();
                 p.pelvis_roll = 3.0 * (2.0 * phi).cos();
                 p.spine_bend = 2.0 + 5.0 * st[2];
+                if stops {
+                    let t_stop = self.length * (0.45 + 0.3 * st[5]);
+                    p = lerp_pose(&p, &idle(t, self.sway), ss((t - t_stop) / 0.7));
+                }
                 p
             }
             Action::Run => {
-                let phi = 2.0 * PI * (self.start + t * 1.4 * sp);
+                // A third of the runs are slow jogs.
+                let jog = st[4] < 0.35;
+                let (cadence, hip, swing_knee, bounce) = if jog { (1.2, 0.6, 55.0, 0.015) } else { (1.4, 1.0, 80.0, 0.035) };
+                let phi = 2.0 * PI * (self.start + t * cadence * sp);
                 let mut p = idle(t, self.sway);
                 for s in [L, R] {
                     let ph = if s == R { phi } else { phi + PI };
                     let (sn, cs) = ph.sin_cos();
                     p.legs[s] = Leg {
-                        flex: a * (18.0 + 34.0 * sn),
+                        flex: a * hip * (18.0 + 34.0 * sn),
                         abd: 3.0,
                         twist: 5.0,
-                        knee: 20.0 + a * 80.0 * pos(cs).powf(1.2) + 15.0 * pos(sn),
+                        knee: 20.0 + a * swing_knee * pos(cs).powf(1.2) + 15.0 * pos(sn),
                         foot: -5.0 * sn + 15.0 * pos(-sn),
                     };
                     p.arms[s] = Arm {
@@ -709,7 +758,7 @@ impl Plan {
                 p.pelvis_yaw = 6.0 * a * phi.sin();
                 p.spine_twist = -9.0 * a * phi.sin();
                 p.spine_bend = 6.0 + 8.0 * st[2];
-                p.lift = 0.035 * a * pos((2.0 * phi + PI).sin());
+                p.lift = bounce * a * pos((2.0 * phi + PI).sin());
                 p
             }
             Action::Hop => {
@@ -717,7 +766,9 @@ impl Plan {
                 let c = 0.5;
                 let u = (self.start + t / period).rem_euclid(1.0);
                 let mut p = idle(t, self.sway);
-                let travel = 0.2 * st[0]; // statures per hop
+                // Variants: hands on the hips, long forward hops, free arms.
+                let hands_on_hips = st[4] < 0.3;
+                let travel = if (0.3..0.6).contains(&st[4]) { 0.25 + 0.2 * st[0] } else { 0.15 * st[0] }; // statures per hop
                 let tf = (1.0 - c) * period;
                 let (crouch, flight) = if u < c { ((PI * u / c).sin(), -1.0) } else { (0.0, (u - c) / (1.0 - c)) };
                 let push = if u < c { ss((u / c - 0.6) / 0.4) } else { 0.0 };
@@ -730,7 +781,11 @@ impl Plan {
                         foot: 25.0 * push + if flight >= 0.0 { 20.0 * (1.0 - flight) } else { 0.0 },
                     };
                     let arm_swing = if u < c { -35.0 * crouch * (1.0 - push) + 60.0 * push } else { 60.0 * (1.0 - flight) };
-                    p.arms[s] = Arm { clav: 0.0, flex: a * arm_swing * (0.6 + 0.4 * st[1]), abd: 10.0, elbow: 25.0, elbow_side: 0.0 };
+                    p.arms[s] = if hands_on_hips {
+                        Arm { clav: 0.0, flex: -8.0, abd: 38.0, elbow: 100.0, elbow_side: 0.0 }
+                    } else {
+                        Arm { clav: 0.0, flex: a * arm_swing * (0.6 + 0.4 * st[1]), abd: 10.0, elbow: 25.0, elbow_side: 0.0 }
+                    };
                 }
                 p.pelvis_pitch = 15.0 * crouch;
                 p.spine_bend = 10.0 * crouch;
@@ -778,7 +833,7 @@ impl Plan {
                 };
                 for s in [L, R] {
                     p.legs[s] = Leg { flex: 4.0, abd: 3.0 + a * 20.0 * open, twist: 10.0, knee: 6.0 + 28.0 * land, foot: if flight >= 0.0 { 15.0 } else { 0.0 } };
-                    p.arms[s] = Arm { clav: 8.0 * open, flex: 5.0, abd: 8.0 + a.min(1.05) * 160.0 * open, elbow: 10.0 + 10.0 * st[0], elbow_side: 0.0 };
+                    p.arms[s] = Arm { clav: 8.0 * open, flex: 5.0, abd: 8.0 + a.min(1.05) * if st[4] < 0.35 { 90.0 } else { 160.0 } * open, elbow: 10.0 + 10.0 * st[0], elbow_side: 0.0 };
                 }
                 if flight >= 0.0 {
                     let tf = 0.4 * half;
@@ -797,13 +852,16 @@ impl Plan {
                 let r = ss((t - t0) / up) * (1.0 - ss((t - down_start) / (0.6 / sp)));
                 let wave_t = (t - t0 - up).max(0.0);
                 let w = if t > t0 + up && t < down_start { (2.0 * PI * wave_t * sp / 0.5).sin() } else { 0.0 };
-                let abd = (115.0 + 55.0 * st[0]) * a.clamp(0.9, 1.03);
+                // A third wave the straight arm overhead, the others the forearm.
+                let straight = st[4] < 0.3;
+                let abd = if straight { 150.0 } else { (115.0 + 55.0 * st[0]) * a.clamp(0.9, 1.03) };
+                let (sw, base, ew) = if straight { (15.0, 8.0, 4.0) } else { (8.0, 35.0, 28.0) };
                 p.arms[side] = Arm {
                     clav: 10.0 * r,
                     flex: 6.0 + 15.0 * st[1] * r,
-                    abd: 6.0 + (abd - 6.0) * r + 8.0 * w * r,
+                    abd: 6.0 + (abd - 6.0) * r + sw * w * r,
                     elbow: 10.0,
-                    elbow_side: r * (35.0 + 28.0 * w),
+                    elbow_side: r * (base + ew * w),
                 };
                 p.spine_side = 3.0 * r * if side == R { 1.0 } else { -1.0 };
                 p.head_turn = 10.0 * r * st[2] * if side == R { -1.0 } else { 1.0 };
@@ -858,7 +916,8 @@ impl Plan {
                 let end = self.start + self.length_action();
                 let g = ss((t - t0 + 0.3) / 0.3) * (1.0 - ss((t - end) / 0.3));
                 for s in [L, R] {
-                    p.arms[s] = Arm { clav: 3.0 * g, flex: 3.0 + 32.0 * g, abd: 6.0 + 12.0 * g, elbow: 10.0 + 105.0 * g, elbow_side: 0.0 };
+                    let (gf, ge) = if st[5] < 0.4 { (18.0, 80.0) } else { (32.0, 105.0) };
+                    p.arms[s] = Arm { clav: 3.0 * g, flex: 3.0 + gf * g, abd: 6.0 + 12.0 * g, elbow: 10.0 + ge * g, elbow_side: 0.0 };
                     p.legs[s].knee = 4.0 + 12.0 * g;
                 }
                 p.legs[L].flex = 2.0 + 14.0 * g;
@@ -972,7 +1031,7 @@ pub fn generate(seed: u64, action: Action, index: usize) -> SynthClip {
     let fs = if rng.chance(0.5) { 30.0 } else { 60.0 };
     let noise = rng.range(0.5, 3.5);
     let facing = rng.range(0.0, 360.0);
-    let turn = if matches!(action, Action::Walk | Action::Run) { rng.range(-10.0, 10.0) } else { 0.0 };
+    let turn = if matches!(action, Action::Walk | Action::Run) { rng.range(-15.0, 15.0) } else { 0.0 };
     let mut drift = [[Drift { amp: [0.0; 2], freq: [0.0; 2], phase: [0.0; 2] }; 3]; JOINTS];
     for (j, d) in drift.iter_mut().enumerate() {
         // Legs carry the body: less drift there, or the free foot wanders.
