@@ -302,7 +302,9 @@ fn retrieval_on_the_corpus_is_well_above_chance() {
     let mut by_method = BTreeMap::new();
     // Every second frame keeps the test quick; the tree as `pgmotion eval` builds it.
     for method in [Method::Tree] {
-        let cfg = EvalConfig { method, frame_step: 2, ..EvalConfig::default() };
+        let mut cfg = EvalConfig { method, frame_step: 2, ..EvalConfig::default() };
+        // Cluster at most 300 distinct poses per node: a debug build stays quick.
+        cfg.tree.ap.max_points = 300;
         let real = evaluate(&clips, &cfg);
         let fake = evaluate(&shuffled, &cfg);
         let s = real.average.rank_score;
