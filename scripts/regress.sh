@@ -7,6 +7,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PORT=${PGMOTION_REGRESS_PORT:-54321}
 PG_REGRESS=${PG_REGRESS:-$(dirname "$(/usr/bin/pg_config --pgxs)")/../test/regress/pg_regress}
+# The suites read a small synthetic corpus (pgmotion synth) from a fixed place.
+CORPUS=/tmp/pgmotion/regress-corpus
+mkdir -p /tmp/pgmotion; chmod 1777 /tmp/pgmotion 2>/dev/null || true
+rm -rf "$CORPUS"
+cargo run -q --release -p pgmotion-cli -- synth --out "$CORPUS" --seed 7 --per-action 3 >/dev/null
+chmod -R a+rX "$CORPUS"
 bash scripts/pg-cluster.sh start regress "$PORT"
 eval "$(bash scripts/pg-cluster.sh env regress "$PORT")"
 out=$(mktemp -d /tmp/pgmotion-regress.XXXXXX)

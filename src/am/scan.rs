@@ -442,7 +442,7 @@ impl Iterator for Ranked {
                         let t = ClipEntry { block: tid.0, offset: tid.1, part: 0, nparts: 1, key, units: vec![] }.tid();
                         if f.key(&t, snapshot) == Some(key) {
                             // A clip's score against itself is 0 up to rounding.
-                            self.ready.push_back((key, if score.abs() < 1e-12 { 0.0 } else { score }));
+                            self.ready.push_back((key, if score.abs() < 1e-12 { 0.0 } else { score.clamp(0.0, 2.0) }));
                         }
                     }
                 }
