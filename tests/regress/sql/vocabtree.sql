@@ -122,6 +122,10 @@ SELECT count(*) > 0 AS ok FROM motion_similar(1, 'clips2_motion');
 DROP TABLE clips2;
 
 -- privileges and row-level security
+SET client_min_messages = warning;
+DROP ROLE IF EXISTS motion_nobody;
+DROP ROLE IF EXISTS motion_reader;
+RESET client_min_messages;
 CREATE ROLE motion_nobody;
 CREATE ROLE motion_reader;
 GRANT SELECT ON clips TO motion_reader;
