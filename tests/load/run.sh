@@ -12,7 +12,8 @@
 #      only bad files fails;
 #   3. if ../shared/data/bandai-namco-1/labels.csv exists: loads it and
 #      checks the same things.
-# Exits non-zero on any failure; prints "N passed, N failed".
+# Exits non-zero on any failure; prints "N passed, N failed". The cluster
+# is stopped at the end (PGMOTION_KEEP_CLUSTER=1 keeps it).
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 ROOT=$PWD
@@ -43,7 +44,13 @@ psql -q -d "$DB" -c "CREATE EXTENSION pgmotion" || { bad "CREATE EXTENSION pgmot
 URL="host=$PGHOST port=$PGPORT user=$PGUSER dbname=$DB"
 q() { psql -X -A -t -d "$DB" -c "$1"; }
 
-TMP=$(mktemp -d); trap 'rm -rf "$TMP"' EXIT
+TMP=$(mktemp -d)
+# The cluster is stopped at the end unless PGMOTION_KEEP_CLUSTER=1.
+cleanup() {
+  rm -rf "$TMP"
+  [ "${PGMOTION_KEEP_CLUSTER:-0}" = 1 ] || bash scripts/pg-cluster.sh stop loadtest >/dev/null 2>&1
+}
+trap cleanup EXIT
 
 # Compares the poses of one row with `pgmotion features` of its file.
 same_poses() { # TABLE FILE [--skeleton ASF]

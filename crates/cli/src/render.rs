@@ -352,10 +352,11 @@ fn run_query(args: &Args, query: &Path) -> Result<(), String> {
         let label: Option<String> = row.and_then(|r| r.get(2));
         let path: Option<String> = row.and_then(|r| r.get(3));
         let title = format!(
-            "#{} {} ({}) score {score:.4}",
+            "#{} {} ({}) score {:.4}",
             rank + 1,
             name.clone().unwrap_or_else(|| format!("clip {id}")),
-            label.unwrap_or_else(|| "no label".into())
+            label.unwrap_or_else(|| "no label".into()),
+            if score.abs() < 5e-5 { 0.0 } else { *score }
         );
         let (figure, caption, note) = match path.as_deref() {
             None => (None, format!("clip_id {id}"), Some("no source_path in the table".to_string())),
