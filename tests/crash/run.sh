@@ -1,0 +1,320 @@
+#!/usr/bin/env bash
+# Crash safety of the vocabtree index (issue 5).
+#
+# A private cluster (scripts/pg-cluster.sh, name stress-crash, port
+# PGMOTION_CRASH_PORT or 54340) with a clips table, the motion_extract_poses
+# trigger and a vocabtree index. Two crash rounds, each during 4 concurrent
+# insert sessions (one clip per transaction, one in 7 rolled back; an id is
+# logged as committed only after COMMIT returned, as rolled back only after
+# ROLLBACK returned):
+#   round 1: kill -9 of the postmaster (and of its children), restart;
+#   round 2: kill -9 of one inserting backend (the postmaster's own crash
+#            restart), inserts carry on after recovery.
+# After each round: motion_index_check passes; every acknowledged id is in
+# the table and motion_similar(id) finds it at score 0, ranked first or tied
+# at 0; no rolled-back id is in the table or in any result; after VACUUM the
+# index check counts exactly the table's rows and motion_similar equals the
+# motion_score oracle for many queries. Finally REINDEX, and the oracle,
+# self-search and index check again. The server log shows no PANIC, no
+# assertion and no crash other than the ones made here.
+#
+# Data: the bandai-namco-1 BVH clips under ../shared/data (or
+# PGMOTION_STRESS_DATA) when present, else `pgmotion synth` clips when the
+# CLI is built, else random walks of poses generated in SQL
+# (PGMOTION_STRESS_SOURCE=bvh|synth|sql forces one).
+# Exits non-zero on any failure; prints one PASS/FAIL line per check.
+set -uo pipefail
+cd "$(dirname "$0")/../.."
+ROOT=$PWD
+PORT=${PGMOTION_CRASH_PORT:-54340}
+NAME=stress-crash
+DB=crash
+RUN=${PGMOTION_RUN:-/tmp/pgmotion}
+WORK="$RUN/$NAME-work"
+WORKERS=4
+INSERT_SECONDS=${PGMOTION_CRASH_SECONDS:-6}
+
+# --- common helpers (the same block in every tests/*/run.sh of the stress suite)
+pass=0; fail=0
+ok()  { pass=$((pass+1)); echo "PASS: $*"; }
+bad() { fail=$((fail+1)); echo "FAIL: $*"; }
+say() { printf '\n== %s\n' "$*"; }
+check() { # check DESCRIPTION ACTUAL EXPECTED
+  if [ "$2" == "$3" ]; then ok "$1"; else bad "$1: got '$2', expected '$3'"; fi
+}
+# check_empty DESCRIPTION OUTPUT: passes when OUTPUT is empty, else shows its start.
+check_empty() {
+  if [ -z "$2" ]; then ok "$1"; else bad "$1:"; printf '%s\n' "$2" | head -15 | sed 's/^/      /'; fi
+}
+finish() {
+  echo; echo "$NAME: $pass passed, $fail failed"
+  [ "$fail" -eq 0 ] || echo "(server log: $RUN/$NAME/server.log, work files: $WORK)"
+  [ "$fail" -eq 0 ]; exit $?
+}
+cluster() { bash "$ROOT/scripts/pg-cluster.sh" "$@"; }
+as_pg() { if [ "$(id -u)" -eq 0 ]; then sudo -u postgres -- "$@"; else "$@"; fi; }
+PGBIN=$(pg_config --bindir 2>/dev/null || echo /usr/lib/postgresql/15/bin)
+export PATH="$PGBIN:$PATH"
+export PGOPTIONS="-c client_min_messages=warning"
+# q SQL...: runs each SQL (in database $DB) and prints the rows unaligned,
+# without headers; stops at the first error (exit status non-zero).
+q() { local a=(); for s in "$@"; do a+=(-c "$s"); done; psql -X -A -t -q -v ON_ERROR_STOP=1 -d "$DB" "${a[@]}"; }
+
+# Loads the source clips into table src(id, name, bvh, poses) of database $1.
+load_source() {
+  local db=$1 data=${PGMOTION_STRESS_DATA:-$ROOT/../shared/data} src=${PGMOTION_STRESS_SOURCE:-auto} max=${PGMOTION_STRESS_CLIPS:-120}
+  local bvhdir="" pgm=""
+  psql -X -q -v ON_ERROR_STOP=1 -d "$db" <<'SQL' || return 1
+CREATE TABLE src (id int PRIMARY KEY, name text NOT NULL, bvh text, poses pose[]);
+CREATE TRIGGER src_poses BEFORE INSERT OR UPDATE ON src
+  FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses');
+-- A random variant of source clip k: a slice of at least 8 frames (the whole
+-- clip when shorter), with a few poses changed in one feature.
+CREATE FUNCTION stress_variant(k int) RETURNS pose[] LANGUAGE sql VOLATILE AS $$
+  SELECT array_agg(CASE WHEN random() < 0.03 THEN p # (1::bigint << floor(random() * 39)::int)::pose ELSE p END ORDER BY o)
+  FROM (SELECT poses, cardinality(poses) n FROM src WHERE id = k) s,
+       LATERAL (SELECT 1 + floor(random() * s.n / 4)::int lo) a,
+       LATERAL (SELECT greatest(8, s.n / 2 + floor(random() * s.n / 4)::int) len) b,
+       LATERAL unnest(CASE WHEN s.n <= 8 THEN s.poses ELSE s.poses[a.lo : a.lo + b.len - 1] END) WITH ORDINALITY u(p, o)
+$$;
+-- Random walks of poses: clips of one "action" start from the same pose.
+CREATE FUNCTION stress_walk(start bigint, len int) RETURNS pose[] LANGUAGE plpgsql VOLATILE AS $$
+DECLARE p pose := start::pose; r pose[] := '{}';
+BEGIN
+  FOR i IN 1..len LOOP
+    IF random() < 0.25 THEN p := p # (1::bigint << floor(random() * 39)::int)::pose; END IF;
+    r := r || p;
+  END LOOP;
+  RETURN r;
+END $$;
+SQL
+  if [ "$src" = auto ] || [ "$src" = bvh ]; then
+    [ -d "$data/bandai-namco-1/bvh" ] && bvhdir=$(realpath "$data/bandai-namco-1/bvh")
+    if [ -n "$bvhdir" ]; then src=bvh; elif [ "$src" = bvh ]; then echo "no BVH data under $data" >&2; return 1; else src=auto; fi
+  fi
+  if [ "$src" = auto ] || [ "$src" = synth ]; then
+    for pgm in "${CARGO_TARGET_DIR:-/nonexistent}/release/pgmotion" /tmp/target-stress/release/pgmotion \
+               "$ROOT/target/release/pgmotion" "$ROOT/target/debug/pgmotion" ""; do
+      [ -n "$pgm" ] && [ -x "$pgm" ] && break
+    done
+    if [ -n "$pgm" ] && mkdir -p "$WORK/synth" && chmod 755 "$WORK" "$WORK/synth" \
+       && "$pgm" synth --out "$WORK/synth" --seed 11 --per-action 10 >/dev/null 2>&1; then
+      bvhdir="$WORK/synth"; chmod -R a+rX "$WORK/synth"; src=synth
+    elif [ "$src" = synth ]; then echo "pgmotion synth is not available" >&2; return 1
+    else src=sql; fi
+  fi
+  if [ "$src" = sql ]; then
+    echo "source: $max random walks of poses generated in SQL"
+    psql -X -q -v ON_ERROR_STOP=1 -d "$db" -c "SELECT setseed(0.42)" -o /dev/null -c "
+      INSERT INTO src (id, name, poses)
+      SELECT g, 'walk_' || (g % 12) || '_' || g, stress_walk(a.start, 40 + floor(random() * 200)::int)
+      FROM generate_series(1, $max) g
+      JOIN (SELECT a, floor(random() * 2^39)::bigint start FROM generate_series(0, 11) a) a ON a.a = g % 12" || return 1
+  else
+    echo "source: $src clips from $bvhdir (at most $max)"
+    psql -X -q -v ON_ERROR_STOP=1 -d "$db" -c "
+      INSERT INTO src (id, name, bvh)
+      SELECT row_number() OVER (ORDER BY f), f, pg_read_file('$bvhdir/' || f)
+      FROM (SELECT f FROM pg_ls_dir('$bvhdir') f WHERE f LIKE '%.bvh' ORDER BY f LIMIT $max) x" || return 1
+  fi
+  psql -X -q -v ON_ERROR_STOP=1 -d "$db" -c "DELETE FROM src WHERE cardinality(poses) IS NULL OR cardinality(poses) = 0" -c "ANALYZE src" || return 1
+  NSRC=$(psql -X -A -t -d "$db" -c "SELECT count(*) FROM src")
+  [ "$NSRC" -gt 0 ] && [ "$(psql -X -A -t -d "$db" -c "SELECT max(id) FROM src")" = "$NSRC" ] || { echo "source ids are not 1..n" >&2; return 1; }
+  echo "source: $NSRC clips, $(psql -X -A -t -d "$db" -c "SELECT sum(cardinality(poses)) FROM src") frames"
+}
+
+# The clips table, its trigger, the check functions (database $1).
+create_clips() {
+  psql -X -q -v ON_ERROR_STOP=1 -d "$1" <<'SQL'
+CREATE TABLE clips (id bigint PRIMARY KEY, name text, bvh text, poses pose[]);
+CREATE TRIGGER clips_poses BEFORE INSERT OR UPDATE ON clips
+  FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses');
+-- Rows where motion_similar(query, idx) and the oracle (motion_score over
+-- the table, ranked by score on the 1e-12 grid of the core's rankings, ties
+-- by id) disagree: different clip at a rank, or scores apart by > 1e-9.
+CREATE FUNCTION stress_oracle_diff(idx regclass, q pose[]) RETURNS SETOF text LANGUAGE sql VOLATILE AS $$
+  WITH a AS (SELECT s.clip_id, s.score, s.rn FROM motion_similar(q, idx) WITH ORDINALITY s(clip_id, score, rn)),
+       b AS (SELECT id, sc, row_number() OVER (ORDER BY round(sc * 1e12), id) rn
+             FROM (SELECT id, motion_score(idx, q, poses) sc FROM clips) x)
+  SELECT 'rank ' || coalesce(a.rn, b.rn) || ': motion_similar ' || coalesce(a.clip_id || ' @ ' || a.score, 'nothing')
+         || ', oracle ' || coalesce(b.id || ' @ ' || b.sc, 'nothing')
+  FROM a FULL JOIN b ON a.rn = b.rn
+  WHERE a.clip_id IS DISTINCT FROM b.id OR a.score IS NULL OR b.sc IS NULL OR abs(a.score - b.sc) > 1e-9
+  ORDER BY coalesce(a.rn, b.rn)
+$$;
+-- Clips of `ids` that motion_similar does not find at score 0 ranked first
+-- or tied at 0: by key (by_key) or by their own poses; with the top 3.
+CREATE FUNCTION stress_not_self_found(idx regclass, ids bigint[], by_key bool) RETURNS SETOF text LANGUAGE sql VOLATILE AS $$
+  WITH r AS (
+    SELECT k.id, s.clip_id, s.score, s.rn
+    FROM unnest(ids) k(id)
+    LEFT JOIN clips c ON c.id = k.id,
+    LATERAL (SELECT * FROM motion_similar(k.id, idx) WITH ORDINALITY WHERE by_key
+             UNION ALL
+             SELECT * FROM motion_similar(c.poses, idx) WITH ORDINALITY WHERE NOT by_key) s(clip_id, score, rn)
+  ), w AS (
+    SELECT r.*, max(score) OVER (PARTITION BY id ORDER BY rn ROWS BETWEEN UNBOUNDED PRECEDING AND 1 PRECEDING) before FROM r
+  )
+  SELECT k.id || ': top ' || coalesce((SELECT string_agg(w.clip_id || ' @ ' || w.score, ', ' ORDER BY w.rn) FROM w WHERE w.id = k.id AND w.rn <= 3), 'none')
+         || coalesce(' ... own at rank ' || (SELECT w.rn || ' @ ' || w.score FROM w WHERE w.id = k.id AND w.clip_id = k.id), ', own clip not in the results')
+  FROM unnest(ids) k(id)
+  WHERE NOT EXISTS (SELECT 1 FROM w WHERE w.id = k.id AND w.clip_id = k.id AND abs(w.score) < 1e-9 AND coalesce(w.before, 0) < 1e-9)
+$$;
+SQL
+}
+
+# The server log has no PANIC, assertion failure or crash but the expected ones.
+check_server_log() { # DESCRIPTION EXPECTED_SIGNAL9_CRASHES
+  local log="$RUN/$NAME/server.log" n9 other
+  n9=$(grep -c "was terminated by signal 9" "$log")
+  other=$(grep -E "PANIC|TRAP:|terminated by (signal|exception)" "$log" | grep -v "terminated by signal 9:" | head -5)
+  if [ -z "$other" ] && [ "$n9" -le "$2" ]; then ok "$1"; else bad "$1: $other (signal-9 terminations: $n9, expected at most $2)"; fi
+}
+# --- end of common helpers
+
+BG_PIDS=()
+cleanup() {
+  touch "$WORK/stop" 2>/dev/null
+  for p in "${BG_PIDS[@]}"; do kill "$p" 2>/dev/null; done
+  wait 2>/dev/null
+  cluster stop "$NAME" >/dev/null 2>&1
+}
+trap cleanup EXIT
+
+say "setup: cluster $NAME on port $PORT"
+cluster destroy "$NAME" >/dev/null 2>&1
+rm -rf "$WORK"; mkdir -p "$WORK"
+cluster start "$NAME" "$PORT" || { bad "start the cluster"; finish; }
+eval "$(cluster env "$NAME" "$PORT")"
+createdb "$DB" && q "CREATE EXTENSION pgmotion" || { bad "create the database and the extension"; finish; }
+load_source "$DB" || { bad "load the source clips"; finish; }
+create_clips "$DB" || { bad "create the clips table"; finish; }
+# 60 clips before the index is built (so the tree is built from data), then
+# fixed queries: variants of source clips (not in the table).
+q "SELECT setseed(0.5)" "INSERT INTO clips (id, name, poses) SELECT g, 'initial', stress_variant(1 + (g % $NSRC)::int) FROM generate_series(1, 60) g" \
+  && q "CREATE INDEX clips_motion ON clips USING vocabtree (poses)" \
+  && q "CREATE TABLE queries AS SELECT g AS qid, stress_variant(1 + ((g * 7) % $NSRC)::int) AS poses FROM generate_series(1, 8) g" \
+  && q "CHECKPOINT" \
+  || { bad "initial clips and index"; finish; }
+ok "setup: $NSRC source clips, 60 initial clips, vocabtree index built"
+
+# worker W: inserts until $WORK/stop exists; ids W*1000000 + i. One in 7 is
+# rolled back; one in 5 goes through the trigger (BVH text) when the source
+# has it. Logs ids after the server acknowledged COMMIT / ROLLBACK.
+worker() {
+  local w=$1 round=$2 i=0 id k
+  while [ ! -e "$WORK/stop" ]; do
+    i=$((i+1)); id=$((round*10000000 + w*1000000 + i)); k=$((RANDOM % NSRC + 1))
+    if [ $((i % 7)) -eq 0 ]; then
+      psql -X -q -d "$DB" -c "BEGIN" -c "INSERT INTO clips (id, name, poses) VALUES ($id, 'rolled back', stress_variant($k))" -c "ROLLBACK" \
+        >/dev/null 2>>"$WORK/worker.err" && echo "$id" >>"$WORK/rolled.$w"
+    elif [ $((i % 5)) -eq 0 ]; then
+      psql -X -q -v ON_ERROR_STOP=1 -d "$DB" -c "INSERT INTO clips (id, name, bvh, poses) SELECT $id, name, bvh, CASE WHEN bvh IS NULL THEN poses END FROM src WHERE id = $k" \
+        >/dev/null 2>>"$WORK/worker.err" && echo "$id" >>"$WORK/acked.$w"
+    else
+      psql -X -q -v ON_ERROR_STOP=1 -d "$DB" -c "INSERT INTO clips (id, name, poses) VALUES ($id, 'variant', stress_variant($k))" \
+        >/dev/null 2>>"$WORK/worker.err" && echo "$id" >>"$WORK/acked.$w"
+    fi
+  done
+}
+start_workers() {
+  rm -f "$WORK/stop"; BG_PIDS=()
+  for w in $(seq 1 $WORKERS); do worker "$w" "$1" & BG_PIDS+=($!); done
+}
+stop_workers() { touch "$WORK/stop"; for p in "${BG_PIDS[@]}"; do wait "$p" 2>/dev/null; done; BG_PIDS=(); }
+
+# The checks after a crash (label $1).
+after_crash_checks() {
+  local label=$1 acked rolled n out
+  sort -u "$WORK"/acked.* >"$WORK/acked.all" 2>/dev/null; sort -u "$WORK"/rolled.* >"$WORK/rolled.all" 2>/dev/null
+  acked=$(wc -l <"$WORK/acked.all"); rolled=$(wc -l <"$WORK/rolled.all")
+  echo "$label: $acked inserts acknowledged, $rolled rolled back, $(q "SELECT count(*) FROM clips") rows in the table"
+  [ "$acked" -gt 20 ] && ok "$label: inserts were running ($acked acknowledged)" || bad "$label: too few acknowledged inserts ($acked; see $WORK/worker.err)"
+  out=$(q "SELECT motion_index_check('clips_motion')" 2>&1) && ok "$label: motion_index_check after recovery ($out)" || bad "$label: motion_index_check after recovery: $out"
+  q "DROP TABLE IF EXISTS acked, rolled" "CREATE TABLE acked (id bigint)" "CREATE TABLE rolled (id bigint)" >/dev/null
+  psql -X -q -d "$DB" -c "\\copy acked FROM '$WORK/acked.all'" -c "\\copy rolled FROM '$WORK/rolled.all'" || bad "$label: load the id logs"
+  out=$(q "SELECT string_agg(id::text, ' ' ORDER BY id) FROM (SELECT id FROM acked EXCEPT SELECT id FROM clips) x")
+  check_empty "$label: every acknowledged id is in the table" "${out:+missing: $out}"
+  out=$(q "SELECT string_agg(id::text, ' ' ORDER BY id) FROM (SELECT id FROM rolled INTERSECT SELECT id FROM clips) x")
+  check_empty "$label: no rolled-back id is in the table" "${out:+present: $out}"
+  out=$(q "SELECT * FROM stress_not_self_found('clips_motion', (SELECT array_agg(id ORDER BY id) FROM acked), true)" 2>&1)
+  check_empty "$label: motion_similar(id) finds each of the $acked acknowledged clips at score 0, first or tied" "$out"
+  out=$(q "SELECT DISTINCT s.clip_id FROM queries, motion_similar(queries.poses, 'clips_motion') s WHERE s.clip_id IN (SELECT id FROM rolled) OR s.clip_id NOT IN (SELECT id FROM clips)" 2>&1)
+  check_empty "$label: results hold table rows only (no rolled-back or lost clip)" "$out"
+  n=$(q "SELECT count(*) FROM clips")
+  out=$(q "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 1), 'clips_motion')" 2>&1)
+  check "$label: a query returns every row of the table" "$out" "$n"
+}
+# VACUUM, then the index counts exactly the rows and equals the oracle.
+vacuum_oracle_checks() {
+  local label=$1 n out all="" qid
+  q "VACUUM clips" || bad "$label: VACUUM"
+  n=$(q "SELECT count(*) FROM clips")
+  out=$(q "SELECT motion_index_check('clips_motion')" 2>&1)
+  if [[ "$out" == *" $n clips ($n live, 0 dead"* ]]; then ok "$label: after VACUUM motion_index_check counts the table's $n rows ($out)"
+  else bad "$label: after VACUUM motion_index_check, expected '$n clips ($n live, 0 dead': $out"; fi
+  for qid in $(seq 1 8); do
+    out=$(q "SELECT * FROM stress_oracle_diff('clips_motion', (SELECT poses FROM queries WHERE qid = $qid))" 2>&1)
+    [ -n "$out" ] && all+="query $qid:"$'\n'"$(printf '%s\n' "$out" | head -4)"$'\n'
+  done
+  for id in $(q "SELECT id FROM clips ORDER BY hashint8(id) LIMIT 8"); do
+    out=$(q "SELECT * FROM stress_oracle_diff('clips_motion', (SELECT poses FROM clips WHERE id = $id))" 2>&1)
+    [ -n "$out" ] && all+="clip $id:"$'\n'"$(printf '%s\n' "$out" | head -4)"$'\n'
+  done
+  check_empty "$label: motion_similar equals the motion_score oracle for 16 queries (full rankings)" "$all"
+}
+
+# Round 1: kill -9 of the postmaster during concurrent inserts.
+say "round 1: kill -9 of the postmaster during $WORKERS concurrent insert sessions"
+start_workers 1
+sleep 2; q "CHECKPOINT" >/dev/null 2>&1
+sleep $((INSERT_SECONDS - 2))
+pm=$(head -1 "$RUN/$NAME/data/postmaster.pid")
+# Stop the postmaster first so that it forks no new child, then kill it and
+# every child: the whole server dies at once, as in a power loss of the
+# server processes (the kernel keeps what they wrote).
+kill -STOP "$pm"; children=$(pgrep -P "$pm" | tr '\n' ' ')
+kill -9 "$pm" && ok "round 1: kill -9 postmaster $pm (and its children: $children)" || bad "round 1: kill -9 postmaster $pm"
+for c in $children; do kill -9 "$c" 2>/dev/null; done
+stop_workers
+# (until reaped, a killed postmaster is a zombie that pg_ctl takes for a running server)
+gone() { [ ! -e "/proc/$1" ]; }
+for i in $(seq 1 300); do
+  alive=""; for p in $pm $children; do gone "$p" || alive+="$p "; done
+  [ -z "$alive" ] && break; sleep 0.1
+done
+[ -z "$alive" ] || bad "round 1: server processes still there 30 s after kill -9: $alive"
+cluster start "$NAME" "$PORT" && ok "round 1: the server restarts (crash recovery)" || { bad "round 1: restart"; finish; }
+after_crash_checks "round 1"
+vacuum_oracle_checks "round 1"
+
+# Round 2: kill -9 of one inserting backend; the postmaster resets and
+# recovers by itself while the sessions keep inserting.
+say "round 2: kill -9 of one inserting backend (crash restart by the postmaster)"
+rm -f "$WORK"/acked.* "$WORK"/rolled.*
+start_workers 2
+sleep 3
+victim=""
+for i in $(seq 1 200); do
+  v=$(q "SELECT pid FROM pg_stat_activity WHERE datname = '$DB' AND state = 'active' AND query LIKE 'INSERT%' AND pid <> pg_backend_pid() LIMIT 1" 2>/dev/null)
+  if [ -n "$v" ] && kill -9 "$v" 2>/dev/null; then victim=$v; break; fi
+  sleep 0.02
+done
+if [ -n "$victim" ]; then ok "round 2: kill -9 backend $victim during an INSERT"; else bad "round 2: found no inserting backend to kill"; fi
+# wait for the crash restart, let the sessions insert a while longer
+for i in $(seq 1 60); do sleep 0.5; q "SELECT 1" >/dev/null 2>&1 && break; done
+sleep 3
+stop_workers
+q "SELECT 1" >/dev/null 2>&1 && ok "round 2: the server recovered by itself" || { bad "round 2: the server did not recover"; finish; }
+grep -q "all server processes terminated; reinitializing" "$RUN/$NAME/server.log" \
+  && ok "round 2: the postmaster went through a crash restart" || bad "round 2: no crash restart in the server log"
+after_crash_checks "round 2"
+vacuum_oracle_checks "round 2"
+
+say "REINDEX"
+q "REINDEX INDEX clips_motion" && ok "REINDEX INDEX clips_motion" || bad "REINDEX INDEX clips_motion"
+vacuum_oracle_checks "after REINDEX"
+out=$(q "SELECT * FROM stress_not_self_found('clips_motion', (SELECT array_agg(id ORDER BY id) FROM clips), true)" 2>&1)
+check_empty "after REINDEX: motion_similar(id) finds every clip at score 0, first or tied" "$out"
+check_server_log "server log: no PANIC, assertion or unexpected crash" 1
+finish
