@@ -62,6 +62,7 @@ pub mod handler;
 pub mod insert;
 pub mod options;
 pub mod scan;
+mod oracle_tests;
 pub mod vacuum;
 
 use pgrx::pg_sys;

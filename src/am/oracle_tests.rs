@@ -1,0 +1,104 @@
+//! In-database tests of the access method against the core: on real clips
+//! (../shared/data, when present) `motion_similar` must give exactly the
+//! ranking of the core's exhaustive reference scorer with the index's own
+//! tree, and the scores of `motion_score`.
+
+#[cfg(any(test, feature = "pg_test"))]
+#[pgrx::pg_schema]
+mod tests {
+    use pgrx::prelude::*;
+    use pgmotion_core::formats::{load_path, LoadOptions};
+    use pgmotion_core::scoring::reference_scores;
+    use pgmotion_core::segment::units;
+    use pgmotion_core::Pose;
+    use std::path::Path;
+
+    fn data_dir() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data")
+    }
+
+    /// (file, poses) of a dataset's clips listed in its labels.csv.
+    fn dataset(name: &str) -> Option<Vec<Vec<Pose>>> {
+        let dir = data_dir().join(name);
+        let labels = std::fs::read_to_string(dir.join("labels.csv")).ok()?;
+        let mut clips = Vec::new();
+        for line in labels.lines().skip(1) {
+            let cols: Vec<&str> = line.split(',').collect();
+            let skel = cols.get(2).filter(|s| !s.is_empty()).map(|s| dir.join(s));
+            let clip = load_path(&dir.join(cols[0]), skel.as_deref(), &LoadOptions::default())
+                .unwrap_or_else(|e| panic!("{name}/{}: {e}", cols[0]));
+            clips.push(pgmotion_core::features::extract_poses(&clip.motion));
+        }
+        Some(clips)
+    }
+
+    fn pose_array(poses: &[Pose]) -> String {
+        let body: Vec<String> = poses.iter().map(|p| p.to_string()).collect();
+        format!("'{{{}}}'::pose[]", body.join(","))
+    }
+
+    fn check_dataset(name: &str, table: &str) {
+        let Some(clips) = dataset(name) else {
+            eprintln!("note: {} absent, oracle test on {name} skipped", data_dir().display());
+            return;
+        };
+        Spi::run(&format!("CREATE TABLE {table} (id bigint PRIMARY KEY, poses pose[])")).unwrap();
+        for (i, c) in clips.iter().enumerate() {
+            Spi::run(&format!("INSERT INTO {table} VALUES ({}, {})", i + 1, pose_array(c))).unwrap();
+        }
+        Spi::run(&format!("CREATE INDEX {table}_idx ON {table} USING vocabtree (poses)")).unwrap();
+        // The index's own tree, read back from its pages.
+        let oid = Spi::get_one::<pg_sys::Oid>(&format!("SELECT '{table}_idx'::regclass::oid")).unwrap().unwrap();
+        let tree = unsafe {
+            let rel = pg_sys::index_open(oid, pg_sys::AccessShareLock as i32);
+            let c = crate::am::scan::read_contents(rel);
+            pg_sys::index_close(rel, pg_sys::AccessShareLock as i32);
+            c.tree.clone()
+        };
+        let db: Vec<Option<Vec<(Pose, u32)>>> = clips.iter().map(|c| Some(units(c, false))).collect();
+        let step = (clips.len() / 40).max(1);
+        for q in (0..clips.len()).step_by(step) {
+            let want = reference_scores(&*tree, &db, &units(&clips[q], false));
+            let mut want: Vec<(i64, f64)> = want.iter().enumerate().map(|(i, &s)| (i as i64 + 1, s)).collect();
+            want.sort_by(|a, b| {
+                pgmotion_core::scoring::rank_key(a.1).cmp(&pgmotion_core::scoring::rank_key(b.1)).then(a.0.cmp(&b.0))
+            });
+            let got: Vec<(i64, f64)> = Spi::connect(|c| {
+                c.select(&format!("SELECT clip_id, score FROM motion_similar((SELECT poses FROM {table} WHERE id = {}), '{table}_idx')", q + 1), None, &[])
+                    .unwrap()
+                    .map(|r| (r.get::<i64>(1).unwrap().unwrap(), r.get::<f64>(2).unwrap().unwrap()))
+                    .collect()
+            });
+            assert_eq!(got.len(), want.len(), "{name}: query {q}: every clip is ranked");
+            for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert!((g.1 - w.1).abs() < 1e-9, "{name}: query {}: rank {k}: score {} vs reference {}", q + 1, g.1, w.1);
+            }
+            // Same order, up to clips whose scores tie within 1e-9.
+            for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+                if g.0 != w.0 {
+                    assert!((g.1 - w.1).abs() < 1e-9, "{name}: query {}: rank {k}: clip {} vs reference {}", q + 1, g.0, w.0);
+                }
+            }
+            let oracle = Spi::get_one::<i64>(&format!(
+                "SELECT count(*) FROM (SELECT row_number() OVER () AS n, * FROM motion_similar((SELECT poses FROM {table} WHERE id = {q1}), '{table}_idx')) a
+                 JOIN (SELECT row_number() OVER (ORDER BY round(s::numeric, 9), id) AS n, id, s FROM
+                         (SELECT id, motion_score('{table}_idx', (SELECT poses FROM {table} WHERE id = {q1}), poses) s FROM {table}) x) b
+                 ON a.n = b.n WHERE a.clip_id <> b.id OR abs(a.score - b.s) > 1e-9",
+                q1 = q + 1
+            ))
+            .unwrap()
+            .unwrap();
+            assert_eq!(oracle, 0, "{name}: query {}: motion_similar disagrees with motion_score", q + 1);
+        }
+    }
+
+    #[pg_test]
+    fn oracle_bandai_namco() {
+        check_dataset("bandai-namco-1", "oracle_bandai");
+    }
+
+    #[pg_test]
+    fn oracle_hdm05() {
+        check_dataset("hdm05-train", "oracle_hdm05");
+    }
+}
