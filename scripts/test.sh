@@ -32,4 +32,17 @@ cargo pgrx install --release --pg-config /usr/bin/pg_config >/dev/null
 step "SQL regression suites (pg_regress)"
 bash scripts/regress.sh
 
+step "integration tests: pgmotion load against a live cluster"
+bash tests/load/run.sh
+
+if [ -f tests/stress.sh ]; then
+  step "crash, replication, concurrency, dump/restore and privilege tests"
+  bash tests/stress.sh
+fi
+
+if [ -f bench/run.sh ]; then
+  step "benchmark smoke run (tiny scale; timings are reported, never asserted)"
+  bash bench/run.sh --smoke
+fi
+
 step "all tests passed"
