@@ -4,7 +4,7 @@
 //! pgmotion eval --labels DATA/labels.csv [--poses-csv DATA/poses-reference.csv]
 //!               [--method tree|flat|nn] [--build all|first:N|per-label:N|random:N[:SEED]]
 //!               [--populate …] [--segmented] [--frame-step 4] [--min-label-clips 5]
-//!               [--include-self] [--format table|json]
+//!               [--include-self] [--build-from segments|frames] [--format table|json]
 //! ```
 //!
 //! The labels CSV has a header and rows `file,label[,skeleton]`; paths are
@@ -15,7 +15,7 @@
 //! from 1, `pose` packed with bit i−1 = F_i). The second path separates
 //! feature errors from retrieval errors.
 
-use pgmotion_core::eval::{evaluate, EvalClip, EvalConfig, EvalReport, Method, Selection};
+use pgmotion_core::eval::{evaluate, BuildFrom, EvalClip, EvalConfig, EvalReport, Method, Selection};
 use pgmotion_core::vocabtree::Sampling;
 use pgmotion_core::Pose;
 use std::collections::HashMap;
@@ -73,6 +73,10 @@ pub struct Args {
     pub sample_stride: usize,
     #[arg(long, default_value_t = 20)]
     pub sample_min: usize,
+    /// What the build sampling runs over: each clip's segments (runs of
+    /// identical poses collapsed) or its frames.
+    #[arg(long, default_value = "segments", value_parser = ["segments", "frames"])]
+    pub build_from: String,
     /// Output: a table or one JSON object.
     #[arg(long, default_value = "table", value_parser = ["table", "json"])]
     pub format: String,
@@ -220,6 +224,7 @@ impl Args {
             min_label_clips: self.min_label_clips,
             include_self: self.include_self,
             sampling: Sampling { max_stride: self.sample_stride, min_per_clip: self.sample_min },
+            build_from: if self.build_from == "frames" { BuildFrom::Frames } else { BuildFrom::Segments },
             ..EvalConfig::default()
         };
         cfg.tree.ap.min_clusters = self.min_clusters;

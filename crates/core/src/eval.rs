@@ -9,10 +9,18 @@
 //!   fixed order (the labels CSV's). Each clip's poses are first
 //!   downsampled (`frame_step`, 1 = all frames) and then turned into units
 //!   (segmented or not, [`crate::segment::units`]).
+//! * **Build frames**: by default ([`BuildFrom::Segments`]) the [`Sampling`]
+//!   rule runs over each build clip's *segment* sequence (runs of identical
+//!   consecutive poses collapsed), with segmentation on or off: so a clip
+//!   of L segments gives every k-th segment, k = clamp(⌊L/20⌋, 1, 10), and
+//!   a pose held still counts once. [`BuildFrom::Frames`] samples the frames
+//!   instead (held poses count by duration). On hdm05-train and
+//!   bandai-namco-1 segments build the better tree (see
+//!   docs/retrieval-report.md).
 //! * **Build set** and **population** are each a [`Selection`] of the
 //!   clips: all, the first N, N per label (the first N of each label), or N
-//!   drawn by a seeded shuffle. The tree is built from the build set's units
-//!   (sampled by [`Sampling`]); the index holds the population.
+//!   drawn by a seeded shuffle. The tree is built from the build set's
+//!   segments or frames (below); the index holds the population.
 //! * **Queries**: every clip whose label has at least `min_label_clips`
 //!   clips in the whole clip list, whether populated or not. R is the number
 //!   of populated clips with the query's label; by default (leave-one-out)
@@ -133,6 +141,19 @@ pub enum Method {
     NearestNeighbour,
 }
 
+/// What sequence of a build clip the [`Sampling`] rule samples.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BuildFrom {
+    /// The clip's segments (runs of identical consecutive poses collapsed,
+    /// [`crate::segment::segment`]), whatever `segmented` says: every pose
+    /// change contributes, a pose held for 100 frames counts once.
+    #[default]
+    Segments,
+    /// The clip's frames (after `frame_step`): long-held poses weigh more.
+    Frames,
+}
+
 /// The evaluation's settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EvalConfig {
@@ -146,6 +167,9 @@ pub struct EvalConfig {
     pub min_label_clips: usize,
     pub include_self: bool,
     pub sampling: Sampling,
+    /// Whether build frames are sampled from segments (default) or frames.
+    #[serde(default)]
+    pub build_from: BuildFrom,
     pub tree: TreeParams,
 }
 
@@ -160,6 +184,7 @@ impl Default for EvalConfig {
             min_label_clips: 5,
             include_self: false,
             sampling: Sampling::default(),
+            build_from: BuildFrom::Segments,
             tree: TreeParams::default(),
         }
     }
@@ -219,8 +244,10 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
     let mut tree_stats = None;
     let engine = match cfg.method {
         Method::Tree => {
-            let seq_poses: Vec<Vec<Pose>> =
-                build.iter().map(|&c| seqs[c].iter().map(|u| u.0).collect()).collect();
+            let seq_poses: Vec<Vec<Pose>> = match cfg.build_from {
+                BuildFrom::Segments => build.iter().map(|&c| seqs[c].iter().map(|u| u.0).collect()).collect(),
+                BuildFrom::Frames => build.iter().map(|&c| downsample(&clips[c].poses, cfg.frame_step)).collect(),
+            };
             let tree = VocabTree::build_from_clips(seq_poses.iter().map(|s| s.as_slice()), &cfg.sampling, &cfg.tree);
             tree_stats = Some(tree.stats.clone());
             Engine::index(Box::new(tree), &populate, &seqs)
