@@ -683,10 +683,12 @@ const POW10: [f64; 23] = [
 /// Parses a decimal floating-point number (`-1.5`, `+2`, `.5`, `3.`,
 /// `1e-7`, `6.02E23`) starting at `b[start]`. Returns the value and the
 /// index just past it, or `None` when there is no number there. Does not
-/// accept `inf`/`nan`. Correctly rounded: numbers of at most 15
-/// significant digits with a decimal exponent within ±22 take Clinger's
-/// exact fast path (one multiplication or division of exact values); all
-/// others fall back to the standard library's parser.
+/// accept `inf`/`nan`. Correctly rounded: a number of at most 19 digits
+/// whose digits form an integer m ≤ 2⁵³ and whose decimal exponent e
+/// (after moving the point behind the last digit) is within ±22 takes
+/// Clinger's exact fast path (m and 10^|e| are exact doubles, so one
+/// multiplication or division rounds correctly); all others fall back to
+/// the standard library's parser.
 #[inline]
 pub fn parse_f64(b: &[u8], start: usize) -> Option<(f64, usize)> {
     let n = b.len();
@@ -702,50 +704,38 @@ pub fn parse_f64(b: &[u8], start: usize) -> Option<(f64, usize)> {
         }
         _ => false,
     };
+    // Digits, accumulated with wrapping arithmetic: only used when there
+    // are at most 19 of them (10^19 − 1 < 2^64).
     let mut mant: u64 = 0;
-    let mut ndig: u32 = 0; // significant digits in `mant`
-    let mut exp10: i64 = 0;
-    let mut any = false;
-    let mut lossy = false; // digits dropped from `mant`
-    while i < n {
-        let d = b[i].wrapping_sub(b'0');
+    let int_start = i;
+    while let Some(&c) = b.get(i) {
+        let d = c.wrapping_sub(b'0');
         if d > 9 {
             break;
         }
-        any = true;
-        if mant == 0 && d == 0 {
-        } else if ndig < 19 {
-            mant = mant * 10 + u64::from(d);
-            ndig += 1;
-        } else {
-            exp10 += 1;
-            lossy = true;
-        }
+        mant = mant.wrapping_mul(10).wrapping_add(u64::from(d));
         i += 1;
     }
+    let mut digits = i - int_start;
+    let mut frac = 0usize;
     if i < n && b[i] == b'.' {
         i += 1;
-        while i < n {
-            let d = b[i].wrapping_sub(b'0');
+        let frac_start = i;
+        while let Some(&c) = b.get(i) {
+            let d = c.wrapping_sub(b'0');
             if d > 9 {
                 break;
             }
-            any = true;
-            if mant == 0 && d == 0 {
-                exp10 -= 1;
-            } else if ndig < 19 {
-                mant = mant * 10 + u64::from(d);
-                ndig += 1;
-                exp10 -= 1;
-            } else {
-                lossy = true;
-            }
+            mant = mant.wrapping_mul(10).wrapping_add(u64::from(d));
             i += 1;
         }
+        frac = i - frac_start;
+        digits += frac;
     }
-    if !any {
+    if digits == 0 {
         return None;
     }
+    let mut exp10: i64 = 0;
     if i < n && (b[i] == b'e' || b[i] == b'E') {
         i += 1;
         let eneg = match b.get(i) {
@@ -761,8 +751,8 @@ pub fn parse_f64(b: &[u8], start: usize) -> Option<(f64, usize)> {
         };
         let mut e: i64 = 0;
         let mut edig = false;
-        while i < n {
-            let d = b[i].wrapping_sub(b'0');
+        while let Some(&c) = b.get(i) {
+            let d = c.wrapping_sub(b'0');
             if d > 9 {
                 break;
             }
@@ -775,23 +765,20 @@ pub fn parse_f64(b: &[u8], start: usize) -> Option<(f64, usize)> {
         if !edig {
             return None;
         }
-        exp10 += if eneg { -e } else { e };
+        exp10 = if eneg { -e } else { e };
     }
-    let v = if mant == 0 {
-        0.0
-    } else if !lossy && ndig <= 15 && (-22..=22).contains(&exp10) {
+    let e = exp10 - frac as i64;
+    if digits <= 19 && mant <= (1u64 << 53) && (-22..=22).contains(&e) {
         let m = mant as f64;
-        if exp10 >= 0 {
-            m * POW10[exp10 as usize]
-        } else {
-            m / POW10[(-exp10) as usize]
-        }
-    } else {
-        let s = std::str::from_utf8(b.get(start..i)?).ok()?;
-        let v: f64 = s.parse().ok()?;
-        return Some((v, i));
-    };
-    Some((if neg { -v } else { v }, i))
+        let v = if e >= 0 { m * POW10[e as usize] } else { m / POW10[(-e) as usize] };
+        return Some((if neg { -v } else { v }, i));
+    }
+    if digits <= 19 && mant == 0 {
+        return Some((if neg { -0.0 } else { 0.0 }, i));
+    }
+    let s = std::str::from_utf8(b.get(start..i)?).ok()?;
+    let v: f64 = s.parse().ok()?;
+    Some((v, i))
 }
 
 #[cfg(test)]
