@@ -646,3 +646,54 @@ fn error_names_the_file_when_given() {
     let e = load_bvh(FK_BVH.replace("Frames: 3", "Frames: 0").as_bytes(), &o).unwrap_err();
     assert_eq!(e.to_string(), "walk.bvh:line 17, column 1: the file has no frames (Frames: 0)");
 }
+
+/// Writes the fuzz seed corpora (`fuzz/seeds/`) from the synthetic files
+/// above when `PGMOTION_WRITE_FUZZ_SEEDS=1`; otherwise checks that the
+/// committed seeds still load (so they exercise FK, mapping and features).
+#[test]
+fn fuzz_seeds() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/seeds");
+    let small = |s: BvhStyle| generic_bvh(&BvhStyle { frames: 3, ..s });
+    let bvh_seeds: Vec<(&str, Vec<u8>)> = vec![
+        ("fk.bvh", FK_BVH.as_bytes().to_vec()),
+        ("generic.bvh", small(BvhStyle::default()).into_bytes()),
+        ("wrapper_crlf_tabs.bvh", small(BvhStyle { wrapper: true, eol: "\r\n", indent: "\t", ..BvhStyle::default() }).into_bytes()),
+        ("sci_second_root.bvh", small(BvhStyle { scientific: true, second_root: true, order: ["X", "Y", "Z"], ..BvhStyle::default() }).into_bytes()),
+    ];
+    let a = AsfStyle { frames: 3, ..AsfStyle::default() };
+    let skel = cmu_asf(&a).into_bytes();
+    let mut pair = FK_ASF.as_bytes().to_vec();
+    pair.push(0);
+    pair.extend_from_slice(AMC_OK.as_bytes());
+    let mut full = skel.clone();
+    full.push(0);
+    full.extend_from_slice(&cmu_amc(&AsfStyle { shuffle: true, upper: true, latin1: true, eol: "\r\n", ..a.clone() }));
+    let asf_seeds: Vec<(&str, Vec<u8>)> = vec![
+        ("skeleton.asf", skel.clone()),
+        ("motion.amc", cmu_amc(&a)),
+        ("tiny_pair", pair),
+        ("full_pair_quirks", full),
+    ];
+    if std::env::var_os("PGMOTION_WRITE_FUZZ_SEEDS").is_some() {
+        for (dir, seeds) in [("bvh", &bvh_seeds), ("asf_amc", &asf_seeds)] {
+            std::fs::create_dir_all(root.join(dir)).unwrap();
+            for (name, bytes) in seeds.iter() {
+                std::fs::write(root.join(dir).join(name), bytes).unwrap();
+            }
+        }
+    }
+    if !root.is_dir() {
+        eprintln!("note: {} absent; skipping", root.display());
+        return;
+    }
+    for (name, bytes) in &bvh_seeds {
+        assert_eq!(&std::fs::read(root.join("bvh").join(name)).unwrap(), bytes, "fuzz/seeds/bvh/{name} is stale: rerun with PGMOTION_WRITE_FUZZ_SEEDS=1");
+        if *name != "fk.bvh" {
+            load_bvh(bytes, &opts()).unwrap();
+        }
+    }
+    for (name, bytes) in &asf_seeds {
+        assert_eq!(&std::fs::read(root.join("asf_amc").join(name)).unwrap(), bytes, "fuzz/seeds/asf_amc/{name} is stale");
+    }
+    load_asf_amc(&skel, &cmu_amc(&a), &opts()).unwrap();
+}
