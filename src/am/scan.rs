@@ -457,10 +457,13 @@ impl Iterator for Ranked {
 /// Ranks every clip of the index against the query.
 pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
     unsafe {
+        let t0 = std::time::Instant::now();
         let contents = read_contents(t.index);
+        let t1 = t0.elapsed();
         let q = contents.query_counts(query);
         let live: Vec<u32> = (0..contents.clips.len() as u32).collect();
         let scored = FastScorer::new().rank(&contents.mem, &q, &live);
+        let t2 = t0.elapsed();
         let mut ranked: Vec<(f64, i64, (u32, u16))> = scored
             .into_iter()
             .map(|(id, s)| {
@@ -470,6 +473,13 @@ pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
             .collect();
         ranked.sort_by(|a, b| rank_key(a.0).cmp(&rank_key(b.0)).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
         let meta = contents.meta;
+        pgrx::debug1!(
+            "motion_similar: index read in {:.3} ms, {} clips scored in {:.3} ms, ranked in {:.3} ms",
+            t1.as_secs_f64() * 1e3,
+            ranked.len(),
+            (t2 - t1).as_secs_f64() * 1e3,
+            (t0.elapsed() - t2).as_secs_f64() * 1e3
+        );
         Ranked {
             heap_oid: (*t.heap).rd_id,
             pk_attnum: meta.pk_attnum,
