@@ -38,7 +38,7 @@ INSERT_SECONDS=${PGMOTION_CRASH_SECONDS:-6}
 pass=0; fail=0
 ok()  { pass=$((pass+1)); echo "PASS: $*"; }
 bad() { fail=$((fail+1)); echo "FAIL: $*"; }
-say() { printf '\n== %s\n' "$*"; }
+say() { printf "\n== %s (at %ss)\n" "$*" "$SECONDS"; }
 check() { # check DESCRIPTION ACTUAL EXPECTED
   if [ "$2" == "$3" ]; then ok "$1"; else bad "$1: got '$2', expected '$3'"; fi
 }
@@ -164,8 +164,8 @@ SQL
 }
 
 # The server log has no PANIC, assertion failure or crash but the expected ones.
-check_server_log() { # DESCRIPTION EXPECTED_SIGNAL9_CRASHES
-  local log="$RUN/$NAME/server.log" n9 other
+check_server_log() { # DESCRIPTION EXPECTED_SIGNAL9_CRASHES [LOG]
+  local log=${3:-$RUN/$NAME/server.log} n9 other
   n9=$(grep -c "was terminated by signal 9" "$log")
   other=$(grep -E "PANIC|TRAP:|terminated by (signal|exception)" "$log" | grep -v "terminated by signal 9:" | head -5)
   if [ -z "$other" ] && [ "$n9" -le "$2" ]; then ok "$1"; else bad "$1: $other (signal-9 terminations: $n9, expected at most $2)"; fi

@@ -1,0 +1,321 @@
+#!/usr/bin/env bash
+# Streaming replication of the vocabtree index (issue 5).
+#
+# A primary (scripts/pg-cluster.sh, name stress-repl-primary, port
+# PGMOTION_REPL_PORT or 54341) and a streaming standby made with
+# pg_basebackup -R over 127.0.0.1 (stress-repl-standby, port + 1), before
+# anything of pgmotion exists. Then, on the primary: CREATE EXTENSION, the
+# clips table with the motion_extract_poses trigger, a vocabtree index built
+# on data (clips_motion) and one built on an empty table (empty_motion, its
+# tree written later by VACUUM); inserts (some through the trigger),
+# deletes, updates, a rolled-back insert, VACUUM, REINDEX. After each stage,
+# once the standby has replayed the primary's WAL position: for 12 pose
+# queries and 10 clip-key queries, the full motion_similar result sets on
+# the standby equal the primary's, as text; motion_index_check passes on
+# both. The standby is queried while the primary inserts, without errors
+# (but the documented recovery conflicts). Exits non-zero on any failure.
+set -uo pipefail
+cd "$(dirname "$0")/../.."
+ROOT=$PWD
+PORT=${PGMOTION_REPL_PORT:-54341}
+SPORT=$((PORT + 1))
+NAME=stress-repl-primary
+SNAME=stress-repl-standby
+DB=repl
+RUN=${PGMOTION_RUN:-/tmp/pgmotion}
+WORK="$RUN/$NAME-work"
+
+# --- common helpers (the same block in every tests/*/run.sh of the stress suite)
+pass=0; fail=0
+ok()  { pass=$((pass+1)); echo "PASS: $*"; }
+bad() { fail=$((fail+1)); echo "FAIL: $*"; }
+say() { printf "\n== %s (at %ss)\n" "$*" "$SECONDS"; }
+check() { # check DESCRIPTION ACTUAL EXPECTED
+  if [ "$2" == "$3" ]; then ok "$1"; else bad "$1: got '$2', expected '$3'"; fi
+}
+# check_empty DESCRIPTION OUTPUT: passes when OUTPUT is empty, else shows its start.
+check_empty() {
+  if [ -z "$2" ]; then ok "$1"; else bad "$1:"; printf '%s\n' "$2" | head -15 | sed 's/^/      /'; fi
+}
+finish() {
+  echo; echo "$NAME: $pass passed, $fail failed"
+  [ "$fail" -eq 0 ] || echo "(server log: $RUN/$NAME/server.log, work files: $WORK)"
+  [ "$fail" -eq 0 ]; exit $?
+}
+cluster() { bash "$ROOT/scripts/pg-cluster.sh" "$@"; }
+as_pg() { if [ "$(id -u)" -eq 0 ]; then sudo -u postgres -- "$@"; else "$@"; fi; }
+PGBIN=$(pg_config --bindir 2>/dev/null || echo /usr/lib/postgresql/15/bin)
+export PATH="$PGBIN:$PATH"
+export PGOPTIONS="-c client_min_messages=warning"
+# q SQL...: runs each SQL (in database $DB) and prints the rows unaligned,
+# without headers; stops at the first error (exit status non-zero).
+q() { local a=(); for s in "$@"; do a+=(-c "$s"); done; psql -X -A -t -q -v ON_ERROR_STOP=1 -d "$DB" "${a[@]}"; }
+
+# Loads the source clips into table src(id, name, bvh, poses) of database $1.
+load_source() {
+  local db=$1 data=${PGMOTION_STRESS_DATA:-$ROOT/../shared/data} src=${PGMOTION_STRESS_SOURCE:-auto} max=${PGMOTION_STRESS_CLIPS:-120}
+  local bvhdir="" pgm=""
+  psql -X -q -v ON_ERROR_STOP=1 -d "$db" <<'SQL' || return 1
+CREATE TABLE src (id int PRIMARY KEY, name text NOT NULL, bvh text, poses pose[]);
+CREATE TRIGGER src_poses BEFORE INSERT OR UPDATE ON src
+  FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses');
+-- A random variant of source clip k: a slice of at least 8 frames (the whole
+-- clip when shorter), with a few poses changed in one feature.
+CREATE FUNCTION stress_variant(k int) RETURNS pose[] LANGUAGE sql VOLATILE AS $$
+  SELECT array_agg(CASE WHEN random() < 0.03 THEN p # (1::bigint << floor(random() * 39)::int)::pose ELSE p END ORDER BY o)
+  FROM (SELECT poses, cardinality(poses) n FROM src WHERE id = k) s,
+       LATERAL (SELECT 1 + floor(random() * s.n / 4)::int lo) a,
+       LATERAL (SELECT greatest(8, s.n / 2 + floor(random() * s.n / 4)::int) len) b,
+       LATERAL unnest(CASE WHEN s.n <= 8 THEN s.poses ELSE s.poses[a.lo : a.lo + b.len - 1] END) WITH ORDINALITY u(p, o)
+$$;
+-- Random walks of poses: clips of one "action" start from the same pose.
+CREATE FUNCTION stress_walk(start bigint, len int) RETURNS pose[] LANGUAGE plpgsql VOLATILE AS $$
+DECLARE p pose := start::pose; r pose[] := '{}';
+BEGIN
+  FOR i IN 1..len LOOP
+    IF random() < 0.25 THEN p := p # (1::bigint << floor(random() * 39)::int)::pose; END IF;
+    r := r || p;
+  END LOOP;
+  RETURN r;
+END $$;
+SQL
+  if [ "$src" = auto ] || [ "$src" = bvh ]; then
+    [ -d "$data/bandai-namco-1/bvh" ] && bvhdir=$(realpath "$data/bandai-namco-1/bvh")
+    if [ -n "$bvhdir" ]; then src=bvh; elif [ "$src" = bvh ]; then echo "no BVH data under $data" >&2; return 1; else src=auto; fi
+  fi
+  if [ "$src" = auto ] || [ "$src" = synth ]; then
+    for pgm in "${CARGO_TARGET_DIR:-/nonexistent}/release/pgmotion" /tmp/target-stress/release/pgmotion \
+               "$ROOT/target/release/pgmotion" "$ROOT/target/debug/pgmotion" ""; do
+      [ -n "$pgm" ] && [ -x "$pgm" ] && break
+    done
+    if [ -n "$pgm" ] && mkdir -p "$WORK/synth" && chmod 755 "$WORK" "$WORK/synth" \
+       && "$pgm" synth --out "$WORK/synth" --seed 11 --per-action 10 >/dev/null 2>&1; then
+      bvhdir="$WORK/synth"; chmod -R a+rX "$WORK/synth"; src=synth
+    elif [ "$src" = synth ]; then echo "pgmotion synth is not available" >&2; return 1
+    else src=sql; fi
+  fi
+  if [ "$src" = sql ]; then
+    echo "source: $max random walks of poses generated in SQL"
+    psql -X -q -v ON_ERROR_STOP=1 -d "$db" -c "SELECT setseed(0.42)" -o /dev/null -c "
+      INSERT INTO src (id, name, poses)
+      SELECT g, 'walk_' || (g % 12) || '_' || g, stress_walk(a.start, 40 + floor(random() * 200)::int)
+      FROM generate_series(1, $max) g
+      JOIN (SELECT a, floor(random() * 2^39)::bigint start FROM generate_series(0, 11) a) a ON a.a = g % 12" || return 1
+  else
+    echo "source: $src clips from $bvhdir (at most $max)"
+    psql -X -q -v ON_ERROR_STOP=1 -d "$db" -c "
+      INSERT INTO src (id, name, bvh)
+      SELECT row_number() OVER (ORDER BY f), f, pg_read_file('$bvhdir/' || f)
+      FROM (SELECT f FROM pg_ls_dir('$bvhdir') f WHERE f LIKE '%.bvh' ORDER BY f LIMIT $max) x" || return 1
+  fi
+  psql -X -q -v ON_ERROR_STOP=1 -d "$db" -c "DELETE FROM src WHERE cardinality(poses) IS NULL OR cardinality(poses) = 0" -c "ANALYZE src" || return 1
+  NSRC=$(psql -X -A -t -d "$db" -c "SELECT count(*) FROM src")
+  [ "$NSRC" -gt 0 ] && [ "$(psql -X -A -t -d "$db" -c "SELECT max(id) FROM src")" = "$NSRC" ] || { echo "source ids are not 1..n" >&2; return 1; }
+  echo "source: $NSRC clips, $(psql -X -A -t -d "$db" -c "SELECT sum(cardinality(poses)) FROM src") frames"
+}
+
+# The clips table, its trigger, the check functions (database $1).
+create_clips() {
+  psql -X -q -v ON_ERROR_STOP=1 -d "$1" <<'SQL'
+CREATE TABLE clips (id bigint PRIMARY KEY, name text, bvh text, poses pose[]);
+CREATE TRIGGER clips_poses BEFORE INSERT OR UPDATE ON clips
+  FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses');
+-- Rows where motion_similar(query, idx) and the oracle (motion_score over
+-- the table, ranked by score on the 1e-12 grid of the core's rankings, ties
+-- by id) disagree: different clip at a rank, or scores apart by > 1e-9.
+CREATE FUNCTION stress_oracle_diff(idx regclass, q pose[]) RETURNS SETOF text LANGUAGE sql VOLATILE AS $$
+  WITH a AS (SELECT s.clip_id, s.score, s.rn FROM motion_similar(q, idx) WITH ORDINALITY s(clip_id, score, rn)),
+       b AS (SELECT id, sc, row_number() OVER (ORDER BY round(sc * 1e12), id) rn
+             FROM (SELECT id, motion_score(idx, q, poses) sc FROM clips) x)
+  SELECT 'rank ' || coalesce(a.rn, b.rn) || ': motion_similar ' || coalesce(a.clip_id || ' @ ' || a.score, 'nothing')
+         || ', oracle ' || coalesce(b.id || ' @ ' || b.sc, 'nothing')
+  FROM a FULL JOIN b ON a.rn = b.rn
+  WHERE a.clip_id IS DISTINCT FROM b.id OR a.score IS NULL OR b.sc IS NULL OR abs(a.score - b.sc) > 1e-9
+  ORDER BY coalesce(a.rn, b.rn)
+$$;
+-- Clips of `ids` that motion_similar does not find at score 0 ranked first
+-- or tied at 0: by key (by_key) or by their own poses; with the top 3.
+CREATE FUNCTION stress_not_self_found(idx regclass, ids bigint[], by_key bool) RETURNS SETOF text LANGUAGE sql VOLATILE AS $$
+  WITH r AS (
+    SELECT k.id, s.clip_id, s.score, s.rn
+    FROM unnest(ids) k(id)
+    LEFT JOIN clips c ON c.id = k.id,
+    LATERAL (SELECT * FROM motion_similar(k.id, idx) WITH ORDINALITY WHERE by_key
+             UNION ALL
+             SELECT * FROM motion_similar(c.poses, idx) WITH ORDINALITY WHERE NOT by_key) s(clip_id, score, rn)
+  ), w AS (
+    SELECT r.*, max(score) OVER (PARTITION BY id ORDER BY rn ROWS BETWEEN UNBOUNDED PRECEDING AND 1 PRECEDING) before FROM r
+  )
+  SELECT k.id || ': top ' || coalesce((SELECT string_agg(w.clip_id || ' @ ' || w.score, ', ' ORDER BY w.rn) FROM w WHERE w.id = k.id AND w.rn <= 3), 'none')
+         || coalesce(' ... own at rank ' || (SELECT w.rn || ' @ ' || w.score FROM w WHERE w.id = k.id AND w.clip_id = k.id), ', own clip not in the results')
+  FROM unnest(ids) k(id)
+  WHERE NOT EXISTS (SELECT 1 FROM w WHERE w.id = k.id AND w.clip_id = k.id AND abs(w.score) < 1e-9 AND coalesce(w.before, 0) < 1e-9)
+$$;
+SQL
+}
+
+# The server log has no PANIC, assertion failure or crash but the expected ones.
+check_server_log() { # DESCRIPTION EXPECTED_SIGNAL9_CRASHES [LOG]
+  local log=${3:-$RUN/$NAME/server.log} n9 other
+  n9=$(grep -c "was terminated by signal 9" "$log")
+  other=$(grep -E "PANIC|TRAP:|terminated by (signal|exception)" "$log" | grep -v "terminated by signal 9:" | head -5)
+  if [ -z "$other" ] && [ "$n9" -le "$2" ]; then ok "$1"; else bad "$1: $other (signal-9 terminations: $n9, expected at most $2)"; fi
+}
+# --- end of common helpers
+
+BG_PIDS=()
+cleanup() {
+  touch "$WORK/stop" 2>/dev/null
+  for p in "${BG_PIDS[@]}"; do kill "$p" 2>/dev/null; done
+  wait 2>/dev/null
+  cluster stop "$SNAME" >/dev/null 2>&1
+  cluster stop "$NAME" >/dev/null 2>&1
+}
+trap cleanup EXIT
+
+SSOCK="$RUN/$SNAME/sock"
+# qs SQL...: like q, on the standby.
+qs() { PGHOST=$SSOCK PGPORT=$SPORT q "$@"; }
+
+say "setup: primary $NAME on port $PORT, standby $SNAME on port $SPORT"
+cluster destroy "$SNAME" >/dev/null 2>&1
+cluster destroy "$NAME" >/dev/null 2>&1
+rm -rf "$WORK"; mkdir -p "$WORK"
+cluster start "$NAME" "$PORT" || { bad "start the primary"; finish; }
+eval "$(cluster env "$NAME" "$PORT")"
+createdb "$DB" || { bad "createdb on the primary"; finish; }
+
+mkdir -p "$RUN/$SNAME/sock" "$RUN/$SNAME/data"
+[ "$(id -u)" -eq 0 ] && chown -R postgres:postgres "$RUN/$SNAME"
+chmod 700 "$RUN/$SNAME/data"
+if as_pg "$PGBIN/pg_basebackup" -h 127.0.0.1 -p "$PORT" -U "$PGUSER" -R -X stream -c fast -D "$RUN/$SNAME/data" >"$WORK/basebackup.log" 2>&1; then
+  ok "pg_basebackup -R over 127.0.0.1"
+else
+  bad "pg_basebackup: $(cat "$WORK/basebackup.log")"; finish
+fi
+cluster start "$SNAME" "$SPORT" || { bad "start the standby"; finish; }
+check "the standby is in recovery" "$(qs "SELECT pg_is_in_recovery()")" "t"
+for i in $(seq 1 60); do
+  st=$(q "SELECT state FROM pg_stat_replication LIMIT 1"); [ "$st" = streaming ] && break; sleep 0.5
+done
+check "the primary streams to the standby" "$st" "streaming"
+
+# wait_replay LABEL: until the standby replayed the primary's current WAL position.
+wait_replay() {
+  local lsn r i
+  lsn=$(q "SELECT pg_current_wal_lsn()")
+  for i in $(seq 1 240); do
+    r=$(qs "SELECT pg_last_wal_replay_lsn() >= '$lsn'::pg_lsn" 2>/dev/null)
+    [ "$r" = t ] && { ok "$1: the standby replayed up to $lsn"; return 0; }
+    sleep 0.25
+  done
+  bad "$1: the standby did not replay up to $lsn in 60 s (at $(qs "SELECT pg_last_wal_replay_lsn()" 2>&1))"
+  return 1
+}
+# results FILE [PGHOST PGPORT]: full result sets of every query, as text.
+results() {
+  local f=$1
+  q "SELECT 'q' || qid, s.rn, s.clip_id, s.score FROM queries, motion_similar(queries.poses, 'clips_motion') WITH ORDINALITY s(clip_id, score, rn) ORDER BY qid, s.rn" \
+    "SELECT 'k' || k.id, s.rn, s.clip_id, s.score FROM (SELECT id FROM clips ORDER BY hashint8(id) LIMIT 10) k, motion_similar(k.id, 'clips_motion') WITH ORDINALITY s(clip_id, score, rn) ORDER BY k.id, s.rn" \
+    "SELECT 'e' || qid, s.rn, s.clip_id, s.score FROM queries, motion_similar(queries.poses, 'empty_motion') WITH ORDINALITY s(clip_id, score, rn) WHERE qid <= 6 ORDER BY qid, s.rn" \
+    >"$f" 2>&1
+}
+# compare LABEL: results on the standby equal the primary's; index checks on both.
+compare() {
+  local label=$1 out idx n
+  wait_replay "$label" || return
+  results "$WORK/primary.$label.txt"; PGHOST=$SSOCK PGPORT=$SPORT results "$WORK/standby.$label.txt"
+  n=$(wc -l <"$WORK/primary.$label.txt")
+  if grep -q ERROR "$WORK/primary.$label.txt" "$WORK/standby.$label.txt"; then
+    bad "$label: motion_similar failed: $(grep -h ERROR "$WORK/primary.$label.txt" "$WORK/standby.$label.txt" | head -3)"
+  elif [ "$n" -lt 100 ]; then
+    bad "$label: only $n result rows on the primary"
+  elif cmp -s "$WORK/primary.$label.txt" "$WORK/standby.$label.txt"; then
+    ok "$label: motion_similar on the standby equals the primary (22 queries, $n result rows)"
+  else
+    bad "$label: motion_similar on the standby differs from the primary:"
+    diff "$WORK/primary.$label.txt" "$WORK/standby.$label.txt" | head -10 | sed 's/^/      /'
+  fi
+  # one session per server for both checks (each check runs even if the other fails)
+  for where in primary standby; do
+    if [ $where = primary ]; then h=$PGHOST p=$PGPORT; else h=$SSOCK p=$SPORT; fi
+    out=$(PGHOST=$h PGPORT=$p psql -X -A -t -q -d "$DB" -c "SELECT 'clips_motion: ' || motion_index_check('clips_motion')" \
+            -c "SELECT 'empty_motion: ' || motion_index_check('empty_motion')" 2>&1)
+    for idx in clips_motion empty_motion; do
+      line=$(printf '%s\n' "$out" | grep "^$idx: ok")
+      [ -n "$line" ] && ok "$label: motion_index_check on the $where: $line" \
+        || bad "$label: motion_index_check('$idx') on the $where: $(printf '%s\n' "$out" | grep -v "^clips_motion: ok\|^empty_motion: ok")"
+    done
+  done
+}
+
+say "stage 1: extension, tables, trigger and indexes created on the primary"
+q "CREATE EXTENSION pgmotion" || { bad "CREATE EXTENSION"; finish; }
+load_source "$DB" || { bad "load the source clips"; finish; }
+create_clips "$DB" || { bad "create the clips table"; finish; }
+# 80 clips: every 4th through the trigger (BVH text when the source has it)
+q "SELECT setseed(0.25)" \
+  "INSERT INTO clips (id, name, poses) SELECT g, 'variant', stress_variant(1 + (g % $NSRC)::int) FROM generate_series(1, 80) g WHERE g % 4 <> 0" \
+  "INSERT INTO clips (id, name, bvh, poses) SELECT g, s.name, s.bvh, CASE WHEN s.bvh IS NULL THEN s.poses END FROM generate_series(1, 80) g JOIN src s ON s.id = 1 + (g % $NSRC) WHERE g % 4 = 0" \
+  "CREATE INDEX clips_motion ON clips USING vocabtree (poses)" \
+  "CREATE TABLE clips_empty (id int PRIMARY KEY, poses pose[])" \
+  "CREATE INDEX empty_motion ON clips_empty USING vocabtree (poses)" \
+  "CREATE TABLE queries AS SELECT g AS qid, stress_variant(1 + ((g * 5) % $NSRC)::int) AS poses FROM generate_series(1, 12) g" \
+  >/dev/null || { bad "stage 1: load and index"; finish; }
+ok "stage 1: 80 clips, index clips_motion built on them, empty_motion built empty"
+check "stage 1: the trigger filled every clip's poses" "$(q "SELECT count(*) FROM clips WHERE poses IS NULL OR cardinality(poses) = 0")" "0"
+check "stage 1: the standby has the access method" "$(wait_replay "stage 1 (catalog)" >/dev/null; qs "SELECT count(*) FROM pg_am WHERE amname = 'vocabtree'")" "1"
+compare "stage 1"
+
+say "stage 2: inserts on the primary while the standby is queried"
+# standby reader: queries in a loop until $WORK/stop exists
+rm -f "$WORK/stop"
+( n=0; while [ ! -e "$WORK/stop" ]; do
+    n=$((n+1))
+    PGHOST=$SSOCK PGPORT=$SPORT psql -X -A -t -q -d "$DB" -c "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 1 + $n % 12), 'clips_motion')" \
+      >/dev/null 2>>"$WORK/reader.err" && echo ok >>"$WORK/reader.ok"
+  done ) & BG_PIDS+=($!)
+for b in $(seq 0 9); do
+  q "INSERT INTO clips (id, name, poses) SELECT g, 'variant', stress_variant(1 + (g % $NSRC)::int) FROM generate_series(1001 + $b * 10, 1000 + $b * 10 + 8) g" \
+    "INSERT INTO clips (id, name, bvh, poses) SELECT 1010 + $b * 10, s.name, s.bvh, CASE WHEN s.bvh IS NULL THEN s.poses END FROM src s WHERE s.id = 1 + ($b * 13) % $NSRC" \
+    "INSERT INTO clips_empty SELECT g, stress_variant(1 + (g % $NSRC)::int) FROM generate_series(1 + $b * 6, 6 + $b * 6) g" \
+    || bad "stage 2: insert batch $b"
+  sleep 0.3
+done
+wait_replay "stage 2 (reader)" >/dev/null
+touch "$WORK/stop"; wait "${BG_PIDS[@]}" 2>/dev/null; BG_PIDS=()
+nok=$(cat "$WORK/reader.ok" 2>/dev/null | wc -l)
+errs=$(grep -E "ERROR|FATAL" "$WORK/reader.err" 2>/dev/null | grep -v "conflict with recovery" | sort | uniq -c | head -5)
+conflicts=$(grep -c "conflict with recovery" "$WORK/reader.err" 2>/dev/null)
+if [ -z "$errs" ] && [ "$nok" -gt 0 ]; then ok "stage 2: $nok standby queries during replay without errors (${conflicts:-0} recovery conflicts)"
+else bad "stage 2: standby queries during replay: $nok succeeded; errors: $errs"; fi
+compare "stage 2"
+
+say "stage 3: deletes, updates and a rolled-back insert (dead entries, no VACUUM yet)"
+q "DELETE FROM clips WHERE id % 5 = 2" \
+  "UPDATE clips SET poses = poses[2:cardinality(poses)] WHERE id % 7 = 3 AND cardinality(poses) > 10" \
+  "DELETE FROM clips_empty WHERE id % 4 = 1" \
+  "BEGIN" "INSERT INTO clips (id, name, poses) SELECT g, 'rolled back', stress_variant(1 + (g % $NSRC)::int) FROM generate_series(5001, 5010) g" "ROLLBACK" \
+  || bad "stage 3: deletes and updates"
+compare "stage 3"
+out=$(qs "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 1), 'clips_motion') s WHERE s.clip_id NOT IN (SELECT id FROM clips)" 2>&1)
+check "stage 3: the standby returns no deleted or rolled-back clip" "$out" "0"
+check "stage 3: the standby returns every row" "$(qs "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 2), 'clips_motion')" 2>&1)" "$(qs "SELECT count(*) FROM clips")"
+
+say "stage 4: VACUUM (and the empty-built index gets its tree)"
+q "VACUUM clips" "VACUUM clips_empty" || bad "stage 4: VACUUM"
+compare "stage 4"
+n=$(q "SELECT count(*) FROM clips")
+out=$(qs "SELECT motion_index_check('clips_motion')" 2>&1)
+[[ "$out" == *" $n clips ($n live, 0 dead"* ]] && ok "stage 4: on the standby the index counts the table's $n rows" || bad "stage 4: standby index check, expected '$n clips ($n live, 0 dead': $out"
+
+say "stage 5: REINDEX and more inserts"
+q "REINDEX INDEX clips_motion" \
+  "INSERT INTO clips (id, name, poses) SELECT g, 'variant', stress_variant(1 + (g % $NSRC)::int) FROM generate_series(2001, 2030) g" \
+  "INSERT INTO clips_empty SELECT g, stress_variant(1 + (g % $NSRC)::int) FROM generate_series(1001, 1020) g" \
+  || bad "stage 5: REINDEX and inserts"
+compare "stage 5"
+
+check_server_log "primary server log: no PANIC, assertion or crash" 0 "$RUN/$NAME/server.log"
+check_server_log "standby server log: no PANIC, assertion or crash" 0 "$RUN/$SNAME/server.log"
+finish
