@@ -68,8 +68,10 @@
 //! messages oscillate between the two states). The search reads a run as
 //! **degenerate**, i.e. |p| too large, when it has no exemplar, or every
 //! point is an exemplar with |p| above the median's (and more points than
-//! `max_clusters`), or it has more exemplars than a run at a smaller |p|
-//! (the count is non-increasing in |p|); a degenerate run is never kept. If none lands in range, the run whose exemplar
+//! `max_clusters`) even after a rerun that asks for a five times longer
+//! stable stretch, or it has too many exemplars although a run at a smaller
+//! |p| had too few (the count is non-increasing in |p|); a degenerate run
+//! is never kept. If none lands in range, the run whose exemplar
 //! count is nearest the range is kept (earliest on a tie). With no more
 //! distinct poses than `min_clusters`, every distinct pose is its own
 //! cluster and AP is not run.
@@ -428,11 +430,13 @@ pub fn cluster_poses(points: &[(Pose, u64)], params: &ApParams) -> PoseClusterin
         let r = run_at(m, &mut runs, &mut iterations);
         let k = r.exemplars.len();
         // The degenerate outcomes of a too large |p| (module docs): none at
-        // all, every point its own exemplar above the median's |p|, or more
-        // clusters than a run at a smaller |p| gave.
+        // all, every point its own exemplar above the median's |p|, or too
+        // many clusters where a smaller |p| already gave too few. (Small
+        // non-monotone wobbles on one side of the target are not flagged:
+        // they do not change the search direction.)
         let degenerate = k == 0
             || (k == n && n > hi && m > -median)
-            || history.iter().any(|&(m2, k2)| m2 < m && k2 < k);
+            || (k > hi && history.iter().any(|&(m2, k2)| m2 < m && k2 < lo));
         history.push((m, k));
         let better = match &best {
             None => true,
