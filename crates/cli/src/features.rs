@@ -42,7 +42,9 @@ pub struct Args {
     /// Output format.
     #[arg(long, value_enum, default_value = "text")]
     pub format: Format,
-    /// ASF skeleton for .amc files.
+    /// ASF skeleton for .amc files. Without it, an AMC's ASF is the one a
+    /// labels.csv (in the AMC's folder or up to three above) names for it,
+    /// else the only .asf in the AMC's folder, else the only one in ../asf.
     #[arg(long, value_name = "ASF")]
     pub skeleton: Option<PathBuf>,
     /// Override the frame rate (frames per second).
@@ -68,8 +70,7 @@ pub fn run(args: Args) -> Result<(), String> {
         for dir in &args.files {
             out.push_str(&report(dir, &args)?);
         }
-        print!("{out}");
-        return Ok(());
+        return emit(&out);
     }
     let mut stdout = String::new();
     if args.format == Format::Csv {
@@ -145,8 +146,18 @@ pub fn run(args: Args) -> Result<(), String> {
         let v = if json.len() == 1 { json.pop().unwrap_or_default() } else { serde_json::Value::Array(json) };
         stdout = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())? + "\n";
     }
-    print!("{stdout}");
-    Ok(())
+    emit(&stdout)
+}
+
+/// Writes `text` to stdout; a closed pipe (`pgmotion features … | head`)
+/// ends the output quietly instead of panicking.
+fn emit(text: &str) -> Result<(), String> {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(format!("writing the output: {e}")),
+        _ => Ok(()),
+    }
 }
 
 /// Loads one file, finding the ASF of an AMC when not given.
