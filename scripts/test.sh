@@ -35,6 +35,9 @@ bash scripts/regress.sh
 step "integration tests: pgmotion load against a live cluster"
 bash tests/load/run.sh
 
+step "CREATE INDEX progress reporting"
+bash tests/progress/run.sh
+
 if [ -f tests/stress.sh ]; then
   step "crash, replication, concurrency, dump/restore and privilege tests"
   bash tests/stress.sh
