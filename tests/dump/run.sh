@@ -1,0 +1,302 @@
+#!/usr/bin/env bash
+# pg_dump / restore, privileges and row-level security with the vocabtree
+# index (issue 5).
+#
+# A private cluster (scripts/pg-cluster.sh, name stress-dump, port
+# PGMOTION_DUMP_PORT or 54344). Database dumpsrc: the clips table with the
+# motion_extract_poses trigger, a vocabtree index with reloptions, inserts
+# (some through the trigger), deletes, updates, VACUUM, REINDEX (so that
+# the tree is built from the rows a restore loads); grants and an RLS
+# policy. It is dumped in custom format (restored with pg_restore into
+# dumpc) and as plain SQL (restored with psql into dumpp). Checks:
+#   * motion_similar gives identical full results (as text) in the three
+#     databases for 12 pose queries, 10 key queries and the default-index
+#     form, also after the same inserts in each; motion_index_check passes
+#     in each; the index's reloptions survive; oracle equality in the copies;
+#   * in each database: a role without SELECT on the table gets a
+#     permission-denied error from motion_similar (by poses and by key), as
+#     does a role with SELECT on other columns only; a role with SELECT on
+#     the key and pose columns gets the owner's results; a role with SELECT
+#     under the policy USING (id % 2 = 0) gets exactly the owner's results
+#     filtered by the policy, and no result for an odd (hidden) key.
+# Exits non-zero on any failure.
+set -uo pipefail
+cd "$(dirname "$0")/../.."
+ROOT=$PWD
+PORT=${PGMOTION_DUMP_PORT:-54344}
+NAME=stress-dump
+DB=dumpsrc
+RUN=${PGMOTION_RUN:-/tmp/pgmotion}
+WORK="$RUN/$NAME-work"
+
+# --- common helpers (the same block in every tests/*/run.sh of the stress suite)
+pass=0; fail=0
+ok()  { pass=$((pass+1)); echo "PASS: $*"; }
+bad() { fail=$((fail+1)); echo "FAIL: $*"; }
+say() { printf "\n== %s (at %ss)\n" "$*" "$SECONDS"; }
+check() { # check DESCRIPTION ACTUAL EXPECTED
+  if [ "$2" == "$3" ]; then ok "$1"; else bad "$1: got '$2', expected '$3'"; fi
+}
+# check_empty DESCRIPTION OUTPUT: passes when OUTPUT is empty, else shows its start.
+check_empty() {
+  if [ -z "$2" ]; then ok "$1"; else bad "$1:"; printf '%s\n' "$2" | head -15 | sed 's/^/      /'; fi
+}
+finish() {
+  echo; echo "$NAME: $pass passed, $fail failed"
+  [ "$fail" -eq 0 ] || echo "(server log: $RUN/$NAME/server.log, work files: $WORK)"
+  [ "$fail" -eq 0 ]; exit $?
+}
+cluster() { bash "$ROOT/scripts/pg-cluster.sh" "$@"; }
+as_pg() { if [ "$(id -u)" -eq 0 ]; then sudo -u postgres -- "$@"; else "$@"; fi; }
+PGBIN=$(pg_config --bindir 2>/dev/null || echo /usr/lib/postgresql/15/bin)
+export PATH="$PGBIN:$PATH"
+export PGOPTIONS="-c client_min_messages=warning"
+# q SQL...: runs each SQL (in database $DB) and prints the rows unaligned,
+# without headers; stops at the first error (exit status non-zero).
+q() { local a=(); for s in "$@"; do a+=(-c "$s"); done; psql -X -A -t -q -v ON_ERROR_STOP=1 -d "$DB" "${a[@]}"; }
+
+# Loads the source clips into table src(id, name, bvh, poses) of database $1.
+load_source() {
+  local db=$1 data=${PGMOTION_STRESS_DATA:-$ROOT/../shared/data} src=${PGMOTION_STRESS_SOURCE:-auto} max=${PGMOTION_STRESS_CLIPS:-120}
+  local bvhdir="" pgm=""
+  psql -X -q -v ON_ERROR_STOP=1 -d "$db" <<'SQL' || return 1
+CREATE TABLE src (id int PRIMARY KEY, name text NOT NULL, bvh text, poses pose[]);
+CREATE TRIGGER src_poses BEFORE INSERT OR UPDATE ON src
+  FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses');
+-- A random variant of source clip k: a slice of at least 8 frames (the whole
+-- clip when shorter), with a few poses changed in one feature.
+CREATE FUNCTION stress_variant(k int) RETURNS pose[] LANGUAGE sql VOLATILE AS $$
+  SELECT array_agg(CASE WHEN random() < 0.03 THEN p # (1::bigint << floor(random() * 39)::int)::pose ELSE p END ORDER BY o)
+  FROM (SELECT poses, cardinality(poses) n FROM src WHERE id = k) s,
+       LATERAL (SELECT 1 + floor(random() * s.n / 4)::int lo) a,
+       LATERAL (SELECT greatest(8, s.n / 2 + floor(random() * s.n / 4)::int) len) b,
+       LATERAL unnest(CASE WHEN s.n <= 8 THEN s.poses ELSE s.poses[a.lo : a.lo + b.len - 1] END) WITH ORDINALITY u(p, o)
+$$;
+-- Random walks of poses: clips of one "action" start from the same pose.
+CREATE FUNCTION stress_walk(start bigint, len int) RETURNS pose[] LANGUAGE plpgsql VOLATILE AS $$
+DECLARE p pose := start::pose; r pose[] := '{}';
+BEGIN
+  FOR i IN 1..len LOOP
+    IF random() < 0.25 THEN p := p # (1::bigint << floor(random() * 39)::int)::pose; END IF;
+    r := r || p;
+  END LOOP;
+  RETURN r;
+END $$;
+SQL
+  if [ "$src" = auto ] || [ "$src" = bvh ]; then
+    [ -d "$data/bandai-namco-1/bvh" ] && bvhdir=$(realpath "$data/bandai-namco-1/bvh")
+    if [ -n "$bvhdir" ]; then src=bvh; elif [ "$src" = bvh ]; then echo "no BVH data under $data" >&2; return 1; else src=auto; fi
+  fi
+  if [ "$src" = auto ] || [ "$src" = synth ]; then
+    for pgm in "${CARGO_TARGET_DIR:-/nonexistent}/release/pgmotion" /tmp/target-stress/release/pgmotion \
+               "$ROOT/target/release/pgmotion" "$ROOT/target/debug/pgmotion" ""; do
+      [ -n "$pgm" ] && [ -x "$pgm" ] && break
+    done
+    if [ -n "$pgm" ] && mkdir -p "$WORK/synth" && chmod 755 "$WORK" "$WORK/synth" \
+       && "$pgm" synth --out "$WORK/synth" --seed 11 --per-action 10 >/dev/null 2>&1; then
+      bvhdir="$WORK/synth"; chmod -R a+rX "$WORK/synth"; src=synth
+    elif [ "$src" = synth ]; then echo "pgmotion synth is not available" >&2; return 1
+    else src=sql; fi
+  fi
+  if [ "$src" = sql ]; then
+    echo "source: $max random walks of poses generated in SQL"
+    psql -X -q -v ON_ERROR_STOP=1 -d "$db" -c "SELECT setseed(0.42)" -o /dev/null -c "
+      INSERT INTO src (id, name, poses)
+      SELECT g, 'walk_' || (g % 12) || '_' || g, stress_walk(a.start, 40 + floor(random() * 200)::int)
+      FROM generate_series(1, $max) g
+      JOIN (SELECT a, floor(random() * 2^39)::bigint start FROM generate_series(0, 11) a) a ON a.a = g % 12" || return 1
+  else
+    echo "source: $src clips from $bvhdir (at most $max)"
+    psql -X -q -v ON_ERROR_STOP=1 -d "$db" -c "
+      INSERT INTO src (id, name, bvh)
+      SELECT row_number() OVER (ORDER BY f), f, pg_read_file('$bvhdir/' || f)
+      FROM (SELECT f FROM pg_ls_dir('$bvhdir') f WHERE f LIKE '%.bvh' ORDER BY f LIMIT $max) x" || return 1
+  fi
+  psql -X -q -v ON_ERROR_STOP=1 -d "$db" -c "DELETE FROM src WHERE cardinality(poses) IS NULL OR cardinality(poses) = 0" -c "ANALYZE src" || return 1
+  NSRC=$(psql -X -A -t -d "$db" -c "SELECT count(*) FROM src")
+  [ "$NSRC" -gt 0 ] && [ "$(psql -X -A -t -d "$db" -c "SELECT max(id) FROM src")" = "$NSRC" ] || { echo "source ids are not 1..n" >&2; return 1; }
+  echo "source: $NSRC clips, $(psql -X -A -t -d "$db" -c "SELECT sum(cardinality(poses)) FROM src") frames"
+}
+
+# The clips table, its trigger, the check functions (database $1).
+create_clips() {
+  psql -X -q -v ON_ERROR_STOP=1 -d "$1" <<'SQL'
+CREATE TABLE clips (id bigint PRIMARY KEY, name text, bvh text, poses pose[]);
+CREATE TRIGGER clips_poses BEFORE INSERT OR UPDATE ON clips
+  FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses');
+-- Rows where motion_similar(query, idx) and the oracle (motion_score over
+-- the table, ranked by score on the 1e-12 grid of the core's rankings, ties
+-- by id) disagree: different clip at a rank, or scores apart by > 1e-9.
+CREATE FUNCTION stress_oracle_diff(idx regclass, q pose[]) RETURNS SETOF text LANGUAGE sql VOLATILE AS $$
+  WITH a AS (SELECT s.clip_id, s.score, s.rn FROM motion_similar(q, idx) WITH ORDINALITY s(clip_id, score, rn)),
+       b AS (SELECT id, sc, row_number() OVER (ORDER BY round(sc * 1e12), id) rn
+             FROM (SELECT id, motion_score(idx, q, poses) sc FROM clips) x)
+  SELECT 'rank ' || coalesce(a.rn, b.rn) || ': motion_similar ' || coalesce(a.clip_id || ' @ ' || a.score, 'nothing')
+         || ', oracle ' || coalesce(b.id || ' @ ' || b.sc, 'nothing')
+  FROM a FULL JOIN b ON a.rn = b.rn
+  WHERE a.clip_id IS DISTINCT FROM b.id OR a.score IS NULL OR b.sc IS NULL OR abs(a.score - b.sc) > 1e-9
+  ORDER BY coalesce(a.rn, b.rn)
+$$;
+-- Clips of `ids` that motion_similar does not find at score 0 ranked first
+-- or tied at 0: by key (by_key) or by their own poses; with the top 3.
+CREATE FUNCTION stress_not_self_found(idx regclass, ids bigint[], by_key bool) RETURNS SETOF text LANGUAGE sql VOLATILE AS $$
+  WITH r AS (
+    SELECT k.id, s.clip_id, s.score, s.rn
+    FROM unnest(ids) k(id)
+    LEFT JOIN clips c ON c.id = k.id,
+    LATERAL (SELECT * FROM motion_similar(k.id, idx) WITH ORDINALITY WHERE by_key
+             UNION ALL
+             SELECT * FROM motion_similar(c.poses, idx) WITH ORDINALITY WHERE NOT by_key) s(clip_id, score, rn)
+  ), w AS (
+    SELECT r.*, max(score) OVER (PARTITION BY id ORDER BY rn ROWS BETWEEN UNBOUNDED PRECEDING AND 1 PRECEDING) before FROM r
+  )
+  SELECT k.id || ': top ' || coalesce((SELECT string_agg(w.clip_id || ' @ ' || w.score, ', ' ORDER BY w.rn) FROM w WHERE w.id = k.id AND w.rn <= 3), 'none')
+         || coalesce(' ... own at rank ' || (SELECT w.rn || ' @ ' || w.score FROM w WHERE w.id = k.id AND w.clip_id = k.id), ', own clip not in the results')
+  FROM unnest(ids) k(id)
+  WHERE NOT EXISTS (SELECT 1 FROM w WHERE w.id = k.id AND w.clip_id = k.id AND abs(w.score) < 1e-9 AND coalesce(w.before, 0) < 1e-9)
+$$;
+SQL
+}
+
+# The server log has no PANIC, assertion failure or crash but the expected ones.
+check_server_log() { # DESCRIPTION EXPECTED_SIGNAL9_CRASHES [LOG]
+  local log=${3:-$RUN/$NAME/server.log} n9 other
+  n9=$(grep -c "was terminated by signal 9" "$log")
+  other=$(grep -E "PANIC|TRAP:|terminated by (signal|exception)" "$log" | grep -v "terminated by signal 9:" | head -5)
+  if [ -z "$other" ] && [ "$n9" -le "$2" ]; then ok "$1"; else bad "$1: $other (signal-9 terminations: $n9, expected at most $2)"; fi
+}
+# --- end of common helpers
+
+cleanup() { cluster stop "$NAME" >/dev/null 2>&1; }
+trap cleanup EXIT
+
+say "setup: cluster $NAME on port $PORT, database $DB"
+cluster destroy "$NAME" >/dev/null 2>&1
+rm -rf "$WORK"; mkdir -p "$WORK"
+cluster start "$NAME" "$PORT" || { bad "start the cluster"; finish; }
+eval "$(cluster env "$NAME" "$PORT")"
+createdb "$DB" && q "CREATE EXTENSION pgmotion" || { bad "create the database and the extension"; finish; }
+load_source "$DB" || { bad "load the source clips"; finish; }
+create_clips "$DB" || { bad "create the clips table"; finish; }
+q "SELECT setseed(0.125)" \
+  "INSERT INTO clips (id, name, poses) SELECT g, 'variant', stress_variant(1 + (g % $NSRC)::int) FROM generate_series(1, 120) g WHERE g % 5 <> 0" \
+  "INSERT INTO clips (id, name, bvh, poses) SELECT g, s.name, s.bvh, CASE WHEN s.bvh IS NULL THEN s.poses END FROM generate_series(1, 120) g JOIN src s ON s.id = 1 + (g % $NSRC) WHERE g % 5 = 0" \
+  "CREATE INDEX clips_motion ON clips USING vocabtree (poses) WITH (sample_stride = 5, max_points = 800)" \
+  "INSERT INTO clips (id, name, poses) SELECT g, 'later', stress_variant(1 + (g % $NSRC)::int) FROM generate_series(121, 170) g" \
+  "DELETE FROM clips WHERE id % 9 = 4" \
+  "UPDATE clips SET poses = poses[3:cardinality(poses)], name = 'trimmed' WHERE id % 11 = 5 AND cardinality(poses) > 12" \
+  "VACUUM clips" \
+  "REINDEX INDEX clips_motion" \
+  "CREATE TABLE queries AS SELECT g AS qid, stress_variant(1 + ((g * 7) % $NSRC)::int) AS poses FROM generate_series(1, 12) g" \
+  >/dev/null || { bad "load, index, modify"; finish; }
+ok "setup: $(q "SELECT count(*) FROM clips") clips, index with reloptions, after inserts, deletes, updates, VACUUM and REINDEX"
+psql -X -q -v ON_ERROR_STOP=1 -d "$DB" <<'SQL' || { bad "roles, grants and the policy"; finish; }
+DO $$ BEGIN
+  CREATE ROLE stress_noaccess; CREATE ROLE stress_reader; CREATE ROLE stress_colreader; CREATE ROLE stress_colbad;
+EXCEPTION WHEN duplicate_object THEN NULL; END $$;
+GRANT SELECT ON queries, src TO PUBLIC;
+GRANT SELECT ON clips TO stress_reader;
+GRANT SELECT (id, poses) ON clips TO stress_colreader;
+GRANT SELECT (id, name) ON clips TO stress_colbad;
+ALTER TABLE clips ENABLE ROW LEVEL SECURITY;
+CREATE POLICY even_ids ON clips FOR SELECT TO stress_reader USING (id % 2 = 0);
+CREATE POLICY all_ids ON clips FOR SELECT TO stress_colreader, stress_colbad USING (true);
+SQL
+ok "setup: roles, grants and the RLS policy USING (id % 2 = 0)"
+
+# results DB FILE: full result sets of every query (as the owner), as text.
+results() {
+  DB=$1 q "SELECT 'q' || qid, s.rn, s.clip_id, s.score FROM queries, motion_similar(queries.poses, 'clips_motion') WITH ORDINALITY s(clip_id, score, rn) ORDER BY qid, s.rn" \
+    "SELECT 'k' || k.id, s.rn, s.clip_id, s.score FROM (SELECT id FROM clips ORDER BY hashint8(id) LIMIT 10) k, motion_similar(k.id, 'clips_motion') WITH ORDINALITY s(clip_id, score, rn) ORDER BY k.id, s.rn" \
+    "SELECT 'd' || qid, s.rn, s.clip_id, s.score FROM queries, motion_similar(queries.poses) WITH ORDINALITY s(clip_id, score, rn) WHERE qid <= 3 ORDER BY qid, s.rn" \
+    >"$2" 2>&1
+}
+# same_results LABEL DB...: results in each DB equal those in the first.
+same_results() {
+  local label=$1 first=$2 db n; shift
+  for db in "$@"; do results "$db" "$WORK/$label.$db.txt"; done
+  n=$(wc -l <"$WORK/$label.$first.txt")
+  if grep -q ERROR "$WORK/$label".*.txt; then bad "$label: motion_similar failed: $(grep -h ERROR "$WORK/$label".*.txt | head -3)"; return; fi
+  [ "$n" -ge 100 ] || { bad "$label: only $n result rows in $first"; return; }
+  shift
+  for db in "$@"; do
+    if cmp -s "$WORK/$label.$first.txt" "$WORK/$label.$db.txt"; then ok "$label: motion_similar in $db equals $first (25 queries, $n result rows)"
+    else bad "$label: motion_similar in $db differs from $first:"; diff "$WORK/$label.$first.txt" "$WORK/$label.$db.txt" | head -8 | sed 's/^/      /'; fi
+  done
+}
+index_check() { # LABEL DB
+  local out n
+  n=$(DB=$2 q "SELECT count(*) FROM clips")
+  out=$(DB=$2 q "SELECT motion_index_check('clips_motion')" 2>&1)
+  [[ "$out" == "ok: $n clips ($n live, 0 dead"* ]] && ok "$1: motion_index_check in $2 ($out)" || bad "$1: motion_index_check in $2 (table: $n rows): $out"
+}
+
+# privileges DB: the privilege and RLS checks in DB.
+privileges() {
+  local db=$1 out own mine key
+  for role in stress_noaccess stress_colbad; do
+    for form in "motion_similar((SELECT poses FROM queries WHERE qid = 1))" "motion_similar((SELECT poses FROM queries WHERE qid = 1), 'clips_motion')" "motion_similar(2::bigint)"; do
+      out=$(DB=$db q "SET ROLE $role" "SELECT count(*) FROM $form" 2>&1)
+      if [[ "$out" == *"permission denied"* ]]; then ok "$db: $role: $form is denied (${out#*ERROR:  })"
+      else bad "$db: $role: $form should fail with permission denied, gave: $out"; fi
+    done
+  done
+  own=$(DB=$db q "SELECT string_agg(qid || ':' || s.clip_id || '@' || s.score, ' ' ORDER BY qid, s.rn) FROM queries, motion_similar(queries.poses, 'clips_motion') WITH ORDINALITY s(clip_id, score, rn) WHERE qid <= 4" 2>&1)
+  mine=$(DB=$db q "SET ROLE stress_colreader" "SELECT string_agg(qid || ':' || s.clip_id || '@' || s.score, ' ' ORDER BY qid, s.rn) FROM queries, motion_similar(queries.poses, 'clips_motion') WITH ORDINALITY s(clip_id, score, rn) WHERE qid <= 4" 2>&1)
+  [ -n "$own" ] && [ "$own" = "$mine" ] && ok "$db: a role with SELECT (id, poses) gets the owner's results" || bad "$db: stress_colreader: ${mine:0:300}"
+  own=$(DB=$db q "SELECT string_agg(qid || ':' || s.clip_id || '@' || s.score, ' ' ORDER BY qid, s.rn) FROM queries, motion_similar(queries.poses, 'clips_motion') WITH ORDINALITY s(clip_id, score, rn) WHERE qid <= 6 AND s.clip_id % 2 = 0" 2>&1)
+  mine=$(DB=$db q "SET ROLE stress_reader" "SELECT string_agg(qid || ':' || s.clip_id || '@' || s.score, ' ' ORDER BY qid, s.rn) FROM queries, motion_similar(queries.poses, 'clips_motion') WITH ORDINALITY s(clip_id, score, rn) WHERE qid <= 6" 2>&1)
+  [ -n "$own" ] && [ "$own" = "$mine" ] && ok "$db: under RLS (id % 2 = 0) the results are the owner's filtered by the policy (6 queries)" \
+    || bad "$db: under RLS: expected ${own:0:200}..., got ${mine:0:300}"
+  out=$(DB=$db q "SET ROLE stress_reader" "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 7)) WHERE clip_id % 2 <> 0" 2>&1)
+  check "$db: under RLS no odd id in the results (default index)" "$out" "0"
+  key=$(DB=$db q "SELECT min(id) FROM clips WHERE id % 2 = 0")
+  own=$(DB=$db q "SELECT string_agg(clip_id || '@' || score, ' ' ORDER BY rn) FROM motion_similar($key::bigint) WITH ORDINALITY s(clip_id, score, rn) WHERE clip_id % 2 = 0" 2>&1)
+  mine=$(DB=$db q "SET ROLE stress_reader" "SELECT string_agg(clip_id || '@' || score, ' ' ORDER BY rn) FROM motion_similar($key::bigint) WITH ORDINALITY s(clip_id, score, rn)" 2>&1)
+  [ -n "$own" ] && [ "$own" = "$mine" ] && ok "$db: under RLS motion_similar(visible key $key) is the owner's filtered by the policy" \
+    || bad "$db: under RLS motion_similar($key): expected ${own:0:200}..., got ${mine:0:300}"
+  key=$(DB=$db q "SELECT min(id) FROM clips WHERE id % 2 = 1")
+  out=$(DB=$db q "SET ROLE stress_reader" "SELECT count(*) FROM motion_similar($key::bigint)" 2>&1)
+  if [ "$out" = 0 ] || [[ "$out" == *ERROR* ]]; then ok "$db: under RLS motion_similar(hidden key $key) returns nothing (${out#*ERROR:  })"
+  else bad "$db: under RLS motion_similar(hidden key $key) returned $out rows: a hidden clip's poses served as the query"; fi
+}
+
+say "pg_dump and restore"
+if pg_dump -Fc -f "$WORK/dumpsrc.dump" "$DB" 2>"$WORK/dump.err" && pg_dump -f "$WORK/dumpsrc.sql" "$DB" 2>>"$WORK/dump.err"; then
+  ok "pg_dump (custom format and plain SQL)"
+else bad "pg_dump: $(cat "$WORK/dump.err")"; finish; fi
+createdb dumpc && pg_restore --exit-on-error -d dumpc "$WORK/dumpsrc.dump" >"$WORK/restore.log" 2>&1 \
+  && ok "pg_restore into dumpc" || bad "pg_restore into dumpc: $(tail -5 "$WORK/restore.log")"
+createdb dumpp && psql -X -q -v ON_ERROR_STOP=1 -d dumpp -f "$WORK/dumpsrc.sql" >"$WORK/restore-plain.log" 2>&1 \
+  && ok "psql -f plain dump into dumpp" || bad "plain restore into dumpp: $(tail -5 "$WORK/restore-plain.log")"
+for db in dumpc dumpp; do
+  check "$db: same rows" "$(DB=$db q "SELECT count(*), sum(id), sum(cardinality(poses)) FROM clips")" "$(q "SELECT count(*), sum(id), sum(cardinality(poses)) FROM clips")"
+  check "$db: the index's reloptions survive" "$(DB=$db q "SELECT reloptions FROM pg_class WHERE relname = 'clips_motion'")" "$(q "SELECT reloptions FROM pg_class WHERE relname = 'clips_motion'")"
+  check "$db: the index is a vocabtree index" "$(DB=$db q "SELECT amname FROM pg_class c JOIN pg_am a ON a.oid = c.relam WHERE relname = 'clips_motion'")" "vocabtree"
+done
+
+say "results after restore"
+same_results "restored" dumpsrc dumpc dumpp
+for db in dumpsrc dumpc dumpp; do index_check "restored" "$db"; done
+for db in dumpc dumpp; do
+  all=""
+  for qid in 1 5 9; do
+    out=$(DB=$db q "SELECT * FROM stress_oracle_diff('clips_motion', (SELECT poses FROM queries WHERE qid = $qid))" 2>&1)
+    [ -n "$out" ] && all+="query $qid:"$'\n'"$(printf '%s\n' "$out" | head -4)"$'\n'
+  done
+  check_empty "$db: motion_similar equals the motion_score oracle (3 queries)" "$all"
+done
+
+say "the same inserts into each database"
+for db in dumpsrc dumpc dumpp; do
+  DB=$db q "INSERT INTO clips (id, name, poses) SELECT 100000 + qid, 'query copy', poses FROM queries" \
+    "INSERT INTO clips (id, name, bvh, poses) SELECT 100100 + s.id, s.name, s.bvh, CASE WHEN s.bvh IS NULL THEN s.poses END FROM src s WHERE s.id <= 5" \
+    || bad "inserts into $db"
+done
+same_results "after inserts" dumpsrc dumpc dumpp
+for db in dumpsrc dumpc dumpp; do index_check "after inserts" "$db"; done
+
+say "privileges and row-level security"
+for db in dumpsrc dumpc dumpp; do privileges "$db"; done
+check_server_log "server log: no PANIC, assertion or crash" 0
+finish
