@@ -25,7 +25,9 @@
 //! child holds at least its own exemplar, so every child is a strict subset
 //! of its parent and the build terminates.
 //!
-//! [`sample_build_frames`] picks a clip's build frames (the rule is there).
+//! [`sample_build_frames`] picks a clip's build frames (the rule is there);
+//! [`sample_build_segments`] applies the same rule to the clip's segment
+//! sequence (what the evaluation uses by default).
 //!
 //! # Descent
 //!
@@ -156,6 +158,17 @@ impl Sampling {
 /// A clip's build frames under `sampling`.
 pub fn sample_build_frames(poses: &[Pose], sampling: &Sampling) -> Vec<Pose> {
     poses.iter().step_by(sampling.stride(poses.len())).copied().collect()
+}
+
+/// A clip's build poses sampled from its **segments** (runs of identical
+/// consecutive poses collapsed, [`crate::segment::segment`]) under
+/// `sampling`: the rule over the segment sequence, so a pose held still
+/// counts once. This is what `pgmotion eval` builds from by default; on
+/// hdm05-train it gives rank-weighted 0.919 / mAP 0.900 against 0.909 /
+/// 0.888 for [`sample_build_frames`] (docs/retrieval-report.md).
+pub fn sample_build_segments(poses: &[Pose], sampling: &Sampling) -> Vec<Pose> {
+    let seg: Vec<Pose> = crate::segment::segment(poses).into_iter().map(|s| s.pose).collect();
+    sample_build_frames(&seg, sampling)
 }
 
 impl VocabTree {
@@ -374,5 +387,11 @@ mod tests {
         let b = sample_build_frames(&poses, &s);
         assert_eq!(b.len(), 20);
         assert_eq!(b[1], Pose::from_bits_truncate(5));
+        // Segments: 100 frames holding 10 poses for 10 frames each are 10
+        // segments, all taken (stride 1), whereas frames give every 5th.
+        let held: Vec<Pose> = (0..100).map(|i| Pose::from_bits_truncate(i / 10)).collect();
+        let seg = sample_build_segments(&held, &s);
+        assert_eq!(seg, (0..10).map(Pose::from_bits_truncate).collect::<Vec<_>>());
+        assert_eq!(sample_build_frames(&held, &s).len(), 20);
     }
 }
