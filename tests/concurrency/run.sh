@@ -175,6 +175,7 @@ cleanup() {
   cluster stop "$NAME" >/dev/null 2>&1
 }
 trap cleanup EXIT
+trap 'exit 130' INT TERM
 
 say "setup: cluster $NAME on port $PORT"
 cluster destroy "$NAME" >/dev/null 2>&1

@@ -169,6 +169,7 @@ check_server_log() { # DESCRIPTION EXPECTED_SIGNAL9_CRASHES [LOG]
 
 cleanup() { cluster stop "$NAME" >/dev/null 2>&1; }
 trap cleanup EXIT
+trap 'exit 130' INT TERM
 
 say "setup: cluster $NAME on port $PORT, database $DB"
 cluster destroy "$NAME" >/dev/null 2>&1

@@ -172,6 +172,7 @@ cleanup() {
   cluster stop "$NAME" >/dev/null 2>&1
 }
 trap cleanup EXIT
+trap 'exit 130' INT TERM
 
 SSOCK="$RUN/$SNAME/sock"
 # qs SQL...: like q, on the standby.
