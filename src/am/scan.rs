@@ -143,9 +143,11 @@ pub unsafe fn read_tree(index: pg_sys::Relation, meta: &MetaData) -> VocabTree {
     }
 }
 
-/// The weighted build points of a provisional tree: each clip's distinct
-/// poses, their counts divided by the clip's sampling stride (rounded up),
-/// approximating the build-frame sampling of CREATE INDEX.
+/// The weighted build points of a tree built from stored entries (an index
+/// created on an empty table): what sampling 1 in `stride` frames gives in
+/// expectation — each distinct pose weighs its count divided by the clip's
+/// stride, rounded down — and, for a clip that would give nothing, its most
+/// frequent pose once.
 pub fn provisional_points(clips: &[ClipRec], opts: &options::VocabtreeOptions) -> HashMap<u64, u64> {
     let sampling = opts.sampling();
     let mut points = HashMap::new();
@@ -153,8 +155,18 @@ pub fn provisional_points(clips: &[ClipRec], opts: &options::VocabtreeOptions) -
     for c in clips.iter().take(limit) {
         let len: u64 = c.units.iter().map(|u| u.1 as u64).sum();
         let stride = sampling.stride(len as usize) as u64;
+        let mut given = 0;
         for &(p, n) in &c.units {
-            *points.entry(p).or_insert(0) += (n as u64).div_ceil(stride);
+            let w = n as u64 / stride;
+            if w > 0 {
+                *points.entry(p).or_insert(0) += w;
+                given += w;
+            }
+        }
+        if given == 0 {
+            if let Some(&(p, _)) = c.units.iter().max_by_key(|u| (u.1, std::cmp::Reverse(u.0))) {
+                *points.entry(p).or_insert(0) += 1;
+            }
         }
     }
     points
