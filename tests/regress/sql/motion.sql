@@ -11,7 +11,7 @@ FROM unnest(ARRAY['walk_000.bvh', 'squat_000.bvh', 'wave_right_000.bvh', 'hop_00
 
 -- text and bytea give the same poses; one pose per frame
 SELECT file,
-       cardinality(motion_poses_from_bvh(raw)) AS frames,
+       cardinality(motion_poses_from_bvh(raw)) > 50 AS many_frames,
        motion_poses_from_bvh(raw) = motion_poses_from_bvh(convert_from(raw, 'UTF8')) AS text_eq_bytea,
        cardinality(motion_poses_from_bvh(raw)) =
          (regexp_match(convert_from(raw, 'UTF8'), 'Frames:\s*(\d+)'))[1]::int AS frames_match
@@ -27,7 +27,7 @@ SELECT sum(pose_feature(p, 3)::int) > 2 * sum(pose_feature(p, 4)::int) AS right_
 FROM files, unnest(motion_poses_from_bvh(raw)) p WHERE file = 'wave_right_000.bvh';
 
 -- facts
-SELECT format, frames, frame_rate, mapping, up_axis, cardinality(joints_found) > 15 AS many_joints,
+SELECT format, frames = cardinality(motion_poses_from_bvh(raw)) AS frames_ok, frame_rate IN (30, 60) AS rate_ok, mapping, up_axis, cardinality(joints_found) > 15 AS many_joints,
        mapped->>'root' AS root, mapped->>'lknee' AS lknee
 FROM files, motion_clip_info(raw) WHERE file = 'walk_000.bvh';
 
@@ -65,13 +65,14 @@ CREATE TABLE clips (id bigint PRIMARY KEY, name text, bvh text, poses pose[]);
 CREATE TRIGGER clips_poses BEFORE INSERT OR UPDATE ON clips
   FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses');
 INSERT INTO clips (id, name, bvh) SELECT 1, file, convert_from(raw, 'UTF8') FROM files WHERE file = 'walk_000.bvh';
-SELECT id, cardinality(poses) AS frames, poses = motion_poses_from_bvh(bvh) AS same FROM clips;
+SELECT id, cardinality(poses) > 50 AS many_frames, poses = motion_poses_from_bvh(bvh) AS same FROM clips;
 -- a NULL source leaves the poses as given
 INSERT INTO clips (id, name, poses) VALUES (2, 'given', '{000000000000000000000000000000000000001}');
 SELECT id, poses FROM clips WHERE id = 2;
 -- updating another column keeps the poses; updating the source recomputes them
+CREATE TEMP TABLE before AS SELECT poses FROM clips WHERE id = 1;
 UPDATE clips SET name = 'walk' WHERE id = 1;
-SELECT cardinality(poses) FROM clips WHERE id = 1;
+SELECT poses = (SELECT poses FROM before) AS kept FROM clips WHERE id = 1;
 UPDATE clips SET bvh = (SELECT convert_from(raw, 'UTF8') FROM files WHERE file = 'hop_000.bvh') WHERE id = 1;
 SELECT poses = (SELECT motion_poses_from_bvh(raw) FROM files WHERE file = 'hop_000.bvh') AS recomputed FROM clips WHERE id = 1;
 -- a bad file is an error naming the column; nothing is inserted

@@ -86,7 +86,8 @@ SELECT count(*) AS rolled_back_found FROM motion_similar(3) WHERE clip_id = 1000
 UPDATE clips SET bvh = (SELECT bvh FROM clips WHERE id = 10) WHERE id = 4;
 SELECT clip_id, score FROM motion_similar((SELECT poses FROM clips WHERE id = 10)) WHERE score = 0 ORDER BY clip_id;
 SELECT count(*) AS rows_for_4 FROM motion_similar(1) WHERE clip_id = 4;
-SELECT regexp_replace(motion_index_check('clips_motion'), '[0-9]+ nodes', 'N nodes');
+-- dead entries stay until VACUUM (how many tuples pruning removed varies)
+SELECT regexp_replace(motion_index_check('clips_motion'), '[0-9]+ dead', 'D dead') ~ '^ok: \d+ clips \(35 live, D dead' AS checked;
 VACUUM clips;
 SELECT regexp_replace(motion_index_check('clips_motion'), '[0-9]+ nodes', 'N nodes');
 REINDEX INDEX clips_motion;
