@@ -1,6 +1,7 @@
 //! `ambuild` and `ambuildempty`: scan the table, build the vocabulary tree
-//! from sampled frames, write the metapage, the tree pages and the clip
-//! entries.
+//! from each clip's share of build frames (`scan::build_points`: as many as
+//! sampling 1 in 10 gives, spread over its distinct poses by count), write
+//! the metapage, the tree pages and the clip entries.
 //!
 //! Progress (`pg_stat_progress_create_index`): the heap scan reports blocks
 //! as every index build does, in sub-phase *sampling*; then *clustering*
@@ -12,7 +13,7 @@ use std::ffi::c_void;
 
 use pgrx::pg_sys;
 use pgrx::PgSqlErrorCode;
-use pgmotion_core::vocabtree::{sample_build_frames, Sampling, VocabTree};
+use pgmotion_core::vocabtree::{Sampling, VocabTree};
 use pgmotion_core::Pose;
 
 use super::*;
@@ -171,14 +172,15 @@ unsafe extern "C-unwind" fn build_callback(
         Some(k) => k,
         None => raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, "vocabtree: could not read the key of a row being indexed"),
     };
+    let units = aggregate_units(&poses, st.segmentation);
     if st.build_clips == 0 || st.clips_seen < st.build_clips {
-        for p in sample_build_frames(&poses, &st.sampling) {
-            *st.points.entry(p.bits()).or_insert(0) += 1;
+        for (p, w) in super::scan::clip_build_weights(&units, &st.sampling) {
+            *st.points.entry(p).or_insert(0) += w;
         }
     }
     st.clips_seen += 1;
     st.rows += 1;
-    st.entries.extend(split_entry(&*tid, key, aggregate_units(&poses, st.segmentation)));
+    st.entries.extend(split_entry(&*tid, key, units));
 }
 
 /// The tree from weighted build points.

@@ -143,33 +143,49 @@ pub unsafe fn read_tree(index: pg_sys::Relation, meta: &MetaData) -> VocabTree {
     }
 }
 
-/// The weighted build points of a tree built from stored entries (an index
-/// created on an empty table): what sampling 1 in `stride` frames gives in
-/// expectation — each distinct pose weighs its count divided by the clip's
-/// stride, rounded down — and, for a clip that would give nothing, its most
-/// frequent pose once.
-pub fn provisional_points(clips: &[ClipRec], opts: &options::VocabtreeOptions) -> HashMap<u64, u64> {
+/// The weighted build points of the tree: each clip gives as many build
+/// frames as sampling 1 in its stride would (⌈L / stride⌉ for a clip of L
+/// frames, the core's `Sampling` rule), shared among its distinct poses in
+/// proportion to their counts by the largest-remainder method (ties to the
+/// smaller pose). This depends only on each clip's poses and counts — not
+/// on frame order, table order or how the index was built — so CREATE
+/// INDEX, REINDEX, a tree VACUUM builds for an index created empty, and a
+/// restored dump all get the same tree from the same clips.
+pub fn build_points<'a>(
+    clips: impl Iterator<Item = &'a [(u64, u32)]>,
+    opts: &options::VocabtreeOptions,
+) -> HashMap<u64, u64> {
     let sampling = opts.sampling();
     let mut points = HashMap::new();
     let limit = if opts.build_clips > 0 { opts.build_clips as usize } else { usize::MAX };
-    for c in clips.iter().take(limit) {
-        let len: u64 = c.units.iter().map(|u| u.1 as u64).sum();
-        let stride = sampling.stride(len as usize) as u64;
-        let mut given = 0;
-        for &(p, n) in &c.units {
-            let w = n as u64 / stride;
-            if w > 0 {
-                *points.entry(p).or_insert(0) += w;
-                given += w;
-            }
-        }
-        if given == 0 {
-            if let Some(&(p, _)) = c.units.iter().max_by_key(|u| (u.1, std::cmp::Reverse(u.0))) {
-                *points.entry(p).or_insert(0) += 1;
-            }
+    for units in clips.take(limit) {
+        for (p, w) in clip_build_weights(units, &sampling) {
+            *points.entry(p).or_insert(0) += w;
         }
     }
     points
+}
+
+/// One clip's share of build frames per distinct pose (see [`build_points`]).
+pub fn clip_build_weights(units: &[(u64, u32)], sampling: &pgmotion_core::vocabtree::Sampling) -> Vec<(u64, u64)> {
+    let len: u64 = units.iter().map(|u| u.1 as u64).sum();
+    if len == 0 {
+        return Vec::new();
+    }
+    let stride = sampling.stride(len as usize) as u64;
+    let total = len.div_ceil(stride);
+    let mut w: Vec<(u64, u64, u64)> = units.iter().map(|&(p, n)| (p, n as u64 / stride, n as u64 % stride)).collect();
+    let mut left = total - w.iter().map(|x| x.1).sum::<u64>();
+    let mut order: Vec<usize> = (0..w.len()).collect();
+    order.sort_by(|&a, &b| w[b].2.cmp(&w[a].2).then(w[a].0.cmp(&w[b].0)));
+    for &k in &order {
+        if left == 0 {
+            break;
+        }
+        w[k].1 += 1;
+        left -= 1;
+    }
+    w.into_iter().filter(|x| x.1 > 0).map(|x| (x.0, x.1)).collect()
 }
 
 /// Every clip entry of the index, grouped by heap TID, in index order.
@@ -256,7 +272,7 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
             };
             (t, false)
         } else {
-            (Rc::new(build_tree(provisional_points(&clips, &opts), &opts)), true)
+            (Rc::new(build_tree(build_points(clips.iter().map(|c| c.units.as_slice()), &opts), &opts)), true)
         };
         let mut mem = MemIndex::new(tree.nodes.len());
         for clip in &clips {

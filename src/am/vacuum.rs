@@ -13,7 +13,7 @@
 use pgrx::pg_sys;
 
 use super::build::{build_tree, write_tree};
-use super::scan::{group_clips, page_entries, provisional_points};
+use super::scan::{build_points, group_clips, page_entries};
 use super::*;
 
 #[pgrx::pg_guard]
@@ -109,7 +109,7 @@ pub unsafe extern "C-unwind" fn amvacuumcleanup(
     };
     if meta.tree_nodes == 0 && !clips.is_empty() {
         let opts = options::of(index);
-        let points = provisional_points(&clips, &opts);
+        let points = build_points(clips.iter().map(|c| c.units.as_slice()), &opts);
         if !points.is_empty() {
             let tree = build_tree(points, &opts);
             let (start, n, bytes) = write_tree(index, &tree);
