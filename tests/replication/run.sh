@@ -12,8 +12,10 @@
 # once the standby has replayed the primary's WAL position: for 12 pose
 # queries and 10 clip-key queries, the full motion_similar result sets on
 # the standby equal the primary's, as text; motion_index_check passes on
-# both. The standby is queried while the primary inserts, without errors
-# (but the documented recovery conflicts). Exits non-zero on any failure.
+# both. The standby is queried (pgbench, standby_query.sql: each query must
+# return exactly the visible rows) while the primary inserts. Finally the
+# standby is promoted and takes inserts, deletes and VACUUM: index check,
+# self-search at score 0 and the oracle there. Exits non-zero on any failure.
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 ROOT=$PWD
@@ -269,27 +271,29 @@ check "stage 1: the standby has the access method" "$(wait_replay "stage 1 (cata
 compare "stage 1"
 
 say "stage 2: inserts on the primary while the standby is queried"
-# standby reader: queries in a loop until $WORK/stop exists
-rm -f "$WORK/stop"
-( n=0; while [ ! -e "$WORK/stop" ]; do
-    n=$((n+1))
-    PGHOST=$SSOCK PGPORT=$SPORT psql -X -A -t -q -d "$DB" -c "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 1 + $n % 12), 'clips_motion')" \
-      >/dev/null 2>>"$WORK/reader.err" && echo ok >>"$WORK/reader.ok"
-  done ) & BG_PIDS+=($!)
+# standby readers: 2 persistent pgbench sessions (each query checks that
+# motion_similar returns exactly the visible rows) while the primary inserts
+( cd "$ROOT/tests/replication" && PGHOST=$SSOCK PGPORT=$SPORT pgbench -n -c 2 -T 8 -D nsrc="$NSRC" -f standby_query.sql "$DB" \
+    >"$WORK/reader.out" 2>"$WORK/reader.err"; echo $? >"$WORK/reader.rc" ) & BG_PIDS+=($!)
+sleep 1
 for b in $(seq 0 9); do
   q "INSERT INTO clips (id, name, poses) SELECT g, 'variant', stress_variant(1 + (g % $NSRC)::int) FROM generate_series(1001 + $b * 10, 1000 + $b * 10 + 8) g" \
     "INSERT INTO clips (id, name, bvh, poses) SELECT 1010 + $b * 10, s.name, s.bvh, CASE WHEN s.bvh IS NULL THEN s.poses END FROM src s WHERE s.id = 1 + ($b * 13) % $NSRC" \
     "INSERT INTO clips_empty SELECT g, stress_variant(1 + (g % $NSRC)::int) FROM generate_series(1 + $b * 6, 6 + $b * 6) g" \
     || bad "stage 2: insert batch $b"
-  sleep 0.3
+  sleep 0.5
 done
-wait_replay "stage 2 (reader)" >/dev/null
-touch "$WORK/stop"; wait "${BG_PIDS[@]}" 2>/dev/null; BG_PIDS=()
-nok=$(cat "$WORK/reader.ok" 2>/dev/null | wc -l)
-errs=$(grep -E "ERROR|FATAL" "$WORK/reader.err" 2>/dev/null | grep -v "conflict with recovery" | sort | uniq -c | head -5)
-conflicts=$(grep -c "conflict with recovery" "$WORK/reader.err" 2>/dev/null)
-if [ -z "$errs" ] && [ "$nok" -gt 0 ]; then ok "stage 2: $nok standby queries during replay without errors (${conflicts:-0} recovery conflicts)"
-else bad "stage 2: standby queries during replay: $nok succeeded; errors: $errs"; fi
+wait "${BG_PIDS[@]}" 2>/dev/null; BG_PIDS=()
+tx=$(grep -m1 "number of transactions actually processed" "$WORK/reader.out" | sed 's/.*: //')
+errs=$(grep -iE "error|abort|fatal" "$WORK/reader.err" | grep -v "conflict with recovery" | head -5)
+conflicts=$(grep -c "conflict with recovery" "$WORK/reader.err")
+if [ "$(cat "$WORK/reader.rc")" = 0 ] && [ -n "$tx" ] && [ "${tx%%/*}" -gt 0 ]; then
+  ok "stage 2: pgbench on the standby during replay: $tx queries, each returned exactly the visible rows"
+elif [ -z "$errs" ] && [ "$conflicts" -gt 0 ]; then
+  ok "stage 2: pgbench on the standby during replay: $tx queries; $conflicts sessions cancelled by recovery conflicts (documented behaviour), no other error"
+else
+  bad "stage 2: pgbench on the standby during replay (exit $(cat "$WORK/reader.rc"), ${tx:-no} transactions):"; printf '%s\n' "${errs:-$(tail -3 "$WORK/reader.err")}" | sed 's/^/      /'
+fi
 compare "stage 2"
 
 say "stage 3: deletes, updates and a rolled-back insert (dead entries, no VACUUM yet)"
@@ -316,6 +320,28 @@ q "REINDEX INDEX clips_motion" \
   "INSERT INTO clips_empty SELECT g, stress_variant(1 + (g % $NSRC)::int) FROM generate_series(1001, 1020) g" \
   || bad "stage 5: REINDEX and inserts"
 compare "stage 5"
+
+say "stage 6: promote the standby; it takes writes on the replayed index"
+if as_pg "$PGBIN/pg_ctl" -D "$RUN/$SNAME/data" -w -t 60 promote >/dev/null 2>"$WORK/promote.err"; then ok "stage 6: pg_ctl promote"
+else bad "stage 6: pg_ctl promote: $(cat "$WORK/promote.err")"; fi
+check "stage 6: the promoted standby is out of recovery" "$(qs "SELECT pg_is_in_recovery()")" "f"
+qs "INSERT INTO clips (id, name, poses) SELECT g, 'after promotion', stress_variant(1 + (g % $NSRC)::int) FROM generate_series(3001, 3040) g" \
+   "INSERT INTO clips (id, name, bvh, poses) SELECT 3100 + s.id, s.name, s.bvh, CASE WHEN s.bvh IS NULL THEN s.poses END FROM src s WHERE s.id <= 5" \
+   "DELETE FROM clips WHERE id % 13 = 0" "INSERT INTO clips_empty SELECT g, stress_variant(1 + (g % $NSRC)::int) FROM generate_series(2001, 2020) g" \
+   "VACUUM clips" "VACUUM clips_empty" \
+  && ok "stage 6: inserts, deletes and VACUUM on the promoted standby" || bad "stage 6: writes on the promoted standby"
+n=$(qs "SELECT count(*) FROM clips")
+out=$(qs "SELECT motion_index_check('clips_motion')" 2>&1)
+[[ "$out" == "ok: $n clips ($n live, 0 dead"* ]] && ok "stage 6: motion_index_check('clips_motion') on the promoted standby ($out)" || bad "stage 6: motion_index_check('clips_motion') on the promoted standby (table: $n rows): $out"
+out=$(qs "SELECT motion_index_check('empty_motion')" 2>&1) && ok "stage 6: motion_index_check('empty_motion') on the promoted standby ($out)" || bad "stage 6: motion_index_check('empty_motion') on the promoted standby: $out"
+out=$(PGHOST=$SSOCK PGPORT=$SPORT q "SELECT * FROM stress_not_self_found('clips_motion', (SELECT array_agg(id ORDER BY id) FROM clips), false)" 2>&1)
+check_empty "stage 6: on the promoted standby every clip is found by its poses at score 0, first or tied" "$out"
+all=""
+for qid in 1 4 7 10; do
+  out=$(PGHOST=$SSOCK PGPORT=$SPORT q "SELECT * FROM stress_oracle_diff('clips_motion', (SELECT poses FROM queries WHERE qid = $qid))" 2>&1)
+  [ -n "$out" ] && all+="query $qid:"$'\n'"$(printf '%s\n' "$out" | head -4)"$'\n'
+done
+check_empty "stage 6: on the promoted standby motion_similar equals the motion_score oracle (4 queries)" "$all"
 
 check_server_log "primary server log: no PANIC, assertion or crash" 0 "$RUN/$NAME/server.log"
 check_server_log "standby server log: no PANIC, assertion or crash" 0 "$RUN/$SNAME/server.log"
