@@ -824,6 +824,36 @@ mod tests {
     }
 
     #[test]
+    fn float_parser_same_with_bytes_after() {
+        // Each number alone and followed by more text, in several alignments.
+        let mut s: u64 = 0x9e37_79b9;
+        let mut cases: Vec<String> = ["0", "-0", "1234567890123456789", "12345678.87654321", "00000000.00000001", "99999999", "1e-7", "123456789012345678901234", "7.5e+300", "0.1"]
+            .iter()
+            .map(|c| c.to_string())
+            .collect();
+        for _ in 0..5000 {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let x = f64::from_bits(s >> 2) % 1.0e6;
+            let x = if x.is_finite() { x } else { 2.5 };
+            cases.push(format!("{x}"));
+            cases.push(format!("{x:.6}"));
+            cases.push(format!("{x:e}"));
+        }
+        for c in &cases {
+            let alone = parse_f64(c.as_bytes(), 0);
+            let want: f64 = c.parse().unwrap();
+            assert_eq!(alone.map(|(v, e)| (v.to_bits(), e)), Some((want.to_bits(), c.len())), "{c}");
+            for pad in ["", " ", "a", "\t12 34 56 78 90 12"] {
+                for pre in ["", " ", "1 "] {
+                    let t = format!("{pre}{c}{pad} 0.0000000 1 2 3");
+                    let got = parse_f64(t.as_bytes(), pre.len());
+                    assert_eq!(got.map(|(v, e)| (v.to_bits(), e)), Some((want.to_bits(), pre.len() + c.len())), "{t:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
     fn frame_time_snapping() {
         assert_eq!(rate_from_frame_time(0.0333333), 30.0);
         assert_eq!(rate_from_frame_time(0.016667), 60.0);
