@@ -9,10 +9,12 @@
 # ROLLBACK returned):
 #   round 1: kill -9 of the postmaster (and of its children), restart;
 #   round 2: kill -9 of one inserting backend (the postmaster's own crash
-#            restart), inserts carry on after recovery.
+#            restart), inserts carry on after recovery;
+#   round 3: kill -9 of the postmaster while 2 sessions insert, one deletes
+#            (logging acknowledged deletes) and one runs VACUUM in a loop.
 # After each round: motion_index_check passes; every acknowledged id is in
 # the table and motion_similar(id) finds it at score 0, ranked first or tied
-# at 0; no rolled-back id is in the table or in any result; after VACUUM the
+# at 0; no rolled-back or deleted id is in the table or in any result; after VACUUM the
 # index check counts exactly the table's rows and motion_similar equals the
 # motion_score oracle for many queries. Finally REINDEX, and the oracle,
 # self-search and index check again. The server log shows no PANIC, no
@@ -222,22 +224,43 @@ start_workers() {
   rm -f "$WORK/stop"; BG_PIDS=()
   for w in $(seq 1 $WORKERS); do worker "$w" "$1" & BG_PIDS+=($!); done
 }
+# deleter: deletes random clips until $WORK/stop exists; logs an id after
+# the server acknowledged its DELETE's commit.
+deleter() {
+  local id
+  while [ ! -e "$WORK/stop" ]; do
+    id=$(psql -X -A -t -q -v ON_ERROR_STOP=1 -d "$DB" -c "DELETE FROM clips WHERE id = (SELECT id FROM clips ORDER BY random() LIMIT 1) RETURNING id" 2>>"$WORK/worker.err") \
+      && [ -n "$id" ] && echo "$id" >>"$WORK/deleted.d"
+  done
+}
+vacuumer() {
+  while [ ! -e "$WORK/stop" ]; do psql -X -q -d "$DB" -c "VACUUM clips" >/dev/null 2>>"$WORK/worker.err"; sleep 0.2; done
+}
 stop_workers() { touch "$WORK/stop"; for p in "${BG_PIDS[@]}"; do wait "$p" 2>/dev/null; done; BG_PIDS=(); }
 
 # The checks after a crash (label $1).
 after_crash_checks() {
   local label=$1 acked rolled n out
-  sort -u "$WORK"/acked.* >"$WORK/acked.all" 2>/dev/null; sort -u "$WORK"/rolled.* >"$WORK/rolled.all" 2>/dev/null
+  local deleted
+  sort -u "$WORK"/deleted.* >"$WORK/deleted.all" 2>/dev/null; deleted=$(wc -l <"$WORK/deleted.all")
+  # committed inserts minus committed deletes must be there
+  sort -u "$WORK"/acked.* 2>/dev/null | comm -23 - "$WORK/deleted.all" >"$WORK/acked.all"; sort -u "$WORK"/rolled.* >"$WORK/rolled.all" 2>/dev/null
   acked=$(wc -l <"$WORK/acked.all"); rolled=$(wc -l <"$WORK/rolled.all")
-  echo "$label: $acked inserts acknowledged, $rolled rolled back, $(q "SELECT count(*) FROM clips") rows in the table"
+  echo "$label: $acked inserts acknowledged (and not deleted), $rolled rolled back, $deleted deletes acknowledged, $(q "SELECT count(*) FROM clips") rows in the table"
   [ "$acked" -gt 20 ] && ok "$label: inserts were running ($acked acknowledged)" || bad "$label: too few acknowledged inserts ($acked; see $WORK/worker.err)"
   out=$(q "SELECT motion_index_check('clips_motion')" 2>&1) && ok "$label: motion_index_check after recovery ($out)" || bad "$label: motion_index_check after recovery: $out"
-  q "DROP TABLE IF EXISTS acked, rolled" "CREATE TABLE acked (id bigint)" "CREATE TABLE rolled (id bigint)" >/dev/null
-  psql -X -q -d "$DB" -c "\\copy acked FROM '$WORK/acked.all'" -c "\\copy rolled FROM '$WORK/rolled.all'" || bad "$label: load the id logs"
+  q "DROP TABLE IF EXISTS acked, rolled, deleted" "CREATE TABLE acked (id bigint)" "CREATE TABLE rolled (id bigint)" "CREATE TABLE deleted (id bigint)" >/dev/null
+  psql -X -q -d "$DB" -c "\\copy acked FROM '$WORK/acked.all'" -c "\\copy rolled FROM '$WORK/rolled.all'" -c "\\copy deleted FROM '$WORK/deleted.all'" || bad "$label: load the id logs"
   out=$(q "SELECT string_agg(id::text, ' ' ORDER BY id) FROM (SELECT id FROM acked EXCEPT SELECT id FROM clips) x")
   check_empty "$label: every acknowledged id is in the table" "${out:+missing: $out}"
   out=$(q "SELECT string_agg(id::text, ' ' ORDER BY id) FROM (SELECT id FROM rolled INTERSECT SELECT id FROM clips) x")
   check_empty "$label: no rolled-back id is in the table" "${out:+present: $out}"
+  if [ "$deleted" -gt 0 ]; then
+    out=$(q "SELECT string_agg(id::text, ' ' ORDER BY id) FROM (SELECT id FROM deleted INTERSECT SELECT id FROM clips) x")
+    check_empty "$label: no id whose delete was acknowledged is in the table ($deleted deletes)" "${out:+present: $out}"
+    out=$(q "SELECT DISTINCT s.clip_id FROM queries, motion_similar(queries.poses, 'clips_motion') s WHERE s.clip_id IN (SELECT id FROM deleted)" 2>&1)
+    check_empty "$label: no deleted clip in the results" "$out"
+  fi
   out=$(q "SELECT * FROM stress_not_self_found('clips_motion', (SELECT array_agg(id ORDER BY id) FROM acked), true)" 2>&1)
   check_empty "$label: motion_similar(id) finds each of the $acked acknowledged clips at score 0, first or tied" "$out"
   out=$(q "SELECT DISTINCT s.clip_id FROM queries, motion_similar(queries.poses, 'clips_motion') s WHERE s.clip_id IN (SELECT id FROM rolled) OR s.clip_id NOT IN (SELECT id FROM clips)" 2>&1)
@@ -311,6 +334,30 @@ grep -q "all server processes terminated; reinitializing" "$RUN/$NAME/server.log
   && ok "round 2: the postmaster went through a crash restart" || bad "round 2: no crash restart in the server log"
 after_crash_checks "round 2"
 vacuum_oracle_checks "round 2"
+
+# Round 3: kill -9 of the postmaster while 2 sessions insert, one deletes
+# and one runs VACUUM in a loop (bulk deletes from the index pages).
+say "round 3: kill -9 of the postmaster during inserts, deletes and VACUUM"
+rm -f "$WORK"/acked.* "$WORK"/rolled.* "$WORK"/deleted.*
+rm -f "$WORK/stop"; BG_PIDS=()
+for w in 1 2; do worker "$w" 3 & BG_PIDS+=($!); done
+deleter & BG_PIDS+=($!)
+vacuumer & BG_PIDS+=($!)
+sleep "$INSERT_SECONDS"
+vac=$(q "SELECT count(*) FROM pg_stat_activity WHERE query LIKE 'VACUUM%' AND state = 'active'")
+pm=$(head -1 "$RUN/$NAME/data/postmaster.pid")
+kill -STOP "$pm"; children=$(pgrep -P "$pm" | tr '\n' ' ')
+kill -9 "$pm" && ok "round 3: kill -9 postmaster $pm and its children (a VACUUM was running: ${vac:-?})" || bad "round 3: kill -9 postmaster $pm"
+for c in $children; do kill -9 "$c" 2>/dev/null; done
+stop_workers
+for i in $(seq 1 300); do
+  alive=""; for p in $pm $children; do gone "$p" || alive+="$p "; done
+  [ -z "$alive" ] && break; sleep 0.1
+done
+[ -z "$alive" ] || bad "round 3: server processes still there 30 s after kill -9: $alive"
+cluster start "$NAME" "$PORT" && ok "round 3: the server restarts (crash recovery)" || { bad "round 3: restart"; finish; }
+after_crash_checks "round 3"
+vacuum_oracle_checks "round 3"
 
 say "REINDEX"
 q "REINDEX INDEX clips_motion" && ok "REINDEX INDEX clips_motion" || bad "REINDEX INDEX clips_motion"
