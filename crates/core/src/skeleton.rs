@@ -571,7 +571,7 @@ pub fn resolve(
         for (canon, rigname) in &m.joints {
             match joint_by_name(canon) {
                 Some(j) => user_joints[j.index()] = Some(rigname.as_str()),
-                None => problems.push(format!("\"{canon}\" is not a canonical joint")),
+                None => problems.push(format!("\"{}\" is not a canonical joint", canon.escape_debug())),
             }
         }
     }
@@ -604,7 +604,7 @@ pub fn resolve(
             Some(name) => match rig.find_exact_or_base(name) {
                 Some(i) => Some(Source::Point(i)),
                 None => {
-                    problems.push(format!("{}: rig has no joint \"{name}\"", j.name()));
+                    problems.push(format!("{}: rig has no joint \"{}\"", j.name(), name.escape_debug()));
                     continue;
                 }
             },

@@ -697,3 +697,11 @@ fn fuzz_seeds() {
     }
     load_asf_amc(&skel, &cmu_amc(&a), &opts()).unwrap();
 }
+
+#[test]
+fn mapping_errors_stay_on_one_line() {
+    // JSON strings may hold line breaks; the message escapes them.
+    let m = SkeletonMapping::from_json("{\"lshoulder\": \"a\\nb\", \"x\\ny\": \"Hips\"}").unwrap();
+    let e = load_bvh(generic_bvh(&BvhStyle::default()).as_bytes(), &LoadOptions { mapping: Some(m), ..opts() }).unwrap_err();
+    assert_msg(&e, ErrorKind::Mapping, None, &["rig has no joint \"a\\nb\"", "\"x\\ny\" is not a canonical joint"]);
+}
