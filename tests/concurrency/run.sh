@@ -159,11 +159,12 @@ $$;
 SQL
 }
 
-# The server log has no PANIC, assertion failure or crash but the expected ones.
+# The server log has no PANIC, assertion failure, WAL consistency failure
+# (wal_consistency_checking) or crash but the expected ones.
 check_server_log() { # DESCRIPTION EXPECTED_SIGNAL9_CRASHES [LOG]
   local log=${3:-$RUN/$NAME/server.log} n9 other
   n9=$(grep -c "was terminated by signal 9" "$log")
-  other=$(grep -E "PANIC|TRAP:|terminated by (signal|exception)" "$log" | grep -v "terminated by signal 9:" | head -5)
+  other=$(grep -E "PANIC|TRAP:|terminated by (signal|exception)|inconsistent page found" "$log" | grep -v "terminated by signal 9:" | head -5)
   if [ -z "$other" ] && [ "$n9" -le "$2" ]; then ok "$1"; else bad "$1: $other (signal-9 terminations: $n9, expected at most $2)"; fi
 }
 # --- end of common helpers

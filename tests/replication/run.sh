@@ -156,11 +156,12 @@ $$;
 SQL
 }
 
-# The server log has no PANIC, assertion failure or crash but the expected ones.
+# The server log has no PANIC, assertion failure, WAL consistency failure
+# (wal_consistency_checking) or crash but the expected ones.
 check_server_log() { # DESCRIPTION EXPECTED_SIGNAL9_CRASHES [LOG]
   local log=${3:-$RUN/$NAME/server.log} n9 other
   n9=$(grep -c "was terminated by signal 9" "$log")
-  other=$(grep -E "PANIC|TRAP:|terminated by (signal|exception)" "$log" | grep -v "terminated by signal 9:" | head -5)
+  other=$(grep -E "PANIC|TRAP:|terminated by (signal|exception)|inconsistent page found" "$log" | grep -v "terminated by signal 9:" | head -5)
   if [ -z "$other" ] && [ "$n9" -le "$2" ]; then ok "$1"; else bad "$1: $other (signal-9 terminations: $n9, expected at most $2)"; fi
 }
 # --- end of common helpers
@@ -187,6 +188,10 @@ rm -rf "$WORK"; mkdir -p "$WORK"
 cluster start "$NAME" "$PORT" || { bad "start the primary"; finish; }
 eval "$(cluster env "$NAME" "$PORT")"
 createdb "$DB" || { bad "createdb on the primary"; finish; }
+# Every GenericXLog record carries a full-page image that the standby compares
+# with the page its redo produced ("inconsistent page found" otherwise).
+psql -X -q -d postgres -c "ALTER SYSTEM SET wal_consistency_checking = 'generic'" -c "SELECT pg_reload_conf()" >/dev/null
+check "wal_consistency_checking = generic" "$(psql -X -A -t -d postgres -c "SHOW wal_consistency_checking")" "generic"
 
 mkdir -p "$RUN/$SNAME/sock" "$RUN/$SNAME/data"
 [ "$(id -u)" -eq 0 ] && chown -R postgres:postgres "$RUN/$SNAME"
