@@ -16,7 +16,12 @@
 # motion_index_check passes; every committed clip (all of them, or a sample
 # of 400) is found by its own poses at score 0, ranked first or tied; after
 # VACUUM the index counts exactly the table's rows, and motion_similar
-# equals the motion_score oracle for 12 queries. Exits non-zero on any failure.
+# equals the motion_score oracle for 12 queries.
+# Phase 2 (PGMOTION_CONC_PHASE2_SECONDS, default 12): the same writers, 2
+# readers naming the index (query.sql, query_key.sql), 2 through the
+# default index (query_default.sql), and
+# REINDEX INDEX CONCURRENTLY every 2 s (reindex.sql); then the same checks,
+# and one valid vocabtree index remains. Exits non-zero on any failure.
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 ROOT=$PWD
@@ -29,6 +34,7 @@ WORK="$RUN/$NAME-work"
 SECONDS_RUN=${PGMOTION_CONC_SECONDS:-20}
 WRITE_RATE=${PGMOTION_CONC_WRITE_TPS:-25}
 READ_RATE=${PGMOTION_CONC_READ_TPS:-20}
+PHASE2_SECONDS=${PGMOTION_CONC_PHASE2_SECONDS:-12}
 
 # --- common helpers (the same block in every tests/*/run.sh of the stress suite)
 pass=0; fail=0
@@ -125,18 +131,38 @@ create_clips() {
 CREATE TABLE clips (id bigint PRIMARY KEY, name text, bvh text, poses pose[]);
 CREATE TRIGGER clips_poses BEFORE INSERT OR UPDATE ON clips
   FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses');
--- Rows where motion_similar(query, idx) and the oracle (motion_score over
--- the table, ranked by score on the 1e-12 grid of the core's rankings, ties
--- by id) disagree: different clip at a rank, or scores apart by > 1e-9.
+-- Rows where motion_similar(query, idx) disagrees with the oracle
+-- (motion_score over the table). Scores agree to rounding (1e-9, as the
+-- core's fast and reference scorers do), so the ranking is compared the
+-- same way: motion_similar returns every row once, each with the oracle's
+-- score (within 1e-9), sorted by its own scores on the core's 1e-12 grid
+-- then by id, and never ranks a clip above one the oracle scores lower by
+-- more than 1e-9.
 CREATE FUNCTION stress_oracle_diff(idx regclass, q pose[]) RETURNS SETOF text LANGUAGE sql VOLATILE AS $$
   WITH a AS (SELECT s.clip_id, s.score, s.rn FROM motion_similar(q, idx) WITH ORDINALITY s(clip_id, score, rn)),
-       b AS (SELECT id, sc, row_number() OVER (ORDER BY round(sc * 1e12), id) rn
-             FROM (SELECT id, motion_score(idx, q, poses) sc FROM clips) x)
-  SELECT 'rank ' || coalesce(a.rn, b.rn) || ': motion_similar ' || coalesce(a.clip_id || ' @ ' || a.score, 'nothing')
-         || ', oracle ' || coalesce(b.id || ' @ ' || b.sc, 'nothing')
-  FROM a FULL JOIN b ON a.rn = b.rn
-  WHERE a.clip_id IS DISTINCT FROM b.id OR a.score IS NULL OR b.sc IS NULL OR abs(a.score - b.sc) > 1e-9
-  ORDER BY coalesce(a.rn, b.rn)
+       b AS (SELECT id, motion_score(idx, q, poses) sc FROM clips),
+       j AS (SELECT a.clip_id, a.score, a.rn, b.id, b.sc,
+                    count(*) OVER (PARTITION BY a.clip_id) dup,
+                    lag(a.clip_id) OVER w prev_id, lag(a.score) OVER w prev_score,
+                    max(b.sc) OVER (ORDER BY a.rn ROWS BETWEEN UNBOUNDED PRECEDING AND 1 PRECEDING) max_before
+             FROM a FULL JOIN b ON a.clip_id = b.id
+             WINDOW w AS (ORDER BY a.rn))
+  SELECT CASE
+           WHEN clip_id IS NULL THEN 'clip ' || id || ' (oracle ' || sc || ') is missing from motion_similar'
+           WHEN id IS NULL THEN 'rank ' || rn || ': clip ' || clip_id || ' is not a row of the table'
+           WHEN clip_id IS NOT NULL AND dup > 1 THEN 'rank ' || rn || ': clip ' || clip_id || ' returned ' || dup || ' times'
+           WHEN abs(score - sc) > 1e-9 THEN 'rank ' || rn || ': clip ' || clip_id || ' scored ' || score || ', oracle ' || sc
+           WHEN round(prev_score * 1e12) > round(score * 1e12)
+             OR (round(prev_score * 1e12) = round(score * 1e12) AND prev_id > clip_id)
+             THEN 'rank ' || rn || ': clip ' || clip_id || ' @ ' || score || ' after clip ' || prev_id || ' @ ' || prev_score || ' (not sorted)'
+           ELSE 'rank ' || rn || ': clip ' || clip_id || ' (oracle ' || sc || ') ranked after a clip the oracle scores ' || max_before
+         END
+  FROM j
+  WHERE clip_id IS NULL OR id IS NULL OR dup > 1 OR abs(score - sc) > 1e-9
+     OR round(prev_score * 1e12) > round(score * 1e12)
+     OR (round(prev_score * 1e12) = round(score * 1e12) AND prev_id > clip_id)
+     OR max_before > sc + 1e-9
+  ORDER BY coalesce(rn, 0)
 $$;
 -- Clips of `ids` that motion_similar does not find at score 0 ranked first
 -- or tied at 0: by key (by_key) or by their own poses; with the top 3.
@@ -195,60 +221,78 @@ q "SELECT setseed(0.75)" \
   "VACUUM ANALYZE clips" >/dev/null || { bad "initial clips and index"; finish; }
 ok "setup: $NSRC source clips, 100 initial clips, vocabtree index built"
 
-say "$SECONDS_RUN s: 8 writers, 4 readers, VACUUM and motion_index_check at once"
-pgb() { # NAME pgbench-args...: runs pgbench in the background, output in $WORK/NAME.{out,err}
-  local n=$1; shift
-  ( cd "$HERE" && pgbench -n -D nsrc="$NSRC" -T "$SECONDS_RUN" "$@" "$DB" >"$WORK/$n.out" 2>"$WORK/$n.err"; echo $? >"$WORK/$n.rc" ) &
+pgb() { # NAME SECONDS pgbench-args...: pgbench in the background, output in $WORK/NAME.{out,err}
+  local n=$1 t=$2; shift 2
+  ( cd "$HERE" && pgbench -n -D nsrc="$NSRC" -T "$t" "$@" "$DB" >"$WORK/$n.out" 2>"$WORK/$n.err"; echo $? >"$WORK/$n.rc" ) &
   BG_PIDS+=($!)
 }
-pgb writers -c 8 -j 2 -R "$WRITE_RATE" -f insert.sql@6 -f insert_bvh.sql@1 -f insert_multi.sql@1 -f rollback.sql@1 -f delete.sql@1 -f update.sql@1
-pgb readers -c 4 -j 2 -R "$READ_RATE" -f query.sql@3 -f query_key.sql@1
-pgb vacuum -c 1 -f vacuum.sql
-pgb check -c 1 -f check.sql
-for p in "${BG_PIDS[@]}"; do wait "$p"; done; BG_PIDS=()
-for n in writers readers vacuum check; do
-  rc=$(cat "$WORK/$n.rc" 2>/dev/null)
-  tx=$(grep -m1 "number of transactions actually processed" "$WORK/$n.out" | sed 's/.*: //')
-  errs=$(grep -iE "error|abort|fatal" "$WORK/$n.err" "$WORK/$n.out" | head -5)
-  if [ "$rc" = 0 ] && [ -z "$errs" ] && [ -n "$tx" ] && [ "${tx%%/*}" -gt 0 ]; then
-    ok "pgbench $n: exit 0, $tx transactions, no session errored"
-  else
-    bad "pgbench $n: exit status ${rc:-?}, transactions ${tx:-none}:"; printf '%s\n' "${errs:-$(tail -5 "$WORK/$n.err")}" | sed 's/^/      /'
-  fi
-done
+# pgb_results LABEL NAME...: each pgbench exited 0, ran transactions, no session errored.
+pgb_results() {
+  local label=$1 n rc tx errs; shift
+  for p in "${BG_PIDS[@]}"; do wait "$p"; done; BG_PIDS=()
+  for n in "$@"; do
+    rc=$(cat "$WORK/$n.rc" 2>/dev/null)
+    tx=$(grep -m1 "number of transactions actually processed" "$WORK/$n.out" | sed 's/.*: //')
+    errs=$(grep -iE "error|abort|fatal" "$WORK/$n.err" "$WORK/$n.out" | head -5)
+    if [ "$rc" = 0 ] && [ -z "$errs" ] && [ -n "$tx" ] && [ "${tx%%/*}" -gt 0 ]; then
+      ok "$label: pgbench $n: exit 0, $tx transactions, no session errored"
+    else
+      bad "$label: pgbench $n: exit status ${rc:-?}, transactions ${tx:-none}:"; printf '%s\n' "${errs:-$(tail -5 "$WORK/$n.err")}" | sed 's/^/      /'
+    fi
+  done
+}
+# after_checks LABEL: the checks once the sessions have finished.
+after_checks() {
+  local label=$1 n out all qid id sample
+  n=$(q "SELECT count(*) FROM clips")
+  echo "$label: $n clips in the table ($(q "SELECT count(*) FROM clips WHERE id >= 1000") inserted during the runs, $(q "SELECT count(*) FROM clips WHERE name = 'updated'") updated)"
+  [ "$n" -gt 150 ] && ok "$label: the writers added clips ($n rows)" || bad "$label: too few clips: $n"
+  out=$(q "SELECT motion_index_check('clips_motion')" 2>&1) && ok "$label: motion_index_check ($out)" || bad "$label: motion_index_check: $out"
+  sample="SELECT array_agg(id ORDER BY id) FROM (SELECT id FROM clips ORDER BY hashint8(id) LIMIT 400) x"
+  out=$(q "SELECT * FROM stress_not_self_found('clips_motion', ($sample), false)" 2>&1)
+  check_empty "$label: every committed clip (sample of up to 400 of $n) is found by its own poses at score 0, first or tied" "$out"
+  out=$(q "SELECT count(*) FROM clips c WHERE NOT EXISTS (SELECT 1 FROM motion_similar(c.poses, 'clips_motion') s WHERE s.clip_id = c.id AND s.score < 1e-9) AND c.id IN (SELECT unnest(($sample)))" 2>&1)
+  check "$label: the same by the brief's query (count of clips not found at score < 1e-9)" "$out" "0"
+  out=$(q "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 1), 'clips_motion') s WHERE s.clip_id NOT IN (SELECT id FROM clips)" 2>&1)
+  check "$label: no deleted, replaced or rolled-back clip in the results" "$out" "0"
+  check "$label: a query returns every row of the table" "$(q "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 2), 'clips_motion')" 2>&1)" "$n"
+  q "VACUUM clips" || bad "$label: VACUUM"
+  out=$(q "SELECT motion_index_check('clips_motion')" 2>&1)
+  [[ "$out" == *" $n clips ($n live, 0 dead"* ]] && ok "$label: after VACUUM motion_index_check counts the table's $n rows ($out)" \
+    || bad "$label: after VACUUM motion_index_check, expected '$n clips ($n live, 0 dead': $out"
+  all=""
+  for qid in $(seq 1 6); do
+    out=$(q "SELECT * FROM stress_oracle_diff('clips_motion', (SELECT poses FROM queries WHERE qid = $qid))" 2>&1)
+    [ -n "$out" ] && all+="query $qid:"$'\n'"$(printf '%s\n' "$out" | head -4)"$'\n'
+  done
+  for id in $(q "SELECT id FROM clips ORDER BY hashint8(id) LIMIT 6"); do
+    out=$(q "SELECT * FROM stress_oracle_diff('clips_motion', (SELECT poses FROM clips WHERE id = $id))" 2>&1)
+    [ -n "$out" ] && all+="clip $id:"$'\n'"$(printf '%s\n' "$out" | head -4)"$'\n'
+  done
+  check_empty "$label: after VACUUM motion_similar equals the motion_score oracle for 12 queries (full rankings)" "$all"
+}
 
+say "phase 1, $SECONDS_RUN s: 8 writers, 4 readers, VACUUM and motion_index_check at once"
+WRITERS=(-c 8 -j 2 -R "$WRITE_RATE" -f insert.sql@6 -f insert_bvh.sql@1 -f insert_multi.sql@1 -f rollback.sql@1 -f delete.sql@1 -f update.sql@1)
+pgb writers "$SECONDS_RUN" "${WRITERS[@]}"
+pgb readers "$SECONDS_RUN" -c 4 -j 2 -R "$READ_RATE" -f query.sql@3 -f query_key.sql@1
+pgb vacuum "$SECONDS_RUN" -c 1 -f vacuum.sql
+pgb check "$SECONDS_RUN" -c 1 -f check.sql
+pgb_results "phase 1" writers readers vacuum check
 out=$(q "SELECT count(*) || ' of ' || (SELECT count(*) FROM check_log) || ' failed: ' || coalesce(string_agg(DISTINCT outcome, '; '), '') FROM check_log WHERE outcome <> 'ok'" 2>&1)
 nchk=$(q "SELECT count(*) FROM check_log")
-if [ "$nchk" -gt 0 ] && [[ "$out" == "0 of "* ]]; then ok "motion_index_check during the run: $nchk checks, all ok"
-else bad "motion_index_check during the run: $out"; fi
+if [ "$nchk" -gt 0 ] && [[ "$out" == "0 of "* ]]; then ok "phase 1: motion_index_check during the run: $nchk checks, all ok"
+else bad "phase 1: motion_index_check during the run: $out"; fi
+after_checks "after phase 1"
 
-say "after the run"
-n=$(q "SELECT count(*) FROM clips")
-echo "$n clips in the table ($(q "SELECT count(*) FROM clips WHERE id >= 1000") inserted during the run, $(q "SELECT count(*) FROM clips WHERE name = 'updated'") updated)"
-[ "$n" -gt 150 ] && ok "the writers added clips ($n rows)" || bad "too few clips after the run: $n"
-out=$(q "SELECT motion_index_check('clips_motion')" 2>&1) && ok "motion_index_check after the run ($out)" || bad "motion_index_check after the run: $out"
-sample="SELECT array_agg(id ORDER BY id) FROM (SELECT id FROM clips ORDER BY hashint8(id) LIMIT 400) x"
-out=$(q "SELECT * FROM stress_not_self_found('clips_motion', ($sample), false)" 2>&1)
-check_empty "every committed clip (sample of up to 400 of $n) is found by its own poses at score 0, first or tied" "$out"
-out=$(q "SELECT count(*) FROM clips c WHERE NOT EXISTS (SELECT 1 FROM motion_similar(c.poses, 'clips_motion') s WHERE s.clip_id = c.id AND s.score < 1e-9) AND c.id IN (SELECT unnest(($sample)))" 2>&1)
-check "the same by the brief's query (count of clips not found at score < 1e-9)" "$out" "0"
-out=$(q "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 1), 'clips_motion') s WHERE s.clip_id NOT IN (SELECT id FROM clips)" 2>&1)
-check "no deleted, replaced or rolled-back clip in the results" "$out" "0"
-check "a query returns every row of the table" "$(q "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 2), 'clips_motion')" 2>&1)" "$n"
-
-q "VACUUM clips" || bad "VACUUM"
-out=$(q "SELECT motion_index_check('clips_motion')" 2>&1)
-[[ "$out" == *" $n clips ($n live, 0 dead"* ]] && ok "after VACUUM motion_index_check counts the table's $n rows ($out)" \
-  || bad "after VACUUM motion_index_check, expected '$n clips ($n live, 0 dead': $out"
-all=""
-for qid in $(seq 1 6); do
-  out=$(q "SELECT * FROM stress_oracle_diff('clips_motion', (SELECT poses FROM queries WHERE qid = $qid))" 2>&1)
-  [ -n "$out" ] && all+="query $qid:"$'\n'"$(printf '%s\n' "$out" | head -4)"$'\n'
-done
-for id in $(q "SELECT id FROM clips ORDER BY hashint8(id) LIMIT 6"); do
-  out=$(q "SELECT * FROM stress_oracle_diff('clips_motion', (SELECT poses FROM clips WHERE id = $id))" 2>&1)
-  [ -n "$out" ] && all+="clip $id:"$'\n'"$(printf '%s\n' "$out" | head -4)"$'\n'
-done
-check_empty "after VACUUM motion_similar equals the motion_score oracle for 12 queries (full rankings)" "$all"
+say "phase 2, $PHASE2_SECONDS s: REINDEX CONCURRENTLY every 2 s while 8 write and 4 read (2 by the default index)"
+pgb writers2 "$PHASE2_SECONDS" "${WRITERS[@]}"
+pgb readers2 "$PHASE2_SECONDS" -c 2 -R "$((READ_RATE / 2))" -f query.sql@3 -f query_key.sql@1
+pgb readers2-default "$PHASE2_SECONDS" -c 2 -R "$((READ_RATE / 2))" -f query_default.sql
+pgb reindex "$PHASE2_SECONDS" -c 1 -f reindex.sql
+pgb_results "phase 2" writers2 readers2 readers2-default reindex
+check "phase 2: one valid vocabtree index left (no _ccnew/_ccold)" \
+  "$(q "SELECT string_agg(c.relname || ':' || i.indisvalid, ' ') FROM pg_index i JOIN pg_class c ON c.oid = i.indexrelid JOIN pg_am a ON a.oid = c.relam WHERE a.amname = 'vocabtree'")" "clips_motion:true"
+after_checks "after phase 2"
 check_server_log "server log: no PANIC, assertion or crash" 0
 finish
