@@ -3,6 +3,7 @@
 
 mod bench;
 mod bench_ingest;
+mod bench_sql;
 mod eval;
 mod features;
 mod load;
@@ -30,6 +31,8 @@ enum Command {
     Render(render::Args),
     /// Run benchmarks.
     Bench(bench::Args),
+    /// Run the SQL benchmark suite (bench/run.sh).
+    BenchSql(bench_sql::Args),
     /// Write the synthetic demo corpus (labelled BVH clips).
     Synth(synth::Args),
 }
@@ -42,6 +45,7 @@ fn main() {
         Command::Eval(a) => eval::run(a),
         Command::Render(a) => render::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::BenchSql(a) => bench_sql::run(a),
         Command::Synth(a) => synth::run(a),
     };
     if let Err(e) = result {

@@ -13,6 +13,7 @@
 //!   retrieval evaluation.
 
 pub mod ap;
+pub mod augment;
 pub mod canonical;
 pub mod eval;
 pub mod features;
