@@ -1,7 +1,7 @@
 //! `ambuild` and `ambuildempty`: scan the table, build the vocabulary tree
-//! from each clip's share of build frames (`scan::build_points`: as many as
-//! sampling 1 in 10 gives, spread over its distinct poses by count), write
-//! the metapage, the tree pages and the clip entries.
+//! from each clip's build samples (the core's `sample_build_segments`:
+//! 1 in 10 of its segments, denser for short clips), write the metapage,
+//! the tree pages and the clip entries.
 //!
 //! Progress (`pg_stat_progress_create_index`): the heap scan reports blocks
 //! as every index build does, in sub-phase *sampling*; then *clustering*
@@ -172,10 +172,12 @@ unsafe extern "C-unwind" fn build_callback(
         Some(k) => k,
         None => raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, "vocabtree: could not read the key of a row being indexed"),
     };
-    let units = aggregate_units(&poses, st.segmentation);
+    let units = aggregate_units(&poses, st.segmentation, &st.sampling);
     if st.build_clips == 0 || st.clips_seen < st.build_clips {
-        for (p, w) in super::scan::clip_build_weights(&units, &st.sampling) {
-            *st.points.entry(p).or_insert(0) += w;
+        for &(p, _, s) in &units {
+            if s > 0 {
+                *st.points.entry(p).or_insert(0) += s as u64;
+            }
         }
     }
     st.clips_seen += 1;

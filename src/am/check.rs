@@ -124,7 +124,7 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
                 if isnull {
                     fail(&name, format!("entry for clip {} points to a row without poses", c.key));
                 }
-                let units = aggregate_units(&datum_poses(d, "motion_index_check"), meta.segmentation != 0);
+                let units = aggregate_units(&datum_poses(d, "motion_index_check"), meta.segmentation != 0, &options::of(t.index).sampling());
                 if units != c.units {
                     fail(&name, format!("entry for clip {} does not match the row's poses", c.key));
                 }

@@ -36,7 +36,7 @@ pub unsafe extern "C-unwind" fn aminsert(
             ),
         }
     };
-    for e in split_entry(&*heap_tid, key, aggregate_units(&poses, meta.segmentation != 0)) {
+    for e in split_entry(&*heap_tid, key, aggregate_units(&poses, meta.segmentation != 0, &options::of(index).sampling())) {
         append_entry(index, &e.encode());
     }
     false

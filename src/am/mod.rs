@@ -34,8 +34,11 @@
 //!   clip entries ([`ClipEntry`]), one per indexed row (or several *parts*
 //!   for a clip with very many distinct poses): the heap TID, the clip's
 //!   primary key, the part number and count, and the clip's units — its
-//!   distinct poses in ascending order with the frames (or, with
-//!   segmentation, the runs) of each — as varints, poses delta-coded. This
+//!   distinct poses in ascending order, each with the frames (or, with
+//!   segmentation, the runs) it counts in scoring and how many times the
+//!   build-frame sampling picks it (the core's `sample_build_segments`
+//!   under the index's sampling options: the tree is built from these) —
+//!   as varints, poses delta-coded. This
 //!   is the clip's posting data: the `(node, count)` lists of the scoring
 //!   follow from it through the tree (see [`scan`] for why the index keeps
 //!   it per clip rather than per leaf).
@@ -376,8 +379,8 @@ pub struct ClipEntry {
     pub part: u16,
     pub nparts: u16,
     pub key: i64,
-    /// Distinct poses ascending, each with its count.
-    pub units: Vec<(u64, u32)>,
+    /// Distinct poses ascending: (pose, count in scoring, build samples).
+    pub units: Vec<Unit>,
 }
 
 const ENTRY_HEADER: usize = 4 + 2 + 2 + 2 + 2 + 8 + 4;
@@ -419,9 +422,10 @@ impl ClipEntry {
         out.extend_from_slice(&self.key.to_le_bytes());
         out.extend_from_slice(&(self.units.len() as u32).to_le_bytes());
         let mut prev = 0u64;
-        for &(p, c) in &self.units {
+        for &(p, c, r) in &self.units {
             put_varint(&mut out, p - prev);
             put_varint(&mut out, c as u64);
+            put_varint(&mut out, r as u64);
             prev = p;
         }
         out
@@ -448,14 +452,15 @@ impl ClipEntry {
         for k in 0..n {
             let d = get_varint(b, &mut pos)?;
             let c = get_varint(b, &mut pos)?;
-            if (k > 0 && d == 0) || c == 0 || c > u32::MAX as u64 {
+            let r = get_varint(b, &mut pos)?;
+            if (k > 0 && d == 0) || c == 0 || c > u32::MAX as u64 || r > c {
                 return None;
             }
             prev = prev.checked_add(d)?;
             if prev > pgmotion_core::pose::POSE_MASK {
                 return None;
             }
-            units.push((prev, c as u32));
+            units.push((prev, c as u32, r as u32));
         }
         if pos != b.len() {
             return None;
@@ -478,31 +483,43 @@ pub fn tid_parts(t: &pg_sys::ItemPointerData) -> (u32, u16) {
     (((t.ip_blkid.bi_hi as u32) << 16) | t.ip_blkid.bi_lo as u32, t.ip_posid)
 }
 
-/// The units of a clip's poses, aggregated per distinct pose (ascending):
-/// counts are frames, or runs of identical poses when `segmented`.
-pub fn aggregate_units(poses: &[Pose], segmented: bool) -> Vec<(u64, u32)> {
-    let mut m: std::collections::BTreeMap<u64, u64> = std::collections::BTreeMap::new();
+/// A distinct pose of a clip: (pose bits, count in scoring — frames, or
+/// runs when segmented —, times the build-frame sampling picks it).
+pub type Unit = (u64, u32, u32);
+
+/// The units of a clip's poses, aggregated per distinct pose (ascending).
+/// Build samples follow the core's `sample_build_segments` rule (what
+/// `pgmotion eval` builds trees from), so a tree built from stored entries
+/// is the one the core builds from the same clips.
+pub fn aggregate_units(poses: &[Pose], segmented: bool, sampling: &pgmotion_core::vocabtree::Sampling) -> Vec<Unit> {
+    let mut m: std::collections::BTreeMap<u64, (u64, u64)> = std::collections::BTreeMap::new();
     for (p, c) in pgmotion_core::segment::units(poses, segmented) {
-        *m.entry(p.bits()).or_insert(0) += c as u64;
+        m.entry(p.bits()).or_insert((0, 0)).0 += c as u64;
     }
-    m.into_iter().map(|(p, c)| (p, c.min(u32::MAX as u64) as u32)).collect()
+    for p in pgmotion_core::vocabtree::sample_build_segments(poses, sampling) {
+        if let Some(e) = m.get_mut(&p.bits()) {
+            e.1 += 1;
+        }
+    }
+    let sat = |v: u64| v.min(u32::MAX as u64) as u32;
+    m.into_iter().map(|(p, (c, s))| (p, sat(c), sat(s).min(sat(c)))).collect()
 }
 
 /// Splits a clip's units into entry parts of at most [`PART_BYTES`].
-pub fn split_entry(tid: &pg_sys::ItemPointerData, key: i64, units: Vec<(u64, u32)>) -> Vec<ClipEntry> {
+pub fn split_entry(tid: &pg_sys::ItemPointerData, key: i64, units: Vec<Unit>) -> Vec<ClipEntry> {
     let (block, offset) = tid_parts(tid);
-    let mut parts: Vec<Vec<(u64, u32)>> = vec![Vec::new()];
+    let mut parts: Vec<Vec<Unit>> = vec![Vec::new()];
     let mut bytes = 0usize;
     let mut prev = 0u64;
-    for (p, c) in units {
-        let cost = varint_len(p - prev) + varint_len(c as u64);
+    for (p, c, r) in units {
+        let cost = varint_len(p - prev) + varint_len(c as u64) + varint_len(r as u64);
         if bytes + cost > PART_BYTES && !parts.last().unwrap().is_empty() {
             parts.push(Vec::new());
             bytes = 0;
             prev = 0;
         }
-        let cost = varint_len(p - prev) + varint_len(c as u64);
-        parts.last_mut().unwrap().push((p, c));
+        let cost = varint_len(p - prev) + varint_len(c as u64) + varint_len(r as u64);
+        parts.last_mut().unwrap().push((p, c, r));
         bytes += cost;
         prev = p;
     }
@@ -529,7 +546,7 @@ mod tests {
 
     #[pg_test]
     fn entry_round_trip_and_split() {
-        let units: Vec<(u64, u32)> = (0..5000u64).map(|i| (i * 7919 % (1 << 39), (i % 13 + 1) as u32)).collect();
+        let units: Vec<Unit> = (0..5000u64).map(|i| (i * 7919 % (1 << 39), (i % 13 + 1) as u32, (i % 3 + 1).min(i % 13 + 1) as u32)).collect();
         let mut sorted = units.clone();
         sorted.sort();
         sorted.dedup_by_key(|u| u.0);

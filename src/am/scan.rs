@@ -52,7 +52,7 @@ use crate::pose::{raise, Pose};
 pub struct ClipRec {
     pub tid: (u32, u16),
     pub key: i64,
-    pub units: Vec<(u64, u32)>,
+    pub units: Vec<Unit>,
     pub parts: u16,
     pub nparts: u16,
 }
@@ -62,7 +62,7 @@ impl ClipRec {
         ClipEntry { block: self.tid.0, offset: self.tid.1, part: 0, nparts: 1, key: 0, units: vec![] }.tid()
     }
     pub fn core_units(&self) -> Vec<(CorePose, u32)> {
-        self.units.iter().map(|&(p, c)| (CorePose::from_bits_truncate(p), c)).collect()
+        self.units.iter().map(|&(p, c, _)| (CorePose::from_bits_truncate(p), c)).collect()
     }
 }
 
@@ -143,49 +143,26 @@ pub unsafe fn read_tree(index: pg_sys::Relation, meta: &MetaData) -> VocabTree {
     }
 }
 
-/// The weighted build points of the tree: each clip gives as many build
-/// frames as sampling 1 in its stride would (⌈L / stride⌉ for a clip of L
-/// frames, the core's `Sampling` rule), shared among its distinct poses in
-/// proportion to their counts by the largest-remainder method (ties to the
-/// smaller pose). This depends only on each clip's poses and counts — not
-/// on frame order, table order or how the index was built — so CREATE
-/// INDEX, REINDEX, a tree VACUUM builds for an index created empty, and a
-/// restored dump all get the same tree from the same clips.
+/// The weighted build points of the tree: every clip's build samples (the
+/// core's `sample_build_segments` rule, recorded per distinct pose when the
+/// entry was made). They depend only on each clip, not on table order or on
+/// how the index was built, so CREATE INDEX, REINDEX, the tree VACUUM
+/// builds for an index created empty, and a restored dump all get the tree
+/// the core builds from the same clips.
 pub fn build_points<'a>(
-    clips: impl Iterator<Item = &'a [(u64, u32)]>,
+    clips: impl Iterator<Item = &'a [Unit]>,
     opts: &options::VocabtreeOptions,
 ) -> HashMap<u64, u64> {
-    let sampling = opts.sampling();
     let mut points = HashMap::new();
     let limit = if opts.build_clips > 0 { opts.build_clips as usize } else { usize::MAX };
     for units in clips.take(limit) {
-        for (p, w) in clip_build_weights(units, &sampling) {
-            *points.entry(p).or_insert(0) += w;
+        for &(p, _, s) in units {
+            if s > 0 {
+                *points.entry(p).or_insert(0) += s as u64;
+            }
         }
     }
     points
-}
-
-/// One clip's share of build frames per distinct pose (see [`build_points`]).
-pub fn clip_build_weights(units: &[(u64, u32)], sampling: &pgmotion_core::vocabtree::Sampling) -> Vec<(u64, u64)> {
-    let len: u64 = units.iter().map(|u| u.1 as u64).sum();
-    if len == 0 {
-        return Vec::new();
-    }
-    let stride = sampling.stride(len as usize) as u64;
-    let total = len.div_ceil(stride);
-    let mut w: Vec<(u64, u64, u64)> = units.iter().map(|&(p, n)| (p, n as u64 / stride, n as u64 % stride)).collect();
-    let mut left = total - w.iter().map(|x| x.1).sum::<u64>();
-    let mut order: Vec<usize> = (0..w.len()).collect();
-    order.sort_by(|&a, &b| w[b].2.cmp(&w[a].2).then(w[a].0.cmp(&w[b].0)));
-    for &k in &order {
-        if left == 0 {
-            break;
-        }
-        w[k].1 += 1;
-        left -= 1;
-    }
-    w.into_iter().filter(|x| x.1 > 0).map(|x| (x.0, x.1)).collect()
 }
 
 /// Every clip entry of the index, grouped by heap TID, in index order.
