@@ -21,7 +21,10 @@
 # readers naming the index (query.sql, query_key.sql), 2 through the
 # default index (query_default.sql), and
 # REINDEX INDEX CONCURRENTLY every 2 s (reindex.sql); then the same checks,
-# and one valid vocabtree index remains. Exits non-zero on any failure.
+# and one valid vocabtree index remains.
+# Phase 3: a session kept open gets the same results as a new session after
+# inserts, deletes, VACUUM, REINDEX, updates, DROP/CREATE INDEX made by
+# another session. Exits non-zero on any failure.
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 ROOT=$PWD
@@ -294,5 +297,37 @@ pgb_results "phase 2" writers2 readers2 readers2-default reindex
 check "phase 2: one valid vocabtree index left (no _ccnew/_ccold)" \
   "$(q "SELECT string_agg(c.relname || ':' || i.indisvalid, ' ') FROM pg_index i JOIN pg_class c ON c.oid = i.indexrelid JOIN pg_am a ON a.oid = c.relam WHERE a.amname = 'vocabtree'")" "clips_motion:true"
 after_checks "after phase 2"
+say "phase 3: a long-lived session sees the changes other sessions make"
+# One psql session kept open (a coprocess); after each change made by
+# another session, its full results must equal those of a new session
+# (so no per-backend cache serves stale pages, trees or statistics).
+coproc LONG { psql -X -A -t -q -d "$DB" 2>&1; }
+long_query() { # SQL: runs it in the long-lived session, prints its rows
+  printf '%s\n' "$1" "SELECT '@@end@@';" >&"${LONG[1]}"
+  local line
+  while IFS= read -r -t 60 line <&"${LONG[0]}"; do [ "$line" = "@@end@@" ] && break; printf '%s\n' "$line"; done
+}
+RES="SELECT string_agg(qid || ':' || s.clip_id || '@' || s.score, ' ' ORDER BY qid, s.rn) FROM queries, motion_similar(queries.poses, 'clips_motion') WITH ORDINALITY s(clip_id, score, rn);"
+same_as_new_session() { # LABEL
+  local mine fresh
+  mine=$(long_query "$RES"); fresh=$(q "$RES" 2>&1)
+  if [ -n "$fresh" ] && [ "$mine" = "$fresh" ]; then ok "phase 3: $1: the long-lived session's results equal a new session's"
+  else bad "phase 3: $1: long-lived session ${mine:0:200} ... new session ${fresh:0:200}"; fi
+}
+same_as_new_session "at start"
+q "INSERT INTO clips (id, name, poses) SELECT nextval('clip_ids'), 'phase 3', stress_variant(1 + (g % $NSRC)::int) FROM generate_series(1, 20) g" >/dev/null
+same_as_new_session "after inserts"
+q "DELETE FROM clips WHERE id IN (SELECT id FROM clips ORDER BY hashint8(id + 3) LIMIT 30)" >/dev/null
+same_as_new_session "after deletes"
+q "VACUUM clips" >/dev/null
+same_as_new_session "after VACUUM"
+q "REINDEX INDEX clips_motion" >/dev/null
+same_as_new_session "after REINDEX"
+q "UPDATE clips SET poses = poses[1:cardinality(poses) - 1] WHERE id IN (SELECT id FROM clips ORDER BY hashint8(id + 5) LIMIT 10) AND cardinality(poses) > 9" "VACUUM clips" >/dev/null
+same_as_new_session "after updates and VACUUM"
+q "DROP INDEX clips_motion" "CREATE INDEX clips_motion ON clips USING vocabtree (poses) WITH (max_children = 6)" >/dev/null
+same_as_new_session "after DROP INDEX and CREATE INDEX with other options"
+printf '\\q\n' >&"${LONG[1]}"
+
 check_server_log "server log: no PANIC, assertion or crash" 0
 finish
