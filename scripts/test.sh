@@ -35,6 +35,9 @@ bash scripts/regress.sh
 step "integration tests: pgmotion load against a live cluster"
 bash tests/load/run.sh
 
+step "retrieval quality through SQL on the shared data (skipped without it)"
+bash tests/quality/run.sh
+
 step "CREATE INDEX progress reporting"
 bash tests/progress/run.sh
 
