@@ -689,7 +689,7 @@ const POW10: [f64; 23] = [
 /// Clinger's exact fast path (m and 10^|e| are exact doubles, so one
 /// multiplication or division rounds correctly); all others fall back to
 /// the standard library's parser.
-#[inline]
+#[inline(always)]
 pub fn parse_f64(b: &[u8], start: usize) -> Option<(f64, usize)> {
     let n = b.len();
     let mut i = start;
