@@ -18,7 +18,10 @@
 #     does a role with SELECT on other columns only; a role with SELECT on
 #     the key and pose columns gets the owner's results; a role with SELECT
 #     under the policy USING (id % 2 = 0) gets exactly the owner's results
-#     filtered by the policy, and no result for an odd (hidden) key.
+#     filtered by the policy, and no result for an odd (hidden) key; a role
+#     with SELECT but no policy (RLS default deny) gets no result;
+#   * a non-superuser table owner bypasses RLS, but not with FORCE ROW
+#     LEVEL SECURITY (database forcedb).
 # Exits non-zero on any failure.
 set -uo pipefail
 cd "$(dirname "$0")/../.."
@@ -214,10 +217,10 @@ q "SELECT setseed(0.125)" \
 ok "setup: $(q "SELECT count(*) FROM clips") clips, index with reloptions, after inserts, deletes, updates, VACUUM and REINDEX"
 psql -X -q -v ON_ERROR_STOP=1 -d "$DB" <<'SQL' || { bad "roles, grants and the policy"; finish; }
 DO $$ BEGIN
-  CREATE ROLE stress_noaccess; CREATE ROLE stress_reader; CREATE ROLE stress_colreader; CREATE ROLE stress_colbad;
+  CREATE ROLE stress_noaccess; CREATE ROLE stress_reader; CREATE ROLE stress_colreader; CREATE ROLE stress_colbad; CREATE ROLE stress_nopolicy;
 EXCEPTION WHEN duplicate_object THEN NULL; END $$;
 GRANT SELECT ON queries, src TO PUBLIC;
-GRANT SELECT ON clips TO stress_reader;
+GRANT SELECT ON clips TO stress_reader, stress_nopolicy;
 GRANT SELECT (id, poses) ON clips TO stress_colreader;
 GRANT SELECT (id, name) ON clips TO stress_colbad;
 ALTER TABLE clips ENABLE ROW LEVEL SECURITY;
@@ -277,6 +280,8 @@ privileges() {
   mine=$(DB=$db q "SET ROLE stress_reader" "SELECT string_agg(clip_id || '@' || score, ' ' ORDER BY rn) FROM motion_similar($key::bigint) WITH ORDINALITY s(clip_id, score, rn)" 2>&1)
   [ -n "$own" ] && [ "$own" = "$mine" ] && ok "$db: under RLS motion_similar(visible key $key) is the owner's filtered by the policy" \
     || bad "$db: under RLS motion_similar($key): expected ${own:0:200}..., got ${mine:0:300}"
+  out=$(DB=$db q "SET ROLE stress_nopolicy" "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 3))" 2>&1)
+  check "$db: under RLS with no policy for the role (default deny) motion_similar returns nothing" "$out" "0"
   key=$(DB=$db q "SELECT min(id) FROM clips WHERE id % 2 = 1")
   out=$(DB=$db q "SET ROLE stress_reader" "SELECT count(*) FROM motion_similar($key::bigint)" 2>&1)
   if [ "$out" = 0 ] || [[ "$out" == *ERROR* ]]; then ok "$db: under RLS motion_similar(hidden key $key) returns nothing (${out#*ERROR:  })"
@@ -320,5 +325,22 @@ for db in dumpsrc dumpc dumpp; do index_check "after inserts" "$db"; done
 
 say "privileges and row-level security"
 for db in dumpsrc dumpc dumpp; do privileges "$db"; done
+say "row-level security for a table owner that is not a superuser"
+# Database forcedb: table owned by stress_owner with an RLS policy id <= 10.
+# The owner bypasses RLS unless FORCE ROW LEVEL SECURITY.
+createdb forcedb && DB=forcedb q "CREATE EXTENSION pgmotion" \
+  "DO \$\$ BEGIN CREATE ROLE stress_owner; EXCEPTION WHEN duplicate_object THEN NULL; END \$\$" \
+  "CREATE TABLE owned (id bigint PRIMARY KEY, poses pose[])" \
+  "INSERT INTO owned SELECT g, ARRAY(SELECT ((g * 7919 + h * 104729 + (h / 5) * 15485863) % 549755813888)::bigint::pose FROM generate_series(1, 25) h) FROM generate_series(1, 40) g" \
+  "ALTER TABLE owned OWNER TO stress_owner" \
+  "CREATE INDEX owned_motion ON owned USING vocabtree (poses)" \
+  "ALTER TABLE owned ENABLE ROW LEVEL SECURITY" \
+  "CREATE POLICY small_ids ON owned USING (id <= 10)" >/dev/null || bad "forcedb setup"
+FQ="SELECT count(*) || ' rows, max id ' || coalesce(max(clip_id), 0) FROM motion_similar((SELECT poses FROM owned WHERE id = 3), 'owned_motion')"
+check "forcedb: the owner without FORCE ROW LEVEL SECURITY sees every clip" "$(DB=forcedb q "SET ROLE stress_owner" "$FQ" 2>&1)" "40 rows, max id 40"
+DB=forcedb q "ALTER TABLE owned FORCE ROW LEVEL SECURITY" >/dev/null
+check "forcedb: the owner with FORCE ROW LEVEL SECURITY sees only the policy's clips" "$(DB=forcedb q "SET ROLE stress_owner" "$FQ" 2>&1)" "10 rows, max id 10"
+check "forcedb: a superuser still sees every clip" "$(DB=forcedb q "$FQ" 2>&1)" "40 rows, max id 40"
+
 check_server_log "server log: no PANIC, assertion or crash" 0
 finish
