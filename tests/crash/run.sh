@@ -286,7 +286,8 @@ after_crash_checks() {
     out=$(q "SELECT DISTINCT s.clip_id FROM queries, motion_similar(queries.poses, 'clips_motion') s WHERE s.clip_id IN (SELECT id FROM deleted)" 2>&1)
     check_empty "$label: no deleted clip in the results" "$out"
   fi
-  out=$(q "SELECT * FROM stress_not_self_found('clips_motion', (SELECT array_agg(id ORDER BY id) FROM acked), true)" 2>&1)
+  # motion_similar(id) as users write it: the database's one vocabtree index (index argument NULL)
+  out=$(q "SELECT * FROM stress_not_self_found(NULL, (SELECT array_agg(id ORDER BY id) FROM acked), true)" 2>&1)
   check_empty "$label: motion_similar(id) finds each of the $acked acknowledged clips at score 0, first or tied" "$out"
   out=$(q "SELECT DISTINCT s.clip_id FROM queries, motion_similar(queries.poses, 'clips_motion') s WHERE s.clip_id IN (SELECT id FROM rolled) OR s.clip_id NOT IN (SELECT id FROM clips)" 2>&1)
   check_empty "$label: results hold table rows only (no rolled-back or lost clip)" "$out"
