@@ -54,7 +54,8 @@ CONF
     # The port lives in the command line, so a second start with another
     # port restarts the cluster there.
     if as_pg "$PGBIN/pg_ctl" -D "$data" status >/dev/null 2>&1; then
-      if grep -q -- "-p $port\b" "$data/postmaster.opts" 2>/dev/null; then
+      # postmaster.pid's fourth line is the port the server listens on.
+      if [ "$(sed -n 4p "$data/postmaster.pid" 2>/dev/null)" = "$port" ]; then
         exit 0
       fi
       as_pg "$PGBIN/pg_ctl" -D "$data" -m fast -w stop >/dev/null

@@ -158,27 +158,10 @@ fn facts(clip: Clip) -> ClipFacts {
     ))
 }
 
-/// What reading a BVH file found: frames, frame rate, rig joints, the
-/// mapping onto the canonical joints, up axis, units.
-#[pg_extern(immutable, parallel_safe, strict, name = "motion_clip_info")]
-fn motion_clip_info_bvh_text(bvh: &str) -> TableIterator<
-    'static,
-    (
-        name!(format, String),
-        name!(frames, i32),
-        name!(frame_rate, f64),
-        name!(joints_found, Vec<String>),
-        name!(mapping, String),
-        name!(mapped, pgrx::JsonB),
-        name!(up_axis, String),
-        name!(units, Option<String>),
-        name!(notes, Vec<String>),
-    ),
-> {
-    facts(read_bvh(bvh.as_bytes(), &LoadOptions::default()))
-}
 
-/// The same for a BVH file as raw bytes.
+/// What reading a BVH file (raw bytes) found: frames, frame rate, rig
+/// joints, the mapping onto the canonical joints, up axis, units. The text
+/// forms are SQL wrappers (below).
 #[pg_extern(immutable, parallel_safe, strict, name = "motion_clip_info")]
 fn motion_clip_info_bvh_bytea(bvh: &[u8]) -> TableIterator<
     'static,
@@ -197,24 +180,6 @@ fn motion_clip_info_bvh_bytea(bvh: &[u8]) -> TableIterator<
     facts(read_bvh(bvh, &LoadOptions::default()))
 }
 
-/// The same for an ASF skeleton and AMC motion, as text.
-#[pg_extern(immutable, parallel_safe, strict, name = "motion_clip_info")]
-fn motion_clip_info_amc_text(asf: &str, amc: &str) -> TableIterator<
-    'static,
-    (
-        name!(format, String),
-        name!(frames, i32),
-        name!(frame_rate, f64),
-        name!(joints_found, Vec<String>),
-        name!(mapping, String),
-        name!(mapped, pgrx::JsonB),
-        name!(up_axis, String),
-        name!(units, Option<String>),
-        name!(notes, Vec<String>),
-    ),
-> {
-    facts(read_asf_amc(asf.as_bytes(), amc.as_bytes(), &LoadOptions::default()))
-}
 
 /// The same for an ASF skeleton and AMC motion, as raw bytes.
 #[pg_extern(immutable, parallel_safe, strict, name = "motion_clip_info")]
@@ -234,6 +199,23 @@ fn motion_clip_info_amc_bytea(asf: &[u8], amc: &[u8]) -> TableIterator<
 > {
     facts(read_asf_amc(asf, amc, &LoadOptions::default()))
 }
+
+pgrx::extension_sql!(
+    r#"
+CREATE FUNCTION motion_clip_info(bvh text) RETURNS TABLE (
+    format text, frames integer, frame_rate double precision, joints_found text[], mapping text,
+    mapped jsonb, up_axis text, units text, notes text[])
+    LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE
+    AS $$ SELECT * FROM motion_clip_info(convert_to(bvh, 'UTF8')) $$;
+CREATE FUNCTION motion_clip_info(asf text, amc text) RETURNS TABLE (
+    format text, frames integer, frame_rate double precision, joints_found text[], mapping text,
+    mapped jsonb, up_axis text, units text, notes text[])
+    LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE
+    AS $$ SELECT * FROM motion_clip_info(convert_to(asf, 'UTF8'), convert_to(amc, 'UTF8')) $$;
+"#,
+    name = "motion_clip_info_text",
+    requires = [motion_clip_info_bvh_bytea, motion_clip_info_amc_bytea]
+);
 
 // ---------------------------------------------------------------------------
 // Segmentation

@@ -248,21 +248,7 @@ unsafe fn write_index(
     tree: Option<&VocabTree>,
     entries: &[ClipEntry],
 ) {
-    let mut meta = MetaData {
-        magic: META_MAGIC,
-        version: VERSION,
-        pk_attnum,
-        segmentation: segmentation as u8,
-        _pad: 0,
-        pk_type: pk_type.to_u32(),
-        tree_start: INVALID_BLOCK,
-        tree_nblocks: 0,
-        tree_nbytes: 0,
-        tree_nodes: 0,
-        tree_version: 0,
-        insert_target: INVALID_BLOCK,
-        tree_frames: 0,
-    };
+    let mut meta = MetaData::new(pk_attnum, pk_type, segmentation);
     {
         let b = LockedBuffer::extend(index);
         if b.block() != META_BLOCK {
@@ -382,21 +368,7 @@ pub unsafe extern "C-unwind" fn ambuildempty(index: pg_sys::Relation) {
         r
     };
     let opts = options::of(index);
-    let meta = MetaData {
-        magic: META_MAGIC,
-        version: VERSION,
-        pk_attnum,
-        segmentation: opts.segmentation as u8,
-        _pad: 0,
-        pk_type: pk_type.to_u32(),
-        tree_start: INVALID_BLOCK,
-        tree_nblocks: 0,
-        tree_nbytes: 0,
-        tree_nodes: 0,
-        tree_version: 0,
-        insert_target: INVALID_BLOCK,
-        tree_frames: 0,
-    };
+    let meta = MetaData::new(pk_attnum, pk_type, opts.segmentation);
     let mut w = PageWriter::start(index);
     let p = w.register(b, true);
     init_page(p, META_FLAG);

@@ -15,7 +15,10 @@
 //!   m_i > 0, and each inner node's m_i is the sum of its children's;
 //! * every row the caller's snapshot sees with non-NULL poses has an entry.
 //!
-//! It returns a one-line summary.
+//! Like `bt_index_parent_check`, it holds a ShareLock on the table while it
+//! runs, so that writers (and VACUUM) wait and the pages, the statistics and
+//! the rows it compares are one state; readers are not blocked. It returns a
+//! one-line summary.
 
 use std::collections::{HashMap, HashSet};
 
@@ -55,6 +58,7 @@ fn fail(name: &str, what: impl std::fmt::Display) -> ! {
 fn motion_index_check(index: pgrx::PgRelation) -> String {
     let t = open_target(Some(index.oid()), "motion_index_check");
     unsafe {
+        pg_sys::LockRelationOid((*t.heap).rd_id, pg_sys::ShareLock as i32);
         let name = rel_name(t.index);
         let meta = read_meta(t.index);
         let (pk_attnum, pk_type) = primary_key(t.heap);
@@ -133,8 +137,9 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
                 fail(&name, format!("entry for clip {} has {} of its {} parts", c.key, c.parts, c.nparts));
             }
         }
-        // Visible rows: each has exactly one entry.
-        let snapshot = pg_sys::GetActiveSnapshot();
+        // Visible rows: each has exactly one entry. A snapshot taken now,
+        // under the lock, sees what the SQL below sees.
+        let snapshot = pg_sys::RegisterSnapshot(pg_sys::GetTransactionSnapshot());
         for c in &clips {
             let tid = c.tid();
             if fetcher.key(&tid, snapshot) == Some(c.key) {
@@ -143,6 +148,7 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
                 }
             }
         }
+        pg_sys::UnregisterSnapshot(snapshot);
         drop(fetcher);
         let (table, pk) = sql_names(t.heap, meta.pk_attnum);
         let (_, col) = sql_names(t.heap, pose_att.max(1));

@@ -123,6 +123,27 @@ pub struct MetaData {
     pub tree_frames: u64,
 }
 
+impl MetaData {
+    /// The metapage of a new index, without a tree or clip pages yet.
+    pub fn new(pk_attnum: i16, pk_type: pg_sys::Oid, segmentation: bool) -> MetaData {
+        MetaData {
+            magic: META_MAGIC,
+            version: VERSION,
+            pk_attnum,
+            segmentation: segmentation as u8,
+            _pad: 0,
+            pk_type: pk_type.to_u32(),
+            tree_start: INVALID_BLOCK,
+            tree_nblocks: 0,
+            tree_nbytes: 0,
+            tree_nodes: 0,
+            tree_version: 0,
+            insert_target: INVALID_BLOCK,
+            tree_frames: 0,
+        }
+    }
+}
+
 // ---------------------------------------------------------------------------
 // Page helpers
 

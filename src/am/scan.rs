@@ -305,7 +305,9 @@ fn default_index(caller: &str) -> pg_sys::Oid {
     let found: Vec<(pg_sys::Oid, String)> = Spi::connect(|c| {
         c.select(
             "SELECT c.oid, c.oid::regclass::text FROM pg_class c JOIN pg_am a ON a.oid = c.relam
-             WHERE a.amname = 'vocabtree' AND c.relkind = 'i' ORDER BY 2",
+             JOIN pg_index i ON i.indexrelid = c.oid
+             WHERE a.amname = 'vocabtree' AND c.relkind = 'i' AND i.indisvalid AND i.indisready AND i.indislive
+             ORDER BY 2",
             None,
             &[],
         )?
