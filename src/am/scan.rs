@@ -504,7 +504,7 @@ pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
 /// Clips ranked by similarity to the query clip's poses, best first
 /// (ascending score, ties by clip id), from the given vocabtree index or
 /// the database's only one.
-#[pg_extern(stable, parallel_safe, name = "motion_similar")]
+#[pg_extern(stable, parallel_restricted, name = "motion_similar")]
 fn motion_similar_poses(query: Option<Array<Pose>>, index: default!(Option<pgrx::PgRelation>, "NULL")) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
     let Some(query) = query else {
         raise(PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED, "motion_similar: the query clip is NULL")
@@ -515,7 +515,7 @@ fn motion_similar_poses(query: Option<Array<Pose>>, index: default!(Option<pgrx:
 }
 
 /// The same, for the clip with this key in the index's table.
-#[pg_extern(stable, parallel_safe, name = "motion_similar")]
+#[pg_extern(stable, parallel_restricted, name = "motion_similar")]
 fn motion_similar_key(clip_key: Option<i64>, index: default!(Option<pgrx::PgRelation>, "NULL")) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
     let Some(key) = clip_key else {
         raise(PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED, "motion_similar: the clip key is NULL")
@@ -563,7 +563,7 @@ unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> Vec<CorePose>
 /// The score of one clip against a query, computed from scratch with the
 /// index's tree and current statistics (N, N_i of the entries present): the
 /// oracle `motion_similar` must agree with.
-#[pg_extern(stable, parallel_safe)]
+#[pg_extern(stable, parallel_restricted)]
 fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, clip: Option<Array<Pose>>) -> Option<f64> {
     let index = index?;
     let (query, clip) = (query?, clip?);
