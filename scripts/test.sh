@@ -32,6 +32,9 @@ cargo pgrx install --release --pg-config /usr/bin/pg_config >/dev/null
 step "SQL regression suites (pg_regress)"
 bash scripts/regress.sh
 
+step "malformed files through SQL: errors, never a crash"
+bash tests/malformed/run.sh
+
 step "integration tests: pgmotion load against a live cluster"
 bash tests/load/run.sh
 
