@@ -53,6 +53,29 @@ echo "==> building the pgmotion CLI (release)"
 cargo build --release -q -p pgmotion-cli
 PGMOTION="${CARGO_TARGET_DIR:-target}/release/pgmotion"
 
+# Other work may reinstall the extension into the system PostgreSQL while
+# the suite runs (an in-place overwrite of pgmotion.so crashes backends
+# that have it mapped). So the cluster runs from a private snapshot of the
+# installation (binaries, libraries, share: PostgreSQL finds $libdir and
+# its share directory relative to its binary), taken when pgmotion.so has
+# not changed for 5 seconds. PGMOTION_BENCH_SNAPSHOT=0 uses the system one.
+if [ "${PGMOTION_BENCH_SNAPSHOT:-1}" = 1 ]; then
+  SNAP="$RUN/bench-pg"
+  BIN=$(/usr/bin/pg_config --bindir); LIB=$(/usr/bin/pg_config --pkglibdir); SHARE=$(/usr/bin/pg_config --sharedir)
+  SO="$LIB/pgmotion.so"
+  [ -f "$SO" ] || { echo "bench: $SO is not installed (run scripts/demo.sh first)" >&2; exit 1; }
+  for _ in $(seq 1 60); do
+    a=$(stat -c %Y "$SO"); now=$(date +%s)
+    [ $((now - a)) -ge 5 ] && break
+    sleep 2
+  done
+  bash scripts/pg-cluster.sh stop bench || true
+  rm -rf "$SNAP"; mkdir -p "$SNAP$BIN" "$SNAP$LIB" "$SNAP$SHARE"
+  cp -a "$BIN/." "$SNAP$BIN/"; cp -a "$LIB/." "$SNAP$LIB/"; cp -a "$SHARE/." "$SNAP$SHARE/"
+  export PGBIN="$SNAP$BIN" PGMOTION_SO="$SNAP$LIB/pgmotion.so"
+  echo "==> PostgreSQL runs from the snapshot $SNAP (pgmotion.so sha256 $(sha256sum "$SNAP$LIB/pgmotion.so" | cut -c1-16), modified $(date -u -r "$SO" '+%F %T UTC'))"
+fi
+
 echo "==> cluster bench on port $PORT"
 bash scripts/pg-cluster.sh start bench "$PORT"
 eval "$(bash scripts/pg-cluster.sh env bench "$PORT")"
@@ -63,7 +86,9 @@ bash scripts/pg-cluster.sh start bench "$PORT"
 trap 'bash scripts/pg-cluster.sh stop bench || true' EXIT
 psql -X -q -d postgres -c "DROP DATABASE IF EXISTS pgmotion_bench" -c "CREATE DATABASE pgmotion_bench"
 psql -X -q -d pgmotion_bench -c "CREATE EXTENSION pgmotion"
-NOTE="Cluster \`bench\` (scripts/pg-cluster.sh: initdb --auth=trust, fsync on, wal_level replica, loopback) with ALTER SYSTEM: $(printf '`%s`, ' "${SETTINGS[@]}" | sed 's/, $//')."
+SNAPNOTE=""
+[ -n "${SNAP:-}" ] && SNAPNOTE=" The server ran from a private snapshot of the PostgreSQL 15 installation taken at the start ($SNAP; pgmotion.so sha256 $(sha256sum "$SNAP$LIB/pgmotion.so" | cut -c1-16), installed $(date -u -r "$SNAP$LIB/pgmotion.so" '+%F %T UTC')), so that reinstalls during the run could not change it."
+NOTE="Cluster \`bench\` (scripts/pg-cluster.sh: initdb --auth=trust, fsync on, wal_level replica, loopback) with ALTER SYSTEM: $(printf '`%s`, ' "${SETTINGS[@]}" | sed 's/, $//').$SNAPNOTE"
 
 echo "==> pgmotion bench-sql --sizes $SIZES --out $OUT"
 mkdir -p "$OUT"

@@ -221,6 +221,8 @@ pub fn run(args: Args) -> Result<(), String> {
         rep.settings.push((s.to_string(), v));
     }
 
+    let so_before = so_stamp();
+    rep.machine.push(("pgmotion.so".into(), so_before.clone()));
     // 1. Sources.
     let t = Instant::now();
     let (sources, desc) = load_sources(&args.data, args.smoke, threads)?;
@@ -240,8 +242,29 @@ pub fn run(args: Args) -> Result<(), String> {
     rep.generated_clips = clips.len();
     log(&format!("generated {} clips ({} frames) in {:.1} s on {threads} threads", clips.len(), clips.iter().map(|c| c.poses.len() as u64).sum::<u64>(), rep.generate_s));
     scale(&mut c, &args, &sources, &clips, &mut rep)?;
+    let so_after = so_stamp();
+    if so_after != so_before {
+        rep.notes.push(format!("**Warning: the installed extension changed during the run** ({so_before} → {so_after}); numbers after that point may mix versions."));
+        write_all(&args, &rep)?;
+    }
     log("done");
     Ok(())
+}
+
+/// Size and modification time of the installed pgmotion.so.
+fn so_stamp() -> String {
+    let dir = std::process::Command::new("pg_config").arg("--pkglibdir").output().ok().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()).unwrap_or_else(|| "/usr/lib/postgresql/15/lib".into());
+    let p = match std::env::var_os("PGMOTION_SO") {
+        Some(p) => PathBuf::from(p),
+        None => Path::new(&dir).join("pgmotion.so"),
+    };
+    match std::fs::metadata(&p) {
+        Ok(m) => {
+            let t = m.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()).map(|d| d.as_secs()).unwrap_or(0);
+            format!("{} ({} bytes, modified at Unix time {t})", p.display(), m.len())
+        }
+        Err(e) => format!("{}: {e}", p.display()),
+    }
 }
 
 fn machine() -> Vec<(String, String)> {
@@ -516,23 +539,23 @@ fn quality(c: &mut postgres::Client, args: &Args, sources: &[Source], rep: &mut 
     let ms = 1000.0 * t.elapsed().as_secs_f64() / queries.len().max(1) as f64;
     let (n, rs, ap, p10) = metrics_of(&rank_pg, &count);
     rep.quality.push(Quality { method: "pgmotion (vocabtree index, motion_similar)".into(), dataset: ds.clone(), path: "SQL".into(), queries: n, rank_score: rs, map: ap, p_at_10: p10, ms_per_query: ms });
-    // Exhaustive motion_score: the same ranking by construction; check the top 10 of a few.
+    // Exhaustive motion_score: the same scores by construction; check the top 10 of a few.
     let mut same = 0;
     let checks = queries.len().min(5);
     for &k in queries.iter().take(checks) {
         let id = k as i64 + 1;
-        let a: Vec<i64> = c.query("SELECT clip_id FROM motion_similar($1::bigint, 'q_idx'::regclass) LIMIT 10", &[&id]).map_err(|e| db_err("motion_similar", e))?.iter().map(|r| r.get(0)).collect();
-        let b: Vec<i64> = c
-            .query("SELECT id FROM q_clips ORDER BY motion_score('q_idx'::regclass, (SELECT poses FROM q_clips WHERE id = $1), poses), id LIMIT 10", &[&id])
+        let a: Vec<f64> = c.query("SELECT score FROM motion_similar($1::bigint, 'q_idx'::regclass) LIMIT 10", &[&id]).map_err(|e| db_err("motion_similar", e))?.iter().map(|r| r.get(0)).collect();
+        let b: Vec<f64> = c
+            .query("SELECT motion_score('q_idx'::regclass, (SELECT poses FROM q_clips WHERE id = $1), poses) s FROM q_clips ORDER BY s, id LIMIT 10", &[&id])
             .map_err(|e| db_err("motion_score", e))?
             .iter()
             .map(|r| r.get(0))
             .collect();
-        if a == b {
+        if a.len() == b.len() && a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-9) {
             same += 1;
         }
     }
-    rep.notes.push(format!("Exhaustive `ORDER BY motion_score(...)` gave the same top 10 as `motion_similar` on {same} of {checks} {ds} queries checked (it is the oracle of the same score), so its quality is pgmotion's."));
+    rep.notes.push(format!("Exhaustive `ORDER BY motion_score(...)` gave the same top-10 scores as `motion_similar` (to 1e-9; clips with equal scores may swap) on {same} of {checks} {ds} queries checked: it is the oracle of the same score, so its quality is pgmotion's."));
     // Inverted file.
     let (bt, _) = build_inverted(c, "q_clips", "q")?;
     let mut rank_inv = Vec::new();
@@ -773,7 +796,8 @@ fn fmt_s(v: Option<f64>) -> String {
 
 fn fmt_ratio(a: Option<f64>, b: Option<f64>) -> String {
     match (a, b) {
-        (Some(a), Some(b)) if b > 0.0 => format!("{:.0}×", a / b),
+        (Some(a), Some(b)) if b > 0.0 && a / b >= 10.0 => format!("{:.0}×", a / b),
+        (Some(a), Some(b)) if b > 0.0 => format!("{:.2}×", a / b),
         _ => "—".into(),
     }
 }
@@ -817,7 +841,7 @@ fn write_all(args: &Args, rep: &Report) -> Result<(), String> {
 
     if !rep.sizes.is_empty() {
         let _ = writeln!(m, "\n## Scale\n");
-        let _ = writeln!(m, "Data: clip k is source clip k for the first {} clips, then source k mod {} augmented by `Augment::random(k)` (crates/core/src/augment.rs: rotation about the vertical, mirroring half the time, time warp 0.8–1.25× with a smooth wobble, smooth per-joint noise of 1–3 % of body size) before its poses are computed: {} clips generated in {:.1} s. Queries: {} labelled source clips, evenly spaced, sent as pose[] literals. \"P@10 (labels)\" at scale: the share of a query's top 10 (its own clip excluded) whose source has the query's label.\n", rep.n_sources, rep.n_sources, rep.generated_clips, rep.generate_s, args.queries);
+        let _ = writeln!(m, "Data: clip k is source clip k for the first {} clips, then source k mod {} augmented by `Augment::random(k)` (crates/core/src/augment.rs: rotation about the vertical, mirroring half the time, time warp 0.8–1.25× with a smooth wobble, smooth per-joint noise of 1–3 % of body size) before its poses are computed: {} clips generated in {:.1} s. Queries: {} labelled source clips, evenly spaced, sent as pose[] literals. \"P@10 (labels)\" at scale: the share of a query's top 10 (its own clip excluded) whose source has the query's label; at the largest size each source has about {} augmented takes in the table, and a query's own takes fill its top 10, so this measures that augmented takes are found, not discrimination between actions (the quality table above measures that).\n", rep.n_sources, rep.n_sources, rep.generated_clips, rep.generate_s, args.queries, rep.generated_clips / rep.n_sources.max(1));
         let _ = writeln!(m, "### pgmotion\n\n| frames | clips | CREATE INDEX | COPY, no index (frames/s) | COPY into indexed table (frames/s) | index size | bytes / 1,000 frames | heap bytes / 1,000 frames | first query, new session | motion_similar p50 | p95 | P@10 (labels) |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
         for r in &rep.sizes {
             let _ = writeln!(
