@@ -17,7 +17,9 @@
 //!
 //! Like `bt_index_parent_check`, it holds a ShareLock on the table while it
 //! runs, so that writers (and VACUUM) wait and the pages, the statistics and
-//! the rows it compares are one state; readers are not blocked. It returns a
+//! the rows it compares are one state; readers are not blocked. On a
+//! standby (where recovery allows no ShareLock) it runs without it: check
+//! there when replay has caught up. It returns a
 //! one-line summary.
 
 use std::collections::{HashMap, HashSet};
@@ -58,7 +60,11 @@ fn fail(name: &str, what: impl std::fmt::Display) -> ! {
 fn motion_index_check(index: pgrx::PgRelation) -> String {
     let t = open_target(Some(index.oid()), "motion_index_check");
     unsafe {
-        pg_sys::LockRelationOid((*t.heap).rd_id, pg_sys::ShareLock as i32);
+        // A standby takes no ShareLock (recovery allows only AccessShareLock);
+        // its only writer is WAL replay.
+        if !pg_sys::RecoveryInProgress() {
+            pg_sys::LockRelationOid((*t.heap).rd_id, pg_sys::ShareLock as i32);
+        }
         let name = rel_name(t.index);
         let meta = read_meta(t.index);
         let (pk_attnum, pk_type) = primary_key(t.heap);
