@@ -4,7 +4,8 @@
 #   bash bench/run.sh [--sizes 100000,1000000,10000000] [--smoke] [--out DIR] [pgmotion bench-sql options]
 #
 # Builds the `pgmotion` CLI (release), starts the private cluster `bench`
-# (port ${PGMOTION_BENCH_PORT:-54350}, loopback, under ${PGMOTION_RUN:-/tmp/pgmotion}/bench)
+# (port ${PGMOTION_BENCH_PORT:-54350}, loopback, under ${PGMOTION_RUN:-/tmp/pgmotion}/bench;
+# `bench-smoke` on port 54351 with --smoke)
 # with the settings below, recreates database pgmotion_bench with the
 # extension (which must be installed: scripts/demo.sh or cargo pgrx install),
 # and runs `pgmotion bench-sql` (crates/cli/src/bench_sql.rs), which writes
@@ -12,12 +13,11 @@
 # Uses ../shared/data when present, else the synthetic corpus.
 #
 # --smoke: 40,000 frames, few queries, short timeouts, bandai (or synthetic)
-# only, written to ${PGMOTION_RUN:-/tmp/pgmotion}/bench-smoke; about a
+# only, written to ${PGMOTION_RUN:-/tmp/pgmotion}/bench-smoke-results; about a
 # minute. Timings are never asserted. The cluster is stopped at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export PATH="$HOME/.cargo/bin:$PATH"
-PORT=${PGMOTION_BENCH_PORT:-54350}
 RUN=${PGMOTION_RUN:-/tmp/pgmotion}
 CMDLINE="bash bench/run.sh $*"
 SIZES=""; OUT=""; SMOKE=0; EXTRA=()
@@ -30,10 +30,14 @@ while [ $# -gt 0 ]; do
     *) EXTRA+=("$1"); shift ;;
   esac
 done
+# The smoke run (part of the test command) has its own cluster, so that it
+# can run while a full run is in progress.
 if [ "$SMOKE" = 1 ]; then
-  SIZES=${SIZES:-40000}; OUT=${OUT:-$RUN/bench-smoke}
+  NAME=bench-smoke; PORT=${PGMOTION_BENCH_PORT:-54351}
+  SIZES=${SIZES:-40000}; OUT=${OUT:-$RUN/bench-smoke-results}
   EXTRA=(--smoke --queries 5 --rounds 2 --peer-queries 1 --timeout-s 10 "${EXTRA[@]}")
 else
+  NAME=bench; PORT=${PGMOTION_BENCH_PORT:-54350}
   SIZES=${SIZES:-100000,1000000,10000000}; OUT=${OUT:-bench/results}
 fi
 
@@ -60,7 +64,7 @@ PGMOTION="${CARGO_TARGET_DIR:-target}/release/pgmotion"
 # its share directory relative to its binary), taken when pgmotion.so has
 # not changed for 5 seconds. PGMOTION_BENCH_SNAPSHOT=0 uses the system one.
 if [ "${PGMOTION_BENCH_SNAPSHOT:-1}" = 1 ]; then
-  SNAP="$RUN/bench-pg"
+  SNAP="$RUN/$NAME-pg"
   BIN=$(/usr/bin/pg_config --bindir); LIB=$(/usr/bin/pg_config --pkglibdir); SHARE=$(/usr/bin/pg_config --sharedir)
   SO="$LIB/pgmotion.so"
   [ -f "$SO" ] || { echo "bench: $SO is not installed (run scripts/demo.sh first)" >&2; exit 1; }
@@ -69,26 +73,26 @@ if [ "${PGMOTION_BENCH_SNAPSHOT:-1}" = 1 ]; then
     [ $((now - a)) -ge 5 ] && break
     sleep 2
   done
-  bash scripts/pg-cluster.sh stop bench || true
+  bash scripts/pg-cluster.sh stop $NAME || true
   rm -rf "$SNAP"; mkdir -p "$SNAP$BIN" "$SNAP$LIB" "$SNAP$SHARE"
   cp -a "$BIN/." "$SNAP$BIN/"; cp -a "$LIB/." "$SNAP$LIB/"; cp -a "$SHARE/." "$SNAP$SHARE/"
   export PGBIN="$SNAP$BIN" PGMOTION_SO="$SNAP$LIB/pgmotion.so"
   echo "==> PostgreSQL runs from the snapshot $SNAP (pgmotion.so sha256 $(sha256sum "$SNAP$LIB/pgmotion.so" | cut -c1-16), modified $(date -u -r "$SO" '+%F %T UTC'))"
 fi
 
-echo "==> cluster bench on port $PORT"
-bash scripts/pg-cluster.sh start bench "$PORT"
-eval "$(bash scripts/pg-cluster.sh env bench "$PORT")"
+echo "==> cluster $NAME on port $PORT"
+bash scripts/pg-cluster.sh start $NAME "$PORT"
+eval "$(bash scripts/pg-cluster.sh env $NAME "$PORT")"
 for s in "${SETTINGS[@]}"; do psql -X -q -d postgres -c "ALTER SYSTEM SET $s"; done
 # Restart so that shared_buffers takes effect.
-bash scripts/pg-cluster.sh stop bench
-bash scripts/pg-cluster.sh start bench "$PORT"
-trap 'bash scripts/pg-cluster.sh stop bench || true' EXIT
+bash scripts/pg-cluster.sh stop $NAME
+bash scripts/pg-cluster.sh start $NAME "$PORT"
+trap 'bash scripts/pg-cluster.sh stop '"$NAME"' || true' EXIT
 psql -X -q -d postgres -c "DROP DATABASE IF EXISTS pgmotion_bench" -c "CREATE DATABASE pgmotion_bench"
 psql -X -q -d pgmotion_bench -c "CREATE EXTENSION pgmotion"
 SNAPNOTE=""
 [ -n "${SNAP:-}" ] && SNAPNOTE=" The server ran from a private snapshot of the PostgreSQL 15 installation taken at the start ($SNAP; pgmotion.so sha256 $(sha256sum "$SNAP$LIB/pgmotion.so" | cut -c1-16), installed $(date -u -r "$SNAP$LIB/pgmotion.so" '+%F %T UTC')), so that reinstalls during the run could not change it."
-NOTE="Cluster \`bench\` (scripts/pg-cluster.sh: initdb --auth=trust, fsync on, wal_level replica, loopback) with ALTER SYSTEM: $(printf '`%s`, ' "${SETTINGS[@]}" | sed 's/, $//').$SNAPNOTE"
+NOTE="Cluster \`$NAME\` (scripts/pg-cluster.sh: initdb --auth=trust, fsync on, wal_level replica, loopback) with ALTER SYSTEM: $(printf '`%s`, ' "${SETTINGS[@]}" | sed 's/, $//').$SNAPNOTE"
 
 echo "==> pgmotion bench-sql --sizes $SIZES --out $OUT"
 mkdir -p "$OUT"
