@@ -145,6 +145,9 @@ struct SizeResult {
     p50_ms: f64,
     p95_ms: f64,
     pg_p_at_10: f64,
+    /// /proc/loadavg (1-minute) before and after the motion_similar rounds.
+    load_before: f64,
+    load_after: f64,
     exhaustive: PeerRun,
     hamming: PeerRun,
     hamming_fill_s: f64,
@@ -664,6 +667,7 @@ fn scale(c: &mut postgres::Client, args: &Args, sources: &[Source], clips: &[Gen
         for tx in &texts {
             s2.query(sim, &[tx]).map_err(|e| db_err("motion_similar", e))?;
         }
+        r.load_before = loadavg();
         let mut lat = Vec::new();
         let mut hits = 0usize;
         let mut tot = 0usize;
@@ -679,6 +683,7 @@ fn scale(c: &mut postgres::Client, args: &Args, sources: &[Source], clips: &[Gen
                 }
             }
         }
+        r.load_after = loadavg();
         lat.sort_by(|a, b| a.partial_cmp(b).unwrap());
         r.p50_ms = pct(&lat, 0.50);
         r.p95_ms = pct(&lat, 0.95);
@@ -718,6 +723,10 @@ fn scale(c: &mut postgres::Client, args: &Args, sources: &[Source], clips: &[Gen
         write_all(args, rep)?;
     }
     Ok(())
+}
+
+fn loadavg() -> f64 {
+    std::fs::read_to_string("/proc/loadavg").ok().and_then(|t| t.split_whitespace().next().and_then(|v| v.parse().ok())).unwrap_or(f64::NAN)
 }
 
 fn pct(sorted: &[f64], p: f64) -> f64 {
@@ -842,11 +851,11 @@ fn write_all(args: &Args, rep: &Report) -> Result<(), String> {
     if !rep.sizes.is_empty() {
         let _ = writeln!(m, "\n## Scale\n");
         let _ = writeln!(m, "Data: clip k is source clip k for the first {} clips, then source k mod {} augmented by `Augment::random(k)` (crates/core/src/augment.rs: rotation about the vertical, mirroring half the time, time warp 0.8–1.25× with a smooth wobble, smooth per-joint noise of 1–3 % of body size) before its poses are computed: {} clips generated in {:.1} s. Queries: {} labelled source clips, evenly spaced, sent as pose[] literals. \"P@10 (labels)\" at scale: the share of a query's top 10 (its own clip excluded) whose source has the query's label; at the largest size each source has about {} augmented takes in the table, and a query's own takes fill its top 10, so this measures that augmented takes are found, not discrimination between actions (the quality table above measures that).\n", rep.n_sources, rep.n_sources, rep.generated_clips, rep.generate_s, args.queries, rep.generated_clips / rep.n_sources.max(1));
-        let _ = writeln!(m, "### pgmotion\n\n| frames | clips | CREATE INDEX | COPY, no index (frames/s) | COPY into indexed table (frames/s) | index size | bytes / 1,000 frames | heap bytes / 1,000 frames | first query, new session | motion_similar p50 | p95 | P@10 (labels) |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+        let _ = writeln!(m, "### pgmotion\n\n| frames | clips | CREATE INDEX | COPY, no index (frames/s) | COPY into indexed table (frames/s) | index size | bytes / 1,000 frames | heap bytes / 1,000 frames | first query, new session | motion_similar p50 | p95 | load average (1 min) before / after | P@10 (labels) |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
         for r in &rep.sizes {
             let _ = writeln!(
                 m,
-                "| {} | {} | {:.2} s | {:.0} | {:.0} ({} frames) | {:.1} MB | {:.0} | {:.0} | {} | {:.2} ms | {:.2} ms | {:.1} % |",
+                "| {} | {} | {:.2} s | {:.0} | {:.0} ({} frames) | {:.1} MB | {:.0} | {:.0} | {} | {:.2} ms | {:.2} ms | {:.2} / {:.2} | {:.1} % |",
                 r.frames,
                 r.clips,
                 r.create_index_s,
@@ -859,6 +868,8 @@ fn write_all(args: &Args, rep: &Report) -> Result<(), String> {
                 fmt_s(Some(r.first_query_s)),
                 r.p50_ms,
                 r.p95_ms,
+                r.load_before,
+                r.load_after,
                 100.0 * r.pg_p_at_10
             );
         }
@@ -894,7 +905,7 @@ fn write_all(args: &Args, rep: &Report) -> Result<(), String> {
                 p(&r.inverted)
             );
         }
-        let _ = writeln!(m, "\nPeer timings are medians over the queries that finished (each under `statement_timeout = {} s`; a peer that finished none at a size is skipped at larger ones). (a) and (b) run the first {} queries, (c) all {} (after one warm-up). Notes:", args.timeout_s, args.peer_queries, args.queries);
+        let _ = writeln!(m, "\nPeer timings are medians over the queries that finished (each under `statement_timeout = {} s`; a peer that finished none at a size is skipped at larger ones). (a) and (b) run the first {} queries, (c) all {} (after one warm-up).", args.timeout_s, args.peer_queries, args.queries);
         for r in &rep.sizes {
             for (name, p) in [("(a)", &r.exhaustive), ("(b)", &r.hamming), ("(c)", &r.inverted)] {
                 if !p.note.is_empty() {
