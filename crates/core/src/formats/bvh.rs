@@ -370,10 +370,21 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
 
 /// Reads `frames` rows of `channels` values, one row per line (blank lines
 /// between rows are allowed). The hot loop of the reader.
+///
+/// Many channels repeat the same text in every row (the Bandai rig's
+/// position channels are its constant bone vectors), so each column
+/// remembers where its previous value's text was: when the bytes of this
+/// row's token and the byte after it are those of the previous row's, the
+/// value is the previous row's (same text, same number), copied without
+/// parsing. Only tokens of at most 15 bytes that parsed are remembered,
+/// and a column whose text keeps changing is left alone for 32 rows at a
+/// time.
 fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Vec<f64>) -> Result<(), MotionError> {
     let b = c.b;
     let n = b.len();
     let mut i = c.pos;
+    // Per column: the previous row's token.
+    let mut memo = vec![Memo::NONE; channels];
     for f in 0..frames {
         // Skip blank lines.
         loop {
@@ -398,9 +409,33 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
             while i < n && super::is_blank(b[i]) {
                 i += 1;
             }
+            let m = &mut memo[k];
+            if m.len != 0 && m.matches(b, i) {
+                // The previous row's value of this column: `values` holds
+                // exactly one row's worth of values since then.
+                if let Some(&v) = values.get(values.len() - channels) {
+                    values.push(v);
+                    i += m.len;
+                    m.misses = 0;
+                    continue;
+                }
+            }
             match parse_f64(b, i) {
                 Some((v, end)) if super::end_of_token(b, end) && v.is_finite() => {
                     values.push(v);
+                    let m = &mut memo[k];
+                    if m.len != 0 {
+                        m.misses += 1;
+                    }
+                    if m.rest != 0 {
+                        m.rest -= 1;
+                    } else if m.misses >= 3 {
+                        // A column that keeps changing: stop comparing
+                        // for a while.
+                        *m = Memo { rest: 32, ..Memo::NONE };
+                    } else {
+                        *m = Memo { misses: m.misses, ..Memo::of(b, i, end - i) };
+                    }
                     i = end;
                 }
                 _ => {
@@ -440,6 +475,58 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
     Ok(())
 }
 
+/// Eight bytes of `b` from `at`, little-endian (the caller checked the range).
+#[inline(always)]
+fn load8(b: &[u8], at: usize) -> u64 {
+    match b.get(at..at + 8) {
+        Some(c) => {
+            let mut a = [0u8; 8];
+            a.copy_from_slice(c);
+            u64::from_le_bytes(a)
+        }
+        None => 0,
+    }
+}
+
+/// A column's previous token: its first `len + 1 ≤ 16` bytes (the token and
+/// the blank or line break after it) as two masked words.
+#[derive(Clone, Copy)]
+struct Memo {
+    lo: u64,
+    hi: u64,
+    mask_lo: u64,
+    mask_hi: u64,
+    /// Token length; 0 when there is nothing to compare with.
+    len: usize,
+    /// Rows in a row whose token differed from the previous row's.
+    misses: u32,
+    /// Rows to go before the column is compared again.
+    rest: u32,
+}
+
+impl Memo {
+    const NONE: Memo = Memo { lo: 0, hi: 0, mask_lo: 0, mask_hi: 0, len: 0, misses: 0, rest: 0 };
+
+    /// The token `b[at..at + len]` and the byte after it (none when the
+    /// token is too long or too close to the end).
+    #[inline(always)]
+    fn of(b: &[u8], at: usize, len: usize) -> Memo {
+        if len >= 16 || at + 16 > b.len() {
+            return Memo::NONE;
+        }
+        let k = 8 * (len as u32 + 1);
+        let mask_lo = if k >= 64 { u64::MAX } else { (1u64 << k) - 1 };
+        let mask_hi = if k <= 64 { 0 } else { (1u64 << (k - 64)) - 1 };
+        Memo { lo: load8(b, at) & mask_lo, hi: load8(b, at + 8) & mask_hi, mask_lo, mask_hi, len, misses: 0, rest: 0 }
+    }
+
+    /// True when the bytes from `at` are this token and the same byte after it.
+    #[inline(always)]
+    fn matches(&self, b: &[u8], at: usize) -> bool {
+        at + 16 <= b.len() && (load8(b, at) & self.mask_lo) == self.lo && (load8(b, at + 8) & self.mask_hi) == self.hi
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -463,6 +550,48 @@ mod tests {
         assert_eq!(parse(crlf.as_bytes()).unwrap().frames, 2);
         let cr = TINY.replace('\n', "\r");
         assert_eq!(parse(cr.as_bytes()).unwrap().frames, 2);
+    }
+
+    /// A file of `rows` frames over TINY's hierarchy with the given rows.
+    fn with_rows(rows: &[String]) -> String {
+        let head = TINY.split("Frames:").next().unwrap_or("");
+        format!("{head}Frames: {}\nFrame Time: 0.0333333\n{}\n", rows.len(), rows.join("\n"))
+    }
+
+    #[test]
+    fn repeated_columns_read_like_the_others() {
+        // Constant, alternating and changing columns, tokens that share a
+        // prefix with the previous row's ("1.5" / "1.50" / "1.5e1"), and
+        // blanks of several kinds, over enough rows for the reader to stop
+        // and resume comparing a changing column.
+        let mut rows = Vec::new();
+        for r in 0..200u32 {
+            let alt = if r % 2 == 0 { "1.5" } else { "1.50" };
+            let pre = ["1.5", "1.5e1", "1.55", "-1.5"][(r / 7 % 4) as usize];
+            let sep = if r % 5 == 0 { "\t" } else { " " };
+            rows.push(format!(
+                "15.7357 5.1072e-06{sep}-5.51765e-07 {} {alt} {pre} 0 -0 {}",
+                f64::from(r) * 0.25 - 3.0,
+                if r > 100 { "2" } else { "2.0" }
+            ));
+        }
+        let text = with_rows(&rows);
+        let f = parse(text.as_bytes()).unwrap();
+        for (t, row) in rows.iter().enumerate() {
+            let want: Vec<u64> = row.split_whitespace().map(|x| x.parse::<f64>().unwrap().to_bits()).collect();
+            let got: Vec<u64> = f.frame(t).iter().map(|v| v.to_bits()).collect();
+            assert_eq!(got, want, "row {t}");
+        }
+        // An error in a column that repeated until then is still found.
+        let mut bad = rows.clone();
+        bad[150] = bad[150].replacen("15.7357", "15.7357x", 1);
+        let e = parse(with_rows(&bad).as_bytes()).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::BadNumber);
+        assert!(e.message.contains("frame 151, value 1 of 9: \"15.7357x\""), "{}", e.message);
+        let mut short = rows.clone();
+        short[120] = short[120].rsplit_once(' ').map(|(a, _)| a.to_string()).unwrap_or_default();
+        let e = parse(with_rows(&short).as_bytes()).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::ChannelCount);
     }
 
     #[test]
