@@ -96,8 +96,10 @@ pub struct Rig {
 
 /// The name used for matching: the part after the last `:`.
 pub fn base_name(name: &str) -> &str {
-    match name.rfind(':') {
-        Some(i) => &name[i + 1..],
+    // A byte scan (':' is ASCII, so the cut is a character boundary); names
+    // are short, and the mapping calls this for every point per lookup.
+    match name.bytes().rposition(|c| c == b':') {
+        Some(i) => name.get(i + 1..).unwrap_or(""),
         None => name,
     }
 }
@@ -273,13 +275,35 @@ fn sided(templates: &[&str], side: Side) -> Vec<String> {
         Side::L => ("Left", "L"),
         Side::R => ("Right", "R"),
     };
+    let (long_lc, s_lc) = match side {
+        Side::L => ("left", "l"),
+        Side::R => ("right", "r"),
+    };
     templates
         .iter()
         .map(|t| {
-            t.replace("{Side}", long)
-                .replace("{side}", &long.to_ascii_lowercase())
-                .replace("{S}", s)
-                .replace("{s}", &s.to_ascii_lowercase())
+            // One pass over the template.
+            let mut out = String::with_capacity(t.len() + 4);
+            let mut rest = *t;
+            while let Some(open) = rest.find('{') {
+                out.push_str(&rest[..open]);
+                let tail = &rest[open..];
+                let (sub, skip) = if tail.starts_with("{Side}") {
+                    (long, 6)
+                } else if tail.starts_with("{side}") {
+                    (long_lc, 6)
+                } else if tail.starts_with("{S}") {
+                    (s, 3)
+                } else if tail.starts_with("{s}") {
+                    (s_lc, 3)
+                } else {
+                    ("{", 1)
+                };
+                out.push_str(sub);
+                rest = &tail[skip..];
+            }
+            out.push_str(rest);
+            out
         })
         .collect()
 }
