@@ -417,13 +417,26 @@ fn query_poses(query: &Array<Pose>, caller: &str) -> Vec<CorePose> {
 // ---------------------------------------------------------------------------
 // motion_similar
 
-/// Ranked clips, verified against the heap in batches as they are read.
+/// One ranked clip: ordered by score on the core's 1e-12 grid, then clip
+/// key, then heap TID.
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct RankedClip {
+    grid: i64,
+    key: i64,
+    tid: (u32, u16),
+    score_bits: u64,
+}
+
+/// Ranked clips, best first, verified against the heap table in batches
+/// (PostgreSQL materialises a set-returning function in FROM, so every row
+/// is verified; the visibility map makes that cheap, as for index-only
+/// scans: a clip on an all-visible heap page is visible to every snapshot).
 pub struct Ranked {
     heap_oid: pg_sys::Oid,
     pk_attnum: i16,
     pk_type: pg_sys::Oid,
-    ranked: Vec<(f64, i64, (u32, u16))>,
-    next: usize,
+    order: std::vec::IntoIter<RankedClip>,
+    left: usize,
     batch: usize,
     ready: std::collections::VecDeque<(i64, f64)>,
     allowed: Option<HashSet<i64>>,
@@ -432,30 +445,39 @@ pub struct Ranked {
 impl Iterator for Ranked {
     type Item = (i64, f64);
     fn next(&mut self) -> Option<(i64, f64)> {
-        while self.ready.is_empty() && self.next < self.ranked.len() {
-            let end = (self.next + self.batch).min(self.ranked.len());
+        while self.ready.is_empty() && self.left > 0 {
+            let n = self.batch.min(self.left);
+            self.left -= n;
             self.batch = (self.batch * 4).min(65536);
             unsafe {
                 let heap = pg_sys::relation_open(self.heap_oid, pg_sys::AccessShareLock as i32);
                 let snapshot = pg_sys::GetActiveSnapshot();
+                let mut vmbuf: pg_sys::Buffer = pg_sys::InvalidBuffer as pg_sys::Buffer;
                 {
                     let mut f = KeyFetcher::new(heap, self.pk_attnum, self.pk_type);
-                    for &(score, key, tid) in &self.ranked[self.next..end] {
+                    for _ in 0..n {
+                        let Some(c) = self.order.next() else { break };
                         if let Some(a) = &self.allowed {
-                            if !a.contains(&key) {
+                            if !a.contains(&c.key) {
                                 continue;
                             }
                         }
-                        let t = ClipEntry { block: tid.0, offset: tid.1, part: 0, nparts: 1, key, units: vec![] }.tid();
-                        if f.key(&t, snapshot) == Some(key) {
+                        let t = ClipEntry { block: c.tid.0, offset: c.tid.1, part: 0, nparts: 1, key: c.key, units: vec![] }.tid();
+                        let all_visible = pg_sys::visibilitymap_get_status(heap, c.tid.0, &mut vmbuf)
+                            & pg_sys::VISIBILITYMAP_ALL_VISIBLE as u8
+                            != 0;
+                        if all_visible || f.key(&t, snapshot) == Some(c.key) {
+                            let score = f64::from_bits(c.score_bits);
                             // A clip's score against itself is 0 up to rounding.
-                            self.ready.push_back((key, if score.abs() < 1e-12 { 0.0 } else { score.clamp(0.0, 2.0) }));
+                            self.ready.push_back((c.key, if score.abs() < 1e-12 { 0.0 } else { score.clamp(0.0, 2.0) }));
                         }
                     }
                 }
+                if vmbuf != pg_sys::InvalidBuffer as pg_sys::Buffer {
+                    pg_sys::ReleaseBuffer(vmbuf);
+                }
                 pg_sys::relation_close(heap, pg_sys::AccessShareLock as i32);
             }
-            self.next = end;
         }
         self.ready.pop_front()
     }
@@ -468,22 +490,27 @@ pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
         let contents = read_contents(t.index);
         let t1 = t0.elapsed();
         let q = contents.query_counts(query);
-        let live: Vec<u32> = (0..contents.clips.len() as u32).collect();
-        let scored = FastScorer::new().rank(&contents.mem, &q, &live);
+        // The fast scorer gives the clips the query's nodes reach; every other
+        // clip scores ‖q̂‖₁ + ‖d̂‖₁ (2, or 1 for a zero vector on one side).
+        let r = FastScorer::new().query(&contents.mem, &q);
+        let mut scores: Vec<f64> =
+            (0..contents.clips.len() as u32).map(|d| r.untouched_score(contents.mem.clip_norm(d))).collect();
+        for &(d, s) in &r.touched {
+            scores[d as usize] = s;
+        }
         let t2 = t0.elapsed();
-        let mut ranked: Vec<(f64, i64, (u32, u16))> = scored
-            .into_iter()
-            .map(|(id, s)| {
-                let c = &contents.clips[id as usize];
-                (s, c.key, c.tid)
-            })
+        let mut order: Vec<RankedClip> = contents
+            .clips
+            .iter()
+            .zip(&scores)
+            .map(|(c, &s)| RankedClip { grid: rank_key(s), key: c.key, tid: c.tid, score_bits: s.to_bits() })
             .collect();
-        ranked.sort_by(|a, b| rank_key(a.0).cmp(&rank_key(b.0)).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        order.sort_unstable();
         let meta = contents.meta;
         pgrx::debug1!(
-            "motion_similar: index read in {:.3} ms, {} clips scored in {:.3} ms, ranked in {:.3} ms",
+            "motion_similar: index read in {:.3} ms, {} clips scored in {:.3} ms, ordered in {:.3} ms",
             t1.as_secs_f64() * 1e3,
-            ranked.len(),
+            order.len(),
             (t2 - t1).as_secs_f64() * 1e3,
             (t0.elapsed() - t2).as_secs_f64() * 1e3
         );
@@ -491,15 +518,14 @@ pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
             heap_oid: (*t.heap).rd_id,
             pk_attnum: meta.pk_attnum,
             pk_type: pg_sys::Oid::from(meta.pk_type),
-            ranked,
-            next: 0,
+            left: order.len(),
+            order: order.into_iter(),
             batch: 64,
             ready: Default::default(),
             allowed: rls_keys(t, meta.pk_attnum),
         }
     }
 }
-
 
 /// Clips ranked by similarity to the query clip's poses, best first
 /// (ascending score, ties by clip id), from the given vocabtree index or

@@ -78,6 +78,6 @@ if ! grep -q '^alive$' <<<"$out"; then echo "FAIL: the session did not survive";
 if grep -E 'terminated by signal|PANIC|server process .* was terminated' "/tmp/pgmotion/malformed/server.log" >/dev/null; then
   echo "FAIL: the server log shows a crash"; status=1
 fi
-grep '^psql:.*ERROR:  ' <<<"$out" | sed 's/^psql:[^E]*ERROR:  //' | sort | uniq -c | sort -rn | head -8
+grep '^psql:.*ERROR:  ' <<<"$out" | sed 's/^psql:[^E]*ERROR:  //' | sort | uniq -c | sort -rn | sed -n 1,8p
 [ $status -eq 0 ] && echo "PASS: every malformed sample is a result or a clear ERROR, the session went on, no crash"
 exit $status
