@@ -24,7 +24,7 @@ use crate::kinematics::{Axis, FkNode, FkProgram, OffsetFrame, TranslationMode};
 use crate::skeleton::{Rig, RigKind, RigPoint};
 
 use super::{
-    parse_f64, show, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES, MAX_POINTS, MAX_VALUES,
+    parse_f64, parse_short_f64, show, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES, MAX_POINTS, MAX_VALUES,
 };
 
 /// One BVH channel.
@@ -420,7 +420,7 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
                     continue;
                 }
             }
-            match parse_f64(b, i) {
+            match parse_short_f64(b, i).filter(|&(_, end)| super::end_of_token(b, end)).or_else(|| parse_f64(b, i)) {
                 Some((v, end)) if super::end_of_token(b, end) && v.is_finite() => {
                     values.push(v);
                     let m = &mut memo[k];

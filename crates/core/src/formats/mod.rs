@@ -487,7 +487,10 @@ pub(crate) struct Cursor<'a> {
 
 #[inline]
 pub(crate) fn is_blank(c: u8) -> bool {
-    c == b' ' || c == b'\t' || c == 0x0b || c == 0x0c
+    // Space, tab, vertical tab, form feed: one bit test instead of four
+    // compares (the readers skip a blank before every value).
+    const BLANKS: u64 = (1 << b' ') | (1 << b'\t') | (1 << 0x0b) | (1 << 0x0c);
+    c <= b' ' && (BLANKS >> c) & 1 != 0
 }
 
 impl<'a> Cursor<'a> {
@@ -781,6 +784,97 @@ pub fn parse_f64(b: &[u8], start: usize) -> Option<(f64, usize)> {
     Some((v, i))
 }
 
+/// Eight bytes of `b` from `at`, little-endian (zeros past the end).
+#[inline(always)]
+fn load8(b: &[u8], at: usize) -> u64 {
+    match b.get(at..at + 8) {
+        Some(c) => {
+            let mut a = [0u8; 8];
+            a.copy_from_slice(c);
+            u64::from_le_bytes(a)
+        }
+        None => 0,
+    }
+}
+
+/// How many of the eight bytes of `x` (first byte lowest) are ASCII
+/// digits before the first one that is not (8 when all are).
+#[inline(always)]
+fn leading_digits(x: u64) -> usize {
+    let t = x ^ 0x3030_3030_3030_3030; // digits become 0..=9
+    // High bit of a byte set when it is above 9 (a carry out of a byte can
+    // only disturb the bytes after the first such byte).
+    let m = (t.wrapping_add(0x7676_7676_7676_7676) | t) & 0x8080_8080_8080_8080;
+    (m.trailing_zeros() / 8) as usize
+}
+
+/// The value of the first `n ≤ 8` bytes of `x`, all ASCII digits, with
+/// three multiplications.
+#[inline(always)]
+fn digits_value(x: u64, n: usize) -> u64 {
+    let v = x.checked_shl(64 - 8 * n as u32).unwrap_or(0);
+    let v = ((v & 0x0F0F_0F0F_0F0F_0F0F).wrapping_mul(2561)) >> 8;
+    let v = ((v & 0x00FF_00FF_00FF_00FF).wrapping_mul(6_553_601)) >> 16;
+    ((v & 0x0000_FFFF_0000_FFFF).wrapping_mul(42_949_672_960_001)) >> 32
+}
+
+/// [`parse_f64`] for the short numbers of motion files: at most 7 integer
+/// and 7 fraction digits and an exponent of at most 3 digits, read eight
+/// bytes at a time. Returns `None` (the caller then uses [`parse_f64`])
+/// for anything else, including within 32 bytes of the end; when it
+/// returns a value, it is [`parse_f64`]'s (the same mantissa and exponent
+/// through the same exact step) and so `str::parse`'s, and the same end.
+#[inline(always)]
+pub(crate) fn parse_short_f64(b: &[u8], i: usize) -> Option<(f64, usize)> {
+    if i + 32 > b.len() {
+        return None;
+    }
+    let neg = b[i] == b'-';
+    let s = i + usize::from(neg);
+    let x = load8(b, s);
+    let n1 = leading_digits(x);
+    if n1 == 8 {
+        return None;
+    }
+    let mut mant = digits_value(x, n1);
+    let mut p = s + n1;
+    let mut lf = 0usize;
+    if b[p] == b'.' {
+        let y = load8(b, p + 1);
+        let n2 = leading_digits(y);
+        if n2 == 8 {
+            return None;
+        }
+        mant = mant * POW10_U64[n2] + digits_value(y, n2);
+        lf = n2;
+        p += 1 + n2;
+    }
+    if n1 + lf == 0 {
+        return None;
+    }
+    let mut e = -(lf as i64);
+    if b[p] | 0x20 == b'e' {
+        let es = b[p + 1];
+        let signed = usize::from(es == b'-' || es == b'+');
+        let z = load8(b, p + 1 + signed);
+        let n3 = leading_digits(z);
+        if n3 == 0 || n3 > 3 {
+            return None;
+        }
+        let ev = digits_value(z, n3) as i64;
+        e += if es == b'-' { -ev } else { ev };
+        p += 1 + signed + n3;
+    }
+    if mant > (1u64 << 53) || !(-22..=22).contains(&e) {
+        return None;
+    }
+    let m = mant as f64;
+    let v = if e > 0 { m * POW10[e as usize] } else { m / POW10[(-e) as usize] };
+    Some((if neg { -v } else { v }, p))
+}
+
+const POW10_U64: [u64; 8] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000];
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -851,6 +945,53 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn short_parser_agrees_with_the_general_one() {
+        // Whenever the eight-bytes-at-a-time parser answers, it gives the
+        // general parser's value and end; it answers for the usual forms.
+        let mut s: u64 = 0x5151_7e3a;
+        let mut cases: Vec<String> = [
+            "0", "-0", "1", "-1.5", "+2", ".5", "3.", "1e-7", "6.02E23", "-5.51765e-07", "0.000000",
+            "105.214226", "1.87007e-05", "-176.511", "1234567", "12345678", "0.1234567", "0.12345678",
+            "1e", "1e+", "1e1234", "-", ".", "e5", "1.5.3", "1.5x", "9.5e-22", "9.5e-23", "4e22",
+        ]
+        .iter()
+        .map(|c| c.to_string())
+        .collect();
+        for _ in 0..20000 {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let x = (f64::from_bits(s >> 2) % 1000.0) * if s & 1 == 0 { 1.0 } else { -1.0 };
+            let x = if x.is_finite() { x } else { 1.0 };
+            cases.push(format!("{x}"));
+            cases.push(format!("{x:.6}"));
+            cases.push(format!("{x:.4e}"));
+            cases.push(format!("{:.5e}", x * 1e-9));
+            cases.push(format!("{}", (x * 1e4).round() / 1e4));
+        }
+        let mut answered = 0usize;
+        for c in &cases {
+            for pad in [" ", "\n", "x 1", "e", "."] {
+                let t = format!("{c}{pad}{}", " 0".repeat(20));
+                if let Some((v, end)) = parse_short_f64(t.as_bytes(), 0) {
+                    let want = parse_f64(t.as_bytes(), 0).map(|(w, e)| (w.to_bits(), e));
+                    assert_eq!(Some((v.to_bits(), end)), want, "{t:?}");
+                    answered += 1;
+                }
+            }
+            let t = format!("{c} {}", " 0".repeat(20));
+            let mantissa = c.trim_start_matches('-').split('e').next().unwrap_or("");
+            let (int, frac) = mantissa.split_once('.').unwrap_or((mantissa, ""));
+            let exp_ok = c.split_once('e').map_or(Some(0), |(_, x)| if x.trim_start_matches('-').len() <= 3 { x.parse::<i64>().ok() } else { None })
+                .is_some_and(|x| (-22..=22).contains(&(x - frac.len() as i64)));
+            if c.parse::<f64>().is_ok() && int.len() <= 7 && frac.len() <= 7 && exp_ok && !c.starts_with('+') && !c.contains('E') {
+                assert!(parse_short_f64(t.as_bytes(), 0).is_some(), "{c}");
+            }
+        }
+        assert!(answered > 100_000, "{answered}");
+        // Not within 32 bytes of the end.
+        assert_eq!(parse_short_f64(b"1.5 ", 0), None);
     }
 
     #[test]
