@@ -107,17 +107,24 @@ pub fn rotation(axis: Axis, radians: f64) -> Mat3 {
 #[inline(always)]
 pub fn post_rotate(m: &mut Mat3, axis: Axis, s: f64, c: f64) {
     // Columns (i, j) mix: col_i' = c·col_i + s·col_j, col_j' = c·col_j − s·col_i,
-    // with (i, j) = (y, z) for X, (z, x) for Y, (x, y) for Z.
-    let (i, j) = match axis {
-        Axis::X => (1, 2),
-        Axis::Y => (2, 0),
-        Axis::Z => (0, 1),
-    };
+    // with (i, j) = (y, z) for X, (z, x) for Y, (x, y) for Z. One copy per
+    // axis with constant indices, so that the matrix can stay in registers
+    // (indices known only at run time put it on the stack, and reading it
+    // back in wider pieces than it was written stalls).
+    match axis {
+        Axis::X => mix_columns::<1, 2>(m, s, c),
+        Axis::Y => mix_columns::<2, 0>(m, s, c),
+        Axis::Z => mix_columns::<0, 1>(m, s, c),
+    }
+}
+
+#[inline(always)]
+fn mix_columns<const I: usize, const J: usize>(m: &mut Mat3, s: f64, c: f64) {
     for row in m.iter_mut() {
-        let a = row[i];
-        let b = row[j];
-        row[i] = c * a + s * b;
-        row[j] = c * b - s * a;
+        let a = row[I];
+        let b = row[J];
+        row[I] = c * a + s * b;
+        row[J] = c * b - s * a;
     }
 }
 
