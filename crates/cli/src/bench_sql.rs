@@ -652,7 +652,9 @@ fn scale(c: &mut postgres::Client, args: &Args, sources: &[Source], clips: &[Gen
         loaded = n;
         r.clips = n;
         r.frames = cum[n];
-        exec(c, "ANALYZE bench_clips")?;
+        // As autovacuum would in production: sets the visibility map, which
+        // motion_similar uses to skip heap visits (as index-only scans do).
+        exec(c, "VACUUM ANALYZE bench_clips")?;
         r.index_bytes = c.query_one("SELECT pg_relation_size('bench_idx')", &[]).map_err(|e| db_err("size", e))?.get(0);
         r.heap_bytes = c.query_one("SELECT pg_table_size('bench_clips')", &[]).map_err(|e| db_err("size", e))?.get(0);
 
@@ -850,7 +852,7 @@ fn write_all(args: &Args, rep: &Report) -> Result<(), String> {
 
     if !rep.sizes.is_empty() {
         let _ = writeln!(m, "\n## Scale\n");
-        let _ = writeln!(m, "Data: clip k is source clip k for the first {} clips, then source k mod {} augmented by `Augment::random(k)` (crates/core/src/augment.rs: rotation about the vertical, mirroring half the time, time warp 0.8–1.25× with a smooth wobble, smooth per-joint noise of 1–3 % of body size) before its poses are computed: {} clips generated in {:.1} s. Queries: {} labelled source clips, evenly spaced, sent as pose[] literals. \"P@10 (labels)\" at scale: the share of a query's top 10 (its own clip excluded) whose source has the query's label; at the largest size each source has about {} augmented takes in the table, and a query's own takes fill its top 10, so this measures that augmented takes are found, not discrimination between actions (the quality table above measures that).\n", rep.n_sources, rep.n_sources, rep.generated_clips, rep.generate_s, args.queries, rep.generated_clips / rep.n_sources.max(1));
+        let _ = writeln!(m, "Data: clip k is source clip k for the first {} clips, then source k mod {} augmented by `Augment::random(k)` (crates/core/src/augment.rs: rotation about the vertical, mirroring half the time, time warp 0.8–1.25× with a smooth wobble, smooth per-joint noise of 1–3 % of body size) before its poses are computed: {} clips generated in {:.1} s. Queries: {} labelled source clips, evenly spaced, sent as pose[] literals. \"P@10 (labels)\" at scale: the share of a query's top 10 (its own clip excluded) whose source has the query's label; at the largest size each source has about {} augmented takes in the table, and a query's own takes fill its top 10, so this measures that augmented takes are found, not discrimination between actions (the quality table above measures that). At each size the clips are COPYed (the last ones into the indexed table), then `VACUUM ANALYZE bench_clips` runs, as autovacuum would, before anything is timed.\n", rep.n_sources, rep.n_sources, rep.generated_clips, rep.generate_s, args.queries, rep.generated_clips / rep.n_sources.max(1));
         let _ = writeln!(m, "### pgmotion\n\n| frames | clips | CREATE INDEX | COPY, no index (frames/s) | COPY into indexed table (frames/s) | index size | bytes / 1,000 frames | heap bytes / 1,000 frames | first query, new session | motion_similar p50 | p95 | load average (1 min) before / after | P@10 (labels) |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
         for r in &rep.sizes {
             let _ = writeln!(
