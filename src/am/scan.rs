@@ -432,6 +432,8 @@ struct RankedClip {
 /// is verified; the visibility map makes that cheap, as for index-only
 /// scans: a clip on an all-visible heap page is visible to every snapshot).
 pub struct Ranked {
+    /// The index, while this search holds its reader interlock (see [`rank`]).
+    interlock: Option<pg_sys::Oid>,
     heap_oid: pg_sys::Oid,
     pk_attnum: i16,
     pk_type: pg_sys::Oid,
@@ -479,13 +481,47 @@ impl Iterator for Ranked {
                 pg_sys::relation_close(heap, pg_sys::AccessShareLock as i32);
             }
         }
+        if self.left == 0 {
+            self.release();
+        }
         self.ready.pop_front()
     }
 }
 
+impl Ranked {
+    fn release(&mut self) {
+        if let Some(oid) = self.interlock.take() {
+            unsafe {
+                let rel = pg_sys::relation_open(oid, pg_sys::NoLock as i32);
+                pg_sys::UnlockPage(rel, META_BLOCK, pg_sys::ShareLock as i32);
+                pg_sys::relation_close(rel, pg_sys::NoLock as i32);
+            }
+        }
+    }
+}
+
+impl Drop for Ranked {
+    fn drop(&mut self) {
+        self.release();
+    }
+}
+
 /// Ranks every clip of the index against the query.
+///
+/// Reader interlock: a search trusts the visibility map for clips it read
+/// from the index, so VACUUM must not mark a heap page all-visible (after
+/// removing dead tuples whose entries it deleted) while a search that read
+/// those entries is still verifying. Searches hold a share lock on the
+/// metapage's page lock from before reading the index until the last clip is
+/// verified; `ambulkdelete`, when it removed entries, waits for them with a
+/// momentary exclusive lock before the heap's second pass can run. (Not on a
+/// standby, where VACUUM does not run.)
 pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
     unsafe {
+        let interlock = (!pg_sys::RecoveryInProgress()).then(|| {
+            pg_sys::LockPage(t.index, META_BLOCK, pg_sys::ShareLock as i32);
+            (*t.index).rd_id
+        });
         let t0 = std::time::Instant::now();
         let contents = read_contents(t.index);
         let t1 = t0.elapsed();
@@ -515,6 +551,7 @@ pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
             (t0.elapsed() - t2).as_secs_f64() * 1e3
         );
         Ranked {
+            interlock,
             heap_oid: (*t.heap).rd_id,
             pk_attnum: meta.pk_attnum,
             pk_type: pg_sys::Oid::from(meta.pk_type),

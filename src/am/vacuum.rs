@@ -70,6 +70,12 @@ pub unsafe extern "C-unwind" fn ambulkdelete(
     }
     (*stats).num_index_tuples = live;
     (*stats).num_pages = nblocks;
+    if (*stats).tuples_removed > 0.0 {
+        // Wait for searches that may have read the removed entries (see
+        // scan::rank): after this the heap may mark those pages all-visible.
+        pg_sys::LockPage(index, META_BLOCK, pg_sys::ExclusiveLock as i32);
+        pg_sys::UnlockPage(index, META_BLOCK, pg_sys::ExclusiveLock as i32);
+    }
     stats
 }
 

@@ -327,33 +327,14 @@ fn canonical(p: &Path) -> String {
     std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).to_string_lossy().into_owned()
 }
 
-/// A minimal CSV reader: comma-separated, double quotes with `""` escapes.
+/// A minimal CSV reader: comma-separated, double quotes with `""` escapes
+/// (the line splitting `pgmotion eval` uses), blank lines skipped.
 pub fn parse_csv(text: &str) -> Vec<Vec<String>> {
-    let mut rows = Vec::new();
-    for line in text.lines() {
-        let line = line.trim_end_matches('\r');
-        if line.trim().is_empty() {
-            continue;
-        }
-        let mut fields = Vec::new();
-        let mut cur = String::new();
-        let mut quoted = false;
-        let mut chars = line.chars().peekable();
-        while let Some(c) = chars.next() {
-            match c {
-                '"' if quoted && chars.peek() == Some(&'"') => {
-                    cur.push('"');
-                    chars.next();
-                }
-                '"' => quoted = !quoted,
-                ',' if !quoted => fields.push(std::mem::take(&mut cur)),
-                c => cur.push(c),
-            }
-        }
-        fields.push(cur);
-        rows.push(fields);
-    }
-    rows
+    text.lines()
+        .map(|line| line.trim_end_matches('\r'))
+        .filter(|line| !line.trim().is_empty())
+        .map(crate::eval::split_csv)
+        .collect()
 }
 
 /// (file, label, skeleton) entries of a labels CSV, paths resolved against its folder.
