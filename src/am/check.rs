@@ -154,16 +154,20 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
                 }
             }
         }
-        pg_sys::UnregisterSnapshot(snapshot);
         drop(fetcher);
         let (table, pk) = sql_names(t.heap, meta.pk_attnum);
         let (_, col) = sql_names(t.heap, pose_att.max(1));
+        // The rows are read under the same snapshot (the caller's statement
+        // snapshot may predate the lock).
+        pg_sys::PushActiveSnapshot(snapshot);
         let visible: Vec<i64> = Spi::connect(|s| {
             s.select(&format!("SELECT {pk}::bigint FROM {table} WHERE {col} IS NOT NULL"), None, &[])?
                 .map(|r| r.get::<i64>(1).map(|v| v.unwrap_or(i64::MIN)))
                 .collect::<Result<Vec<i64>, pgrx::spi::Error>>()
         })
         .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
+        pg_sys::PopActiveSnapshot();
+        pg_sys::UnregisterSnapshot(snapshot);
         let indexed: HashSet<i64> = live_keys.keys().copied().collect();
         if pose_att > 0 {
             for k in &visible {
