@@ -432,8 +432,9 @@ struct RankedClip {
 /// is verified; the visibility map makes that cheap, as for index-only
 /// scans: a clip on an all-visible heap page is visible to every snapshot).
 pub struct Ranked {
-    /// The index, while this search holds its reader interlock (see [`rank`]).
-    interlock: Option<pg_sys::Oid>,
+    /// The lock tag of the reader interlock while this search holds it (see
+    /// [`rank`]).
+    interlock: Option<pg_sys::LOCKTAG>,
     heap_oid: pg_sys::Oid,
     pk_attnum: i16,
     pk_type: pg_sys::Oid,
@@ -489,12 +490,15 @@ impl Iterator for Ranked {
 }
 
 impl Ranked {
+    /// Releases the interlock. By tag, without the relcache, since this may
+    /// run when the set-returning function's memory is freed; not during
+    /// transaction abort, which releases every lock itself.
     fn release(&mut self) {
-        if let Some(oid) = self.interlock.take() {
+        if let Some(tag) = self.interlock.take() {
             unsafe {
-                let rel = pg_sys::relation_open(oid, pg_sys::NoLock as i32);
-                pg_sys::UnlockPage(rel, META_BLOCK, pg_sys::ShareLock as i32);
-                pg_sys::relation_close(rel, pg_sys::NoLock as i32);
+                if pg_sys::IsTransactionState() {
+                    pg_sys::LockRelease(&tag, pg_sys::ShareLock as i32, false);
+                }
             }
         }
     }
@@ -520,7 +524,16 @@ pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
     unsafe {
         let interlock = (!pg_sys::RecoveryInProgress()).then(|| {
             pg_sys::LockPage(t.index, META_BLOCK, pg_sys::ShareLock as i32);
-            (*t.index).rd_id
+            // The tag LockPage used (SET_LOCKTAG_PAGE).
+            let id = (*t.index).rd_lockInfo.lockRelId;
+            pg_sys::LOCKTAG {
+                locktag_field1: id.dbId.to_u32(),
+                locktag_field2: id.relId.to_u32(),
+                locktag_field3: META_BLOCK,
+                locktag_field4: 0,
+                locktag_type: pg_sys::LockTagType::LOCKTAG_PAGE as u8,
+                locktag_lockmethodid: pg_sys::DEFAULT_LOCKMETHOD as u8,
+            }
         });
         let t0 = std::time::Instant::now();
         let contents = read_contents(t.index);

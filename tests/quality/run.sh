@@ -20,16 +20,18 @@ trap 'bash scripts/pg-cluster.sh stop quality >/dev/null 2>&1 || true' EXIT
 psql -X -q -d postgres -c "SET client_min_messages = warning" -c "DROP DATABASE IF EXISTS quality" -c "CREATE DATABASE quality"
 psql -X -q -d quality -c "CREATE EXTENSION pgmotion"
 status=0
+# (the issue sets no mAP target for bandai-namco-1: 0 means none)
 for spec in hdm:hdm05-train:0.90:0.88 bandai:bandai-namco-1:0.37:0; do
   IFS=: read -r tbl dir min_rs min_map <<<"$spec"
   "$PGM" load --quiet --db "host=$PGHOST port=$PGPORT user=$PGUSER dbname=quality" --table "$tbl" "$DATA/$dir/labels.csv"
   psql -X -q -d quality -c "CREATE INDEX ${tbl}_motion ON $tbl USING vocabtree (poses)"
   read -r rs map p10 labels < <(psql -X -q -d quality -tA -F ' ' -v tbl="$tbl" -v idx="${tbl}_motion" -f tests/quality/eval.sql)
   echo "$dir: rank-weighted $rs, mAP $map, P@10 $p10 over $labels labels"
+  want="rank-weighted >= $min_rs"; [ "$min_map" != 0 ] && want+=", mAP >= $min_map"
   if awk -v a="$rs" -v b="$min_rs" -v c="$map" -v d="$min_map" 'BEGIN { exit !(a >= b && c >= d) }'; then
-    echo "PASS: $dir meets rank-weighted >= $min_rs, mAP >= $min_map"
+    echo "PASS: $dir meets $want"
   else
-    echo "FAIL: $dir below rank-weighted >= $min_rs, mAP >= $min_map"; status=1
+    echo "FAIL: $dir below $want"; status=1
   fi
 done
 exit $status

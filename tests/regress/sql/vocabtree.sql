@@ -94,6 +94,14 @@ REINDEX INDEX clips_motion;
 SELECT regexp_replace(motion_index_check('clips_motion'), '[0-9]+ nodes', 'N nodes');
 SELECT clip_id, score FROM motion_similar(1) LIMIT 1;
 
+-- a search releases its reader interlock (a page lock) when it is done,
+-- in SELECT-list form too, not at the end of the transaction
+BEGIN;
+SELECT count(*) > 0 AS found FROM motion_similar(1);
+SELECT (motion_similar(1)).clip_id LIMIT 1;
+SELECT count(*) AS page_locks_held FROM pg_locks WHERE locktype = 'page' AND pid = pg_backend_pid();
+COMMIT;
+
 -- the planner never uses the index for a query
 EXPLAIN (COSTS OFF) SELECT id FROM clips WHERE poses = '{}';
 
