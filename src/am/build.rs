@@ -1,7 +1,9 @@
 //! `ambuild` and `ambuildempty`: scan the table, build the vocabulary tree
 //! from each clip's build samples (the core's `sample_build_segments`:
-//! 1 in 10 of its segments, denser for short clips), write the metapage,
-//! the tree pages and the clip entries.
+//! 1 in 10 of its segments, denser for short clips), descend every clip's
+//! poses to the leaves, and write the metapage and generation 1: directory,
+//! posting and tree pages ([`write_generation`], which `VACUUM` also uses).
+//! A table without poses gets no tree: its clips become pending entries.
 //!
 //! Progress (`pg_stat_progress_create_index`): the heap scan reports blocks
 //! as every index build does, in sub-phase *sampling*; then *clustering*
@@ -150,8 +152,7 @@ struct BuildState {
     build_clips: usize,
     clips_seen: usize,
     points: HashMap<u64, u64>,
-    entries: Vec<ClipEntry>,
-    rows: usize,
+    clips: Vec<(pg_sys::ItemPointerData, i64, Vec<Unit>)>,
 }
 
 #[pgrx::pg_guard]
@@ -181,8 +182,7 @@ unsafe extern "C-unwind" fn build_callback(
         }
     }
     st.clips_seen += 1;
-    st.rows += 1;
-    st.entries.extend(split_entry(&*tid, key, units));
+    st.clips.push((*tid, key, units));
 }
 
 /// The tree from weighted build points.
@@ -212,8 +212,7 @@ pub unsafe extern "C-unwind" fn ambuild(
         build_clips: opts.build_clips.max(0) as usize,
         clips_seen: 0,
         points: HashMap::new(),
-        entries: Vec::new(),
-        rows: 0,
+        clips: Vec::new(),
     };
     let reltuples = pg_sys::table_index_build_scan(
         heap,
@@ -229,26 +228,11 @@ pub unsafe extern "C-unwind" fn ambuild(
     let points = std::mem::take(&mut st.points);
     let tree = (!points.is_empty()).then(|| build_tree(points, &opts));
     progress(pg_sys::PROGRESS_CREATEIDX_SUBPHASE, PHASE_POPULATING);
-    progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_TOTAL, st.entries.len() as i64);
-    write_index(index, pk_attnum, pk_type, opts.segmentation, tree.as_ref(), &st.entries);
-    let rows = st.rows;
+    progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_TOTAL, st.clips.len() as i64);
+    let rows = st.clips.len();
+    let clips = std::mem::take(&mut st.clips);
     drop(st);
-    let r = pg_sys::palloc0(std::mem::size_of::<pg_sys::IndexBuildResult>()) as *mut pg_sys::IndexBuildResult;
-    (*r).heap_tuples = reltuples;
-    (*r).index_tuples = rows as f64;
-    r
-}
-
-/// Writes a whole index: metapage, tree pages, clip pages.
-unsafe fn write_index(
-    index: pg_sys::Relation,
-    pk_attnum: i16,
-    pk_type: pg_sys::Oid,
-    segmentation: bool,
-    tree: Option<&VocabTree>,
-    entries: &[ClipEntry],
-) {
-    let mut meta = MetaData::new(pk_attnum, pk_type, segmentation);
+    let mut meta = MetaData::new(pk_attnum, pk_type, opts.segmentation);
     {
         let b = LockedBuffer::extend(index);
         if b.block() != META_BLOCK {
@@ -260,51 +244,166 @@ unsafe fn write_index(
         write_meta(p, &meta);
         w.finish();
     }
-    if let Some(t) = tree {
-        let (start, nblocks, nbytes) = write_tree(index, t);
-        meta.tree_start = start;
-        meta.tree_nblocks = nblocks;
-        meta.tree_nbytes = nbytes;
-        meta.tree_nodes = t.nodes.len() as u32;
-        meta.tree_version = 1;
-        meta.tree_frames = t.nodes[0].build_frames;
-    }
-    let mut cur: Option<(PageWriter, pg_sys::Page, pg_sys::BlockNumber)> = None;
-    for (k, e) in entries.iter().enumerate() {
-        let bytes = e.encode();
-        loop {
-            if cur.is_none() {
-                let b = LockedBuffer::extend(index);
-                let blk = b.block();
-                let mut w = PageWriter::start(index);
-                let p = w.register(b, true);
-                init_page(p, CLIP_FLAG);
-                cur = Some((w, p, blk));
-            }
-            let (p, blk) = cur.as_ref().map(|c| (c.1, c.2)).unwrap();
-            if add_item(p, &bytes) {
-                meta.insert_target = blk;
-                break;
-            }
-            let (w, _, _) = cur.take().unwrap();
-            if pg_sys::PageGetMaxOffsetNumber(p) == 0 {
-                raise(PgSqlErrorCode::ERRCODE_PROGRAM_LIMIT_EXCEEDED, "vocabtree: clip entry does not fit a page");
-            }
-            w.finish();
+    match &tree {
+        Some(tree) => {
+            let mut gen: Vec<GenerationClip> = clips
+                .into_iter()
+                .enumerate()
+                .map(|(k, (tid, key, units))| {
+                    if k % 1024 == 0 {
+                        progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_DONE, k as i64);
+                    }
+                    let (b, o) = tid_parts(&tid);
+                    GenerationClip { tid: tid_number(b, o), key, leaves: leaf_counts(tree, &units) }
+                })
+                .collect();
+            gen.sort_unstable_by_key(|c| c.tid);
+            let heads = write_generation(index, tree, 1, &gen);
+            heads.apply(&mut meta, tree, true);
         }
-        if k % 1024 == 0 {
-            progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_DONE, k as i64);
+        None => {
+            for (k, (tid, key, units)) in clips.into_iter().enumerate() {
+                for e in split_entry(&tid, key, units) {
+                    meta.insert_target = append_new(index, meta.insert_target, &e.encode());
+                }
+                if k % 1024 == 0 {
+                    progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_DONE, k as i64);
+                }
+            }
         }
     }
-    if let Some((w, _, _)) = cur.take() {
-        w.finish();
-    }
-    progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_DONE, entries.len() as i64);
+    progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_DONE, rows as i64);
     let b = LockedBuffer::read(index, META_BLOCK, pg_sys::BUFFER_LOCK_EXCLUSIVE);
     let mut w = PageWriter::start(index);
     let p = w.register(b, false);
     write_meta(p, &meta);
     w.finish();
+    let r = pg_sys::palloc0(std::mem::size_of::<pg_sys::IndexBuildResult>()) as *mut pg_sys::IndexBuildResult;
+    (*r).heap_tuples = reltuples;
+    (*r).index_tuples = rows as f64;
+    r
+}
+
+/// During the build (no concurrent writers): adds an entry to the pending
+/// page `target`, or to a new one; returns the page it went to.
+unsafe fn append_new(index: pg_sys::Relation, target: pg_sys::BlockNumber, bytes: &[u8]) -> pg_sys::BlockNumber {
+    if target != INVALID_BLOCK {
+        let b = LockedBuffer::read(index, target, pg_sys::BUFFER_LOCK_EXCLUSIVE);
+        if pg_sys::PageGetFreeSpace(b.page()) >= ((bytes.len() + 7) & !7) {
+            let mut w = PageWriter::start(index);
+            let p = w.register(b, false);
+            add_item(p, bytes);
+            w.finish();
+            return target;
+        }
+    }
+    let b = new_page(index);
+    let blk = b.block();
+    let mut w = PageWriter::start(index);
+    let p = w.register(b, true);
+    init_page(p, CLIP_FLAG);
+    if !add_item(p, bytes) {
+        raise(PgSqlErrorCode::ERRCODE_PROGRAM_LIMIT_EXCEEDED, "vocabtree: clip entry does not fit a page");
+    }
+    w.finish();
+    blk
+}
+
+/// One clip of a generation: heap TID (as [`tid_number`]), key, and its
+/// (leaf, frames) counts ascending by leaf.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GenerationClip {
+    pub tid: u64,
+    pub key: i64,
+    pub leaves: Vec<(u32, u64)>,
+}
+
+/// Where a written generation is.
+pub struct GenerationHeads {
+    pub generation: u32,
+    pub tree_head: u32,
+    pub posting_head: u32,
+    pub directory_head: u32,
+    pub clips: u64,
+    pub blocks: Vec<pg_sys::BlockNumber>,
+}
+
+impl GenerationHeads {
+    /// Points the metapage at this generation; `new_tree` when its tree is
+    /// not the one the metapage named before.
+    pub fn apply(&self, m: &mut MetaData, tree: &VocabTree, new_tree: bool) {
+        m.generation = self.generation;
+        m.last_generation = m.last_generation.max(self.generation);
+        m.tree_head = self.tree_head;
+        m.tree_nodes = tree.nodes.len() as u32;
+        m.posting_head = self.posting_head;
+        m.directory_head = self.directory_head;
+        m.generation_clips = self.clips;
+        if new_tree {
+            m.tree_version += 1;
+            m.tree_frames = tree.nodes[0].build_frames;
+        }
+    }
+}
+
+/// Writes a generation to free or new pages: the directory (`clips` must
+/// be ascending by TID), every leaf's posting list, and the tree with N_i
+/// and the leaves' first posting blocks. The metapage is not touched.
+pub unsafe fn write_generation(
+    index: pg_sys::Relation,
+    tree: &VocabTree,
+    generation: u32,
+    clips: &[GenerationClip],
+) -> GenerationHeads {
+    let mut blocks = Vec::new();
+    // Directory.
+    let mut w = ChainWriter::new(index, DIRECTORY_FLAG, generation);
+    let pairs: Vec<(u64, u64)> = clips.iter().map(|c| (c.tid, c.key as u64)).collect();
+    put_segments(&mut w, DIRECTORY_TAG, &pairs);
+    drop(pairs);
+    let (directory_head, b) = w.finish();
+    blocks.extend(b);
+    // Posting lists, per leaf, and N_i.
+    let n = tree.nodes.len();
+    let mut lists: Vec<Vec<(u64, u64)>> = vec![Vec::new(); n];
+    let mut stats = vec![NodeStats { clips: 0, posting_block: INVALID_BLOCK }; n];
+    let mut last_clip = vec![usize::MAX; n];
+    for (k, c) in clips.iter().enumerate() {
+        for &(leaf, m) in &c.leaves {
+            lists[leaf as usize].push((c.tid, m));
+            let mut i = leaf;
+            loop {
+                if last_clip[i as usize] != k {
+                    last_clip[i as usize] = k;
+                    stats[i as usize].clips = stats[i as usize].clips.saturating_add(1);
+                }
+                let p = tree.nodes[i as usize].parent;
+                if p == u32::MAX {
+                    break;
+                }
+                i = p;
+            }
+        }
+    }
+    let mut w = ChainWriter::new(index, POSTING_FLAG, generation);
+    for (leaf, list) in lists.iter().enumerate() {
+        if !list.is_empty() {
+            stats[leaf].posting_block = put_segments(&mut w, leaf as u32, list);
+        }
+    }
+    drop(lists);
+    let (posting_head, b) = w.finish();
+    blocks.extend(b);
+    // Tree.
+    let bytes = encode_tree(tree, &stats);
+    let cap = page_capacity() / NODE_BYTES * NODE_BYTES;
+    let mut w = ChainWriter::new(index, TREE_FLAG, generation);
+    for chunk in bytes.chunks(cap) {
+        w.add_contents(chunk);
+    }
+    let (tree_head, b) = w.finish();
+    blocks.extend(b);
+    GenerationHeads { generation, tree_head, posting_head, directory_head, clips: clips.len() as u64, blocks }
 }
 
 /// Adds an item to a page; false when it does not fit.
@@ -321,32 +420,6 @@ pub unsafe fn add_item(page: pg_sys::Page, bytes: &[u8]) -> bool {
         0,
     );
     off != pg_sys::InvalidOffsetNumber
-}
-
-/// Writes a tree to new blocks at the end of the index; returns (first
-/// block, blocks, bytes).
-pub unsafe fn write_tree(index: pg_sys::Relation, tree: &VocabTree) -> (u32, u32, u32) {
-    let bytes = encode_tree(tree);
-    let cap = page_capacity() / NODE_BYTES * NODE_BYTES;
-    let mut start = INVALID_BLOCK;
-    let mut n = 0u32;
-    for chunk in bytes.chunks(cap) {
-        let b = LockedBuffer::extend(index);
-        let blk = b.block();
-        if start == INVALID_BLOCK {
-            start = blk;
-        } else if blk != start + n {
-            raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, "vocabtree: tree pages are not consecutive");
-        }
-        let mut w = PageWriter::start(index);
-        let p = w.register(b, true);
-        init_page(p, TREE_FLAG);
-        std::ptr::copy_nonoverlapping(chunk.as_ptr(), pg_sys::PageGetContents(p) as *mut u8, chunk.len());
-        set_contents_len(p, chunk.len());
-        w.finish();
-        n += 1;
-    }
-    (start, n, bytes.len() as u32)
 }
 
 /// `ambuildempty`: the init fork of an unlogged index: just a metapage.

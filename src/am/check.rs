@@ -3,17 +3,27 @@
 //!
 //! `motion_index_check` verifies, raising an error at the first problem:
 //! * the metapage (magic, version, key column still the table's primary key);
-//! * the tree: its pages are tree pages, it decodes, it is well formed
-//!   (parents precede children, children ranges in bounds, one root);
-//! * every page is a known kind, every clip-page item a well-formed entry;
-//! * every entry points into the table: a TID inside the heap whose tuple
-//!   (any version, following HOT) has the entry's key and exactly the
-//!   entry's units (recomputed from the row's poses); entries whose tuple is
-//!   gone are dead ones that VACUUM removes, and are counted, not errors;
-//! * every live row's entry has all its parts; no two live entries share a key;
-//! * the statistics agree: N_i of each node is the number of clips with
-//!   m_i > 0, and each inner node's m_i is the sum of its children's;
-//! * every row the caller's snapshot sees with non-NULL poses has an entry.
+//! * the generation the metapage names: its chains hold pages of its kind
+//!   and number only, the tree decodes and is well formed (parents precede
+//!   children, children ranges in bounds, one root at node 0), the
+//!   directory's TIDs ascend, every posting list belongs to a leaf, ascends
+//!   by TID, starts on the block its leaf names and lists only clips of
+//!   the directory, and N_i on the tree pages is the number of clips whose
+//!   postings reach the node;
+//! * every page is a known kind; pages of the current generation are on its
+//!   chains (pages of another generation are leftovers of an interrupted
+//!   merge, counted, and freed by VACUUM); every pending item is a
+//!   well-formed entry;
+//! * every clip points into the table: a TID inside the heap whose tuple
+//!   (any version, following HOT) has the clip's key and exactly the clip's
+//!   counts, recomputed from the row's poses (leaf counts for a clip of the
+//!   generation, units for a pending one); clips whose tuple is gone are
+//!   dead ones that VACUUM removes, and are counted, not errors;
+//! * every pending entry has all its parts; no two live clips share a key;
+//! * the statistics agree: N is the number of clips, N_i of each node the
+//!   number of clips with m_i > 0, and each inner node's m_i is the sum of
+//!   its children's;
+//! * every row the caller's snapshot sees with non-NULL poses has a clip.
 //!
 //! Like `bt_index_parent_check`, it holds a ShareLock on the table while it
 //! runs, so that writers (and VACUUM) wait and the pages, the statistics and
@@ -26,10 +36,10 @@ use std::collections::{HashMap, HashSet};
 
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
-use pgmotion_core::scoring::{node_counts, PostingSource};
+use pgmotion_core::scoring::{ClipId, PostingSource};
 
 use super::build::{datum_poses, primary_key, snapshot_any, KeyFetcher};
-use super::scan::{group_clips, open_target, page_entries, read_contents, read_tree, sql_names};
+use super::scan::{group_clips, open_target, page_entries, read_contents, read_generation, sql_names, tid_data, ClipRef};
 use super::*;
 use crate::pose::raise;
 
@@ -72,83 +82,115 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
             fail(&name, "the table's primary key is no longer the one the index was built with; REINDEX it");
         }
         let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(t.index, pg_sys::ForkNumber::MAIN_FORKNUM);
-        if meta.tree_nodes > 0 {
-            if meta.tree_start == 0 || meta.tree_start.saturating_add(meta.tree_nblocks) > nblocks {
-                fail(&name, "the tree lies outside the index");
-            }
-            let tree = read_tree(t.index, &meta);
+        let generation = if meta.generation > 0 {
+            let g = read_generation(t.index, &meta).unwrap_or_else(|e| fail(&name, e));
+            let tree = &g.tree;
             if tree.nodes.iter().filter(|n| n.parent == u32::MAX).count() != 1 || tree.nodes[0].parent != u32::MAX {
                 fail(&name, "the tree does not have exactly one root, at node 0");
             }
-        }
+            Some(g)
+        } else {
+            None
+        };
         if meta.insert_target != INVALID_BLOCK && meta.insert_target >= nblocks {
             fail(&name, format!("insert target block {} is past the end ({nblocks} blocks)", meta.insert_target));
         }
         // Pages and entries.
+        let chains: HashSet<u32> = generation.iter().flat_map(|g| g.blocks.iter().copied()).collect();
         let mut entries = Vec::new();
-        let mut clip_pages = 0;
+        let mut leftover_pages = 0;
         for blk in 1..nblocks {
             let b = LockedBuffer::read(t.index, blk, pg_sys::BUFFER_LOCK_SHARE);
             let page = b.page();
             let flags = page_flags(page);
-            let in_tree = (meta.tree_start..meta.tree_start.saturating_add(meta.tree_nblocks)).contains(&blk);
             match flags {
-                TREE_FLAG | DELETED_FLAG if !in_tree => {}
-                TREE_FLAG if in_tree => {}
-                CLIP_FLAG if !in_tree => {
-                    clip_pages += 1;
-                    entries.extend(page_entries(&name, blk, page));
+                TREE_FLAG | POSTING_FLAG | DIRECTORY_FLAG => {
+                    let g = (*opaque(page)).generation;
+                    if g == meta.generation && !chains.contains(&blk) {
+                        fail(&name, format!("block {blk} belongs to generation {g} but is on none of its chains"));
+                    }
+                    if g != meta.generation {
+                        leftover_pages += 1;
+                    }
                 }
-                0 if pg_sys::PageIsNew(page) && !in_tree => {} // extended, not yet written (crash)
+                CLIP_FLAG => entries.extend(page_entries(&name, blk, page)),
+                DELETED_FLAG => {}
+                0 if pg_sys::PageIsNew(page) => leftover_pages += 1, // extended, never written (crash)
                 f => fail(&name, format!("block {blk} has page kind {f}")),
             }
         }
-        let clips = group_clips(entries.into_iter());
-        // Entries against the heap.
+        let pending = group_clips(entries.into_iter());
+        let opts = options::of(t.index);
+        let sampling = opts.sampling();
+        // Clips against the heap.
         let heap_blocks = pg_sys::RelationGetNumberOfBlocksInFork(t.heap, pg_sys::ForkNumber::MAIN_FORKNUM);
         let pose_att = *(*(*t.index).rd_index).indkey.values.as_ptr();
         let mut fetcher = KeyFetcher::new(t.heap, meta.pk_attnum, pk_type);
         let mut dead = 0usize;
         let mut live_keys: HashMap<i64, (u32, u16)> = HashMap::new();
-        for c in &clips {
-            if c.tid.0 >= heap_blocks || c.tid.1 == 0 {
-                fail(&name, format!("entry for clip {} points to ({},{}), outside the table", c.key, c.tid.0, c.tid.1));
+        // The row's units, None when the tuple is gone; checks TID and key.
+        let mut row_units = |tid: (u32, u16), key: i64| -> Option<Option<Vec<Unit>>> {
+            if tid.0 >= heap_blocks || tid.1 == 0 {
+                fail(&name, format!("clip {key} points to ({},{}), outside the table", tid.0, tid.1));
             }
-            let tid = c.tid();
-            let Some(slot) = fetcher.fetch_slot(&tid, snapshot_any()) else {
-                dead += 1;
-                continue;
-            };
+            let slot = fetcher.fetch_slot(&tid_data(tid), snapshot_any())?;
             let mut isnull = false;
             let k = pg_sys::slot_getattr(slot, meta.pk_attnum as i32, &mut isnull);
-            let key = match pk_type {
+            let row_key = match pk_type {
                 pg_sys::INT2OID => k.value() as i16 as i64,
                 pg_sys::INT4OID => k.value() as i32 as i64,
                 _ => k.value() as i64,
             };
-            if isnull || key != c.key {
-                fail(&name, format!("entry for clip {} points to a row with key {key}", c.key));
+            if isnull || row_key != key {
+                fail(&name, format!("clip {key} points to a row with key {row_key}"));
             }
-            if pose_att > 0 {
-                let d = pg_sys::slot_getattr(slot, pose_att as i32, &mut isnull);
-                if isnull {
-                    fail(&name, format!("entry for clip {} points to a row without poses", c.key));
+            if pose_att <= 0 {
+                return Some(None);
+            }
+            let d = pg_sys::slot_getattr(slot, pose_att as i32, &mut isnull);
+            if isnull {
+                fail(&name, format!("clip {key} points to a row without poses"));
+            }
+            Some(Some(aggregate_units(&datum_poses(d, "motion_index_check"), meta.segmentation != 0, &sampling)))
+        };
+        let mut all: Vec<ClipRef> = Vec::new();
+        if let Some(g) = &generation {
+            for (k, c) in g.clips.iter().enumerate() {
+                all.push(*c);
+                match row_units(c.tid, c.key) {
+                    None => dead += 1,
+                    Some(Some(units)) if leaf_counts(&g.tree, &units) != g.leaves(k) => {
+                        fail(&name, format!("clip {}'s postings do not match the row's poses", c.key))
+                    }
+                    Some(_) => {}
                 }
-                let units = aggregate_units(&datum_poses(d, "motion_index_check"), meta.segmentation != 0, &options::of(t.index).sampling());
-                if units != c.units {
-                    fail(&name, format!("entry for clip {} does not match the row's poses", c.key));
+            }
+        }
+        let mut merged_pending = 0;
+        for c in &pending {
+            if let Some(k) = generation.as_ref().and_then(|g| g.find(c.tid)) {
+                if generation.as_ref().unwrap().clips[k].key != c.key {
+                    fail(&name, format!("pending clip {} shares its TID with clip {} of the generation", c.key, generation.as_ref().unwrap().clips[k].key));
                 }
+                merged_pending += 1;
+                continue;
+            }
+            all.push(ClipRef { tid: c.tid, key: c.key });
+            match row_units(c.tid, c.key) {
+                None => dead += 1,
+                Some(Some(units)) if units != c.units => fail(&name, format!("entry for clip {} does not match the row's poses", c.key)),
+                Some(_) => {}
             }
             if c.parts != c.nparts {
                 fail(&name, format!("entry for clip {} has {} of its {} parts", c.key, c.parts, c.nparts));
             }
         }
+        drop(row_units);
         // Visible rows: each has exactly one entry. A snapshot taken now,
         // under the lock, sees what the SQL below sees.
         let snapshot = pg_sys::RegisterSnapshot(pg_sys::GetTransactionSnapshot());
-        for c in &clips {
-            let tid = c.tid();
-            if fetcher.key(&tid, snapshot) == Some(c.key) {
+        for c in &all {
+            if fetcher.key(&tid_data(c.tid), snapshot) == Some(c.key) {
                 if let Some(other) = live_keys.insert(c.key, c.tid) {
                     fail(&name, format!("clip {} has two live entries, at {:?} and {:?}", c.key, other, c.tid));
                 }
@@ -178,38 +220,42 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         }
         // Statistics.
         let contents = read_contents(t.index);
-        if contents.clips.len() != clips.len() {
+        if contents.clips != all {
             fail(&name, "the cached contents disagree with the pages");
         }
         let tree = &contents.tree;
         let mut node_clips = vec![0u64; tree.nodes.len()];
-        for c in &clips {
-            let counts = node_counts(&**tree, &c.core_units());
+        for d in 0..all.len() as ClipId {
+            let counts = contents.postings.counts(d);
             let by: HashMap<u32, u64> = counts.iter().copied().collect();
-            for &(i, m) in &counts {
+            for &(i, m) in counts {
                 node_clips[i as usize] += 1;
                 let n = &tree.nodes[i as usize];
                 if !n.is_leaf() {
                     let sum: u64 = n.children().map(|ch| by.get(&ch).copied().unwrap_or(0)).sum();
                     if sum != m {
-                        fail(&name, format!("clip {}: node {i} counts {m} frames but its children {sum}", c.key));
+                        fail(&name, format!("clip {}: node {i} counts {m} frames but its children {sum}", all[d as usize].key));
                     }
                 }
             }
         }
         for (i, &n) in node_clips.iter().enumerate() {
-            if contents.mem.node_clips(i as u32) != n {
-                fail(&name, format!("node {i}: N_i is {} but {n} clips reach it", contents.mem.node_clips(i as u32)));
+            if contents.postings.node_clips(i as u32) != n {
+                fail(&name, format!("node {i}: N_i is {} but {n} clips reach it", contents.postings.node_clips(i as u32)));
             }
         }
-        if contents.mem.num_clips() != clips.len() as u64 {
-            fail(&name, "N disagrees with the number of entries");
+        if contents.postings.num_clips() != all.len() as u64 {
+            fail(&name, "N disagrees with the number of clips");
         }
+        let in_generation = generation.as_ref().map_or(0, |g| g.clips.len());
         format!(
-            "ok: {} clips ({} live, {dead} dead awaiting VACUUM), {clip_pages} clip pages, tree of {} nodes{}",
-            clips.len(),
+            "ok: {} clips ({} live, {dead} dead awaiting VACUUM; {in_generation} in posting lists, {} pending{}), tree of {} nodes{}{}",
+            all.len(),
             live_keys.len(),
+            all.len() - in_generation,
+            if merged_pending > 0 { format!(", {merged_pending} merged awaiting removal") } else { String::new() },
             tree.nodes.len(),
+            if leftover_pages > 0 { format!(", {leftover_pages} leftover pages awaiting VACUUM") } else { String::new() },
             if contents.provisional { " (provisional: built in memory until VACUUM stores one)" } else { "" }
         )
     }

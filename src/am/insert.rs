@@ -1,5 +1,6 @@
-//! `aminsert`: a row's clip entry goes to the insert-target clip page, or
-//! to a new page when it is full. Each part is one GenericXLog record over
+//! `aminsert`: a row's clip entry goes to the pending list: the
+//! insert-target pending page, or a new one (a free page, else a new
+//! block) when it is full. Each part is one GenericXLog record over
 //! one page (plus the metapage when a page is added), so an insert never
 //! waits on more than one clip page and never holds two.
 
@@ -66,7 +67,7 @@ pub unsafe fn append_entry(index: pg_sys::Relation, bytes: &[u8]) {
         if meta.insert_target != target {
             continue; // someone else added a page meanwhile: try it
         }
-        let nb = LockedBuffer::extend(index);
+        let nb = new_page(index);
         let blk = nb.block();
         let mut w = PageWriter::start(index);
         let mp = w.register(mb, false);

@@ -12,42 +12,63 @@
 //!
 //! Every page is a standard PostgreSQL page (`PageHeaderData`, line
 //! pointers where it has items) whose special space holds a
-//! [`PageOpaque`]: the page kind (`flags`) and the magic [`PAGE_ID`].
+//! [`PageOpaque`]: the page kind (`flags`), the magic [`PAGE_ID`], the next
+//! block of the page's chain (`next`, [`INVALID_BLOCK`] at the end) and, on
+//! the pages of a generation, the generation's number.
+//!
+//! The index is one **generation** of posting lists, written whole by
+//! `CREATE INDEX`/`REINDEX` and rewritten by `VACUUM`, plus a **pending
+//! list** of clip entries that inserts append to (as GIN's fast update).
+//! A generation's pages never change once written; `VACUUM` writes the next
+//! generation to free pages, switches the metapage to it in one WAL record,
+//! and then frees the old one.
 //!
 //! * **Block 0, the metapage** ([`META_FLAG`]). Its contents (right after
 //!   the page header, `pd_lower` just past them) are a [`MetaData`]: magic,
 //!   format [`VERSION`], the heap's primary-key column (attribute number and
-//!   type), whether clips are segmented, where the tree is
-//!   (`tree_start`, `tree_nblocks`, `tree_nbytes`, `tree_nodes`), a
-//!   `tree_version` that changes whenever a tree is written, and the block
-//!   inserts go to (`insert_target`).
-//! * **Tree pages** ([`TREE_FLAG`]), `tree_nblocks` consecutive blocks from
-//!   `tree_start`: the vocabulary tree as one byte stream split over the
-//!   pages' contents (`pd_lower` marks the end of each page's share), node
-//!   after node in arena order, [`NODE_BYTES`] bytes each, little-endian:
-//!   exemplar pose (u64), parent (u32, `u32::MAX` for the root), first child
-//!   (u32), number of children (u32), build frames (u32, saturated). Tree
-//!   pages never change once written; a new tree (built by `VACUUM` for an
-//!   index created on an empty table) is written to new blocks and the
-//!   metapage switched to it in one WAL record.
-//! * **Clip pages** ([`CLIP_FLAG`]): every other block. Their items are
-//!   clip entries ([`ClipEntry`]), one per indexed row (or several *parts*
-//!   for a clip with very many distinct poses): the heap TID, the clip's
-//!   primary key, the part number and count, and the clip's units — its
-//!   distinct poses in ascending order, each with the frames (or, with
-//!   segmentation, the runs) it counts in scoring and how many times the
-//!   build-frame sampling picks it (the core's `sample_build_segments`
-//!   under the index's sampling options: the tree is built from these) —
-//!   as varints, poses delta-coded. This
-//!   is the clip's posting data: the `(node, count)` lists of the scoring
-//!   follow from it through the tree (see [`scan`] for why the index keeps
-//!   it per clip rather than per leaf).
+//!   type), whether clips are segmented, the current `generation` (0 while
+//!   the index has no tree) with the heads of its three page chains and its
+//!   number of clips, the highest generation number ever started, a `tree_version` that changes whenever a new tree is
+//!   adopted, the build frames of the tree, and the pending page inserts go
+//!   to (`insert_target`).
+//! * **Tree pages** ([`TREE_FLAG`]), a chain from `tree_head`: the
+//!   vocabulary tree as one byte stream split over the pages' contents
+//!   (`pd_lower` marks the end of each page's share, always a whole number of
+//!   nodes), node after node in arena order, [`NODE_BYTES`] bytes each,
+//!   little-endian: exemplar pose (u64), parent (u32, `u32::MAX` for the
+//!   root), first child (u32), number of children (u32), build frames (u32,
+//!   saturated), **N_i** — the generation's clips with at least one frame
+//!   through the node (u32) —, and for a leaf the first block of its posting
+//!   list (u32, [`INVALID_BLOCK`] for an inner node or an empty leaf).
+//! * **Posting pages** ([`POSTING_FLAG`]), a chain from `posting_head`: the
+//!   posting list of every leaf, leaf after leaf in node order. Items are
+//!   posting segments ([`encode_segment`]): the leaf's node number, then
+//!   (heap TID, frames of the clip that reach the leaf — runs, when
+//!   segmented) pairs ascending by TID, delta-coded varints. A long list
+//!   spans several segments, each independently decodable; segments are cut
+//!   to fill pages. The (node, m_i) counts of inner nodes are the sums over
+//!   their leaves, so only leaves store postings.
+//! * **Directory pages** ([`DIRECTORY_FLAG`]), a chain from
+//!   `directory_head`: the per-clip data, one (heap TID, primary key) pair
+//!   per clip of the generation, ascending by TID, in segments of the same
+//!   form (tag [`DIRECTORY_TAG`], keys as zigzag deltas).
+//! * **Pending pages** ([`CLIP_FLAG`]): items are clip entries
+//!   ([`ClipEntry`]), one per row inserted since the generation was written
+//!   (or several *parts* for a clip with very many distinct poses): the heap
+//!   TID, the primary key, the part number and count, and the clip's units —
+//!   its distinct poses in ascending order, each with the frames (or runs)
+//!   it counts in scoring and how many times the build-frame sampling picks
+//!   it (the core's `sample_build_segments` under the index's sampling
+//!   options: an index created on an empty table builds its first tree from
+//!   these) — as varints, poses delta-coded. A search descends them through
+//!   the tree; `VACUUM` merges them into the next generation.
+//! * **Deleted pages** ([`DELETED_FLAG`]): free, recorded in the free-space
+//!   map, reused before the index grows.
 //!
-//! Statistics (N, N_i) are not stored: they are counted from the entries
-//! when the index is read, so an insert touches one clip page (and, when it
-//! needs a new page, the metapage) and nothing else. "Current statistics"
-//! are those of the entries present: after `VACUUM` removed the dead ones,
-//! exactly those of the table's rows.
+//! Statistics: N_i on the tree pages are those of the generation (checked
+//! against its posting lists whenever it is read); a search adds the pending
+//! clips, so N and N_i are always those of the entries present, and after
+//! `VACUUM` exactly those of the table's rows.
 //!
 //! # WAL and locking
 //!
@@ -56,7 +77,17 @@
 //! finishes the record (or aborts it when dropped unfinished, e.g. when an
 //! error unwinds). Buffers are locked exclusively before they are
 //! registered and released after the record is finished. Lock order: the
-//! metapage before any other page; no one holds two clip pages at once.
+//! metapage before any other page; no one holds two pending pages at once.
+//!
+//! Readers take share locks one page at a time. A search reads the metapage,
+//! then the generation it names (checking every page's kind and generation
+//! number), then the pending pages, then the metapage again, and starts over
+//! when the generation changed meanwhile (on a standby, where replay does
+//! not wait for readers). A clip can briefly be both in the generation and
+//! pending (between `VACUUM`'s switch and its removal of the merged
+//! entries): readers count it once. On a primary, `VACUUM` waits for the
+//! searches that may still read the old generation before it removes merged
+//! entries or frees pages (the reader interlock, see [`scan::rank`]).
 
 pub mod build;
 pub mod check;
@@ -79,17 +110,22 @@ pub const PAGE_ID: u16 = 0xB0C5;
 /// Magic of the metapage contents.
 pub const META_MAGIC: u32 = 0x564F_4354; // "VOCT"
 /// On-disk format version.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 /// Page kinds.
 pub const META_FLAG: u16 = 1;
 pub const TREE_FLAG: u16 = 2;
+/// Pending pages (clip entries).
 pub const CLIP_FLAG: u16 = 4;
-/// A page no longer in use (an old tree's pages).
+/// A free page.
 pub const DELETED_FLAG: u16 = 8;
+pub const POSTING_FLAG: u16 = 16;
+pub const DIRECTORY_FLAG: u16 = 32;
 /// Bytes per tree node on disk.
-pub const NODE_BYTES: usize = 24;
+pub const NODE_BYTES: usize = 32;
 /// Most bytes of units one clip entry part holds, so that parts pack pages.
 pub const PART_BYTES: usize = 2000;
+/// The tag of directory segments (posting segments carry their leaf).
+pub const DIRECTORY_TAG: u32 = u32::MAX;
 /// The metapage's block.
 pub const META_BLOCK: pg_sys::BlockNumber = 0;
 pub const INVALID_BLOCK: pg_sys::BlockNumber = pg_sys::InvalidBlockNumber;
@@ -100,6 +136,11 @@ pub const INVALID_BLOCK: pg_sys::BlockNumber = pg_sys::InvalidBlockNumber;
 pub struct PageOpaque {
     pub flags: u16,
     pub page_id: u16,
+    /// The next block of the page's chain.
+    pub next: u32,
+    /// The generation a tree, posting or directory page belongs to.
+    pub generation: u32,
+    pub _pad: u32,
 }
 
 /// Metapage contents.
@@ -113,18 +154,25 @@ pub struct MetaData {
     pub segmentation: u8,
     pub _pad: u8,
     pub pk_type: u32,
-    pub tree_start: u32,
-    pub tree_nblocks: u32,
-    pub tree_nbytes: u32,
+    /// The current generation; 0 while the index has no tree.
+    pub generation: u32,
+    pub tree_head: u32,
     pub tree_nodes: u32,
     pub tree_version: u32,
+    pub posting_head: u32,
+    pub directory_head: u32,
     pub insert_target: u32,
+    /// The highest generation number a build or merge has started (one that
+    /// did not finish leaves pages of a number never reused).
+    pub last_generation: u32,
+    /// Clips in the generation.
+    pub generation_clips: u64,
     /// Build frames the stored tree was built from.
     pub tree_frames: u64,
 }
 
 impl MetaData {
-    /// The metapage of a new index, without a tree or clip pages yet.
+    /// The metapage of a new index, without a tree or pending pages yet.
     pub fn new(pk_attnum: i16, pk_type: pg_sys::Oid, segmentation: bool) -> MetaData {
         MetaData {
             magic: META_MAGIC,
@@ -133,12 +181,15 @@ impl MetaData {
             segmentation: segmentation as u8,
             _pad: 0,
             pk_type: pk_type.to_u32(),
-            tree_start: INVALID_BLOCK,
-            tree_nblocks: 0,
-            tree_nbytes: 0,
+            generation: 0,
+            tree_head: INVALID_BLOCK,
             tree_nodes: 0,
             tree_version: 0,
+            posting_head: INVALID_BLOCK,
+            directory_head: INVALID_BLOCK,
             insert_target: INVALID_BLOCK,
+            last_generation: 0,
+            generation_clips: 0,
             tree_frames: 0,
         }
     }
@@ -164,6 +215,9 @@ pub unsafe fn init_page(page: pg_sys::Page, flags: u16) {
     let o = opaque(page);
     (*o).flags = flags;
     (*o).page_id = PAGE_ID;
+    (*o).next = INVALID_BLOCK;
+    (*o).generation = 0;
+    (*o)._pad = 0;
 }
 
 /// The page kind, or 0 for a new (all-zero) or foreign page.
@@ -313,18 +367,22 @@ pub unsafe fn read_meta(index: pg_sys::Relation) -> MetaData {
 
 /// The metapage contents of a page, checked.
 pub unsafe fn meta_of(name: &str, page: pg_sys::Page) -> MetaData {
-    if page_flags(page) != META_FLAG {
+    if pg_sys::PageIsNew(page) {
         corrupt(name, "block 0 is not a metapage");
     }
     let m = std::ptr::read_unaligned(pg_sys::PageGetContents(page) as *const MetaData);
     if m.magic != META_MAGIC {
         corrupt(name, "bad metapage magic");
     }
+    // Checked before the page kind: an older format's special space differs.
     if m.version != VERSION {
         raise(
             PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
             format!("vocabtree index \"{name}\" has format version {}, this pgmotion reads {VERSION}: REINDEX it", m.version),
         );
+    }
+    if page_flags(page) != META_FLAG {
+        corrupt(name, "block 0 is not a metapage");
     }
     m
 }
@@ -341,29 +399,307 @@ pub unsafe fn rel_name(rel: pg_sys::Relation) -> String {
 }
 
 // ---------------------------------------------------------------------------
+// Page allocation and chains
+
+/// A page to write, locked exclusively: a free one from the free-space map
+/// (a deleted page, or one extended but never written), else a new block.
+pub unsafe fn new_page(index: pg_sys::Relation) -> LockedBuffer {
+    loop {
+        let blk = pg_sys::GetFreeIndexPage(index);
+        if blk == INVALID_BLOCK {
+            return LockedBuffer::extend(index);
+        }
+        let buf = pg_sys::ReadBufferExtended(
+            index,
+            pg_sys::ForkNumber::MAIN_FORKNUM,
+            blk,
+            pg_sys::ReadBufferMode::RBM_NORMAL,
+            std::ptr::null_mut(),
+        );
+        // Someone else may be using it (the map is only a hint).
+        if pg_sys::ConditionalLockBuffer(buf) {
+            let page = pg_sys::BufferGetPage(buf);
+            if pg_sys::PageIsNew(page) || page_flags(page) == DELETED_FLAG {
+                return LockedBuffer { buf };
+            }
+            pg_sys::LockBuffer(buf, pg_sys::BUFFER_LOCK_UNLOCK as i32);
+        }
+        pg_sys::ReleaseBuffer(buf);
+    }
+}
+
+/// Marks pages free (four to a WAL record) and records them in the
+/// free-space map: those that, under their exclusive lock, still pass
+/// `still_free` (they were chosen without it).
+pub unsafe fn free_pages(
+    index: pg_sys::Relation,
+    blocks: &[pg_sys::BlockNumber],
+    still_free: impl Fn(pg_sys::Page) -> bool,
+) {
+    for chunk in blocks.chunks(4) {
+        let mut w = PageWriter::start(index);
+        let mut freed = Vec::with_capacity(4);
+        for &blk in chunk {
+            let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_EXCLUSIVE);
+            if still_free(b.page()) {
+                let p = w.register(b, true);
+                init_page(p, DELETED_FLAG);
+                freed.push(blk);
+            }
+        }
+        if freed.is_empty() {
+            drop(w);
+            continue;
+        }
+        w.finish();
+        for blk in freed {
+            pg_sys::RecordFreeIndexPage(index, blk);
+        }
+    }
+}
+
+/// Writes a chain of new pages of one kind and generation: items
+/// ([`ChainWriter::add_item`]) or whole contents ([`ChainWriter::add_contents`]).
+/// Each page is one WAL record (a full image), written when the next page
+/// is started (its block is the page's `next`) or at [`ChainWriter::finish`].
+pub struct ChainWriter {
+    index: pg_sys::Relation,
+    flags: u16,
+    generation: u32,
+    cur: Option<(PageWriter, pg_sys::Page, pg_sys::BlockNumber)>,
+    /// The chain's first block ([`INVALID_BLOCK`] while empty).
+    pub head: pg_sys::BlockNumber,
+    /// Every block written.
+    pub blocks: Vec<pg_sys::BlockNumber>,
+}
+
+impl ChainWriter {
+    pub fn new(index: pg_sys::Relation, flags: u16, generation: u32) -> ChainWriter {
+        ChainWriter { index, flags, generation, cur: None, head: INVALID_BLOCK, blocks: Vec::new() }
+    }
+
+    /// Starts a new page, linking the current one to it.
+    pub unsafe fn new_page(&mut self) {
+        let b = new_page(self.index);
+        let blk = b.block();
+        if let Some((w, p, _)) = self.cur.take() {
+            (*opaque(p)).next = blk;
+            w.finish();
+        }
+        let mut w = PageWriter::start(self.index);
+        let p = w.register(b, true);
+        init_page(p, self.flags);
+        (*opaque(p)).generation = self.generation;
+        if self.head == INVALID_BLOCK {
+            self.head = blk;
+        }
+        self.blocks.push(blk);
+        self.cur = Some((w, p, blk));
+    }
+
+    /// The most bytes an item added to the current page may have (0 when
+    /// there is no current page).
+    pub unsafe fn room(&self) -> usize {
+        match &self.cur {
+            Some((_, p, _)) => pg_sys::PageGetFreeSpace(*p) & !7,
+            None => 0,
+        }
+    }
+
+    /// Adds an item (to a new page when it does not fit); returns its block.
+    pub unsafe fn add_item(&mut self, bytes: &[u8]) -> pg_sys::BlockNumber {
+        if self.room() < bytes.len() {
+            self.new_page();
+        }
+        let (_, p, blk) = self.cur.as_ref().unwrap();
+        if !build::add_item(*p, bytes) {
+            pgrx::error!("vocabtree: an item of {} bytes does not fit a page", bytes.len());
+        }
+        *blk
+    }
+
+    /// Fills a new page's contents with `bytes` (at most [`page_capacity`]).
+    pub unsafe fn add_contents(&mut self, bytes: &[u8]) {
+        self.new_page();
+        let (_, p, _) = self.cur.as_ref().unwrap();
+        std::ptr::copy_nonoverlapping(bytes.as_ptr(), pg_sys::PageGetContents(*p) as *mut u8, bytes.len());
+        set_contents_len(*p, bytes.len());
+    }
+
+    /// Writes the last page; returns the head.
+    pub unsafe fn finish(mut self) -> (pg_sys::BlockNumber, Vec<pg_sys::BlockNumber>) {
+        if let Some((w, _, _)) = self.cur.take() {
+            w.finish();
+        }
+        (self.head, std::mem::take(&mut self.blocks))
+    }
+}
+
+/// Adds a sorted list of (TID, value) pairs as segments of `tag`, cut to
+/// fill pages; returns the block of the first segment ([`INVALID_BLOCK`]
+/// for an empty list).
+pub unsafe fn put_segments(w: &mut ChainWriter, tag: u32, pairs: &[(u64, u64)]) -> pg_sys::BlockNumber {
+    let mut first = INVALID_BLOCK;
+    let mut i = 0;
+    while i < pairs.len() {
+        if w.room() < SEGMENT_HEADER + 64 {
+            w.new_page();
+        }
+        let room = w.room();
+        let mut seg = SegmentEncoder::new(tag);
+        while i < pairs.len() && seg.try_push(pairs[i], room) {
+            i += 1;
+        }
+        let blk = w.add_item(&seg.finish());
+        if first == INVALID_BLOCK {
+            first = blk;
+        }
+    }
+    first
+}
+
+// ---------------------------------------------------------------------------
+// Segments: (TID, value) lists of posting and directory pages
+
+/// Bytes before a segment's pairs: tag (u32), number of pairs (u32).
+pub const SEGMENT_HEADER: usize = 8;
+
+/// A heap TID as one ordered number: block << 16 | offset.
+pub fn tid_number(block: u32, offset: u16) -> u64 {
+    (block as u64) << 16 | offset as u64
+}
+
+/// The (block, offset) of a [`tid_number`].
+pub fn tid_of_number(n: u64) -> (u32, u16) {
+    ((n >> 16) as u32, n as u16)
+}
+
+fn zigzag(v: i64) -> u64 {
+    ((v << 1) ^ (v >> 63)) as u64
+}
+
+fn unzigzag(v: u64) -> i64 {
+    ((v >> 1) as i64) ^ -((v & 1) as i64)
+}
+
+/// Encodes one segment, pair by pair: TIDs as deltas from the previous one
+/// (the first from 0), values as varints (directory keys as zigzag deltas).
+pub struct SegmentEncoder {
+    out: Vec<u8>,
+    n: u32,
+    prev_tid: u64,
+    prev_value: u64,
+    directory: bool,
+}
+
+impl SegmentEncoder {
+    pub fn new(tag: u32) -> SegmentEncoder {
+        let mut out = Vec::with_capacity(256);
+        out.extend_from_slice(&tag.to_le_bytes());
+        out.extend_from_slice(&0u32.to_le_bytes());
+        SegmentEncoder { out, n: 0, prev_tid: 0, prev_value: 0, directory: tag == DIRECTORY_TAG }
+    }
+
+    /// Appends a pair if the segment stays within `limit` bytes (the first
+    /// pair always goes in).
+    pub fn try_push(&mut self, (tid, value): (u64, u64), limit: usize) -> bool {
+        debug_assert!(self.n == 0 || tid > self.prev_tid);
+        let d = tid - self.prev_tid;
+        let v = if self.directory { zigzag((value as i64).wrapping_sub(self.prev_value as i64)) } else { value };
+        if self.n > 0 && self.out.len() + varint_len(d) + varint_len(v) > limit {
+            return false;
+        }
+        put_varint(&mut self.out, d);
+        put_varint(&mut self.out, v);
+        self.prev_tid = tid;
+        self.prev_value = value;
+        self.n += 1;
+        true
+    }
+
+    pub fn finish(mut self) -> Vec<u8> {
+        self.out[4..8].copy_from_slice(&self.n.to_le_bytes());
+        self.out
+    }
+}
+
+/// Encodes a whole segment.
+pub fn encode_segment(tag: u32, pairs: &[(u64, u64)]) -> Vec<u8> {
+    let mut e = SegmentEncoder::new(tag);
+    for &p in pairs {
+        e.try_push(p, usize::MAX);
+    }
+    e.finish()
+}
+
+/// Decodes a segment: (tag, pairs). `None` when the bytes are not a
+/// well-formed segment (TIDs not strictly ascending, a posting count of 0,
+/// trailing bytes).
+pub fn decode_segment(b: &[u8]) -> Option<(u32, Vec<(u64, u64)>)> {
+    if b.len() < SEGMENT_HEADER {
+        return None;
+    }
+    let tag = u32::from_le_bytes(b[0..4].try_into().unwrap());
+    let n = u32::from_le_bytes(b[4..8].try_into().unwrap()) as usize;
+    if n == 0 || n > b.len() {
+        return None;
+    }
+    let directory = tag == DIRECTORY_TAG;
+    let mut pos = SEGMENT_HEADER;
+    let mut pairs = Vec::with_capacity(n);
+    let (mut tid, mut value) = (0u64, 0u64);
+    for k in 0..n {
+        let d = get_varint(b, &mut pos)?;
+        let v = get_varint(b, &mut pos)?;
+        if (k > 0 && d == 0) || (!directory && v == 0) {
+            return None;
+        }
+        tid = tid.checked_add(d)?;
+        if tid >> 48 != 0 || tid & 0xFFFF == 0 {
+            return None;
+        }
+        value = if directory { (value as i64).wrapping_add(unzigzag(v)) as u64 } else { v };
+        pairs.push((tid, value));
+    }
+    (pos == b.len()).then_some((tag, pairs))
+}
+
+// ---------------------------------------------------------------------------
 // Tree encoding
 
+/// What the tree pages store per node besides the tree itself.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct NodeStats {
+    /// N_i: clips of the generation with a frame through the node.
+    pub clips: u32,
+    /// A leaf's first posting block.
+    pub posting_block: u32,
+}
+
 /// The tree as the bytes of its pages.
-pub fn encode_tree(tree: &pgmotion_core::vocabtree::VocabTree) -> Vec<u8> {
+pub fn encode_tree(tree: &pgmotion_core::vocabtree::VocabTree, stats: &[NodeStats]) -> Vec<u8> {
     let mut out = Vec::with_capacity(tree.nodes.len() * NODE_BYTES);
-    for n in &tree.nodes {
+    for (n, s) in tree.nodes.iter().zip(stats) {
         out.extend_from_slice(&n.exemplar.bits().to_le_bytes());
         out.extend_from_slice(&n.parent.to_le_bytes());
         out.extend_from_slice(&n.first_child.to_le_bytes());
         out.extend_from_slice(&n.num_children.to_le_bytes());
         out.extend_from_slice(&(n.build_frames.min(u32::MAX as u64) as u32).to_le_bytes());
+        out.extend_from_slice(&s.clips.to_le_bytes());
+        out.extend_from_slice(&s.posting_block.to_le_bytes());
     }
     out
 }
 
 /// The tree from the bytes of its pages, checked for well-formedness.
-pub fn decode_tree(bytes: &[u8]) -> Result<pgmotion_core::vocabtree::VocabTree, String> {
+pub fn decode_tree(bytes: &[u8]) -> Result<(pgmotion_core::vocabtree::VocabTree, Vec<NodeStats>), String> {
     use pgmotion_core::vocabtree::{BuildStats, Node, TreeParams, VocabTree};
     if bytes.is_empty() || bytes.len() % NODE_BYTES != 0 {
         return Err(format!("tree has {} bytes, not a positive multiple of {NODE_BYTES}", bytes.len()));
     }
     let u32_at = |b: &[u8], i: usize| u32::from_le_bytes(b[i..i + 4].try_into().unwrap());
     let mut nodes: Vec<Node> = Vec::with_capacity(bytes.len() / NODE_BYTES);
+    let mut stats = Vec::with_capacity(bytes.len() / NODE_BYTES);
     for (k, b) in bytes.chunks_exact(NODE_BYTES).enumerate() {
         let bits = u64::from_le_bytes(b[0..8].try_into().unwrap());
         let exemplar = Pose::from_bits(bits).map_err(|e| format!("node {k}: {e}"))?;
@@ -383,10 +719,53 @@ pub fn decode_tree(bytes: &[u8]) -> Result<pgmotion_core::vocabtree::VocabTree, 
             depth,
             build_frames: u32_at(b, 20) as u64,
         });
+        stats.push(NodeStats { clips: u32_at(b, 24), posting_block: u32_at(b, 28) });
     }
     let tree = VocabTree { nodes, params: TreeParams::default(), stats: BuildStats::default() };
     tree.validate()?;
-    Ok(tree)
+    Ok((tree, stats))
+}
+
+/// A clip's leaf counts, from its units: (leaf, frames), ascending.
+pub fn leaf_counts(tree: &pgmotion_core::vocabtree::VocabTree, units: &[Unit]) -> Vec<(u32, u64)> {
+    let mut m: std::collections::BTreeMap<u32, u64> = std::collections::BTreeMap::new();
+    for &(p, c, _) in units {
+        *m.entry(tree.descend(Pose::from_bits_truncate(p))).or_insert(0) += c as u64;
+    }
+    m.into_iter().collect()
+}
+
+/// A clip's node counts (as the core's `node_counts`) from its leaf counts:
+/// each leaf's frames count at the leaf and every ancestor. `scratch` has
+/// one zero per node and is left so.
+pub fn node_counts_of_leaves(
+    tree: &pgmotion_core::vocabtree::VocabTree,
+    leaves: &[(u32, u64)],
+    scratch: &mut [u64],
+) -> Vec<(u32, u64)> {
+    let mut touched = Vec::with_capacity(leaves.len() * 4);
+    for &(leaf, m) in leaves {
+        let mut i = leaf;
+        loop {
+            if scratch[i as usize] == 0 {
+                touched.push(i);
+            }
+            scratch[i as usize] += m;
+            let p = tree.nodes[i as usize].parent;
+            if p == u32::MAX {
+                break;
+            }
+            i = p;
+        }
+    }
+    touched.sort_unstable();
+    touched
+        .into_iter()
+        .map(|i| {
+            let m = std::mem::take(&mut scratch[i as usize]);
+            (i, m)
+        })
+        .collect()
 }
 
 // ---------------------------------------------------------------------------
@@ -585,5 +964,62 @@ mod tests {
         }
         assert_eq!(back, sorted);
         assert!(ClipEntry::decode(&[1, 2, 3]).is_none());
+    }
+
+    #[pg_test]
+    fn segment_round_trip_and_damage() {
+        let posting: Vec<(u64, u64)> = (1..3000u64).map(|i| (tid_number((i * 37) as u32, (i % 200 + 1) as u16), i % 17 + 1)).collect();
+        let b = encode_segment(42, &posting);
+        assert_eq!(decode_segment(&b), Some((42, posting.clone())));
+        let keys: Vec<(u64, u64)> = [(5, -3i64), (9, i64::MAX), (70000 << 16 | 4, i64::MIN), (70001 << 16 | 1, 0)]
+            .iter()
+            .map(|&(t, k)| (t, k as u64))
+            .collect();
+        let b = encode_segment(DIRECTORY_TAG, &keys);
+        assert_eq!(decode_segment(&b), Some((DIRECTORY_TAG, keys)));
+        // A cut segment, trailing bytes, a zero count, descending TIDs.
+        let b = encode_segment(1, &posting[..10]);
+        assert!(decode_segment(&b[..b.len() - 1]).is_none());
+        assert!(decode_segment(&[b.as_slice(), &[0]].concat()).is_none());
+        assert!(decode_segment(&encode_segment(1, &[(5, 1), (9, 0)])).is_none());
+        let mut e = SegmentEncoder::new(1);
+        assert!(e.try_push((9, 1), usize::MAX));
+        let mut bad = e.finish();
+        bad.extend_from_slice(&[0, 1]); // delta 0
+        bad[4] = 2;
+        assert!(decode_segment(&bad).is_none());
+        // The size limit cuts a segment after whole pairs.
+        let mut e = SegmentEncoder::new(3);
+        let mut n = 0;
+        while n < posting.len() && e.try_push(posting[n], 100) {
+            n += 1;
+        }
+        let b = e.finish();
+        assert!(b.len() <= 100 && n > 10);
+        assert_eq!(decode_segment(&b).unwrap().1, posting[..n].to_vec());
+    }
+
+    #[pg_test]
+    fn tree_round_trip_with_statistics() {
+        use pgmotion_core::vocabtree::{TreeParams, VocabTree};
+        let pts: Vec<(Pose, u64)> = (0..400u64).map(|i| (Pose::from_bits_truncate(i.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 25), 1 + i % 3)).collect();
+        let tree = VocabTree::build(&pts, &TreeParams::default());
+        let stats: Vec<NodeStats> = (0..tree.nodes.len() as u32).map(|i| NodeStats { clips: i * 3, posting_block: i + 7 }).collect();
+        let (back, s) = decode_tree(&encode_tree(&tree, &stats)).unwrap();
+        assert_eq!(s, stats);
+        assert_eq!(back.nodes.len(), tree.nodes.len());
+        for (a, b) in back.nodes.iter().zip(&tree.nodes) {
+            assert_eq!((a.exemplar, a.parent, a.first_child, a.num_children), (b.exemplar, b.parent, b.first_child, b.num_children));
+        }
+        // Leaf counts expand to the core's node counts.
+        let units: Vec<Unit> = pts.iter().take(50).map(|&(p, w)| (p.bits(), w as u32, 0)).collect();
+        let mut scratch = vec![0; tree.nodes.len()];
+        let core: Vec<(Pose, u32)> = units.iter().map(|&(p, c, _)| (Pose::from_bits_truncate(p), c)).collect();
+        assert_eq!(
+            node_counts_of_leaves(&tree, &leaf_counts(&tree, &units), &mut scratch),
+            pgmotion_core::scoring::node_counts(&tree, &core)
+        );
+        assert!(scratch.iter().all(|&v| v == 0));
+        assert!(decode_tree(&[0u8; 31]).is_err());
     }
 }

@@ -39,7 +39,7 @@ use std::rc::Rc;
 
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
-use pgmotion_core::scoring::{idf, node_counts, rank_key, FastScorer, MemIndex, PostingSource};
+use pgmotion_core::scoring::{idf, node_counts, rank_key, ClipId, FastScorer, MemIndex, PostingSource};
 use pgmotion_core::vocabtree::VocabTree;
 use pgmotion_core::Pose as CorePose;
 
@@ -47,7 +47,7 @@ use super::build::{build_tree, KeyFetcher};
 use super::*;
 use crate::pose::{raise, Pose};
 
-/// One indexed clip (all parts of its entry).
+/// One pending clip (all parts of its entry).
 #[derive(Clone, Debug)]
 pub struct ClipRec {
     pub tid: (u32, u16),
@@ -59,10 +59,116 @@ pub struct ClipRec {
 
 impl ClipRec {
     pub fn tid(&self) -> pg_sys::ItemPointerData {
-        ClipEntry { block: self.tid.0, offset: self.tid.1, part: 0, nparts: 1, key: 0, units: vec![] }.tid()
+        tid_data(self.tid)
     }
     pub fn core_units(&self) -> Vec<(CorePose, u32)> {
         self.units.iter().map(|&(p, c, _)| (CorePose::from_bits_truncate(p), c)).collect()
+    }
+}
+
+/// The heap TID of a (block, offset).
+pub fn tid_data((block, offset): (u32, u16)) -> pg_sys::ItemPointerData {
+    ClipEntry { block, offset, part: 0, nparts: 1, key: 0, units: vec![] }.tid()
+}
+
+/// A clip of the index: heap TID and key.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ClipRef {
+    pub tid: (u32, u16),
+    pub key: i64,
+}
+
+/// A generation as read into memory.
+pub struct Generation {
+    pub number: u32,
+    pub tree: Rc<VocabTree>,
+    pub stats: Vec<NodeStats>,
+    /// The directory, ascending by TID; clip k of `mem` is `clips[k]`.
+    pub clips: Vec<ClipRef>,
+    /// The generation's posting lists, with the inner nodes' unions (the
+    /// clips' node counts; their norms are not used).
+    pub mem: MemIndex,
+    /// Every page of the generation.
+    pub blocks: Vec<pg_sys::BlockNumber>,
+}
+
+impl Generation {
+    /// The generation's clip at this TID.
+    pub fn find(&self, tid: (u32, u16)) -> Option<usize> {
+        self.clips.binary_search_by(|c| c.tid.cmp(&tid)).ok()
+    }
+
+    /// A clip's (leaf, frames) counts, ascending by leaf.
+    pub fn leaves(&self, clip: usize) -> Vec<(u32, u64)> {
+        self.mem
+            .clip_counts(clip as u32)
+            .unwrap_or(&[])
+            .iter()
+            .copied()
+            .filter(|&(i, _)| self.tree.nodes[i as usize].is_leaf())
+            .collect()
+    }
+}
+
+/// The generation's posting lists and the pending clips' as one posting
+/// source: N and N_i of both, every clip's norm under them. Clip ids: the
+/// generation's first, then the pending ones.
+pub struct Postings {
+    base: Option<Rc<Generation>>,
+    delta: MemIndex,
+    offset: u32,
+    num_clips: u64,
+    norms: Vec<f64>,
+}
+
+impl Postings {
+    pub fn new(base: Option<Rc<Generation>>, delta: MemIndex, num_nodes: usize) -> Postings {
+        let offset = base.as_ref().map_or(0, |g| g.clips.len() as u32);
+        let mut p = Postings { base, delta, offset, num_clips: 0, norms: Vec::new() };
+        p.num_clips = offset as u64 + p.delta.num_clips();
+        let w: Vec<f64> = (0..num_nodes as u32).map(|i| idf(p.num_clips, p.node_clips(i))).collect();
+        let norm = |c: &[(u32, u64)]| -> f64 { c.iter().map(|&(i, m)| m as f64 * w[i as usize]).sum() };
+        let mut norms = Vec::with_capacity(p.clip_slots());
+        if let Some(g) = &p.base {
+            norms.extend((0..offset).map(|d| norm(g.mem.clip_counts(d).unwrap_or(&[]))));
+        }
+        norms.extend((0..p.delta.clip_slots() as u32).map(|d| norm(p.delta.clip_counts(d).unwrap_or(&[]))));
+        p.norms = norms;
+        p
+    }
+
+    /// A clip's node counts.
+    pub fn counts(&self, clip: ClipId) -> &[(u32, u64)] {
+        match (&self.base, clip.checked_sub(self.offset)) {
+            (_, Some(d)) => self.delta.clip_counts(d).unwrap_or(&[]),
+            (Some(g), None) => g.mem.clip_counts(clip).unwrap_or(&[]),
+            (None, None) => &[],
+        }
+    }
+}
+
+impl PostingSource for Postings {
+    fn num_clips(&self) -> u64 {
+        self.num_clips
+    }
+    fn clip_slots(&self) -> usize {
+        self.offset as usize + self.delta.clip_slots()
+    }
+    fn node_clips(&self, node: u32) -> u64 {
+        self.base.as_ref().map_or(0, |g| g.mem.node_clips(node)) + self.delta.node_clips(node)
+    }
+    fn clip_norm(&self, clip: ClipId) -> f64 {
+        self.norms[clip as usize]
+    }
+    fn for_each_posting<F: FnMut(ClipId, u64)>(&self, node: u32, mut f: F) {
+        if let Some(g) = &self.base {
+            for &(c, m) in g.mem.postings(node) {
+                f(c, m);
+            }
+        }
+        for &(c, m) in self.delta.postings(node) {
+            f(c + self.offset, m);
+        }
     }
 }
 
@@ -71,9 +177,16 @@ pub struct Contents {
     pub tree: Rc<VocabTree>,
     /// The tree was built in memory (the index has none stored yet).
     pub provisional: bool,
-    pub clips: Vec<ClipRec>,
-    /// Posting index; ClipId k is `clips[k]`.
-    pub mem: MemIndex,
+    pub generation: Option<Rc<Generation>>,
+    /// Every clip; clip id k of `postings` is `clips[k]`.
+    pub clips: Vec<ClipRef>,
+    /// The pending clips not (yet) in the generation, in clip-id order
+    /// after the generation's.
+    pub pending: Vec<ClipRec>,
+    /// Pending entries of clips already in the generation (merged by a
+    /// VACUUM that has not removed them yet).
+    pub merged_pending: usize,
+    pub postings: Postings,
     pub segmentation: bool,
     pub meta: MetaData,
     pub pages: usize,
@@ -89,8 +202,7 @@ impl Contents {
 #[derive(Default)]
 struct Cache {
     relnode: u32,
-    tree_key: (u32, u32, u32),
-    tree: Option<Rc<VocabTree>>,
+    generation: Option<Rc<Generation>>,
     pages: HashMap<u32, (u64, Rc<Vec<ClipEntry>>)>,
     signature: Vec<(u32, u64)>,
     contents: Option<Rc<Contents>>,
@@ -100,46 +212,178 @@ thread_local! {
     static CACHE: RefCell<HashMap<u32, Cache>> = RefCell::new(HashMap::new());
 }
 
-/// Decodes every item of a clip page.
+/// Decodes every item of a pending page.
 pub unsafe fn page_entries(name: &str, blk: u32, page: pg_sys::Page) -> Vec<ClipEntry> {
+    page_items(page)
+        .map(|(off, bytes)| match ClipEntry::decode(bytes) {
+            Some(e) => e,
+            None => corrupt(name, format!("block {blk}, item {off} is not a clip entry")),
+        })
+        .collect()
+}
+
+/// The (offset, bytes) of a page's normal items.
+pub unsafe fn page_items<'a>(page: pg_sys::Page) -> impl Iterator<Item = (u16, &'a [u8])> {
     let n = pg_sys::PageGetMaxOffsetNumber(page);
-    let mut out = Vec::with_capacity(n as usize);
-    for off in 1..=n {
+    (1..=n).filter_map(move |off| {
         let id = pg_sys::PageGetItemId(page, off);
         if (*id).lp_flags() != pg_sys::LP_NORMAL {
-            continue;
+            return None;
         }
         let len = (*id).lp_len() as usize;
         let item = pg_sys::PageGetItem(page, id) as *const u8;
-        let bytes = std::slice::from_raw_parts(item, len);
-        match ClipEntry::decode(bytes) {
-            Some(e) => out.push(e),
-            None => corrupt(name, format!("block {blk}, item {off} is not a clip entry")),
-        }
-    }
-    out
+        Some((off, std::slice::from_raw_parts(item, len)))
+    })
 }
 
-/// Reads the stored tree.
-pub unsafe fn read_tree(index: pg_sys::Relation, meta: &MetaData) -> VocabTree {
-    let name = rel_name(index);
-    let mut bytes = Vec::with_capacity(meta.tree_nbytes as usize);
-    for k in 0..meta.tree_nblocks {
-        let b = LockedBuffer::read(index, meta.tree_start + k, pg_sys::BUFFER_LOCK_SHARE);
-        let page = b.page();
-        if page_flags(page) != TREE_FLAG {
-            corrupt(&name, format!("block {} is not a tree page", meta.tree_start + k));
+/// Follows a chain of generation pages, calling `f` on each; an error when
+/// a page is not of the kind and generation the metapage names.
+unsafe fn read_chain(
+    index: pg_sys::Relation,
+    meta: &MetaData,
+    head: pg_sys::BlockNumber,
+    flag: u16,
+    blocks: &mut Vec<pg_sys::BlockNumber>,
+    mut f: impl FnMut(pg_sys::BlockNumber, pg_sys::Page) -> Result<(), String>,
+) -> Result<(), String> {
+    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
+    let kind = match flag {
+        TREE_FLAG => "tree",
+        POSTING_FLAG => "posting",
+        _ => "directory",
+    };
+    let mut blk = head;
+    let mut seen = 0u32;
+    while blk != INVALID_BLOCK {
+        if blk == META_BLOCK || blk >= nblocks || seen >= nblocks {
+            return Err(format!("the {kind} pages of generation {} lead to block {blk}", meta.generation));
         }
+        let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
+        let page = b.page();
+        if page_flags(page) != flag || (*opaque(page)).generation != meta.generation {
+            return Err(format!("block {blk} is not a {kind} page of generation {}", meta.generation));
+        }
+        f(blk, page)?;
+        blocks.push(blk);
+        blk = (*opaque(page)).next;
+        seen += 1;
+    }
+    Ok(())
+}
+
+/// Reads the generation the metapage names, checking it: its pages, the
+/// tree, the directory, the posting lists (each TID in the directory, each
+/// list ascending) and N_i. An error means a damaged index, or (on a
+/// standby) a generation freed while it was read.
+pub unsafe fn read_generation(index: pg_sys::Relation, meta: &MetaData) -> Result<Generation, String> {
+    let mut blocks = Vec::new();
+    // Tree.
+    let mut bytes = Vec::with_capacity(meta.tree_nodes as usize * NODE_BYTES);
+    read_chain(index, meta, meta.tree_head, TREE_FLAG, &mut blocks, |_, page| {
         let len = contents_len(page).min(page_capacity());
         bytes.extend_from_slice(std::slice::from_raw_parts(pg_sys::PageGetContents(page) as *const u8, len));
+        Ok(())
+    })?;
+    let (tree, stats) = decode_tree(&bytes)?;
+    drop(bytes);
+    if tree.nodes.len() != meta.tree_nodes as usize {
+        return Err(format!("tree has {} nodes, the metapage says {}", tree.nodes.len(), meta.tree_nodes));
     }
-    if bytes.len() != meta.tree_nbytes as usize {
-        corrupt(&name, format!("tree has {} bytes, the metapage says {}", bytes.len(), meta.tree_nbytes));
+    // Directory.
+    let mut clips: Vec<ClipRef> = Vec::with_capacity(meta.generation_clips.min(1 << 24) as usize);
+    let mut last = 0u64;
+    read_chain(index, meta, meta.directory_head, DIRECTORY_FLAG, &mut blocks, |blk, page| {
+        for (off, item) in page_items(page) {
+            let Some((DIRECTORY_TAG, pairs)) = decode_segment(item) else {
+                return Err(format!("block {blk}, item {off} is not a directory segment"));
+            };
+            for (tid, key) in pairs {
+                if tid <= last {
+                    return Err(format!("block {blk}, item {off}: directory TIDs are not ascending"));
+                }
+                last = tid;
+                clips.push(ClipRef { tid: tid_of_number(tid), key: key as i64 });
+            }
+        }
+        Ok(())
+    })?;
+    if clips.len() as u64 != meta.generation_clips {
+        return Err(format!("the directory has {} clips, the metapage says {}", clips.len(), meta.generation_clips));
     }
-    match decode_tree(&bytes) {
-        Ok(t) if t.nodes.len() == meta.tree_nodes as usize => t,
-        Ok(t) => corrupt(&name, format!("tree has {} nodes, the metapage says {}", t.nodes.len(), meta.tree_nodes)),
-        Err(e) => corrupt(&name, e),
+    // Posting lists.
+    let n = tree.nodes.len();
+    let mut leaves: Vec<Vec<(u32, u64)>> = vec![Vec::new(); clips.len()];
+    let mut cur: Option<(u32, u64)> = None; // (leaf, last TID)
+    read_chain(index, meta, meta.posting_head, POSTING_FLAG, &mut blocks, |blk, page| {
+        for (off, item) in page_items(page) {
+            let at = || format!("block {blk}, item {off}");
+            let Some((leaf, pairs)) = decode_segment(item) else {
+                return Err(format!("{} is not a posting segment", at()));
+            };
+            if leaf as usize >= n || !tree.nodes[leaf as usize].is_leaf() {
+                return Err(format!("{}: posting list of node {leaf}, which is not a leaf", at()));
+            }
+            let mut prev = match cur {
+                Some((l, t)) if l == leaf => t,
+                Some((l, _)) if l > leaf => return Err(format!("{}: posting lists are not in node order", at())),
+                _ => {
+                    if stats[leaf as usize].posting_block != blk {
+                        return Err(format!("{}: leaf {leaf}'s list starts here, its node says block {}", at(), stats[leaf as usize].posting_block));
+                    }
+                    0
+                }
+            };
+            for (tid, m) in pairs {
+                if tid <= prev {
+                    return Err(format!("{}: leaf {leaf}'s TIDs are not ascending", at()));
+                }
+                prev = tid;
+                let t = tid_of_number(tid);
+                let Ok(k) = clips.binary_search_by(|c| c.tid.cmp(&t)) else {
+                    return Err(format!("{}: leaf {leaf} lists ({},{}), which is not in the directory", at(), t.0, t.1));
+                };
+                leaves[k].push((leaf, m));
+            }
+            cur = Some((leaf, prev));
+        }
+        Ok(())
+    })?;
+    // Node counts and N_i.
+    let mut mem = MemIndex::new(n);
+    let mut scratch = vec![0u64; n];
+    for l in &leaves {
+        mem.insert(node_counts_of_leaves(&tree, l, &mut scratch));
+    }
+    drop(leaves);
+    for (i, s) in stats.iter().enumerate() {
+        let have = mem.node_clips(i as u32).min(u32::MAX as u64) as u32;
+        if have != s.clips {
+            return Err(format!("node {i}: N_i is {} on the tree pages but {have} clips' postings reach it", s.clips));
+        }
+        if tree.nodes[i].is_leaf() && (s.posting_block == INVALID_BLOCK) != mem.postings(i as u32).is_empty() {
+            return Err(format!("leaf {i}: its posting list and its node disagree"));
+        }
+    }
+    Ok(Generation { number: meta.generation, tree: Rc::new(tree), stats, clips, mem, blocks })
+}
+
+/// The generation the metapage names: from the cache, else read. `Err`
+/// when it could not be read because it changed meanwhile (retry).
+unsafe fn generation_of(
+    index: pg_sys::Relation,
+    meta: &MetaData,
+    cached: Option<&Rc<Generation>>,
+) -> Result<Option<Rc<Generation>>, ()> {
+    if meta.generation == 0 {
+        return Ok(None);
+    }
+    if let Some(g) = cached.filter(|g| g.number == meta.generation) {
+        return Ok(Some(g.clone()));
+    }
+    match read_generation(index, meta) {
+        Ok(g) => Ok(Some(Rc::new(g))),
+        Err(_) if read_meta(index).generation != meta.generation => Err(()),
+        Err(e) => corrupt(&rel_name(index), e),
     }
 }
 
@@ -197,78 +441,94 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
     let oid = (*index).rd_id.to_u32();
     let relnode = (*index).rd_node.relNode.to_u32();
     let cacheable = (*(*index).rd_rel).relpersistence == pg_sys::RELPERSISTENCE_PERMANENT as std::ffi::c_char;
-    let meta = read_meta(index);
-    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
     CACHE.with(|cache| {
         let mut cache = cache.borrow_mut();
         let c = cache.entry(oid).or_default();
         if !cacheable || c.relnode != relnode {
             *c = Cache { relnode, ..Cache::default() };
         }
-        let tree_key = (meta.tree_version, meta.tree_start, meta.tree_nodes);
-        if c.tree_key != tree_key {
-            c.tree = None;
-            c.contents = None;
-            c.tree_key = tree_key;
-        }
-        // Clip pages: reuse decoded entries of pages whose LSN is unchanged.
-        let mut signature = Vec::new();
-        let mut pages: HashMap<u32, (u64, Rc<Vec<ClipEntry>>)> = HashMap::new();
-        let tree_range = meta.tree_start..meta.tree_start.saturating_add(meta.tree_nblocks);
-        for blk in 1..nblocks {
-            if tree_range.contains(&blk) {
+        // Metapage, generation, pending pages, metapage again: start over
+        // when the generation changed meanwhile.
+        let mut attempt = 0;
+        let (meta, generation, pages, signature, nblocks) = loop {
+            attempt += 1;
+            if attempt > 100 {
+                raise(
+                    PgSqlErrorCode::ERRCODE_OBJECT_NOT_IN_PREREQUISITE_STATE,
+                    format!("vocabtree index \"{name}\" changed under every attempt to read it; try again"),
+                );
+            }
+            let meta = read_meta(index);
+            let Ok(generation) = generation_of(index, &meta, c.generation.as_ref()) else { continue };
+            let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
+            // Pending pages: reuse decoded entries of pages whose LSN is unchanged.
+            let mut signature = Vec::new();
+            let mut pages: HashMap<u32, (u64, Rc<Vec<ClipEntry>>)> = HashMap::new();
+            for blk in 1..nblocks {
+                let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
+                let page = b.page();
+                if page_flags(page) != CLIP_FLAG {
+                    continue;
+                }
+                let lsn = if cacheable { page_lsn(page) } else { 0 };
+                let entries = match c.pages.get(&blk) {
+                    Some((l, e)) if cacheable && *l == lsn && lsn != 0 => e.clone(),
+                    _ => Rc::new(page_entries(&name, blk, page)),
+                };
+                signature.push((blk, lsn));
+                pages.insert(blk, (lsn, entries));
+            }
+            if read_meta(index).generation != meta.generation {
                 continue;
             }
-            let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
-            let page = b.page();
-            let flags = page_flags(page);
-            if flags != CLIP_FLAG {
-                continue;
-            }
-            let lsn = if cacheable { page_lsn(page) } else { 0 };
-            let entries = match c.pages.get(&blk) {
-                Some((l, e)) if cacheable && *l == lsn && lsn != 0 => e.clone(),
-                _ => Rc::new(page_entries(&name, blk, page)),
-            };
-            signature.push((blk, lsn));
-            pages.insert(blk, (lsn, entries));
-        }
-        if cacheable && signature == c.signature && !signature.iter().any(|s| s.1 == 0) {
+            break (meta, generation, pages, signature, nblocks);
+        };
+        let same_generation = match (&generation, &c.generation) {
+            (Some(a), Some(b)) => Rc::ptr_eq(a, b),
+            (None, None) => true,
+            _ => false,
+        };
+        if cacheable && same_generation && signature == c.signature && !signature.iter().any(|s| s.1 == 0) {
             if let Some(contents) = &c.contents {
                 return contents.clone();
             }
         }
         let mut order: Vec<u32> = pages.keys().copied().collect();
         order.sort_unstable();
-        let clips = group_clips(order.iter().flat_map(|b| pages[b].1.iter().cloned()));
+        let pending = group_clips(order.iter().flat_map(|b| pages[b].1.iter().cloned()));
         let opts = options::of(index);
-        let (tree, provisional) = if meta.tree_nodes > 0 {
-            let t = match &c.tree {
-                Some(t) => t.clone(),
-                None => Rc::new(read_tree(index, &meta)),
-            };
-            (t, false)
-        } else {
-            (Rc::new(build_tree(build_points(clips.iter().map(|c| c.units.as_slice()), &opts), &opts)), true)
+        let (tree, provisional) = match &generation {
+            Some(g) => (g.tree.clone(), false),
+            None => (Rc::new(build_tree(build_points(pending.iter().map(|c| c.units.as_slice()), &opts), &opts)), true),
         };
-        let mut mem = MemIndex::new(tree.nodes.len());
-        for clip in &clips {
-            mem.insert_units(&*tree, &clip.core_units());
+        let mut clips: Vec<ClipRef> = generation.as_ref().map_or_else(Vec::new, |g| g.clips.clone());
+        let mut fresh = Vec::with_capacity(pending.len());
+        let mut merged_pending = 0;
+        let mut delta = MemIndex::new(tree.nodes.len());
+        for p in pending {
+            if generation.as_ref().is_some_and(|g| g.find(p.tid).is_some()) {
+                merged_pending += 1;
+                continue;
+            }
+            delta.insert_units(&*tree, &p.core_units());
+            clips.push(ClipRef { tid: p.tid, key: p.key });
+            fresh.push(p);
         }
-        mem.refresh();
+        let postings = Postings::new(generation.clone(), delta, tree.nodes.len());
         let contents = Rc::new(Contents {
-            tree: tree.clone(),
+            tree,
             provisional,
+            generation: generation.clone(),
             clips,
-            mem,
+            pending: fresh,
+            merged_pending,
+            postings,
             segmentation: meta.segmentation != 0,
             meta,
             pages: nblocks as usize,
         });
         if cacheable {
-            if !provisional {
-                c.tree = Some(tree);
-            }
+            c.generation = generation;
             c.pages = pages;
             c.signature = signature;
             c.contents = Some(contents.clone());
@@ -465,7 +725,7 @@ impl Iterator for Ranked {
                                 continue;
                             }
                         }
-                        let t = ClipEntry { block: c.tid.0, offset: c.tid.1, part: 0, nparts: 1, key: c.key, units: vec![] }.tid();
+                        let t = tid_data(c.tid);
                         let all_visible = pg_sys::visibilitymap_get_status(heap, c.tid.0, &mut vmbuf)
                             & pg_sys::VISIBILITYMAP_ALL_VISIBLE as u8
                             != 0;
@@ -541,9 +801,9 @@ pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
         let q = contents.query_counts(query);
         // The fast scorer gives the clips the query's nodes reach; every other
         // clip scores ‖q̂‖₁ + ‖d̂‖₁ (2, or 1 for a zero vector on one side).
-        let r = FastScorer::new().query(&contents.mem, &q);
+        let r = FastScorer::new().query(&contents.postings, &q);
         let mut scores: Vec<f64> =
-            (0..contents.clips.len() as u32).map(|d| r.untouched_score(contents.mem.clip_norm(d))).collect();
+            (0..contents.clips.len() as u32).map(|d| r.untouched_score(contents.postings.clip_norm(d))).collect();
         for &(d, s) in &r.touched {
             scores[d as usize] = s;
         }
@@ -652,14 +912,14 @@ fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, cli
 
 /// ‖q/‖q‖₁ − d/‖d‖₁‖₁ with the index's statistics, by the definition.
 pub fn pair_score(c: &Contents, query: &[CorePose], clip: &[CorePose]) -> f64 {
-    let n = c.mem.num_clips();
+    let n = c.postings.num_clips();
     let qc = c.query_counts(query);
     let dc = c.query_counts(clip);
     let weigh = |v: &[(u32, u64)]| -> (HashMap<u32, f64>, f64) {
         let mut m = HashMap::new();
         let mut norm = 0.0;
         for &(i, k) in v {
-            let w = idf(n, c.mem.node_clips(i));
+            let w = idf(n, c.postings.node_clips(i));
             m.insert(i, k as f64 * w);
             norm += k as f64 * w;
         }

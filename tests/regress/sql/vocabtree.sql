@@ -94,6 +94,27 @@ REINDEX INDEX clips_motion;
 SELECT regexp_replace(motion_index_check('clips_motion'), '[0-9]+ nodes', 'N nodes');
 SELECT clip_id, score FROM motion_similar(1) LIMIT 1;
 
+-- after VACUUM or REINDEX the posting lists hold every clip; new ones wait
+-- in the pending list and are searched with them, with the statistics of
+-- both, until the next VACUUM merges them
+INSERT INTO clips (id, name, label, bvh) SELECT 2000 + id, name, label, bvh FROM clips WHERE id IN (5, 6);
+SELECT regexp_replace(motion_index_check('clips_motion'), '[0-9]+ nodes', 'N nodes');
+SELECT clip_id, score FROM motion_similar(2005) WHERE score = 0 ORDER BY clip_id;
+SELECT count(*) AS mismatches FROM (
+  SELECT q.id, a.n, a.clip_id AS a_id, round(a.score::numeric, 9) AS a_s, b.id AS b_id, round(b.s::numeric, 9) AS b_s
+  FROM clips q
+  CROSS JOIN LATERAL (SELECT row_number() OVER () AS n, * FROM motion_similar(q.poses, 'clips_motion') LIMIT 10) a
+  JOIN LATERAL (SELECT row_number() OVER (ORDER BY round(motion_score('clips_motion', q.poses, c.poses)::numeric, 9), c.id) AS n,
+                       c.id, motion_score('clips_motion', q.poses, c.poses) AS s FROM clips c) b ON b.n = a.n
+  WHERE a.clip_id <> b.id OR round(a.score::numeric, 9) <> round(b.s::numeric, 9)) m;
+CREATE TEMP TABLE before_merge AS SELECT array_agg(clip_id) AS ids, array_agg(round(score::numeric, 9)) AS scores FROM motion_similar(7);
+VACUUM clips;
+SELECT regexp_replace(motion_index_check('clips_motion'), '[0-9]+ nodes', 'N nodes');
+SELECT ids = (SELECT array_agg(clip_id) FROM motion_similar(7)) AS same_ids,
+       scores = (SELECT array_agg(round(score::numeric, 9)) FROM motion_similar(7)) AS same_scores FROM before_merge;
+DELETE FROM clips WHERE id >= 2000;
+VACUUM clips;
+
 -- a search releases its reader interlock (a page lock) when it is done,
 -- in SELECT-list form too, not at the end of the transaction
 BEGIN;
@@ -129,6 +150,28 @@ CREATE INDEX clips2_motion ON clips2 USING vocabtree (poses) WITH (build_clips =
 SELECT regexp_replace(motion_index_check('clips2_motion'), '[0-9]+ nodes', 'N nodes');
 SELECT count(*) > 0 AS ok FROM motion_similar(1, 'clips2_motion');
 DROP TABLE clips2;
+
+-- pages are reused: moving every clip to a new row (a non-HOT update) and
+-- vacuuming, round after round, does not grow the index
+CREATE TABLE clips3 AS SELECT id, poses FROM clips;
+ALTER TABLE clips3 ADD PRIMARY KEY (id);
+CREATE INDEX clips3_motion ON clips3 USING vocabtree (poses);
+UPDATE clips3 SET id = id + 1000;
+VACUUM clips3;
+UPDATE clips3 SET id = id + 1000;
+VACUUM clips3;
+CREATE TEMP TABLE sizes AS SELECT pg_relation_size('clips3_motion') AS second;
+UPDATE clips3 SET id = id + 1000;
+VACUUM clips3;
+UPDATE clips3 SET id = id + 1000;
+VACUUM clips3;
+UPDATE clips3 SET id = id + 1000;
+VACUUM clips3;
+SELECT pg_relation_size('clips3_motion') <= second AS not_grown FROM sizes;
+SELECT regexp_replace(motion_index_check('clips3_motion'), '[0-9]+ nodes', 'N nodes');
+SELECT count(*) AS not_at_zero FROM clips3 c
+WHERE (SELECT s.score FROM motion_similar(c.poses, 'clips3_motion') s WHERE s.clip_id = c.id) <> 0;
+DROP TABLE clips3;
 
 -- privileges and row-level security
 SET client_min_messages = warning;
