@@ -3,27 +3,27 @@
 //!
 //! # How a search works
 //!
-//! The index is read page by page (share locks, one page at a time) into
-//! the core's in-memory posting index (`pgmotion_core::scoring::MemIndex`):
-//! each clip entry's units descend the tree, giving the clip's
-//! `(node, m_i)` list; the posting list of node i is then every clip with
-//! m_i > 0, N_i its length, N the number of clips. The query's `(node,
-//! n_i)` list is scored against the postings by the core's `FastScorer`,
-//! which touches only the nodes the query reaches. The result is exactly
-//! the core's score, with the statistics of the entries present.
+//! The index is read page by page (share locks, one page at a time; see
+//! the protocol in the module `am`'s documentation): the generation's tree
+//! (with N_i), its directory and every leaf's posting list, giving each
+//! clip's (leaf, m) counts and, summed up the tree, its `(node, m_i)` list;
+//! then the pending entries, whose units descend the tree. Together they
+//! are one posting source ([`Postings`]): N and N_i of the generation plus
+//! the pending clips, and every clip's ‖d‖₁ under them. The query's `(node,
+//! n_i)` list is scored against it by the core's `FastScorer`, which
+//! touches only the nodes the query reaches. The result is exactly the
+//! core's score, with the statistics of the clips present.
 //!
-//! Why per-clip entries on disk rather than per-leaf posting pages: w_i =
-//! ln(N/N_i) changes with every insert, so every clip's norm ‖d‖₁ changes
-//! too, and an exact score needs each clip's full node list at query time.
-//! Keeping the entries per clip makes an insert touch one page (no
-//! statistics to update, no contention on hot leaves), lets a new tree be
-//! adopted without rewriting the entries, and costs less space than leaf
-//! postings plus per-clip norms. The posting lists are built in memory.
+//! w_i = ln(N/N_i) changes with every insert, so every clip's norm changes
+//! too: an exact score needs every clip's counts, which is why a search
+//! reads all posting lists rather than only those of the query's leaves
+//! (the backend's cache makes that a one-off per generation).
 //!
-//! Each backend caches what it decoded, per index: the tree (by its
-//! version) and each clip page's entries (by the page's LSN), and the
-//! posting index as a whole while no page changed. Every search re-reads
-//! every page's LSN, so a committed insert is always seen.
+//! Each backend caches what it decoded, per index: the generation (by its
+//! number: a generation never changes) and each pending page's entries (by
+//! the page's LSN), and the posting source as a whole while nothing changed.
+//! Every search re-reads the metapage and every pending page's LSN, so a
+//! committed insert is always seen.
 //!
 //! # Visibility and privileges
 //!
