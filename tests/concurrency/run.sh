@@ -101,7 +101,9 @@ after_checks() {
   out=$(q "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 1), 'clips_motion') s WHERE s.clip_id NOT IN (SELECT id FROM clips)" 2>&1)
   check "$label: no deleted, replaced or rolled-back clip in the results" "$out" "0"
   check "$label: a query returns every row of the table" "$(q "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 2), 'clips_motion')" 2>&1)" "$n"
-  q "VACUUM clips" || bad "$label: VACUUM"
+  # INDEX_CLEANUP ON: with only a few dead rows VACUUM may otherwise skip
+  # the index pass (PostgreSQL's bypass), leaving their entries for later
+  q "VACUUM (INDEX_CLEANUP ON) clips" || bad "$label: VACUUM"
   out=$(q "SELECT motion_index_check('clips_motion')" 2>&1)
   [[ "$out" == *" $n clips ($n live, 0 dead"* ]] && ok "$label: after VACUUM motion_index_check counts the table's $n rows ($out)" \
     || bad "$label: after VACUUM motion_index_check, expected '$n clips ($n live, 0 dead': $out"

@@ -11,7 +11,9 @@
 #   round 2: kill -9 of one inserting backend (the postmaster's own crash
 #            restart), inserts carry on after recovery;
 #   round 3: kill -9 of the postmaster while 2 sessions insert, one deletes
-#            (logging acknowledged deletes) and one runs VACUUM in a loop.
+#            (logging acknowledged deletes) and one runs VACUUM in a loop;
+#   round 4: kill -9 of the postmaster while VACUUM merges a large pending
+#            list into new posting lists.
 # After each round: motion_index_check passes; every acknowledged id is in
 # the table and motion_similar(id) finds it at score 0, ranked first or tied
 # at 0; no rolled-back or deleted id is in the table or in any result; after VACUUM the
@@ -140,7 +142,9 @@ after_crash_checks() {
 # VACUUM, then the index counts exactly the rows and equals the oracle.
 vacuum_oracle_checks() {
   local label=$1 n out all="" qid
-  q "VACUUM clips" || bad "$label: VACUUM"
+  # INDEX_CLEANUP ON: with only a few dead rows VACUUM may otherwise skip
+  # the index pass (PostgreSQL's bypass), leaving their entries for later
+  q "VACUUM (INDEX_CLEANUP ON) clips" || bad "$label: VACUUM"
   n=$(q "SELECT count(*) FROM clips")
   out=$(q "SELECT motion_index_check('clips_motion')" 2>&1)
   if [[ "$out" == *" $n clips ($n live, 0 dead"* ]]; then ok "$label: after VACUUM motion_index_check counts the table's $n rows ($out)"
@@ -226,6 +230,61 @@ done
 cluster start "$NAME" "$PORT" && ok "round 3: the server restarts (crash recovery)" || { bad "round 3: restart"; finish; }
 after_crash_checks "round 3"
 vacuum_oracle_checks "round 3"
+
+# Round 4: kill -9 of the postmaster while VACUUM merges a large pending
+# list into a new generation of posting lists (writing its pages, switching
+# the metapage, freeing the old pages); after recovery every clip is found
+# and the next VACUUM frees what the interrupted merge left behind.
+say "round 4: kill -9 of the postmaster while VACUUM merges the pending list"
+# The wait for the index phase runs in the server, polling every 0.2 ms.
+q "CREATE OR REPLACE FUNCTION stress_wait_index_phase() RETURNS text LANGUAGE plpgsql AS \$\$
+DECLARE p text;
+BEGIN
+  FOR i IN 1..50000 LOOP
+    PERFORM pg_stat_clear_snapshot();
+    SELECT phase INTO p FROM pg_stat_progress_vacuum WHERE relid = 'clips'::regclass;
+    IF p IN ('vacuuming indexes', 'cleaning up indexes') THEN RETURN p; END IF;
+    PERFORM pg_sleep(0.0002);
+  END LOOP;
+  RETURN NULL;
+END \$\$" >/dev/null
+caught=""
+max_before=$(q "SELECT max(id) FROM clips")
+for attempt in 1 2 3; do
+  q "INSERT INTO clips (id, name, poses) SELECT (SELECT max(id) FROM clips) + row_number() OVER (), name, poses
+     FROM clips, generate_series(1, 3) k" \
+    || bad "round 4: bulk insert"
+  rows_before=$(q "SELECT count(*) FROM clips")
+  psql -X -q -d "$DB" -c "VACUUM clips" >/dev/null 2>&1 & vpid=$!
+  phase=$(q "SELECT stress_wait_index_phase()" 2>/dev/null)
+  [ -n "$phase" ] && { caught="$phase (attempt $attempt)"; break; }
+  wait "$vpid"
+done
+pm=$(head -1 "$RUN/$NAME/data/postmaster.pid")
+kill -STOP "$pm"; children=$(pgrep -P "$pm" | tr '\n' ' ')
+kill -9 "$pm"; for c in $children; do kill -9 "$c" 2>/dev/null; done
+wait "$vpid" 2>/dev/null
+n_before=$rows_before
+if [ -n "$caught" ]; then ok "round 4: kill -9 postmaster $pm while VACUUM was $caught"
+else bad "round 4: VACUUM finished each time before it could be killed in its index phase"; fi
+for i in $(seq 1 300); do
+  alive=""; for p in $pm $children; do gone "$p" || alive+="$p "; done
+  [ -z "$alive" ] && break; sleep 0.1
+done
+cluster start "$NAME" "$PORT" && ok "round 4: the server restarts (crash recovery)" || { bad "round 4: restart"; finish; }
+# (whether the crash left a merge half done shows as pending clips or leftover pages)
+out=$(q "SELECT motion_index_check('clips_motion')" 2>&1) && ok "round 4: motion_index_check after recovery ($out)" || bad "round 4: motion_index_check after recovery: $out"
+check "round 4: every row is still there" "$(q "SELECT count(*) FROM clips")" "$n_before"
+out=$(q "SELECT * FROM stress_not_self_found(NULL, (SELECT array_agg(id ORDER BY id) FROM (SELECT id FROM clips ORDER BY hashint8(id) LIMIT 300) x), true)" 2>&1)
+check_empty "round 4: motion_similar(id) finds 300 sampled clips at score 0, first or tied" "$out"
+vacuum_oracle_checks "round 4"
+out=$(q "SELECT motion_index_check('clips_motion')" 2>&1)
+if [[ "$out" == *"$n_before in posting lists, 0 pending)"* && "$out" != *leftover* ]]; then
+  ok "round 4: after VACUUM every clip is in the posting lists and no page is left over ($out)"
+else bad "round 4: after VACUUM expected '$n_before in posting lists, 0 pending)' and no leftover pages: $out"; fi
+# back to the table of round 3 (deleting the copies from the posting lists)
+q "DELETE FROM clips WHERE id > $max_before" >/dev/null || bad "round 4: delete the copies"
+vacuum_oracle_checks "round 4, copies deleted"
 
 say "REINDEX"
 q "REINDEX INDEX clips_motion" && ok "REINDEX INDEX clips_motion" || bad "REINDEX INDEX clips_motion"

@@ -175,7 +175,7 @@ check "stage 3: the standby returns no deleted or rolled-back clip" "$out" "0"
 check "stage 3: the standby returns every row" "$(qs "SELECT count(*) FROM motion_similar((SELECT poses FROM queries WHERE qid = 2), 'clips_motion')" 2>&1)" "$(qs "SELECT count(*) FROM clips")"
 
 say "stage 4: VACUUM (and the empty-built index gets its tree)"
-q "VACUUM clips" "VACUUM clips_empty" || bad "stage 4: VACUUM"
+q "VACUUM (INDEX_CLEANUP ON) clips" "VACUUM clips_empty" || bad "stage 4: VACUUM"
 compare "stage 4"
 n=$(q "SELECT count(*) FROM clips")
 out=$(qs "SELECT motion_index_check('clips_motion')" 2>&1)
@@ -195,7 +195,7 @@ check "stage 6: the promoted standby is out of recovery" "$(qs "SELECT pg_is_in_
 qs "INSERT INTO clips (id, name, poses) SELECT g, 'after promotion', stress_variant(1 + (g % $NSRC)::int) FROM generate_series(3001, 3040) g" \
    "INSERT INTO clips (id, name, bvh, poses) SELECT 3100 + s.id, s.name, s.bvh, CASE WHEN s.bvh IS NULL THEN s.poses END FROM src s WHERE s.id <= 5" \
    "DELETE FROM clips WHERE id % 13 = 0" "INSERT INTO clips_empty SELECT g, stress_variant(1 + (g % $NSRC)::int) FROM generate_series(2001, 2020) g" \
-   "VACUUM clips" "VACUUM clips_empty" \
+   "VACUUM (INDEX_CLEANUP ON) clips" "VACUUM clips_empty" \
   && ok "stage 6: inserts, deletes and VACUUM on the promoted standby" || bad "stage 6: writes on the promoted standby"
 n=$(qs "SELECT count(*) FROM clips")
 out=$(qs "SELECT motion_index_check('clips_motion')" 2>&1)
