@@ -726,7 +726,9 @@ impl Iterator for Ranked {
                             }
                         }
                         let t = tid_data(c.tid);
-                        let all_visible = pg_sys::visibilitymap_get_status(heap, c.tid.0, &mut vmbuf)
+                        // No shortcut without the interlock (on a standby).
+                        let all_visible = self.interlock.is_some()
+                            && pg_sys::visibilitymap_get_status(heap, c.tid.0, &mut vmbuf)
                             & pg_sys::VISIBILITYMAP_ALL_VISIBLE as u8
                             != 0;
                         if all_visible || f.key(&t, snapshot) == Some(c.key) {
@@ -778,8 +780,12 @@ impl Drop for Ranked {
 /// those entries is still verifying. Searches hold a share lock on the
 /// metapage's page lock from before reading the index until the last clip is
 /// verified; `ambulkdelete`, when it removed entries, waits for them with a
-/// momentary exclusive lock before the heap's second pass can run. (Not on a
-/// standby, where VACUUM does not run.)
+/// momentary exclusive lock before the heap's second pass can run.
+///
+/// On a standby there is no such interlock (replay takes no heavyweight
+/// locks, and may replay a VACUUM and a later insert that reuses a TID while
+/// a search verifies), so there every clip is fetched from the heap and its
+/// key compared, and the visibility map is not used.
 pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
     unsafe {
         let interlock = (!pg_sys::RecoveryInProgress()).then(|| {
