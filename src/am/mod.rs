@@ -266,17 +266,22 @@ pub struct LockedBuffer {
     pub buf: pg_sys::Buffer,
 }
 
+/// Pins block `blk` of the index's main fork (not locked).
+pub unsafe fn read_buffer(index: pg_sys::Relation, blk: pg_sys::BlockNumber) -> pg_sys::Buffer {
+    pg_sys::ReadBufferExtended(
+        index,
+        pg_sys::ForkNumber::MAIN_FORKNUM,
+        blk,
+        pg_sys::ReadBufferMode::RBM_NORMAL,
+        std::ptr::null_mut(),
+    )
+}
+
 impl LockedBuffer {
     /// Reads block `blk` of `index` and locks it (`BUFFER_LOCK_SHARE` or
     /// `BUFFER_LOCK_EXCLUSIVE`).
     pub unsafe fn read(index: pg_sys::Relation, blk: pg_sys::BlockNumber, mode: u32) -> LockedBuffer {
-        let buf = pg_sys::ReadBufferExtended(
-            index,
-            pg_sys::ForkNumber::MAIN_FORKNUM,
-            blk,
-            pg_sys::ReadBufferMode::RBM_NORMAL,
-            std::ptr::null_mut(),
-        );
+        let buf = read_buffer(index, blk);
         pg_sys::LockBuffer(buf, mode as i32);
         LockedBuffer { buf }
     }
@@ -409,13 +414,7 @@ pub unsafe fn new_page(index: pg_sys::Relation) -> LockedBuffer {
         if blk == INVALID_BLOCK {
             return LockedBuffer::extend(index);
         }
-        let buf = pg_sys::ReadBufferExtended(
-            index,
-            pg_sys::ForkNumber::MAIN_FORKNUM,
-            blk,
-            pg_sys::ReadBufferMode::RBM_NORMAL,
-            std::ptr::null_mut(),
-        );
+        let buf = read_buffer(index, blk);
         // Someone else may be using it (the map is only a hint).
         if pg_sys::ConditionalLockBuffer(buf) {
             let page = pg_sys::BufferGetPage(buf);

@@ -67,6 +67,8 @@ SELECT round(avg((SELECT count(*) FROM (SELECT s.clip_id FROM motion_similar(c.i
 FROM clips c;
 
 -- the oracle: motion_similar's first rows equal the motion_score ordering
+-- (a view, run again below with pending clips on top of the posting lists)
+CREATE TEMP VIEW oracle_mismatches AS
 SELECT count(*) AS mismatches FROM (
   SELECT q.id, a.n, a.clip_id AS a_id, round(a.score::numeric, 9) AS a_s, b.id AS b_id, round(b.s::numeric, 9) AS b_s
   FROM clips q
@@ -74,6 +76,7 @@ SELECT count(*) AS mismatches FROM (
   JOIN LATERAL (SELECT row_number() OVER (ORDER BY round(motion_score('clips_motion', q.poses, c.poses)::numeric, 9), c.id) AS n,
                        c.id, motion_score('clips_motion', q.poses, c.poses) AS s FROM clips c) b ON b.n = a.n
   WHERE a.clip_id <> b.id OR round(a.score::numeric, 9) <> round(b.s::numeric, 9)) m;
+SELECT * FROM oracle_mismatches;
 
 -- deletes, updates and rolled-back inserts never appear
 DELETE FROM clips WHERE id = 2;
@@ -100,13 +103,7 @@ SELECT clip_id, score FROM motion_similar(1) LIMIT 1;
 INSERT INTO clips (id, name, label, bvh) SELECT 2000 + id, name, label, bvh FROM clips WHERE id IN (5, 6);
 SELECT regexp_replace(motion_index_check('clips_motion'), '[0-9]+ nodes', 'N nodes');
 SELECT clip_id, score FROM motion_similar(2005) WHERE score = 0 ORDER BY clip_id;
-SELECT count(*) AS mismatches FROM (
-  SELECT q.id, a.n, a.clip_id AS a_id, round(a.score::numeric, 9) AS a_s, b.id AS b_id, round(b.s::numeric, 9) AS b_s
-  FROM clips q
-  CROSS JOIN LATERAL (SELECT row_number() OVER () AS n, * FROM motion_similar(q.poses, 'clips_motion') LIMIT 10) a
-  JOIN LATERAL (SELECT row_number() OVER (ORDER BY round(motion_score('clips_motion', q.poses, c.poses)::numeric, 9), c.id) AS n,
-                       c.id, motion_score('clips_motion', q.poses, c.poses) AS s FROM clips c) b ON b.n = a.n
-  WHERE a.clip_id <> b.id OR round(a.score::numeric, 9) <> round(b.s::numeric, 9)) m;
+SELECT * FROM oracle_mismatches;
 CREATE TEMP TABLE before_merge AS SELECT array_agg(clip_id) AS ids, array_agg(round(score::numeric, 9)) AS scores FROM motion_similar(7);
 VACUUM clips;
 SELECT regexp_replace(motion_index_check('clips_motion'), '[0-9]+ nodes', 'N nodes');
@@ -199,4 +196,5 @@ ALTER TABLE clips DISABLE ROW LEVEL SECURITY;
 REVOKE ALL ON clips FROM motion_reader;
 DROP ROLE motion_nobody;
 DROP ROLE motion_reader;
+DROP VIEW oracle_mismatches;
 DROP TABLE clips;
