@@ -258,7 +258,7 @@ pub unsafe extern "C-unwind" fn ambuild(
                 })
                 .collect();
             gen.sort_unstable_by_key(|c| c.tid);
-            let heads = write_generation(index, tree, 1, &gen);
+            let heads = write_generation(index, tree, 1, &gen, Vec::new());
             heads.apply(&mut meta, tree, true);
         }
         None => {
@@ -346,22 +346,24 @@ impl GenerationHeads {
     }
 }
 
-/// Writes a generation to free or new pages: the directory (`clips` must
-/// be ascending by TID), every leaf's posting list, and the tree with N_i
-/// and the leaves' first posting blocks. The metapage is not touched.
+/// Writes a generation to free or new pages (the blocks of `free` first,
+/// lowest first): the directory (`clips` must be ascending by TID), every
+/// leaf's posting list, and the tree with N_i and the leaves' first posting
+/// blocks. The metapage is not touched.
 pub unsafe fn write_generation(
     index: pg_sys::Relation,
     tree: &VocabTree,
     generation: u32,
     clips: &[GenerationClip],
+    free: Vec<pg_sys::BlockNumber>,
 ) -> GenerationHeads {
     let mut blocks = Vec::new();
     // Directory.
-    let mut w = ChainWriter::new(index, DIRECTORY_FLAG, generation);
+    let mut w = ChainWriter::new(index, DIRECTORY_FLAG, generation).with_free(free);
     let pairs: Vec<(u64, u64)> = clips.iter().map(|c| (c.tid, c.key as u64)).collect();
     put_segments(&mut w, DIRECTORY_TAG, &pairs);
     drop(pairs);
-    let (directory_head, b) = w.finish();
+    let (directory_head, b, free) = w.finish();
     blocks.extend(b);
     // Posting lists, per leaf, and N_i.
     let n = tree.nodes.len();
@@ -385,23 +387,23 @@ pub unsafe fn write_generation(
             }
         }
     }
-    let mut w = ChainWriter::new(index, POSTING_FLAG, generation);
+    let mut w = ChainWriter::new(index, POSTING_FLAG, generation).with_free(free);
     for (leaf, list) in lists.iter().enumerate() {
         if !list.is_empty() {
             stats[leaf].posting_block = put_segments(&mut w, leaf as u32, list);
         }
     }
     drop(lists);
-    let (posting_head, b) = w.finish();
+    let (posting_head, b, free) = w.finish();
     blocks.extend(b);
     // Tree.
     let bytes = encode_tree(tree, &stats);
     let cap = page_capacity() / NODE_BYTES * NODE_BYTES;
-    let mut w = ChainWriter::new(index, TREE_FLAG, generation);
+    let mut w = ChainWriter::new(index, TREE_FLAG, generation).with_free(free);
     for chunk in bytes.chunks(cap) {
         w.add_contents(chunk);
     }
-    let (tree_head, b) = w.finish();
+    let (tree_head, b, _) = w.finish();
     blocks.extend(b);
     GenerationHeads { generation, tree_head, posting_head, directory_head, clips: clips.len() as u64, blocks }
 }

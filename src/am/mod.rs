@@ -470,16 +470,41 @@ pub struct ChainWriter {
     pub head: pg_sys::BlockNumber,
     /// Every block written.
     pub blocks: Vec<pg_sys::BlockNumber>,
+    /// Free blocks to use first, lowest last (see [`ChainWriter::with_free`]).
+    free: Vec<pg_sys::BlockNumber>,
 }
 
 impl ChainWriter {
     pub fn new(index: pg_sys::Relation, flags: u16, generation: u32) -> ChainWriter {
-        ChainWriter { index, flags, generation, cur: None, head: INVALID_BLOCK, blocks: Vec::new() }
+        ChainWriter { index, flags, generation, cur: None, head: INVALID_BLOCK, blocks: Vec::new(), free: Vec::new() }
+    }
+
+    /// Uses these free blocks first, lowest first, before the free-space
+    /// map (a block no longer free when its turn comes is skipped).
+    pub fn with_free(mut self, mut blocks: Vec<pg_sys::BlockNumber>) -> ChainWriter {
+        blocks.sort_unstable_by(|a, b| b.cmp(a));
+        self.free = blocks;
+        self
+    }
+
+    unsafe fn allocate(&mut self) -> LockedBuffer {
+        while let Some(blk) = self.free.pop() {
+            let buf = read_buffer(self.index, blk);
+            if pg_sys::ConditionalLockBuffer(buf) {
+                let page = pg_sys::BufferGetPage(buf);
+                if pg_sys::PageIsNew(page) || page_flags(page) == DELETED_FLAG {
+                    return LockedBuffer { buf };
+                }
+                pg_sys::LockBuffer(buf, pg_sys::BUFFER_LOCK_UNLOCK as i32);
+            }
+            pg_sys::ReleaseBuffer(buf);
+        }
+        new_page(self.index)
     }
 
     /// Starts a new page, linking the current one to it.
     pub unsafe fn new_page(&mut self) {
-        let b = new_page(self.index);
+        let b = self.allocate();
         let blk = b.block();
         if let Some((w, p, _)) = self.cur.take() {
             (*opaque(p)).next = blk;
@@ -525,12 +550,13 @@ impl ChainWriter {
         set_contents_len(*p, bytes.len());
     }
 
-    /// Writes the last page; returns the head.
-    pub unsafe fn finish(mut self) -> (pg_sys::BlockNumber, Vec<pg_sys::BlockNumber>) {
+    /// Writes the last page; returns the head, the blocks written and the
+    /// free blocks not used.
+    pub unsafe fn finish(mut self) -> (pg_sys::BlockNumber, Vec<pg_sys::BlockNumber>, Vec<pg_sys::BlockNumber>) {
         if let Some((w, _, _)) = self.cur.take() {
             w.finish();
         }
-        (self.head, std::mem::take(&mut self.blocks))
+        (self.head, std::mem::take(&mut self.blocks), std::mem::take(&mut self.free))
     }
 }
 

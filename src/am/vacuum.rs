@@ -19,7 +19,9 @@
 //! (for an index created on an empty table, after building its first tree
 //! from the pending clips' build samples), frees pages a crash left behind
 //! (pages of a generation the metapage does not name, pages never written),
-//! and reports the index's size.
+//! compacts (a merge writes the new generation beside the old one: when it
+//! fits into the free pages below it, it is written there again and the
+//! free tail truncated, see [`compact`]), and reports the index's size.
 
 use std::collections::HashSet;
 
@@ -130,7 +132,7 @@ pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: 
             }
             kept.sort_unstable_by_key(|c| c.tid);
             let number = start_generation(index);
-            let heads = write_generation(index, tree, number, &kept);
+            let heads = write_generation(index, tree, number, &kept, Vec::new());
             let mb = LockedBuffer::read(index, META_BLOCK, pg_sys::BUFFER_LOCK_EXCLUSIVE);
             let mut m = meta_of(&name, mb.page());
             heads.apply(&mut m, tree, *new_tree);
@@ -272,6 +274,7 @@ pub unsafe extern "C-unwind" fn amvacuumcleanup(
     let stats = new_stats(stats);
     let m = merge(index, None, true);
     free_leftovers(index);
+    compact(index);
     pg_sys::IndexFreeSpaceMapVacuum(index);
     (*stats).num_index_tuples = (m.clips + pending_clips(index).len() as u64) as f64;
     (*stats).num_pages = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
@@ -304,6 +307,78 @@ unsafe fn free_leftovers(index: pg_sys::Relation) {
         }
     }
     free_pages(index, &stale, leftover);
+}
+
+/// Gives back the space of a merge: when the generation could be written
+/// again entirely into free pages below it (as after the first merge, which
+/// writes the new generation past the old one), rewrites it there, frees
+/// its old pages, and truncates the free pages at the end of the index —
+/// when no other session has the index open (a conditional exclusive lock;
+/// otherwise the free pages stay for reuse).
+unsafe fn compact(index: pg_sys::Relation) {
+    let name = rel_name(index);
+    let meta = read_meta(index);
+    if meta.generation == 0 {
+        return;
+    }
+    let g = read_generation(index, &meta).unwrap_or_else(|e| corrupt(&name, e));
+    let lowest = g.blocks.iter().copied().min().unwrap_or(INVALID_BLOCK);
+    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
+    let mut free_below = Vec::new();
+    for blk in 1..lowest.min(nblocks) {
+        let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
+        if page_flags(b.page()) == DELETED_FLAG {
+            free_below.push(blk);
+        }
+    }
+    if free_below.len() >= g.blocks.len() {
+        // The same clips give the same pages, so they fit.
+        let clips: Vec<GenerationClip> = g
+            .clips
+            .iter()
+            .enumerate()
+            .map(|(k, c)| GenerationClip { tid: tid_number(c.tid.0, c.tid.1), key: c.key, leaves: g.leaves(k) })
+            .collect();
+        let number = start_generation(index);
+        let heads = write_generation(index, &g.tree, number, &clips, free_below);
+        let mb = LockedBuffer::read(index, META_BLOCK, pg_sys::BUFFER_LOCK_EXCLUSIVE);
+        let mut m = meta_of(&name, mb.page());
+        heads.apply(&mut m, &g.tree, false);
+        let mut w = PageWriter::start(index);
+        let p = w.register(mb, false);
+        write_meta(p, &m);
+        w.finish();
+        wait_for_searches(index);
+        let old = g.number;
+        free_pages(index, &g.blocks, |page| is_generation_page(page, old));
+    }
+    truncate_free_tail(index);
+}
+
+/// Truncates the free pages at the end of the index, if no other session
+/// has it open.
+unsafe fn truncate_free_tail(index: pg_sys::Relation) {
+    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
+    let last_free = |blk: u32| {
+        let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
+        page_flags(b.page()) == DELETED_FLAG
+    };
+    if nblocks <= 1 || !last_free(nblocks - 1) {
+        return;
+    }
+    if !pg_sys::ConditionalLockRelation(index, pg_sys::AccessExclusiveLock as i32) {
+        return;
+    }
+    // Under the lock no one else reads or writes the index.
+    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
+    let mut keep = nblocks;
+    while keep > 1 && last_free(keep - 1) {
+        keep -= 1;
+    }
+    if keep < nblocks {
+        pg_sys::RelationTruncate(index, keep);
+    }
+    pg_sys::UnlockRelation(index, pg_sys::AccessExclusiveLock as i32);
 }
 
 /// Free pages (for the statistics).

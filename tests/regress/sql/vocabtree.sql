@@ -153,6 +153,7 @@ DROP TABLE clips2;
 CREATE TABLE clips3 AS SELECT id, poses FROM clips;
 ALTER TABLE clips3 ADD PRIMARY KEY (id);
 CREATE INDEX clips3_motion ON clips3 USING vocabtree (poses);
+CREATE TEMP TABLE built AS SELECT pg_relation_size('clips3_motion') AS size;
 UPDATE clips3 SET id = id + 1000;
 VACUUM clips3;
 UPDATE clips3 SET id = id + 1000;
@@ -165,6 +166,9 @@ VACUUM clips3;
 UPDATE clips3 SET id = id + 1000;
 VACUUM clips3;
 SELECT pg_relation_size('clips3_motion') <= second AS not_grown FROM sizes;
+-- and VACUUM gives the space of its merges back: the index is the size it
+-- had when built (plus at most a page), not twice that
+SELECT pg_relation_size('clips3_motion') <= size + 8192 AS compact FROM built;
 SELECT regexp_replace(motion_index_check('clips3_motion'), '[0-9]+ nodes', 'N nodes');
 SELECT count(*) AS not_at_zero FROM clips3 c
 WHERE (SELECT s.score FROM motion_similar(c.poses, 'clips3_motion') s WHERE s.clip_id = c.id) <> 0;
