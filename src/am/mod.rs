@@ -414,17 +414,25 @@ pub unsafe fn new_page(index: pg_sys::Relation) -> LockedBuffer {
         if blk == INVALID_BLOCK {
             return LockedBuffer::extend(index);
         }
-        let buf = read_buffer(index, blk);
-        // Someone else may be using it (the map is only a hint).
-        if pg_sys::ConditionalLockBuffer(buf) {
-            let page = pg_sys::BufferGetPage(buf);
-            if pg_sys::PageIsNew(page) || page_flags(page) == DELETED_FLAG {
-                return LockedBuffer { buf };
-            }
-            pg_sys::LockBuffer(buf, pg_sys::BUFFER_LOCK_UNLOCK as i32);
+        if let Some(b) = claim_free(index, blk) {
+            return b;
         }
-        pg_sys::ReleaseBuffer(buf);
     }
+}
+
+/// Block `blk` locked exclusively if it is still free (deleted, or never
+/// written) and no one else holds it: free-space information is a hint.
+unsafe fn claim_free(index: pg_sys::Relation, blk: pg_sys::BlockNumber) -> Option<LockedBuffer> {
+    let buf = read_buffer(index, blk);
+    if pg_sys::ConditionalLockBuffer(buf) {
+        let page = pg_sys::BufferGetPage(buf);
+        if pg_sys::PageIsNew(page) || page_flags(page) == DELETED_FLAG {
+            return Some(LockedBuffer { buf });
+        }
+        pg_sys::LockBuffer(buf, pg_sys::BUFFER_LOCK_UNLOCK as i32);
+    }
+    pg_sys::ReleaseBuffer(buf);
+    None
 }
 
 /// Marks pages free (four to a WAL record) and records them in the
@@ -489,15 +497,9 @@ impl ChainWriter {
 
     unsafe fn allocate(&mut self) -> LockedBuffer {
         while let Some(blk) = self.free.pop() {
-            let buf = read_buffer(self.index, blk);
-            if pg_sys::ConditionalLockBuffer(buf) {
-                let page = pg_sys::BufferGetPage(buf);
-                if pg_sys::PageIsNew(page) || page_flags(page) == DELETED_FLAG {
-                    return LockedBuffer { buf };
-                }
-                pg_sys::LockBuffer(buf, pg_sys::BUFFER_LOCK_UNLOCK as i32);
+            if let Some(b) = claim_free(self.index, blk) {
+                return b;
             }
-            pg_sys::ReleaseBuffer(buf);
         }
         new_page(self.index)
     }
