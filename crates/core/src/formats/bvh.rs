@@ -371,11 +371,13 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
 /// Reads `frames` rows of `channels` values, one row per line (blank lines
 /// between rows are allowed). The hot loop of the reader.
 ///
-/// Many channels repeat the same text in every row (the Bandai rig's
-/// position channels are its constant bone vectors), so each column
-/// remembers where its previous value's text was: when the bytes of this
-/// row's token and the byte after it are those of the previous row's, the
-/// value is the previous row's (same text, same number), copied without
+/// A row is read into a buffer of one row's values, which is then appended
+/// to `values`; the buffer keeps the previous row's values. Many channels
+/// repeat the same text in every row (the Bandai rig's position channels
+/// are its constant bone vectors), so each column remembers where its
+/// previous value's text was: when the bytes of this row's token and the
+/// byte after it are those of the previous row's, the value is the
+/// previous row's (same text, same number) and stays in the buffer without
 /// parsing. Only tokens of at most 15 bytes that parsed are remembered,
 /// and a column whose text keeps changing is left alone for 32 rows at a
 /// time.
@@ -385,6 +387,8 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
     let mut i = c.pos;
     // Per column: the previous row's token.
     let mut memo = vec![Memo::NONE; channels];
+    // The row being read; between rows, the previous row's values.
+    let mut row = vec![0.0f64; channels];
     for f in 0..frames {
         // Skip blank lines.
         loop {
@@ -405,59 +409,38 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
                 format!("the file ends after {f} of {frames} frames (Frames: says {frames})"),
             ));
         }
-        for k in 0..channels {
+        for (k, (m, slot)) in memo.iter_mut().zip(row.iter_mut()).enumerate() {
             while i < n && super::is_blank(b[i]) {
                 i += 1;
             }
-            let m = &mut memo[k];
             if m.len != 0 && m.matches(b, i) {
-                // The previous row's value of this column: `values` holds
-                // exactly one row's worth of values since then.
-                if let Some(&v) = values.get(values.len() - channels) {
-                    values.push(v);
-                    i += m.len;
-                    m.misses = 0;
-                    continue;
-                }
+                // Same text as the previous row's: `slot` holds its value.
+                i += m.len;
+                m.misses = 0;
+                continue;
             }
-            match parse_short_f64(b, i).filter(|&(_, end)| super::end_of_token(b, end)).or_else(|| parse_f64(b, i)) {
-                Some((v, end)) if super::end_of_token(b, end) && v.is_finite() => {
-                    values.push(v);
-                    let m = &mut memo[k];
-                    if m.len != 0 {
-                        m.misses += 1;
-                    }
-                    if m.rest != 0 {
-                        m.rest -= 1;
-                    } else if m.misses >= 3 {
-                        // A column that keeps changing: stop comparing
-                        // for a while.
-                        *m = Memo { rest: 32, ..Memo::NONE };
-                    } else {
-                        *m = Memo { misses: m.misses, ..Memo::of(b, i, end - i) };
-                    }
-                    i = end;
-                }
-                _ => {
-                    c.pos = i;
-                    if c.at_eol() {
-                        return Err(c.err(
-                            if i >= n { ErrorKind::Truncated } else { ErrorKind::ChannelCount },
-                            format!("frame {} has {k} values, expected {channels} (one per channel)", f + 1),
-                        ));
-                    }
-                    let tok = c.clone().token();
-                    let what = match parse_f64(tok, 0) {
-                        Some((v, e)) if e == tok.len() && !v.is_finite() => "is out of range",
-                        _ => "is not a number",
-                    };
-                    return Err(c.err(
-                        ErrorKind::BadNumber,
-                        format!("frame {}, value {} of {channels}: \"{}\" {what}", f + 1, k + 1, show(tok)),
-                    ));
-                }
+            let (v, end) = match parse_short_f64(b, i) {
+                Some((v, end)) if super::end_of_token(b, end) => (v, end),
+                _ => match parse_f64(b, i) {
+                    Some((v, end)) if super::end_of_token(b, end) && v.is_finite() => (v, end),
+                    _ => return Err(value_error(c, i, f, k, channels)),
+                },
+            };
+            *slot = v;
+            if m.len != 0 {
+                m.misses += 1;
             }
+            if m.rest != 0 {
+                m.rest -= 1;
+            } else if m.misses >= 3 {
+                // A column that keeps changing: stop comparing for a while.
+                *m = Memo { rest: 32, ..Memo::NONE };
+            } else {
+                *m = Memo { misses: m.misses, ..Memo::of(b, i, end - i) };
+            }
+            i = end;
         }
+        values.extend_from_slice(&row);
         while i < n && super::is_blank(b[i]) {
             i += 1;
         }
@@ -473,6 +456,27 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
     }
     c.pos = i;
     Ok(())
+}
+
+/// The error for value `k` (0-based) of frame `f` (0-based), which does not
+/// start at `i` or is not a finite number: a row that ends early, or the
+/// token that is not a number.
+#[cold]
+#[inline(never)]
+fn value_error(c: &mut Cursor<'_>, i: usize, f: usize, k: usize, channels: usize) -> MotionError {
+    c.pos = i;
+    if c.at_eol() {
+        return c.err(
+            if i >= c.b.len() { ErrorKind::Truncated } else { ErrorKind::ChannelCount },
+            format!("frame {} has {k} values, expected {channels} (one per channel)", f + 1),
+        );
+    }
+    let tok = c.clone().token();
+    let what = match parse_f64(tok, 0) {
+        Some((v, e)) if e == tok.len() && !v.is_finite() => "is out of range",
+        _ => "is not a number",
+    };
+    c.err(ErrorKind::BadNumber, format!("frame {}, value {} of {channels}: \"{}\" {what}", f + 1, k + 1, show(tok)))
 }
 
 /// Eight bytes of `b` from `at`, little-endian (the caller checked the range).
