@@ -378,7 +378,10 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
 /// previous value's text was: when the bytes of this row's token and the
 /// byte after it are those of the previous row's, the value is the
 /// previous row's (same text, same number) and stays in the buffer without
-/// parsing. Only tokens of at most 15 bytes that parsed are remembered,
+/// parsing. The remembered bytes start where the previous column's token
+/// ended, so that the blanks before the token are compared rather than
+/// skipped. Only tokens of at most 15 bytes with their blanks that parsed
+/// are remembered,
 /// and a column whose text keeps changing is left alone for 32 rows at a
 /// time.
 fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Vec<f64>) -> Result<(), MotionError> {
@@ -410,14 +413,21 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
             ));
         }
         for (k, (m, slot)) in memo.iter_mut().zip(row.iter_mut()).enumerate() {
-            while i < n && super::is_blank(b[i]) {
-                i += 1;
-            }
-            if m.len != 0 && m.matches(b, i) {
+            // The memo covers the blanks before the token too.
+            let start = i;
+            if m.len != 0 && m.matches(b, start) {
                 // Same text as the previous row's: `slot` holds its value.
-                i += m.len;
+                i = start + m.len;
                 m.misses = 0;
                 continue;
+            }
+            // Usually one space, then the number.
+            if b.get(i) == Some(&b' ') && b.get(i + 1).is_some_and(|&c| c > b' ') {
+                i += 1;
+            } else {
+                while i < n && super::is_blank(b[i]) {
+                    i += 1;
+                }
             }
             let (v, end) = match parse_short_f64(b, i) {
                 Some((v, end)) if super::end_of_token(b, end) => (v, end),
@@ -436,7 +446,7 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
                 // A column that keeps changing: stop comparing for a while.
                 *m = Memo { rest: 32, ..Memo::NONE };
             } else {
-                *m = Memo { misses: m.misses, ..Memo::of(b, i, end - i) };
+                *m = Memo { misses: m.misses, ..Memo::of(b, start, end - start) };
             }
             i = end;
         }
@@ -520,7 +530,7 @@ impl Memo {
         }
         let k = 8 * (len as u32 + 1);
         let mask_lo = if k >= 64 { u64::MAX } else { (1u64 << k) - 1 };
-        let mask_hi = if k <= 64 { 0 } else { (1u64 << (k - 64)) - 1 };
+        let mask_hi = if k <= 64 { 0 } else if k >= 128 { u64::MAX } else { (1u64 << (k - 64)) - 1 };
         Memo { lo: load8(b, at) & mask_lo, hi: load8(b, at + 8) & mask_hi, mask_lo, mask_hi, len, misses: 0, rest: 0 }
     }
 
@@ -592,6 +602,21 @@ mod tests {
         let e = parse(with_rows(&bad).as_bytes()).unwrap_err();
         assert_eq!(e.kind, ErrorKind::BadNumber);
         assert!(e.message.contains("frame 151, value 1 of 9: \"15.7357x\""), "{}", e.message);
+        // A 15-byte token (16 with its blank) followed by a longer one
+        // that starts with the same bytes, and one of 14 (15 with its
+        // blank, the longest remembered) followed by a longer one.
+        for (a, b) in [("-24.32890000000", "-24.328900000001"), ("4.980390000000", "4.9803900000001")] {
+            let mut long = rows.clone();
+            for (t, row) in long.iter_mut().enumerate().skip(60).take(20) {
+                *row = row.replacen("15.7357", if t % 2 == 0 { a } else { b }, 1);
+            }
+            let f = parse(with_rows(&long).as_bytes()).unwrap();
+            for (t, row) in long.iter().enumerate() {
+                let want: Vec<u64> = row.split_whitespace().map(|x| x.parse::<f64>().unwrap().to_bits()).collect();
+                let got: Vec<u64> = f.frame(t).iter().map(|v| v.to_bits()).collect();
+                assert_eq!(got, want, "row {t}");
+            }
+        }
         let mut short = rows.clone();
         short[120] = short[120].rsplit_once(' ').map(|(a, _)| a.to_string()).unwrap_or_default();
         let e = parse(with_rows(&short).as_bytes()).unwrap_err();

@@ -664,9 +664,11 @@ pub(crate) fn show(tok: &[u8]) -> String {
 
 #[inline]
 pub(crate) fn end_of_token(b: &[u8], i: usize) -> bool {
+    // A blank or a line break (one bit test), or the end.
+    const ENDS: u64 = (1 << b' ') | (1 << b'\t') | (1 << 0x0b) | (1 << 0x0c) | (1 << b'\n') | (1 << b'\r');
     match b.get(i) {
         None => true,
-        Some(&c) => is_blank(c) || c == b'\n' || c == b'\r',
+        Some(&c) => c <= b' ' && (ENDS >> c) & 1 != 0,
     }
 }
 
@@ -819,44 +821,76 @@ fn digits_value(x: u64, n: usize) -> u64 {
 }
 
 /// [`parse_f64`] for the short numbers of motion files: at most 7 integer
-/// and 7 fraction digits and an exponent of at most 3 digits, read eight
-/// bytes at a time. Returns `None` (the caller then uses [`parse_f64`])
-/// for anything else, including within 32 bytes of the end; when it
-/// returns a value, it is [`parse_f64`]'s (the same mantissa and exponent
-/// through the same exact step) and so `str::parse`'s, and the same end.
+/// and 15 fraction digits (19 in all) and an exponent of at most 3 digits,
+/// read eight bytes at a time. Returns `None` (the caller then uses
+/// [`parse_f64`]) for anything else, including within 32 bytes of the end;
+/// when it returns a value, it is [`parse_f64`]'s (the same mantissa and
+/// exponent through the same exact step) and so `str::parse`'s, and the
+/// same end.
+///
+/// The usual case, a number of at most eight digits with a point and no
+/// exponent (`-48.0172`), squeezes the point out of the two digit runs and
+/// converts all digits with one [`digits_value`].
 #[inline(always)]
 pub(crate) fn parse_short_f64(b: &[u8], i: usize) -> Option<(f64, usize)> {
-    if i + 32 > b.len() {
-        return None;
-    }
-    let neg = b[i] == b'-';
-    let s = i + usize::from(neg);
-    let x = load8(b, s);
+    // Every byte read below is within these 32 (the greatest offset is
+    // 1 + 7 + 1 + 15 + 1 + 1 + 3 = 29); the exponent's digits are loaded
+    // from `b` and read as zeros past its end.
+    let w: &[u8; 32] = b.get(i..i + 32)?.try_into().ok()?;
+    let at = |k: usize| w[k & 31];
+    let neg = at(0) == b'-';
+    let s = usize::from(neg);
+    let x = load8(w, s);
     let n1 = leading_digits(x);
     if n1 == 8 {
         return None;
     }
-    let mut mant = digits_value(x, n1);
     let mut p = s + n1;
-    let mut lf = 0usize;
-    if b[p] == b'.' {
-        let y = load8(b, p + 1);
+    let mant;
+    let mut e: i64;
+    if at(p) == b'.' {
+        let y = load8(w, p + 1);
         let n2 = leading_digits(y);
-        if n2 == 8 {
+        if n2 < 8 && n1 + n2 <= 8 {
+            if n1 + n2 == 0 {
+                return None;
+            }
+            // The integer digits, then the fraction digits in the bytes
+            // where the point and the integer digits' successors were.
+            let int = x & !(u64::MAX << (8 * n1 as u32));
+            mant = digits_value(int | (y << (8 * n1 as u32)), n1 + n2);
+            e = -(n2 as i64);
+            p += 1 + n2;
+        } else {
+            let (frac, nf) = if n2 < 8 {
+                (digits_value(y, n2), n2)
+            } else {
+                let y2 = load8(w, p + 9);
+                let n3 = leading_digits(y2);
+                if n3 == 8 {
+                    return None;
+                }
+                (digits_value(y, 8) * POW10_U64[n3] + digits_value(y2, n3), 8 + n3)
+            };
+            if n1 + nf > 19 {
+                return None;
+            }
+            // Below 10^19 < 2^64.
+            mant = digits_value(x, n1) * POW10_U64[nf] + frac;
+            e = -(nf as i64);
+            p += 1 + nf;
+        }
+    } else {
+        if n1 == 0 {
             return None;
         }
-        mant = mant * POW10_U64[n2] + digits_value(y, n2);
-        lf = n2;
-        p += 1 + n2;
+        mant = digits_value(x, n1);
+        e = 0;
     }
-    if n1 + lf == 0 {
-        return None;
-    }
-    let mut e = -(lf as i64);
-    if b[p] | 0x20 == b'e' {
-        let es = b[p + 1];
+    if at(p) | 0x20 == b'e' {
+        let es = at(p + 1);
         let signed = usize::from(es == b'-' || es == b'+');
-        let z = load8(b, p + 1 + signed);
+        let z = load8(b, i + p + 1 + signed);
         let n3 = leading_digits(z);
         if n3 == 0 || n3 > 3 {
             return None;
@@ -870,10 +904,28 @@ pub(crate) fn parse_short_f64(b: &[u8], i: usize) -> Option<(f64, usize)> {
     }
     let m = mant as f64;
     let v = if e > 0 { m * POW10[e as usize] } else { m / POW10[(-e) as usize] };
-    Some((if neg { -v } else { v }, p))
+    // `v` is not negative: the sign is one bit (and "-0" gives −0.0).
+    Some((f64::from_bits(v.to_bits() | u64::from(neg) << 63), i + p))
 }
 
-const POW10_U64: [u64; 8] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000];
+const POW10_U64: [u64; 16] = [
+    1,
+    10,
+    100,
+    1_000,
+    10_000,
+    100_000,
+    1_000_000,
+    10_000_000,
+    100_000_000,
+    1_000_000_000,
+    10_000_000_000,
+    100_000_000_000,
+    1_000_000_000_000,
+    10_000_000_000_000,
+    100_000_000_000_000,
+    1_000_000_000_000_000,
+];
 
 #[cfg(test)]
 mod tests {
@@ -956,6 +1008,9 @@ mod tests {
             "0", "-0", "1", "-1.5", "+2", ".5", "3.", "1e-7", "6.02E23", "-5.51765e-07", "0.000000",
             "105.214226", "1.87007e-05", "-176.511", "1234567", "12345678", "0.1234567", "0.12345678",
             "1e", "1e+", "1e1234", "-", ".", "e5", "1.5.3", "1.5x", "9.5e-22", "9.5e-23", "4e22",
+            "0.000322201", "-0.00012345678", "0.123456789012345", "1234567.12345678", "1.234567890123456",
+            "9999999.999999999999", "12345678.5", "0.1234567890123456", "-0.000322201e-3", ".12345678",
+            ".123456789", "-.5", "5.", "-0.", "0.00000000", "1234567.1", "12.123456e5",
         ]
         .iter()
         .map(|c| c.to_string())
@@ -969,6 +1024,8 @@ mod tests {
             cases.push(format!("{x:.4e}"));
             cases.push(format!("{:.5e}", x * 1e-9));
             cases.push(format!("{}", (x * 1e4).round() / 1e4));
+            cases.push(format!("{:.9}", x * 1e-3));
+            cases.push(format!("{:.12}", x));
         }
         let mut answered = 0usize;
         for c in &cases {
@@ -985,7 +1042,7 @@ mod tests {
             let (int, frac) = mantissa.split_once('.').unwrap_or((mantissa, ""));
             let exp_ok = c.split_once('e').map_or(Some(0), |(_, x)| if x.trim_start_matches('-').len() <= 3 { x.parse::<i64>().ok() } else { None })
                 .is_some_and(|x| (-22..=22).contains(&(x - frac.len() as i64)));
-            if c.parse::<f64>().is_ok() && int.len() <= 7 && frac.len() <= 7 && exp_ok && !c.starts_with('+') && !c.contains('E') {
+            if c.parse::<f64>().is_ok() && int.len() <= 7 && frac.len() <= 15 && int.len() + frac.len() <= 15 && exp_ok && !c.starts_with('+') && !c.contains('E') {
                 assert!(parse_short_f64(t.as_bytes(), 0).is_some(), "{c}");
             }
         }
