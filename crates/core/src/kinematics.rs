@@ -310,65 +310,168 @@ impl FkProgram {
                 }
             }
         }
-        let active: Vec<usize> = (0..n).filter(|&i| need_pos[i] || need_rot[i]).collect();
+        // The work per frame, compiled once: one step per node that is
+        // needed, with its inputs resolved.
+        let mut steps: Vec<Step> = Vec::new();
+        let mut angles: Vec<(Axis, usize, f64)> = Vec::new();
+        for i in (0..n).filter(|&i| need_pos[i] || need_rot[i]) {
+            let node = &self.nodes[i];
+            let first_angle = angles.len();
+            if need_rot[i] {
+                angles.extend(node.rotations.iter().map(|&(a, c)| (a, c as usize, node.angle_scale)));
+            }
+            steps.push(Step {
+                node: i,
+                parent: node.parent,
+                offset: node.offset,
+                translation: node.translation.map(|c| c.map(|c| c as usize)),
+                add: node.translation_mode == TranslationMode::Add,
+                length_scale: node.length_scale,
+                angles: first_angle..angles.len(),
+                pre: node.pre,
+                post: node.post,
+                rotates: node.rotates(),
+                need_rot: need_rot[i],
+                need_pos: need_pos[i],
+                own_frame: node.offset_frame == OffsetFrame::Own,
+            });
+        }
 
         out.reserve(frames.saturating_mul(outputs.len()));
-        let mut pos = vec![[0.0; 3]; n];
-        let mut rot = vec![IDENTITY; n];
+        // Matrices by columns (each padded to four lanes, so that the
+        // column operations below become vector operations): the same
+        // products and sums, element by element and in the same order, as
+        // [`post_rotate`], [`mat_mul`] and [`mat_vec`] on rows.
+        let mut pos = vec![[0.0; 4]; n];
+        let mut rot = vec![Cols::IDENTITY; n];
+        // The sines and cosines of one frame's angles, all computed before
+        // the matrices (so that no call interrupts the matrix products).
+        let mut sc = vec![(0.0, 1.0); angles.len()];
         for f in 0..frames {
             let row = &values[f * self.channels..(f + 1) * self.channels];
-            for &i in &active {
-                let node = &self.nodes[i];
+            for (x, &(_, c, scale)) in sc.iter_mut().zip(&angles) {
+                *x = (row[c] * scale).sin_cos();
+            }
+            for st in &steps {
                 // Translation.
-                let mut t = node.offset;
-                for (k, ch) in node.translation.iter().enumerate() {
-                    if let Some(c) = ch {
-                        let v = row[*c as usize] * node.length_scale;
-                        match node.translation_mode {
-                            TranslationMode::Replace => t[k] = v,
-                            TranslationMode::Add => t[k] += v,
+                let mut t = st.offset;
+                for (k, ch) in st.translation.iter().enumerate() {
+                    if let Some(c) = *ch {
+                        let v = row[c] * st.length_scale;
+                        if st.add {
+                            t[k] += v;
+                        } else {
+                            t[k] = v;
                         }
                     }
                 }
-                let parent_rot = match node.parent {
+                let parent_rot = match st.parent {
                     Some(p) => rot[p],
-                    None => IDENTITY,
+                    None => Cols::IDENTITY,
                 };
                 // Rotation.
-                if need_rot[i] {
+                if st.need_rot {
                     let mut r = parent_rot;
-                    if node.rotates() {
-                        if let Some(pre) = &node.pre {
-                            r = mat_mul(&r, pre);
+                    if st.rotates {
+                        if let Some(pre) = &st.pre {
+                            r = r.mul(pre);
                         }
-                        for &(axis, c) in &node.rotations {
-                            let (s, co) = (row[c as usize] * node.angle_scale).sin_cos();
-                            post_rotate(&mut r, axis, s, co);
+                        for (&(axis, _, _), &(s, co)) in angles[st.angles.clone()].iter().zip(&sc[st.angles.clone()]) {
+                            r.post_rotate(axis, s, co);
                         }
-                        if let Some(post) = &node.post {
-                            r = mat_mul(&r, post);
+                        if let Some(post) = &st.post {
+                            r = r.mul(post);
                         }
                     }
-                    rot[i] = r;
+                    rot[st.node] = r;
                 }
-                if need_pos[i] {
-                    pos[i] = match node.parent {
-                        None => t,
+                if st.need_pos {
+                    pos[st.node] = match st.parent {
+                        None => [t[0], t[1], t[2], 0.0],
                         Some(p) => {
-                            let frame_rot = match node.offset_frame {
-                                OffsetFrame::Parent => &parent_rot,
-                                OffsetFrame::Own => &rot[i],
-                            };
-                            let d = mat_vec(frame_rot, &t);
-                            [pos[p][0] + d[0], pos[p][1] + d[1], pos[p][2] + d[2]]
+                            let frame_rot = if st.own_frame { &rot[st.node] } else { &parent_rot };
+                            add4(pos[p], frame_rot.apply(&t))
                         }
                     };
                 }
             }
-            out.extend(outputs.iter().map(|&o| pos[o]));
+            out.extend(outputs.iter().map(|&o| {
+                let p = pos[o];
+                [p[0], p[1], p[2]]
+            }));
         }
         Ok(())
     }
+}
+
+#[inline(always)]
+fn add4(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]
+}
+
+#[inline(always)]
+fn sub4(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2], a[3] - b[3]]
+}
+
+#[inline(always)]
+fn scale4(a: [f64; 4], k: f64) -> [f64; 4] {
+    [a[0] * k, a[1] * k, a[2] * k, a[3] * k]
+}
+
+/// A [`Mat3`] by columns, each padded to four lanes (the fourth is 0).
+#[derive(Clone, Copy)]
+struct Cols([[f64; 4]; 3]);
+
+impl Cols {
+    const IDENTITY: Cols = Cols([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]]);
+
+    /// [`post_rotate`]: columns (i, j) mix, `col_i' = c·col_i + s·col_j`,
+    /// `col_j' = c·col_j − s·col_i`.
+    #[inline(always)]
+    fn post_rotate(&mut self, axis: Axis, s: f64, c: f64) {
+        let (i, j) = match axis {
+            Axis::X => (1, 2),
+            Axis::Y => (2, 0),
+            Axis::Z => (0, 1),
+        };
+        let (a, b) = (self.0[i], self.0[j]);
+        self.0[i] = add4(scale4(a, c), scale4(b, s));
+        self.0[j] = sub4(scale4(b, c), scale4(a, s));
+    }
+
+    /// [`mat_mul`]`(self, m)`: column `c` of the product is
+    /// `(col_0·m[0][c] + col_1·m[1][c]) + col_2·m[2][c]`.
+    #[inline(always)]
+    fn mul(&self, m: &Mat3) -> Cols {
+        let col = |c: usize| add4(add4(scale4(self.0[0], m[0][c]), scale4(self.0[1], m[1][c])), scale4(self.0[2], m[2][c]));
+        Cols([col(0), col(1), col(2)])
+    }
+
+    /// [`mat_vec`]`(self, v)`: `(col_0·v0 + col_1·v1) + col_2·v2`.
+    #[inline(always)]
+    fn apply(&self, v: &Vec3) -> [f64; 4] {
+        add4(add4(scale4(self.0[0], v[0]), scale4(self.0[1], v[1])), scale4(self.0[2], v[2]))
+    }
+}
+
+/// One needed node of [`FkProgram::run`], its inputs resolved.
+struct Step {
+    node: usize,
+    parent: Option<usize>,
+    offset: Vec3,
+    translation: [Option<usize>; 3],
+    add: bool,
+    length_scale: f64,
+    /// Its rotation channels in the frame's list of angles (empty when
+    /// its rotation is not needed).
+    angles: std::ops::Range<usize>,
+    pre: Option<Mat3>,
+    post: Option<Mat3>,
+    rotates: bool,
+    need_rot: bool,
+    need_pos: bool,
+    own_frame: bool,
 }
 
 #[cfg(test)]
