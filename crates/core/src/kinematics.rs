@@ -430,14 +430,20 @@ impl Cols {
     /// `col_j' = c·col_j − s·col_i`.
     #[inline(always)]
     fn post_rotate(&mut self, axis: Axis, s: f64, c: f64) {
-        let (i, j) = match axis {
-            Axis::X => (1, 2),
-            Axis::Y => (2, 0),
-            Axis::Z => (0, 1),
-        };
-        let (a, b) = (self.0[i], self.0[j]);
-        self.0[i] = add4(scale4(a, c), scale4(b, s));
-        self.0[j] = sub4(scale4(b, c), scale4(a, s));
+        // Constant column indices in each arm, so that the matrix stays in
+        // registers (see `post_rotate`).
+        match axis {
+            Axis::X => self.mix::<1, 2>(s, c),
+            Axis::Y => self.mix::<2, 0>(s, c),
+            Axis::Z => self.mix::<0, 1>(s, c),
+        }
+    }
+
+    #[inline(always)]
+    fn mix<const I: usize, const J: usize>(&mut self, s: f64, c: f64) {
+        let (a, b) = (self.0[I], self.0[J]);
+        self.0[I] = add4(scale4(a, c), scale4(b, s));
+        self.0[J] = sub4(scale4(b, c), scale4(a, s));
     }
 
     /// [`mat_mul`]`(self, m)`: column `c` of the product is

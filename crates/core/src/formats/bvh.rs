@@ -24,7 +24,7 @@ use crate::kinematics::{Axis, FkNode, FkProgram, OffsetFrame, TranslationMode};
 use crate::skeleton::{Rig, RigKind, RigPoint};
 
 use super::{
-    parse_f64, parse_short_f64, show, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES, MAX_POINTS, MAX_VALUES,
+    parse_f64, parse_short_f64, parse_short_token, show, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES, MAX_POINTS, MAX_VALUES,
 };
 
 /// One BVH channel.
@@ -421,20 +421,10 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
                 m.misses = 0;
                 continue;
             }
-            // Usually one space, then the number.
-            if b.get(i) == Some(&b' ') && b.get(i + 1).is_some_and(|&c| c > b' ') {
-                i += 1;
-            } else {
-                while i < n && super::is_blank(b[i]) {
-                    i += 1;
-                }
-            }
-            let (v, end) = match parse_short_f64(b, i) {
-                Some((v, end)) if super::end_of_token(b, end) => (v, end),
-                _ => match parse_f64(b, i) {
-                    Some((v, end)) if super::end_of_token(b, end) && v.is_finite() => (v, end),
-                    _ => return Err(value_error(c, i, f, k, channels)),
-                },
+            // Usually at most one space, then a short number.
+            let (v, end) = match parse_short_token(b, i) {
+                Some(x) => x,
+                None => read_value(c, i, f, k, channels)?,
             };
             *slot = v;
             if m.len != 0 {
@@ -466,6 +456,20 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
     }
     c.pos = i;
     Ok(())
+}
+
+/// Value `k` (0-based) of frame `f` (0-based) after the blanks at `i`, and
+/// the index just past it, when [`parse_short_token`] did not read it.
+#[inline(never)]
+fn read_value(c: &mut Cursor<'_>, mut i: usize, f: usize, k: usize, channels: usize) -> Result<(f64, usize), MotionError> {
+    let b = c.b;
+    while i < b.len() && super::is_blank(b[i]) {
+        i += 1;
+    }
+    match parse_short_f64(b, i).filter(|&(_, end)| super::end_of_token(b, end)).or_else(|| parse_f64(b, i)) {
+        Some((v, end)) if super::end_of_token(b, end) && v.is_finite() => Ok((v, end)),
+        _ => Err(value_error(c, i, f, k, channels)),
+    }
 }
 
 /// The error for value `k` (0-based) of frame `f` (0-based), which does not

@@ -827,19 +827,39 @@ fn digits_value(x: u64, n: usize) -> u64 {
 /// when it returns a value, it is [`parse_f64`]'s (the same mantissa and
 /// exponent through the same exact step) and so `str::parse`'s, and the
 /// same end.
-///
-/// The usual case, a number of at most eight digits with a point and no
-/// exponent (`-48.0172`), squeezes the point out of the two digit runs and
-/// converts all digits with one [`digits_value`].
 #[inline(always)]
 pub(crate) fn parse_short_f64(b: &[u8], i: usize) -> Option<(f64, usize)> {
-    // Every byte read below is within these 32 (the greatest offset is
-    // 1 + 7 + 1 + 15 + 1 + 1 + 3 = 29); the exponent's digits are loaded
-    // from `b` and read as zeros past its end.
     let w: &[u8; 32] = b.get(i..i + 32)?.try_into().ok()?;
+    short_number(b, i, w, 0).map(|(v, p)| (v, i + p))
+}
+
+/// The row reader's [`parse_short_f64`]: the number after at most one
+/// space at `b[i]`, which must end at a blank or a line break. Returns the
+/// value and the index of that byte, or `None` (the caller then skips the
+/// blanks and uses [`parse_f64`], which also finds the errors).
+#[inline(always)]
+pub(crate) fn parse_short_token(b: &[u8], i: usize) -> Option<(f64, usize)> {
+    const ENDS: u64 = (1 << b' ') | (1 << b'\t') | (1 << 0x0b) | (1 << 0x0c) | (1 << b'\n') | (1 << b'\r');
+    let w: &[u8; 32] = b.get(i..i + 32)?.try_into().ok()?;
+    let (v, p) = short_number(b, i, w, usize::from(w[0] == b' '))?;
+    // `p` is at most 30 (below).
+    let t = w[p & 31];
+    (t <= b' ' && (ENDS >> t) & 1 != 0).then_some((v, i + p))
+}
+
+/// The number at `w[s]` (`s` ≤ 1; `w` is `b[i..i + 32]`) and the offset in
+/// `w` of the byte after it, at most 30: `s` + sign (1) + 7 integer digits
+/// + point + 15 fraction digits + `e` + exponent sign + 3 exponent digits
+/// (the exponent digits are loaded from `b`, zeros past its end).
+///
+/// The usual case, a number of at most eight digits with a point and no
+/// exponent (`-48.0172`), squeezes the point out of the two digit runs,
+/// converts all digits with one [`digits_value`] and needs no range checks.
+#[inline(always)]
+fn short_number(b: &[u8], i: usize, w: &[u8; 32], s: usize) -> Option<(f64, usize)> {
     let at = |k: usize| w[k & 31];
-    let neg = at(0) == b'-';
-    let s = usize::from(neg);
+    let neg = at(s) == b'-';
+    let s = s + usize::from(neg);
     let x = load8(w, s);
     let n1 = leading_digits(x);
     if n1 == 8 {
@@ -859,8 +879,13 @@ pub(crate) fn parse_short_f64(b: &[u8], i: usize) -> Option<(f64, usize)> {
             // where the point and the integer digits' successors were.
             let int = x & !(u64::MAX << (8 * n1 as u32));
             mant = digits_value(int | (y << (8 * n1 as u32)), n1 + n2);
-            e = -(n2 as i64);
             p += 1 + n2;
+            if at(p) | 0x20 != b'e' {
+                // Below 10^8 and e = −n2 in −7..=0: exact, as in `parse_f64`.
+                let v = mant as f64 / POW10[n2];
+                return Some((with_sign(v, neg), p));
+            }
+            e = -(n2 as i64);
         } else {
             let (frac, nf) = if n2 < 8 {
                 (digits_value(y, n2), n2)
@@ -904,8 +929,14 @@ pub(crate) fn parse_short_f64(b: &[u8], i: usize) -> Option<(f64, usize)> {
     }
     let m = mant as f64;
     let v = if e > 0 { m * POW10[e as usize] } else { m / POW10[(-e) as usize] };
-    // `v` is not negative: the sign is one bit (and "-0" gives −0.0).
-    Some((f64::from_bits(v.to_bits() | u64::from(neg) << 63), i + p))
+    Some((with_sign(v, neg), p))
+}
+
+/// `v` (not negative), negated when `neg`: the sign is one bit (and "-0"
+/// gives −0.0, as `parse_f64`).
+#[inline(always)]
+fn with_sign(v: f64, neg: bool) -> f64 {
+    f64::from_bits(v.to_bits() | u64::from(neg) << 63)
 }
 
 const POW10_U64: [u64; 16] = [
@@ -1047,6 +1078,27 @@ mod tests {
             }
         }
         assert!(answered > 100_000, "{answered}");
+        // The row reader's form: after at most one space, ending at a blank
+        // or a line break, otherwise nothing.
+        for c in &cases {
+            for pre in ["", " ", "  ", "\t"] {
+                for pad in [" ", "\n", "\r", "\t", "x", "e", ".", "-"] {
+                    let t = format!("{pre}{c}{pad}{}", " 0".repeat(20));
+                    let short = parse_short_f64(t.as_bytes(), pre.len()).map(|(w, e)| (w.to_bits(), e));
+                    let ends = |e: usize| end_of_token(t.as_bytes(), e);
+                    match parse_short_token(t.as_bytes(), 0) {
+                        Some((v, end)) => {
+                            assert!(pre == "" || pre == " ", "{t:?}");
+                            assert!(ends(end), "{t:?}");
+                            let want = parse_f64(t.as_bytes(), pre.len()).map(|(w, e)| (w.to_bits(), e));
+                            assert_eq!(Some((v.to_bits(), end)), want, "{t:?}");
+                            assert_eq!(short, want, "{t:?}");
+                        }
+                        None => assert!(!(pre == "" || pre == " ") || !short.is_some_and(|(_, e)| ends(e)), "{t:?}"),
+                    }
+                }
+            }
+        }
         // Not within 32 bytes of the end.
         assert_eq!(parse_short_f64(b"1.5 ", 0), None);
     }
