@@ -810,6 +810,16 @@ fn leading_digits(x: u64) -> usize {
     (m.trailing_zeros() / 8) as usize
 }
 
+/// The bytes of `x` that are not ASCII digits: their high bit set, all
+/// other bits clear (exactly, unlike the mask in [`leading_digits`]).
+#[inline(always)]
+fn non_digits(x: u64) -> u64 {
+    let t = x ^ 0x3030_3030_3030_3030; // digits become 0..=9
+    // (t & 0x7f) + 0x76 reaches 0x80 exactly when t & 0x7f ≥ 10, without a
+    // carry into the next byte; t ≥ 0x80 has its high bit set anyway.
+    (((t & 0x7F7F_7F7F_7F7F_7F7F) + 0x7676_7676_7676_7676) | t) & 0x8080_8080_8080_8080
+}
+
 /// The value of the first `n ≤ 8` bytes of `x`, all ASCII digits, with
 /// three multiplications.
 #[inline(always)]
@@ -837,14 +847,75 @@ pub(crate) fn parse_short_f64(b: &[u8], i: usize) -> Option<(f64, usize)> {
 /// space at `b[i]`, which must end at a blank or a line break. Returns the
 /// value and the index of that byte, or `None` (the caller then skips the
 /// blanks and uses [`parse_f64`], which also finds the errors).
+///
+/// The end of the token is found first, by a word search for the first
+/// byte of at most `b' '`, independently of the digits: the next token's
+/// position then does not wait for this one's conversion. The usual
+/// numbers (a sign, at most eight digits and a point) are then converted
+/// knowing their length; the others go through [`short_number`], which must
+/// end at the same place.
 #[inline(always)]
 pub(crate) fn parse_short_token(b: &[u8], i: usize) -> Option<(f64, usize)> {
     const ENDS: u64 = (1 << b' ') | (1 << b'\t') | (1 << 0x0b) | (1 << 0x0c) | (1 << b'\n') | (1 << b'\r');
     let w: &[u8; 32] = b.get(i..i + 32)?.try_into().ok()?;
-    let (v, p) = short_number(b, i, w, usize::from(w[0] == b' '))?;
-    // `p` is at most 30 (below).
-    let t = w[p & 31];
-    (t <= b' ' && (ENDS >> t) & 1 != 0).then_some((v, i + p))
+    let at = |k: usize| w[k & 31];
+    // The first byte of at most b' ' after w[0] (w[0] is the token's first
+    // byte or the space before it): at offset 1..=15, else 16.
+    let seps = (u128::from(low_bytes(load8(w, 0))) | u128::from(low_bytes(load8(w, 8))) << 64) & !0xFF;
+    let e = (seps.trailing_zeros() / 8) as usize;
+    if e >= 16 || (ENDS >> at(e)) & 1 == 0 {
+        return None;
+    }
+    let sp = usize::from(at(0) == b' ');
+    let neg = at(sp) == b'-';
+    let s = sp + usize::from(neg);
+    // e ≥ s: w[s − 1] is a space or a sign, not a byte of at most b' '
+    // after w[0].
+    let n = e - s;
+    let x = load8(w, s);
+    // The bytes of x that are not digits; d, the first of them.
+    let nd = non_digits(x);
+    let d = (nd.trailing_zeros() / 8) as usize;
+    if n.wrapping_sub(1) < 8 {
+        // n in 1..=8: all in x.
+        if d >= n {
+            // An integer of at most 8 digits.
+            return Some((with_sign(digits_value(x, n) as f64, neg), i + e));
+        }
+        // A point at d and digits at all the other n − 1 places.
+        let others = nd & nd.wrapping_sub(1);
+        if n >= 2 && (x >> (8 * d)) as u8 == b'.' && others & (u64::MAX >> (64 - 8 * n)) == 0 {
+            // Squeeze the point out: the bytes after it move down by one.
+            let below = (1u64 << (8 * d)) - 1;
+            let z = (x & below) | ((x >> 8) & !below);
+            // Below 10^7 and 10^−(n − 1 − d) with n − 1 − d in 0..=6:
+            // exact, as in `parse_f64`.
+            let v = digits_value(z, n - 1) as f64 / POW10[(n - 1 - d) & 15];
+            return Some((with_sign(v, neg), i + e));
+        }
+    } else if n == 9 && d < 8 && at(s + d) == b'.' {
+        // Eight digits and a point: the same with the ninth byte.
+        let t = u128::from(x) | u128::from(load8(w, s + 8)) << 64;
+        let below = (1u128 << (8 * d)) - 1;
+        let z = ((t & below) | ((t >> 8) & !below)) as u64;
+        if leading_digits(z) == 8 {
+            let v = digits_value(z, 8) as f64 / POW10[(8 - d) & 15];
+            return Some((with_sign(v, neg), i + e));
+        }
+    }
+    match short_number(b, i, w, sp) {
+        Some((v, p)) if p == e => Some((v, i + e)),
+        _ => None,
+    }
+}
+
+/// The bytes of `x` that are at most `b' '` (blanks, line breaks and other
+/// control bytes): their high bit set, all other bits clear.
+#[inline(always)]
+fn low_bytes(x: u64) -> u64 {
+    // (b & 0x7f) + 0x5f reaches 0x80 exactly when b & 0x7f ≥ 0x21, without
+    // a carry into the next byte; b ≥ 0x80 has its high bit set anyway.
+    !(((x & 0x7F7F_7F7F_7F7F_7F7F) + 0x5F5F_5F5F_5F5F_5F5F) | x) & 0x8080_8080_8080_8080
 }
 
 /// The number at `w[s]` (`s` ≤ 1; `w` is `b[i..i + 32]`) and the offset in
@@ -1041,7 +1112,9 @@ mod tests {
             "1e", "1e+", "1e1234", "-", ".", "e5", "1.5.3", "1.5x", "9.5e-22", "9.5e-23", "4e22",
             "0.000322201", "-0.00012345678", "0.123456789012345", "1234567.12345678", "1.234567890123456",
             "9999999.999999999999", "12345678.5", "0.1234567890123456", "-0.000322201e-3", ".12345678",
-            ".123456789", "-.5", "5.", "-0.", "0.00000000", "1234567.1", "12.123456e5",
+            ".123456789", "-.5", "5.", "-0.", "0.00000000", "1234567.1", "12.123456e5", "12345678",
+            "-12345678", "1234567.8", "-1234567.8", "123.45678", "-.12345678", "12345678.", "1.2e",
+            "-1.2e+", "1-2", "1.-2", "00000000.0", "-0.0000000", "9.9999999", "99999999",
         ]
         .iter()
         .map(|c| c.to_string())
@@ -1092,9 +1165,16 @@ mod tests {
                             assert!(ends(end), "{t:?}");
                             let want = parse_f64(t.as_bytes(), pre.len()).map(|(w, e)| (w.to_bits(), e));
                             assert_eq!(Some((v.to_bits(), end)), want, "{t:?}");
-                            assert_eq!(short, want, "{t:?}");
+                            if short.is_some() {
+                                assert_eq!(short, want, "{t:?}");
+                            }
                         }
-                        None => assert!(!(pre == "" || pre == " ") || !short.is_some_and(|(_, e)| ends(e)), "{t:?}"),
+                        // It answers whenever the eight-bytes-at-a-time
+                        // parser does, short of the 16 bytes it looks at.
+                        None => assert!(
+                            !(pre == "" || pre == " ") || !short.is_some_and(|(_, e)| ends(e) && e < 16),
+                            "{t:?}"
+                        ),
                     }
                 }
             }
