@@ -269,8 +269,8 @@ fn side_of(j: Joint) -> Side {
 }
 
 /// Expands `{Side}` → Left/Right, `{side}` → left/right, `{S}` → L/R and
-/// `{s}` → l/r.
-fn sided(templates: &[&str], side: Side) -> Vec<String> {
+/// `{s}` → l/r in `template`, into `out` (cleared first).
+fn expand_into(template: &str, side: Side, out: &mut String) {
     let (long, s) = match side {
         Side::L => ("Left", "L"),
         Side::R => ("Right", "R"),
@@ -279,33 +279,61 @@ fn sided(templates: &[&str], side: Side) -> Vec<String> {
         Side::L => ("left", "l"),
         Side::R => ("right", "r"),
     };
-    templates
-        .iter()
-        .map(|t| {
-            // One pass over the template.
-            let mut out = String::with_capacity(t.len() + 4);
-            let mut rest = *t;
-            while let Some(open) = rest.find('{') {
-                out.push_str(&rest[..open]);
-                let tail = &rest[open..];
-                let (sub, skip) = if tail.starts_with("{Side}") {
-                    (long, 6)
-                } else if tail.starts_with("{side}") {
-                    (long_lc, 6)
-                } else if tail.starts_with("{S}") {
-                    (s, 3)
-                } else if tail.starts_with("{s}") {
-                    (s_lc, 3)
-                } else {
-                    ("{", 1)
-                };
-                out.push_str(sub);
-                rest = &tail[skip..];
-            }
-            out.push_str(rest);
-            out
+    out.clear();
+    // One pass over the template.
+    let mut rest = template;
+    while let Some(open) = rest.find('{') {
+        out.push_str(&rest[..open]);
+        let tail = &rest[open..];
+        let (sub, skip) = if tail.starts_with("{Side}") {
+            (long, 6)
+        } else if tail.starts_with("{side}") {
+            (long_lc, 6)
+        } else if tail.starts_with("{S}") {
+            (s, 3)
+        } else if tail.starts_with("{s}") {
+            (s_lc, 3)
+        } else {
+            ("{", 1)
+        };
+        out.push_str(sub);
+        rest = &tail[skip..];
+    }
+    out.push_str(rest);
+}
+
+/// A rig with the [`base_name`] of every point worked out once, for the
+/// many lookups of the automatic mapping (about a hundred candidate names
+/// per rig). Its [`Names::find`] is [`Rig::find`].
+struct Names<'a> {
+    rig: &'a Rig,
+    bases: Vec<&'a str>,
+}
+
+impl<'a> Names<'a> {
+    fn new(rig: &'a Rig) -> Names<'a> {
+        Names { rig, bases: rig.points.iter().map(|p| base_name(&p.name)).collect() }
+    }
+
+    /// [`Rig::find`].
+    fn find(&self, name: &str) -> Option<usize> {
+        let want = base_name(name);
+        self.bases.iter().position(|b| b.eq_ignore_ascii_case(want))
+    }
+
+    /// The first of `names` that the rig has.
+    fn first(&self, names: &[&str]) -> Option<usize> {
+        names.iter().find_map(|n| self.find(n))
+    }
+
+    /// The first of `templates`, expanded for `side`, that the rig has.
+    fn first_sided(&self, templates: &[&str], side: Side) -> Option<usize> {
+        let mut name = String::new();
+        templates.iter().find_map(|t| {
+            expand_into(t, side, &mut name);
+            self.find(&name)
         })
-        .collect()
+    }
 }
 
 const HIP_NAMES: &[&str] = &[
@@ -355,9 +383,8 @@ const CHEST_NAMES: &[&str] = &["Chest", "Spine2", "CC_Base_Spine02"];
 const HEADTOP_NAMES: &[&str] = &["HeadTop_End", "Head_End", "HeadEnd"];
 
 /// ASF bone names per canonical joint (end points), in preference order.
-fn asf_names(j: Joint) -> Vec<String> {
-    let side = side_of(j);
-    let t: &[&str] = match j {
+fn asf_templates(j: Joint) -> &'static [&'static str] {
+    match j {
         Joint::Root => &["root"],
         Joint::LHip | Joint::RHip => &["{s}hipjoint"],
         Joint::LKnee | Joint::RKnee => &["{s}femur"],
@@ -372,24 +399,20 @@ fn asf_names(j: Joint) -> Vec<String> {
         Joint::LElbow | Joint::RElbow => &["{s}humerus"],
         Joint::LWrist | Joint::RWrist => &["{s}wrist", "{s}radius"],
         Joint::LFingers | Joint::RFingers => &["{s}fingers"],
-    };
-    sided(t, side)
-}
-
-fn first_found(rig: &Rig, names: &[String]) -> Option<usize> {
-    names.iter().find_map(|n| rig.find(n))
-}
-
-fn first_found_static(rig: &Rig, names: &[&str]) -> Option<usize> {
-    names.iter().find_map(|n| rig.find(n))
+    }
 }
 
 /// Names the automatic rules give to a rig (the `mapping` label).
 pub fn detect_family(rig: &Rig) -> &'static str {
+    family(&Names::new(rig))
+}
+
+fn family(names: &Names<'_>) -> &'static str {
+    let rig = names.rig;
     if rig.kind == RigKind::Asf {
         return "hdm05-asf";
     }
-    let has = |n: &str| rig.find(n).is_some();
+    let has = |n: &str| names.find(n).is_some();
     if rig.points.iter().any(|p| base_name(&p.name).starts_with("CC_Base_")) {
         "iclone-cc-base"
     } else if has("UpperArm_L") && has("LowerLeg_L") && has("Hips") {
@@ -411,14 +434,15 @@ pub fn detect_family(rig: &Rig) -> &'static str {
 pub type RestPositions = [Vec3];
 
 /// The automatic choice for one joint (`None` when not found).
-fn auto_source(rig: &Rig, first: &RestPositions, j: Joint, partial: &[Option<Source>; JOINT_COUNT]) -> Option<Source> {
+fn auto_source(names: &Names<'_>, first: &RestPositions, j: Joint, partial: &[Option<Source>; JOINT_COUNT]) -> Option<Source> {
+    let rig = names.rig;
     let side = side_of(j);
     let pt = |o: Option<usize>| o.map(Source::Point);
     if rig.kind == RigKind::Asf {
         return match j {
-            Joint::LFingers | Joint::RFingers => Some(pt(first_found(rig, &asf_names(j))).unwrap_or(Source::Fingers)),
-            Joint::HeadTop => Some(pt(first_found(rig, &asf_names(j))).unwrap_or(Source::HeadTop)),
-            _ => pt(first_found(rig, &asf_names(j))),
+            Joint::LFingers | Joint::RFingers => Some(pt(names.first_sided(asf_templates(j), side)).unwrap_or(Source::Fingers)),
+            Joint::HeadTop => Some(pt(names.first_sided(asf_templates(j), side)).unwrap_or(Source::HeadTop)),
+            _ => pt(names.first_sided(asf_templates(j), side)),
         };
     }
     let has_len = |i: usize| {
@@ -428,36 +452,38 @@ fn auto_source(rig: &Rig, first: &RestPositions, j: Joint, partial: &[Option<Sou
             .unwrap_or(false)
     };
     match j {
-        Joint::Root => pt(first_found_static(rig, ROOT_NAMES)),
-        Joint::LHip | Joint::RHip => pt(first_found(rig, &sided(HIP_NAMES, side))),
-        Joint::LKnee | Joint::RKnee => pt(first_found(rig, &sided(KNEE_NAMES, side))),
-        Joint::LAnkle | Joint::RAnkle => pt(first_found(rig, &sided(ANKLE_NAMES, side))),
+        Joint::Root => pt(names.first(ROOT_NAMES)),
+        Joint::LHip | Joint::RHip => pt(names.first_sided(HIP_NAMES, side)),
+        Joint::LKnee | Joint::RKnee => pt(names.first_sided(KNEE_NAMES, side)),
+        Joint::LAnkle | Joint::RAnkle => pt(names.first_sided(ANKLE_NAMES, side)),
         Joint::LToes | Joint::RToes => {
-            if let Some(t) = first_found(rig, &sided(TOE_TIP_NAMES, side)) {
+            if let Some(t) = names.first_sided(TOE_TIP_NAMES, side) {
                 return Some(Source::Point(t));
             }
-            for parent in sided(TOE_TIP_PARENTS, side) {
-                if let Some(p) = rig.find(&parent) {
+            let mut parent = String::new();
+            for t in TOE_TIP_PARENTS {
+                expand_into(t, side, &mut parent);
+                if let Some(p) = names.find(&parent) {
                     if let Some(e) = rig.end_sites_of(p).next() {
                         return Some(Source::Point(e));
                     }
                 }
             }
-            let base = first_found(rig, &sided(TOE_BASE_NAMES, side))?;
+            let base = names.first_sided(TOE_BASE_NAMES, side)?;
             if let Some(e) = rig.end_sites_of(base).find(|&e| has_len(e)) {
                 return Some(Source::Point(e));
             }
             Some(Source::Point(base))
         }
-        Joint::Neck => pt(first_found_static(rig, NECK_NAMES)),
-        Joint::Head => pt(first_found_static(rig, HEAD_NAMES)),
+        Joint::Neck => pt(names.first(NECK_NAMES)),
+        Joint::Head => pt(names.first(HEAD_NAMES)),
         Joint::Chest => {
-            if let Some(c) = first_found_static(rig, CHEST_NAMES) {
+            if let Some(c) = names.first(CHEST_NAMES) {
                 return Some(Source::Point(c));
             }
             let neck = match partial[Joint::Neck.index()] {
                 Some(Source::Point(n)) => n,
-                _ => first_found_static(rig, NECK_NAMES)?,
+                _ => names.first(NECK_NAMES)?,
             };
             rig.points.get(neck)?.parent.map(Source::Point)
         }
@@ -470,7 +496,7 @@ fn auto_source(rig: &Rig, first: &RestPositions, j: Joint, partial: &[Option<Sou
                 Some(Source::Point(c)) => c,
                 _ => return None,
             };
-            if let Some(s1) = rig.find("Spine1") {
+            if let Some(s1) = names.find("Spine1") {
                 if rig.is_ancestor(root, s1) && rig.is_ancestor(s1, chest) {
                     return Some(Source::Point(s1));
                 }
@@ -494,7 +520,7 @@ fn auto_source(rig: &Rig, first: &RestPositions, j: Joint, partial: &[Option<Sou
             Some(Source::Midpoint(root, chest))
         }
         Joint::HeadTop => {
-            if let Some(t) = first_found_static(rig, HEADTOP_NAMES) {
+            if let Some(t) = names.first(HEADTOP_NAMES) {
                 return Some(Source::Point(t));
             }
             if let Some(Some(Source::Point(h))) = partial.get(Joint::Head.index()) {
@@ -504,11 +530,11 @@ fn auto_source(rig: &Rig, first: &RestPositions, j: Joint, partial: &[Option<Sou
             }
             Some(Source::HeadTop)
         }
-        Joint::LShoulder | Joint::RShoulder => pt(first_found(rig, &sided(SHOULDER_NAMES, side))),
-        Joint::LElbow | Joint::RElbow => pt(first_found(rig, &sided(ELBOW_NAMES, side))),
-        Joint::LWrist | Joint::RWrist => pt(first_found(rig, &sided(WRIST_NAMES, side))),
+        Joint::LShoulder | Joint::RShoulder => pt(names.first_sided(SHOULDER_NAMES, side)),
+        Joint::LElbow | Joint::RElbow => pt(names.first_sided(ELBOW_NAMES, side)),
+        Joint::LWrist | Joint::RWrist => pt(names.first_sided(WRIST_NAMES, side)),
         Joint::LFingers | Joint::RFingers => {
-            if let Some(f) = first_found(rig, &sided(FINGER_NAMES, side)) {
+            if let Some(f) = names.first_sided(FINGER_NAMES, side) {
                 return Some(Source::Point(f));
             }
             let wrist_j = if side == Side::L { Joint::LWrist } else { Joint::RWrist };
@@ -588,6 +614,7 @@ pub fn resolve(
     first: &RestPositions,
     user: Option<&SkeletonMapping>,
 ) -> Result<ResolvedMapping, MotionError> {
+    let names = Names::new(rig);
     let mut partial: [Option<Source>; JOINT_COUNT] = [None; JOINT_COUNT];
     let mut problems: Vec<String> = Vec::new();
     let mut user_joints: [Option<&str>; JOINT_COUNT] = [None; JOINT_COUNT];
@@ -608,7 +635,7 @@ pub fn resolve(
                     Joint::LFingers | Joint::RFingers => Some(Source::Fingers),
                     Joint::LToes | Joint::RToes => {
                         let side = side_of(j);
-                        match first_found(rig, &sided(TOE_BASE_NAMES, side)) {
+                        match names.first_sided(TOE_BASE_NAMES, side) {
                             Some(b) => Some(Source::ToeTip(b)),
                             None => {
                                 problems.push(format!(
@@ -632,7 +659,7 @@ pub fn resolve(
                     continue;
                 }
             },
-            None => auto_source(rig, first, j, &partial),
+            None => auto_source(&names, first, j, &partial),
         };
         match src {
             Some(s) => partial[j.index()] = Some(s),
@@ -644,7 +671,7 @@ pub fn resolve(
             "could not find canonical joint{} {} in the rig ({})",
             if missing.len() == 1 { "" } else { "s" },
             missing.join(", "),
-            detect_family(rig)
+            family(&names)
         ));
     }
     if !problems.is_empty() {
@@ -672,7 +699,7 @@ pub fn resolve(
     let label = if user.is_some() {
         "user".to_string()
     } else {
-        detect_family(rig).to_string()
+        family(&names).to_string()
     };
     Ok(ResolvedMapping { label, sources, mapped, hl })
 }
@@ -940,10 +967,10 @@ mod tests {
         let mut partial = [None; JOINT_COUNT];
         partial[Joint::Root.index()] = Some(Source::Point(0));
         partial[Joint::Neck.index()] = Some(Source::Point(4));
-        let chest = auto_source(&rig, &first, Joint::Chest, &partial);
+        let chest = auto_source(&Names::new(&rig), &first, Joint::Chest, &partial);
         assert_eq!(chest, Some(Source::Point(3)));
         partial[Joint::Chest.index()] = chest;
-        assert_eq!(auto_source(&rig, &first, Joint::Belly, &partial), Some(Source::Point(2)));
+        assert_eq!(auto_source(&Names::new(&rig), &first, Joint::Belly, &partial), Some(Source::Point(2)));
     }
 
     #[test]

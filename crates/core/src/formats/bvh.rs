@@ -248,7 +248,7 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
                 }
                 let mut v = [0.0; 3];
                 for (k, slot) in v.iter_mut().enumerate() {
-                    *slot = c.number(&format!("OFFSET {} value", ["X", "Y", "Z"][k]))?;
+                    *slot = c.number(["OFFSET X value", "OFFSET Y value", "OFFSET Z value"][k])?;
                 }
                 if let Some(n) = nodes.get_mut(top.idx) {
                     n.offset = v;
