@@ -24,7 +24,7 @@ use crate::kinematics::{Axis, FkNode, FkProgram, OffsetFrame, TranslationMode};
 use crate::skeleton::{Rig, RigKind, RigPoint};
 
 use super::{
-    parse_f64, parse_short_f64, parse_short_token, show, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES, MAX_POINTS, MAX_VALUES,
+    parse_f64, parse_short_f64, short_token, show, window, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES, MAX_POINTS, MAX_VALUES,
 };
 
 /// One BVH channel.
@@ -415,14 +415,22 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
         for (k, (m, slot)) in memo.iter_mut().zip(row.iter_mut()).enumerate() {
             // The memo covers the blanks before the token too.
             let start = i;
-            if m.len != 0 && m.matches(b, start) {
-                // Same text as the previous row's: `slot` holds its value.
-                i = start + m.len;
-                m.misses = 0;
-                continue;
-            }
-            // Usually at most one space, then a short number.
-            let (v, end) = match parse_short_token(b, i) {
+            // The next 32 bytes (not near the end of the file): the memo
+            // compares the first 16, the short parser reads them all.
+            let short = match window(b, i) {
+                Some(w) => {
+                    if m.len != 0 && m.matches(w) {
+                        // Same text as the previous row's: `slot` holds its value.
+                        i = start + m.len;
+                        m.misses = 0;
+                        continue;
+                    }
+                    // Usually at most one space, then a short number.
+                    short_token(b, i, w)
+                }
+                None => None,
+            };
+            let (v, end) = match short {
                 Some(x) => x,
                 None => read_value(c, i, f, k, channels)?,
             };
@@ -430,13 +438,13 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
             if m.len != 0 {
                 m.misses += 1;
             }
-            if m.rest != 0 {
-                m.rest -= 1;
-            } else if m.misses >= 3 {
-                // A column that keeps changing: stop comparing for a while.
-                *m = Memo { rest: 32, ..Memo::NONE };
-            } else {
-                *m = Memo { misses: m.misses, ..Memo::of(b, start, end - start) };
+            if f >= m.skip_until {
+                *m = if m.misses >= 3 {
+                    // A column that keeps changing: stop comparing for 32 rows.
+                    Memo { skip_until: f + 33, ..Memo::NONE }
+                } else {
+                    Memo { misses: m.misses, ..Memo::of(b, start, end - start) }
+                };
             }
             i = end;
         }
@@ -518,12 +526,12 @@ struct Memo {
     len: usize,
     /// Rows in a row whose token differed from the previous row's.
     misses: u32,
-    /// Rows to go before the column is compared again.
-    rest: u32,
+    /// The row from which the column is compared again (when `len` is 0).
+    skip_until: usize,
 }
 
 impl Memo {
-    const NONE: Memo = Memo { lo: 0, hi: 0, mask_lo: 0, mask_hi: 0, len: 0, misses: 0, rest: 0 };
+    const NONE: Memo = Memo { lo: 0, hi: 0, mask_lo: 0, mask_hi: 0, len: 0, misses: 0, skip_until: 0 };
 
     /// The token `b[at..at + len]` and the byte after it (none when the
     /// token is too long or too close to the end).
@@ -535,13 +543,13 @@ impl Memo {
         let k = 8 * (len as u32 + 1);
         let mask_lo = if k >= 64 { u64::MAX } else { (1u64 << k) - 1 };
         let mask_hi = if k <= 64 { 0 } else if k >= 128 { u64::MAX } else { (1u64 << (k - 64)) - 1 };
-        Memo { lo: load8(b, at) & mask_lo, hi: load8(b, at + 8) & mask_hi, mask_lo, mask_hi, len, misses: 0, rest: 0 }
+        Memo { lo: load8(b, at) & mask_lo, hi: load8(b, at + 8) & mask_hi, mask_lo, mask_hi, len, misses: 0, skip_until: 0 }
     }
 
-    /// True when the bytes from `at` are this token and the same byte after it.
+    /// True when the bytes of `w` are this token and the same byte after it.
     #[inline(always)]
-    fn matches(&self, b: &[u8], at: usize) -> bool {
-        at + 16 <= b.len() && (load8(b, at) & self.mask_lo) == self.lo && (load8(b, at + 8) & self.mask_hi) == self.hi
+    fn matches(&self, w: &[u8; 32]) -> bool {
+        (load8(w, 0) & self.mask_lo) == self.lo && (load8(w, 8) & self.mask_hi) == self.hi
     }
 }
 

@@ -854,10 +854,21 @@ pub(crate) fn parse_short_f64(b: &[u8], i: usize) -> Option<(f64, usize)> {
 /// numbers (a sign, at most eight digits and a point) are then converted
 /// knowing their length; the others go through [`short_number`], which must
 /// end at the same place.
-#[inline(always)]
+#[cfg(test)]
 pub(crate) fn parse_short_token(b: &[u8], i: usize) -> Option<(f64, usize)> {
+    short_token(b, i, window(b, i)?)
+}
+
+/// `b[i..i + 32]`, unless that passes the end.
+#[inline(always)]
+pub(crate) fn window(b: &[u8], i: usize) -> Option<&[u8; 32]> {
+    b.get(i..)?.first_chunk::<32>()
+}
+
+/// [`parse_short_token`] given `w = b[i..i + 32]`.
+#[inline(always)]
+pub(crate) fn short_token(b: &[u8], i: usize, w: &[u8; 32]) -> Option<(f64, usize)> {
     const ENDS: u64 = (1 << b' ') | (1 << b'\t') | (1 << 0x0b) | (1 << 0x0c) | (1 << b'\n') | (1 << b'\r');
-    let w: &[u8; 32] = b.get(i..i + 32)?.try_into().ok()?;
     let at = |k: usize| w[k & 31];
     // The first byte of at most b' ' after w[0] (w[0] is the token's first
     // byte or the space before it): at offset 1..=15, else 16.
