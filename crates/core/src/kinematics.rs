@@ -338,40 +338,55 @@ impl FkProgram {
         }
 
         out.reserve(frames.saturating_mul(outputs.len()));
-        // Matrices by columns (each padded to four lanes, so that the
-        // column operations below become vector operations): the same
-        // products and sums, element by element and in the same order, as
-        // [`post_rotate`], [`mat_mul`] and [`mat_vec`] on rows.
-        let mut pos = vec![[0.0; 4]; n];
-        let mut rot = vec![Cols::IDENTITY; n];
-        // The sines and cosines of one frame's angles, all computed before
-        // the matrices (so that no call interrupts the matrix products).
-        let mut sc = vec![(0.0, 1.0); angles.len()];
-        for f in 0..frames {
-            let row = &values[f * self.channels..(f + 1) * self.channels];
+        // Two frames at a time, each matrix element and coordinate a pair
+        // (frame f, frame f + 1), so that the arithmetic is done on pairs:
+        // the same products and sums, element by element and in the same
+        // order, as [`post_rotate`], [`mat_mul`] and [`mat_vec`]. A last odd
+        // frame is paired with itself.
+        let mut pos = vec![[[0.0; 2]; 3]; n];
+        let mut rot = vec![M2::IDENTITY; n];
+        // The sines and cosines of the two frames' angles, all computed
+        // before the matrices (so that no call interrupts the products).
+        let mut sc = vec![([0.0; 2], [1.0; 2]); angles.len()];
+        let mut f = 0;
+        while f < frames {
+            let g = if f + 1 < frames { f + 1 } else { f };
+            let rows = [&values[f * self.channels..(f + 1) * self.channels], &values[g * self.channels..(g + 1) * self.channels]];
             for (x, &(_, c, scale)) in sc.iter_mut().zip(&angles) {
-                *x = (row[c] * scale).sin_cos();
+                for (lane, row) in rows.iter().enumerate() {
+                    let a = row[c] * scale;
+                    // sin(±0) = ±0 and cos(±0) = 1 exactly: no call for the
+                    // zero angles of constant channels.
+                    let (s, co) = if a == 0.0 { (a, 1.0) } else { a.sin_cos() };
+                    x.0[lane] = s;
+                    x.1[lane] = co;
+                }
             }
             for st in &steps {
                 // Translation.
-                let mut t = st.offset;
+                let mut t = [[st.offset[0]; 2], [st.offset[1]; 2], [st.offset[2]; 2]];
                 for (k, ch) in st.translation.iter().enumerate() {
                     if let Some(c) = *ch {
-                        let v = row[c] * st.length_scale;
-                        if st.add {
-                            t[k] += v;
-                        } else {
-                            t[k] = v;
+                        for (lane, row) in rows.iter().enumerate() {
+                            let v = row[c] * st.length_scale;
+                            if st.add {
+                                t[k][lane] += v;
+                            } else {
+                                t[k][lane] = v;
+                            }
                         }
                     }
                 }
-                let parent_rot = match st.parent {
-                    Some(p) => rot[p],
-                    None => Cols::IDENTITY,
+                // Parents precede their children: the parent's rotation is
+                // read in place (no copy of it).
+                let (done, rest) = rot.split_at_mut(st.node);
+                let parent_rot: &M2 = match st.parent {
+                    Some(p) => &done[p],
+                    None => &M2::IDENTITY,
                 };
                 // Rotation.
                 if st.need_rot {
-                    let mut r = parent_rot;
+                    let mut r = *parent_rot;
                     if st.rotates {
                         if let Some(pre) = &st.pre {
                             r = r.mul(pre);
@@ -383,53 +398,65 @@ impl FkProgram {
                             r = r.mul(post);
                         }
                     }
-                    rot[st.node] = r;
+                    rest[0] = r;
                 }
                 if st.need_pos {
                     pos[st.node] = match st.parent {
-                        None => [t[0], t[1], t[2], 0.0],
+                        None => t,
                         Some(p) => {
-                            let frame_rot = if st.own_frame { &rot[st.node] } else { &parent_rot };
-                            add4(pos[p], frame_rot.apply(&t))
+                            let frame_rot = if st.own_frame { &rest[0] } else { parent_rot };
+                            let d = frame_rot.apply(&t);
+                            let q = pos[p];
+                            [add2(q[0], d[0]), add2(q[1], d[1]), add2(q[2], d[2])]
                         }
                     };
                 }
             }
-            out.extend(outputs.iter().map(|&o| {
-                let p = pos[o];
-                [p[0], p[1], p[2]]
-            }));
+            for lane in 0..(g - f + 1) {
+                out.extend(outputs.iter().map(|&o| {
+                    let p = pos[o];
+                    [p[0][lane], p[1][lane], p[2][lane]]
+                }));
+            }
+            f += 2;
         }
         Ok(())
     }
 }
 
+/// A value of two frames.
+type P2 = [f64; 2];
+
 #[inline(always)]
-fn add4(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]
+fn add2(a: P2, b: P2) -> P2 {
+    [a[0] + b[0], a[1] + b[1]]
 }
 
 #[inline(always)]
-fn sub4(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2], a[3] - b[3]]
+fn sub2(a: P2, b: P2) -> P2 {
+    [a[0] - b[0], a[1] - b[1]]
 }
 
 #[inline(always)]
-fn scale4(a: [f64; 4], k: f64) -> [f64; 4] {
-    [a[0] * k, a[1] * k, a[2] * k, a[3] * k]
+fn mul2(a: P2, b: P2) -> P2 {
+    [a[0] * b[0], a[1] * b[1]]
 }
 
-/// A [`Mat3`] by columns, each padded to four lanes (the fourth is 0).
+#[inline(always)]
+fn scale2(a: P2, k: f64) -> P2 {
+    [a[0] * k, a[1] * k]
+}
+
+/// A [`Mat3`] of two frames: `m[row][col]` is a pair.
 #[derive(Clone, Copy)]
-struct Cols([[f64; 4]; 3]);
+struct M2([[P2; 3]; 3]);
 
-impl Cols {
-    const IDENTITY: Cols = Cols([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]]);
+impl M2 {
+    const IDENTITY: M2 = M2([[[1.0; 2], [0.0; 2], [0.0; 2]], [[0.0; 2], [1.0; 2], [0.0; 2]], [[0.0; 2], [0.0; 2], [1.0; 2]]]);
 
-    /// [`post_rotate`]: columns (i, j) mix, `col_i' = c·col_i + s·col_j`,
-    /// `col_j' = c·col_j − s·col_i`.
+    /// [`post_rotate`].
     #[inline(always)]
-    fn post_rotate(&mut self, axis: Axis, s: f64, c: f64) {
+    fn post_rotate(&mut self, axis: Axis, s: P2, c: P2) {
         // Constant column indices in each arm, so that the matrix stays in
         // registers (see `post_rotate`).
         match axis {
@@ -439,25 +466,38 @@ impl Cols {
         }
     }
 
+    /// [`mix_columns`] on pairs.
     #[inline(always)]
-    fn mix<const I: usize, const J: usize>(&mut self, s: f64, c: f64) {
-        let (a, b) = (self.0[I], self.0[J]);
-        self.0[I] = add4(scale4(a, c), scale4(b, s));
-        self.0[J] = sub4(scale4(b, c), scale4(a, s));
+    fn mix<const I: usize, const J: usize>(&mut self, s: P2, c: P2) {
+        for row in self.0.iter_mut() {
+            let a = row[I];
+            let b = row[J];
+            row[I] = add2(mul2(c, a), mul2(s, b));
+            row[J] = sub2(mul2(c, b), mul2(s, a));
+        }
     }
 
-    /// [`mat_mul`]`(self, m)`: column `c` of the product is
-    /// `(col_0·m[0][c] + col_1·m[1][c]) + col_2·m[2][c]`.
+    /// [`mat_mul`]`(self, m)`.
     #[inline(always)]
-    fn mul(&self, m: &Mat3) -> Cols {
-        let col = |c: usize| add4(add4(scale4(self.0[0], m[0][c]), scale4(self.0[1], m[1][c])), scale4(self.0[2], m[2][c]));
-        Cols([col(0), col(1), col(2)])
+    fn mul(&self, m: &Mat3) -> M2 {
+        let mut out = [[[0.0; 2]; 3]; 3];
+        for (r, row) in out.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                let a = &self.0[r];
+                *v = add2(add2(scale2(a[0], m[0][c]), scale2(a[1], m[1][c])), scale2(a[2], m[2][c]));
+            }
+        }
+        M2(out)
     }
 
-    /// [`mat_vec`]`(self, v)`: `(col_0·v0 + col_1·v1) + col_2·v2`.
+    /// [`mat_vec`]`(self, v)`.
     #[inline(always)]
-    fn apply(&self, v: &Vec3) -> [f64; 4] {
-        add4(add4(scale4(self.0[0], v[0]), scale4(self.0[1], v[1])), scale4(self.0[2], v[2]))
+    fn apply(&self, v: &[P2; 3]) -> [P2; 3] {
+        let row = |r: usize| {
+            let a = &self.0[r];
+            add2(add2(mul2(a[0], v[0]), mul2(a[1], v[1])), mul2(a[2], v[2]))
+        };
+        [row(0), row(1), row(2)]
     }
 }
 
