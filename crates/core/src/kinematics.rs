@@ -259,19 +259,8 @@ impl FkProgram {
         Ok(())
     }
 
-    /// World positions of the nodes in `outputs` for every frame of
-    /// `values` (`frames` rows of [`Self::channels`] values). Appends
-    /// `frames × outputs.len()` positions to `out`, frame-major.
-    ///
-    /// Fails (without touching `out`) when the program is inconsistent, an
-    /// output index is out of range or `values` is too short.
-    pub fn run(
-        &self,
-        values: &[f64],
-        frames: usize,
-        outputs: &[usize],
-        out: &mut Vec<Vec3>,
-    ) -> Result<(), FkProgramError> {
+    /// [`Self::validate`], and that the outputs and `values` fit.
+    fn check(&self, values: &[f64], frames: usize, outputs: &[usize]) -> Result<(), FkProgramError> {
         self.validate()?;
         let n = self.nodes.len();
         if let Some(&bad) = outputs.iter().find(|&&o| o >= n) {
@@ -287,6 +276,39 @@ impl FkProgram {
                 self.channels
             )));
         }
+        Ok(())
+    }
+
+    /// World positions of the nodes in `outputs` for every frame of
+    /// `values` (`frames` rows of [`Self::channels`] values). Appends
+    /// `frames × outputs.len()` positions to `out`, frame-major.
+    ///
+    /// Fails (without touching `out`) when the program is inconsistent, an
+    /// output index is out of range or `values` is too short.
+    pub fn run(
+        &self,
+        values: &[f64],
+        frames: usize,
+        outputs: &[usize],
+        out: &mut Vec<Vec3>,
+    ) -> Result<(), FkProgramError> {
+        self.check(values, frames, outputs)?;
+        out.reserve(frames.saturating_mul(outputs.len()));
+        self.run_with(values, frames, outputs, |pos| out.extend_from_slice(pos))
+    }
+
+    /// [`Self::run`], handing each frame's positions (of the nodes in
+    /// `outputs`, in that order) to `sink`, in frame order, instead of
+    /// collecting them. Fails (before calling `sink`) as [`Self::run`].
+    pub fn run_with(
+        &self,
+        values: &[f64],
+        frames: usize,
+        outputs: &[usize],
+        mut sink: impl FnMut(&[Vec3]),
+    ) -> Result<(), FkProgramError> {
+        self.check(values, frames, outputs)?;
+        let n = self.nodes.len();
         // Which positions and rotations are needed (reverse topological pass).
         let mut need_pos = vec![false; n];
         let mut need_rot = vec![false; n];
@@ -337,7 +359,8 @@ impl FkProgram {
             });
         }
 
-        out.reserve(frames.saturating_mul(outputs.len()));
+        // One frame's outputs.
+        let mut frame_out = vec![[0.0; 3]; outputs.len()];
         // Two frames at a time, each matrix element and coordinate a pair
         // (frame f, frame f + 1), so that the arithmetic is done on pairs:
         // the same products and sums, element by element and in the same
@@ -413,10 +436,11 @@ impl FkProgram {
                 }
             }
             for lane in 0..(g - f + 1) {
-                out.extend(outputs.iter().map(|&o| {
+                for (x, &o) in frame_out.iter_mut().zip(outputs) {
                     let p = pos[o];
-                    [p[0][lane], p[1][lane], p[2][lane]]
-                }));
+                    *x = [p[0][lane], p[1][lane], p[2][lane]];
+                }
+                sink(&frame_out);
             }
             f += 2;
         }

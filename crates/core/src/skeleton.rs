@@ -733,70 +733,99 @@ impl ResolvedMapping {
         if positions.len() < frames.checked_mul(w)? {
             return None;
         }
+        let plan = self.plan(points)?;
+        let out = (0..frames).map(|f| plan.frame(&positions[f * w..(f + 1) * w])).collect();
+        Some(CanonicalMotion { frame_rate, frames: out })
+    }
+
+    /// How [`Self::build`] makes one canonical frame from one row of
+    /// positions of `points` (`None` if a needed point is missing).
+    pub fn plan(&self, points: &[usize]) -> Option<FramePlan> {
         let slot = |i: usize| points.iter().position(|&p| p == i);
-        #[derive(Clone, Copy)]
-        enum S {
-            P(usize),
-            M(usize, usize),
-            Top,
-            Fing(Joint, Joint),
-            Toe(usize, Joint),
-        }
-        let mut plan = Vec::with_capacity(JOINT_COUNT);
+        let mut steps = Vec::with_capacity(JOINT_COUNT);
         for j in Joint::ALL {
             let s = match self.sources[j.index()] {
-                Source::Point(i) => S::P(slot(i)?),
-                Source::Midpoint(a, b) => S::M(slot(a)?, slot(b)?),
-                Source::HeadTop => S::Top,
+                Source::Point(i) => PlanStep::P(slot(i)?),
+                Source::Midpoint(a, b) => PlanStep::M(slot(a)?, slot(b)?),
+                Source::HeadTop => PlanStep::Top,
                 Source::Fingers => {
                     if side_of(j) == Side::L {
-                        S::Fing(Joint::LWrist, Joint::LElbow)
+                        PlanStep::Fing(Joint::LWrist, Joint::LElbow)
                     } else {
-                        S::Fing(Joint::RWrist, Joint::RElbow)
+                        PlanStep::Fing(Joint::RWrist, Joint::RElbow)
                     }
                 }
-                Source::ToeTip(b) => S::Toe(slot(b)?, if side_of(j) == Side::L { Joint::LAnkle } else { Joint::RAnkle }),
+                Source::ToeTip(b) => PlanStep::Toe(slot(b)?, if side_of(j) == Side::L { Joint::LAnkle } else { Joint::RAnkle }),
             };
-            plan.push((j.index(), s));
+            steps.push((j.index(), s));
         }
+        Some(FramePlan { steps, width: points.len(), hl: self.hl })
+    }
+}
+
+/// One canonical joint's rule in a [`FramePlan`].
+#[derive(Debug, Clone, Copy)]
+enum PlanStep {
+    P(usize),
+    M(usize, usize),
+    Top,
+    Fing(Joint, Joint),
+    Toe(usize, Joint),
+}
+
+/// [`ResolvedMapping::plan`]: the rule of every canonical joint, with the
+/// rig points as slots of a row of positions.
+#[derive(Debug, Clone)]
+pub struct FramePlan {
+    steps: Vec<(usize, PlanStep)>,
+    width: usize,
+    hl: f64,
+}
+
+impl FramePlan {
+    /// The canonical frame of one row of positions (as many as the
+    /// `points` the plan was made for; missing ones read as the origin).
+    #[inline]
+    pub fn frame(&self, row: &[Vec3]) -> Frame {
+        let at = |k: usize| row.get(k).copied().unwrap_or([0.0; 3]);
         let hl = self.hl;
-        let mut out: Vec<Frame> = Vec::with_capacity(frames);
-        for f in 0..frames {
-            let row = &positions[f * w..(f + 1) * w];
-            let mut fr: Frame = [[0.0; 3]; JOINT_COUNT];
-            for &(ji, s) in &plan {
-                match s {
-                    S::P(k) => fr[ji] = row[k],
-                    S::M(a, b) => {
-                        let (p, q) = (row[a], row[b]);
-                        fr[ji] = [(p[0] + q[0]) * 0.5, (p[1] + q[1]) * 0.5, (p[2] + q[2]) * 0.5];
-                    }
-                    _ => {}
+        let mut fr: Frame = [[0.0; 3]; JOINT_COUNT];
+        for &(ji, s) in &self.steps {
+            match s {
+                PlanStep::P(k) => fr[ji] = at(k),
+                PlanStep::M(a, b) => {
+                    let (p, q) = (at(a), at(b));
+                    fr[ji] = [(p[0] + q[0]) * 0.5, (p[1] + q[1]) * 0.5, (p[2] + q[2]) * 0.5];
                 }
+                _ => {}
             }
-            for &(ji, s) in &plan {
-                match s {
-                    S::Top => {
-                        let neck = fr[Joint::Neck.index()];
-                        let head = fr[Joint::Head.index()];
-                        fr[ji] = along(neck, sub(head, neck), hl);
-                    }
-                    S::Fing(wj, ej) => {
-                        let wr = fr[wj.index()];
-                        let el = fr[ej.index()];
-                        fr[ji] = along(wr, sub(wr, el), 0.4 * hl);
-                    }
-                    S::Toe(b, aj) => {
-                        let base = row[b];
-                        let ankle = fr[aj.index()];
-                        fr[ji] = along(base, sub(base, ankle), 0.3 * hl);
-                    }
-                    _ => {}
-                }
-            }
-            out.push(fr);
         }
-        Some(CanonicalMotion { frame_rate, frames: out })
+        for &(ji, s) in &self.steps {
+            match s {
+                PlanStep::Top => {
+                    let neck = fr[Joint::Neck.index()];
+                    let head = fr[Joint::Head.index()];
+                    fr[ji] = along(neck, sub(head, neck), hl);
+                }
+                PlanStep::Fing(wj, ej) => {
+                    let wr = fr[wj.index()];
+                    let el = fr[ej.index()];
+                    fr[ji] = along(wr, sub(wr, el), 0.4 * hl);
+                }
+                PlanStep::Toe(b, aj) => {
+                    let base = at(b);
+                    let ankle = fr[aj.index()];
+                    fr[ji] = along(base, sub(base, ankle), 0.3 * hl);
+                }
+                _ => {}
+            }
+        }
+        fr
+    }
+
+    /// The number of positions per row.
+    pub fn width(&self) -> usize {
+        self.width
     }
 }
 

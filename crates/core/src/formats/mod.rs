@@ -416,20 +416,22 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
     let mut first = Vec::with_capacity(all.len());
     program.run(values, 1, &all, &mut first).map_err(fk_err)?;
     let mapping = skeleton::resolve(&rig, &first, opts.mapping.as_ref())?;
-    let (points, positions) = if want_rig {
+    let (mut motion, positions) = if want_rig {
         let mut pos = Vec::new();
         program.run(values, frames, &all, &mut pos).map_err(fk_err)?;
-        (all, pos)
+        let motion = mapping
+            .build(&all, &pos, frames, frame_rate)
+            .ok_or_else(|| internal("mapping refers to a point FK did not compute"))?;
+        (motion, pos)
     } else {
+        // Each frame's positions go straight into its canonical frame.
         let req = mapping.required_points();
-        let mut pos = Vec::new();
-        program.run(values, frames, &req, &mut pos).map_err(fk_err)?;
-        (req, pos)
+        let plan = mapping.plan(&req).ok_or_else(|| internal("mapping refers to a point FK did not compute"))?;
+        let mut out = Vec::with_capacity(frames);
+        program.run_with(values, frames, &req, |row| out.push(plan.frame(row))).map_err(fk_err)?;
+        (CanonicalMotion { frame_rate, frames: out }, Vec::new())
     };
-    let mut motion = mapping
-        .build(&points, &positions, frames, frame_rate)
-        .ok_or_else(|| internal("mapping refers to a point FK did not compute"))?;
-    drop(points);
+    drop(all);
     let up = skeleton::detect_up(&motion);
     let mut positions = positions;
     if up != UpAxis::Y {
