@@ -412,7 +412,8 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
                 format!("the file ends after {f} of {frames} frames (Frames: says {frames})"),
             ));
         }
-        for (k, (m, slot)) in memo.iter_mut().zip(row.iter_mut()).enumerate() {
+        for k in 0..channels {
+            let (Some(m), Some(slot)) = (memo.get_mut(k), row.get_mut(k)) else { break };
             // The memo covers the blanks before the token too.
             let start = i;
             // The next 32 bytes (not near the end of the file): the memo

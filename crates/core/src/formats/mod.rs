@@ -875,6 +875,8 @@ pub(crate) fn short_token(b: &[u8], i: usize, w: &[u8; 32]) -> Option<(f64, usiz
     // The first byte of at most b' ' after w[0] (w[0] is the token's first
     // byte or the space before it): at offset 1..=15, else 16.
     let seps = (u128::from(low_bytes(load8(w, 0))) | u128::from(low_bytes(load8(w, 8))) << 64) & !0xFF;
+    // (Bytes 0x80 to 0xa0 count too, see `low_bytes`; the test below then
+    // turns them away.)
     let e = (seps.trailing_zeros() / 8) as usize;
     if e >= 16 || (ENDS >> at(e)) & 1 == 0 {
         return None;
@@ -923,12 +925,13 @@ pub(crate) fn short_token(b: &[u8], i: usize, w: &[u8; 32]) -> Option<(f64, usiz
 }
 
 /// The bytes of `x` that are at most `b' '` (blanks, line breaks and other
-/// control bytes): their high bit set, all other bits clear.
+/// control bytes) and those from 0x80 to 0xa0: their high bit set, all
+/// other bits clear.
 #[inline(always)]
 fn low_bytes(x: u64) -> u64 {
-    // (b & 0x7f) + 0x5f reaches 0x80 exactly when b & 0x7f ≥ 0x21, without
-    // a carry into the next byte; b ≥ 0x80 has its high bit set anyway.
-    !(((x & 0x7F7F_7F7F_7F7F_7F7F) + 0x5F5F_5F5F_5F5F_5F5F) | x) & 0x8080_8080_8080_8080
+    // (b | 0x80) − 0x21 is at least 0x5f (no borrow from the next byte) and
+    // below 0x80 exactly when b & 0x7f < 0x21 and b < 0xa1.
+    !((x | 0x8080_8080_8080_8080) - 0x2121_2121_2121_2121) & 0x8080_8080_8080_8080
 }
 
 /// The number at `w[s]` (`s` ≤ 1; `w` is `b[i..i + 32]`) and the offset in
