@@ -891,22 +891,23 @@ pub(crate) fn short_token(b: &[u8], i: usize, w: &[u8; 32]) -> Option<(f64, usiz
     // The bytes of x that are not digits; d, the first of them.
     let nd = non_digits(x);
     let d = (nd.trailing_zeros() / 8) as usize;
+    // The second of them (8 when there is none).
+    let d2 = (nd & nd.wrapping_sub(1)).trailing_zeros() as usize / 8;
+    if n.wrapping_sub(2) < 7 && d < n && d2 >= n && (x >> (8 * d)) as u8 == b'.' {
+        // n in 2..=8, all in x: a point at d and digits at the other n − 1
+        // places. Squeeze the point out: the bytes after it move down by one.
+        let below = (1u64 << (8 * d)) - 1;
+        let z = (x & below) | ((x >> 8) & !below);
+        // Below 10^7 and 10^−(n − 1 − d) with n − 1 − d in 0..=6: exact, as
+        // in `parse_f64`.
+        let v = digits_value(z, n - 1) as f64 / POW10[(n - 1 - d) & 15];
+        return Some((with_sign(v, neg), i + e));
+    }
     if n.wrapping_sub(1) < 8 {
         // n in 1..=8: all in x.
         if d >= n {
             // An integer of at most 8 digits.
             return Some((with_sign(digits_value(x, n) as f64, neg), i + e));
-        }
-        // A point at d and digits at all the other n − 1 places.
-        let others = nd & nd.wrapping_sub(1);
-        if n >= 2 && (x >> (8 * d)) as u8 == b'.' && others & (u64::MAX >> (64 - 8 * n)) == 0 {
-            // Squeeze the point out: the bytes after it move down by one.
-            let below = (1u64 << (8 * d)) - 1;
-            let z = (x & below) | ((x >> 8) & !below);
-            // Below 10^7 and 10^−(n − 1 − d) with n − 1 − d in 0..=6:
-            // exact, as in `parse_f64`.
-            let v = digits_value(z, n - 1) as f64 / POW10[(n - 1 - d) & 15];
-            return Some((with_sign(v, neg), i + e));
         }
     } else if n == 9 && d < 8 && at(s + d) == b'.' {
         // Eight digits and a point: the same with the ninth byte.
