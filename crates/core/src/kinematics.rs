@@ -375,14 +375,20 @@ impl FkProgram {
         while f < frames {
             let g = if f + 1 < frames { f + 1 } else { f };
             let rows = [&values[f * self.channels..(f + 1) * self.channels], &values[g * self.channels..(g + 1) * self.channels]];
+            // (A last frame paired with itself needs its values once.)
+            let lanes = if g == f { 1 } else { 2 };
             for (x, &(_, c, scale)) in sc.iter_mut().zip(&angles) {
-                for (lane, row) in rows.iter().enumerate() {
+                for (lane, row) in rows.iter().enumerate().take(lanes) {
                     let a = row[c] * scale;
                     // sin(±0) = ±0 and cos(±0) = 1 exactly: no call for the
                     // zero angles of constant channels.
                     let (s, co) = if a == 0.0 { (a, 1.0) } else { a.sin_cos() };
                     x.0[lane] = s;
                     x.1[lane] = co;
+                }
+                if lanes == 1 {
+                    x.0[1] = x.0[0];
+                    x.1[1] = x.1[0];
                 }
             }
             for st in &steps {

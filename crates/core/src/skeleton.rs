@@ -871,35 +871,57 @@ impl UpAxis {
 /// be misread; Y-up data never needs a negative Y (a clip upside down
 /// throughout is left alone).
 pub fn detect_up(motion: &CanonicalMotion) -> UpAxis {
-    // Votes for +X, −X, +Y, −Y, +Z, −Z.
-    let mut votes = [0usize; 6];
-    let mut n = 0usize;
-    let c45 = std::f64::consts::FRAC_1_SQRT_2;
+    let mut votes = UpVotes::default();
     for fr in &motion.frames {
+        votes.add(fr);
+    }
+    votes.up()
+}
+
+/// [`detect_up`] frame by frame: [`UpVotes::add`] each frame in order, then
+/// [`UpVotes::up`].
+#[derive(Debug, Clone, Default)]
+pub struct UpVotes {
+    /// Votes for +X, −X, +Y, −Y, +Z, −Z.
+    votes: [usize; 6],
+    /// Frames with a spine direction.
+    n: usize,
+}
+
+impl UpVotes {
+    /// One frame's vote.
+    #[inline]
+    pub fn add(&mut self, fr: &Frame) {
+        let c45 = std::f64::consts::FRAC_1_SQRT_2;
         let d = sub(fr[Joint::Neck.index()], fr[Joint::Root.index()]);
         let l = norm(d);
         if !(l > 0.0 && l.is_finite()) {
-            continue;
+            return;
         }
-        n += 1;
+        self.n += 1;
         for k in 0..3 {
             let c = d[k] / l;
             if c > c45 {
-                votes[2 * k] += 1;
+                self.votes[2 * k] += 1;
             } else if c < -c45 {
-                votes[2 * k + 1] += 1;
+                self.votes[2 * k + 1] += 1;
             }
         }
     }
-    if n == 0 || votes[2] * 20 >= n {
-        return UpAxis::Y;
-    }
-    for (slot, axis, sign) in [(4, 'Z', 1), (5, 'Z', -1), (0, 'X', 1), (1, 'X', -1)] {
-        if votes[slot] * 2 > n {
-            return UpAxis { axis, sign };
+
+    /// The up axis the frames so far vote for.
+    pub fn up(&self) -> UpAxis {
+        let (votes, n) = (&self.votes, self.n);
+        if n == 0 || votes[2] * 20 >= n {
+            return UpAxis::Y;
         }
+        for (slot, axis, sign) in [(4, 'Z', 1), (5, 'Z', -1), (0, 'X', 1), (1, 'X', -1)] {
+            if votes[slot] * 2 > n {
+                return UpAxis { axis, sign };
+            }
+        }
+        UpAxis::Y
     }
-    UpAxis::Y
 }
 
 /// Checks *forward = left × up* on a Y-up clip: left = lhip − rhip, up =
@@ -908,9 +930,25 @@ pub fn detect_up(motion: &CanonicalMotion) -> UpAxis {
 /// (positive for a right-handed clip, negative for a mirrored one, near 0
 /// when undecidable).
 pub fn handedness_score(motion: &CanonicalMotion) -> f64 {
-    let mut acc = 0.0;
-    let mut n = 0usize;
+    let mut h = Handedness::default();
     for fr in &motion.frames {
+        h.add(fr);
+    }
+    h.score()
+}
+
+/// [`handedness_score`] frame by frame: [`Handedness::add`] each frame in
+/// order, then [`Handedness::score`].
+#[derive(Debug, Clone, Default)]
+pub struct Handedness {
+    acc: f64,
+    n: usize,
+}
+
+impl Handedness {
+    /// One frame's feet.
+    #[inline]
+    pub fn add(&mut self, fr: &Frame) {
         let left = sub(fr[Joint::LHip.index()], fr[Joint::RHip.index()]);
         let up = sub(fr[Joint::Neck.index()], fr[Joint::Root.index()]);
         let fwd = [
@@ -922,15 +960,19 @@ pub fn handedness_score(motion: &CanonicalMotion) -> f64 {
             let foot = sub(fr[t.index()], fr[a.index()]);
             let d = norm(fwd) * norm(foot);
             if d > 0.0 && d.is_finite() {
-                acc += (fwd[0] * foot[0] + fwd[1] * foot[1] + fwd[2] * foot[2]) / d;
-                n += 1;
+                self.acc += (fwd[0] * foot[0] + fwd[1] * foot[1] + fwd[2] * foot[2]) / d;
+                self.n += 1;
             }
         }
     }
-    if n == 0 {
-        0.0
-    } else {
-        acc / n as f64
+
+    /// The mean cosine of the frames so far (0 without any).
+    pub fn score(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            self.acc / self.n as f64
+        }
     }
 }
 

@@ -416,23 +416,38 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
     let mut first = Vec::with_capacity(all.len());
     program.run(values, 1, &all, &mut first).map_err(fk_err)?;
     let mapping = skeleton::resolve(&rig, &first, opts.mapping.as_ref())?;
+    // The up-axis votes and, for a clip that turns out Y up, the
+    // handedness score, as the frames are made.
+    let mut votes = skeleton::UpVotes::default();
+    let mut hand = skeleton::Handedness::default();
     let (mut motion, positions) = if want_rig {
         let mut pos = Vec::new();
         program.run(values, frames, &all, &mut pos).map_err(fk_err)?;
         let motion = mapping
             .build(&all, &pos, frames, frame_rate)
             .ok_or_else(|| internal("mapping refers to a point FK did not compute"))?;
+        for fr in &motion.frames {
+            votes.add(fr);
+            hand.add(fr);
+        }
         (motion, pos)
     } else {
         // Each frame's positions go straight into its canonical frame.
         let req = mapping.required_points();
         let plan = mapping.plan(&req).ok_or_else(|| internal("mapping refers to a point FK did not compute"))?;
         let mut out = Vec::with_capacity(frames);
-        program.run_with(values, frames, &req, |row| out.push(plan.frame(row))).map_err(fk_err)?;
+        program
+            .run_with(values, frames, &req, |row| {
+                let fr = plan.frame(row);
+                votes.add(&fr);
+                hand.add(&fr);
+                out.push(fr);
+            })
+            .map_err(fk_err)?;
         (CanonicalMotion { frame_rate, frames: out }, Vec::new())
     };
     drop(all);
-    let up = skeleton::detect_up(&motion);
+    let up = votes.up();
     let mut positions = positions;
     if up != UpAxis::Y {
         for fr in motion.frames.iter_mut() {
@@ -451,7 +466,8 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
             up.axis
         ));
     }
-    let hand = skeleton::handedness_score(&motion);
+    // Of the Y-up frames: recomputed when they were converted.
+    let hand = if up == UpAxis::Y { hand.score() } else { skeleton::handedness_score(&motion) };
     if hand < -0.5 {
         notes.push(format!(
             "feet point against left × up (mean cosine {hand:.2}): the file may be mirrored (left-handed); left as is"
