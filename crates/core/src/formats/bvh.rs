@@ -24,7 +24,7 @@ use crate::kinematics::{Axis, FkNode, FkProgram, OffsetFrame, TranslationMode};
 use crate::skeleton::{Rig, RigKind, RigPoint};
 
 use super::{
-    parse_f64, parse_short_f64, short_token, show, window, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES, MAX_POINTS, MAX_VALUES,
+    parse_f64, parse_short_f64, short_token, show, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES, MAX_POINTS, MAX_VALUES,
 };
 
 /// One BVH channel.
@@ -412,28 +412,36 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
                 format!("the file ends after {f} of {frames} frames (Frames: says {frames})"),
             ));
         }
+        // The rest of the file from the current value: values are read from
+        // its start, and it advances past them.
+        let mut rest = b.get(i..).unwrap_or(&[]);
         for k in 0..channels {
             let (Some(m), Some(slot)) = (memo.get_mut(k), row.get_mut(k)) else { break };
-            // The memo covers the blanks before the token too.
-            let start = i;
             // The next 32 bytes (not near the end of the file): the memo
             // compares the first 16, the short parser reads them all.
-            let short = match window(b, i) {
+            let short = match rest.first_chunk::<32>() {
                 Some(w) => {
+                    // The memo covers the blanks before the token too.
                     if m.len != 0 && m.matches(w) {
                         // Same text as the previous row's: `slot` holds its value.
-                        i = start + m.len;
+                        // (m.len < 16.)
+                        rest = rest.get(m.len & 15..).unwrap_or(&[]);
                         m.misses = 0;
                         continue;
                     }
                     // Usually at most one space, then a short number.
-                    short_token(b, i, w)
+                    short_token(rest, w)
                 }
                 None => None,
             };
-            let (v, end) = match short {
-                Some(x) => x,
-                None => read_value(c, i, f, k, channels)?,
+            let (v, len) = match short {
+                // (e < 16.)
+                Some((v, e)) => (v, e & 15),
+                None => {
+                    let start = n - rest.len();
+                    let (v, end) = read_value(c, start, f, k, channels)?;
+                    (v, end - start)
+                }
             };
             *slot = v;
             if m.len != 0 {
@@ -444,11 +452,12 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
                     // A column that keeps changing: stop comparing for 32 rows.
                     Memo { skip_until: f + 33, ..Memo::NONE }
                 } else {
-                    Memo { misses: m.misses, ..Memo::of(b, start, end - start) }
+                    Memo { misses: m.misses, ..Memo::of(rest, len) }
                 };
             }
-            i = end;
+            rest = rest.get(len..).unwrap_or(&[]);
         }
+        i = n - rest.len();
         values.extend_from_slice(&row);
         while i < n && super::is_blank(b[i]) {
             i += 1;
@@ -534,17 +543,18 @@ struct Memo {
 impl Memo {
     const NONE: Memo = Memo { lo: 0, hi: 0, mask_lo: 0, mask_hi: 0, len: 0, misses: 0, skip_until: 0 };
 
-    /// The token `b[at..at + len]` and the byte after it (none when the
-    /// token is too long or too close to the end).
+    /// The token of `len` bytes at the start of `tail` and the byte after
+    /// it (none when the token is too long or too close to the end).
     #[inline(always)]
-    fn of(b: &[u8], at: usize, len: usize) -> Memo {
-        if len >= 16 || at + 16 > b.len() {
+    fn of(tail: &[u8], len: usize) -> Memo {
+        let Some(w) = tail.first_chunk::<16>() else { return Memo::NONE };
+        if len >= 16 {
             return Memo::NONE;
         }
         let k = 8 * (len as u32 + 1);
         let mask_lo = if k >= 64 { u64::MAX } else { (1u64 << k) - 1 };
         let mask_hi = if k <= 64 { 0 } else if k >= 128 { u64::MAX } else { (1u64 << (k - 64)) - 1 };
-        Memo { lo: load8(b, at) & mask_lo, hi: load8(b, at + 8) & mask_hi, mask_lo, mask_hi, len, misses: 0, skip_until: 0 }
+        Memo { lo: load8(w, 0) & mask_lo, hi: load8(w, 8) & mask_hi, mask_lo, mask_hi, len, misses: 0, skip_until: 0 }
     }
 
     /// True when the bytes of `w` are this token and the same byte after it.

@@ -857,8 +857,8 @@ fn digits_value(x: u64, n: usize) -> u64 {
 /// same end.
 #[inline(always)]
 pub(crate) fn parse_short_f64(b: &[u8], i: usize) -> Option<(f64, usize)> {
-    let w: &[u8; 32] = b.get(i..i + 32)?.try_into().ok()?;
-    short_number(b, i, w, 0).map(|(v, p)| (v, i + p))
+    let tail = b.get(i..)?;
+    short_number(tail, tail.first_chunk::<32>()?, 0).map(|(v, p)| (v, i + p))
 }
 
 /// The row reader's [`parse_short_f64`]: the number after at most one
@@ -874,18 +874,14 @@ pub(crate) fn parse_short_f64(b: &[u8], i: usize) -> Option<(f64, usize)> {
 /// end at the same place.
 #[cfg(test)]
 pub(crate) fn parse_short_token(b: &[u8], i: usize) -> Option<(f64, usize)> {
-    short_token(b, i, window(b, i)?)
+    let tail = b.get(i..)?;
+    short_token(tail, tail.first_chunk::<32>()?).map(|(v, e)| (v, i + e))
 }
 
-/// `b[i..i + 32]`, unless that passes the end.
+/// [`parse_short_token`] at the start of `tail`, given its first 32 bytes
+/// `w`; the end is relative to `tail` and below 16.
 #[inline(always)]
-pub(crate) fn window(b: &[u8], i: usize) -> Option<&[u8; 32]> {
-    b.get(i..)?.first_chunk::<32>()
-}
-
-/// [`parse_short_token`] given `w = b[i..i + 32]`.
-#[inline(always)]
-pub(crate) fn short_token(b: &[u8], i: usize, w: &[u8; 32]) -> Option<(f64, usize)> {
+pub(crate) fn short_token(tail: &[u8], w: &[u8; 32]) -> Option<(f64, usize)> {
     const ENDS: u64 = (1 << b' ') | (1 << b'\t') | (1 << 0x0b) | (1 << 0x0c) | (1 << b'\n') | (1 << b'\r');
     let at = |k: usize| w[k & 31];
     // The first byte of at most b' ' after w[0] (w[0] is the token's first
@@ -917,13 +913,13 @@ pub(crate) fn short_token(b: &[u8], i: usize, w: &[u8; 32]) -> Option<(f64, usiz
         // Below 10^7 and 10^−(n − 1 − d) with n − 1 − d in 0..=6: exact, as
         // in `parse_f64`.
         let v = digits_value(z, n - 1) as f64 / POW10[(n - 1 - d) & 15];
-        return Some((with_sign(v, neg), i + e));
+        return Some((with_sign(v, neg), e));
     }
     if n.wrapping_sub(1) < 8 {
         // n in 1..=8: all in x.
         if d >= n {
             // An integer of at most 8 digits.
-            return Some((with_sign(digits_value(x, n) as f64, neg), i + e));
+            return Some((with_sign(digits_value(x, n) as f64, neg), e));
         }
     } else if n == 9 && d < 8 && at(s + d) == b'.' {
         // Eight digits and a point: the same with the ninth byte.
@@ -932,11 +928,11 @@ pub(crate) fn short_token(b: &[u8], i: usize, w: &[u8; 32]) -> Option<(f64, usiz
         let z = ((t & below) | ((t >> 8) & !below)) as u64;
         if leading_digits(z) == 8 {
             let v = digits_value(z, 8) as f64 / POW10[(8 - d) & 15];
-            return Some((with_sign(v, neg), i + e));
+            return Some((with_sign(v, neg), e));
         }
     }
-    match short_number(b, i, w, sp) {
-        Some((v, p)) if p == e => Some((v, i + e)),
+    match short_number(tail, w, sp) {
+        Some((v, p)) if p == e => Some((v, e)),
         _ => None,
     }
 }
@@ -951,16 +947,17 @@ fn low_bytes(x: u64) -> u64 {
     !((x | 0x8080_8080_8080_8080) - 0x2121_2121_2121_2121) & 0x8080_8080_8080_8080
 }
 
-/// The number at `w[s]` (`s` ≤ 1; `w` is `b[i..i + 32]`) and the offset in
-/// `w` of the byte after it, at most 30: `s` + sign (1) + 7 integer digits
-/// + point + 15 fraction digits + `e` + exponent sign + 3 exponent digits
-/// (the exponent digits are loaded from `b`, zeros past its end).
+/// The number at `w[s]` (`s` ≤ 1; `w` is the first 32 bytes of `tail`) and
+/// the offset in `w` of the byte after it, at most 30: `s` + sign (1) + 7
+/// integer digits + point + 15 fraction digits + `e` + exponent sign + 3
+/// exponent digits (the exponent digits are loaded from `tail`, zeros past
+/// its end).
 ///
 /// The usual case, a number of at most eight digits with a point and no
 /// exponent (`-48.0172`), squeezes the point out of the two digit runs,
 /// converts all digits with one [`digits_value`] and needs no range checks.
 #[inline(always)]
-fn short_number(b: &[u8], i: usize, w: &[u8; 32], s: usize) -> Option<(f64, usize)> {
+fn short_number(tail: &[u8], w: &[u8; 32], s: usize) -> Option<(f64, usize)> {
     let at = |k: usize| w[k & 31];
     let neg = at(s) == b'-';
     let s = s + usize::from(neg);
@@ -1019,7 +1016,7 @@ fn short_number(b: &[u8], i: usize, w: &[u8; 32], s: usize) -> Option<(f64, usiz
     if at(p) | 0x20 == b'e' {
         let es = at(p + 1);
         let signed = usize::from(es == b'-' || es == b'+');
-        let z = load8(b, i + p + 1 + signed);
+        let z = load8(tail, p + 1 + signed);
         let n3 = leading_digits(z);
         if n3 == 0 || n3 > 3 {
             return None;
