@@ -42,11 +42,13 @@ impl Channel {
             return None;
         }
         let axis = Axis::from_letter(tok[0])?;
-        let rest = tok.get(1..)?.to_ascii_lowercase();
-        match rest.as_slice() {
-            b"position" => Some(Channel::Position(axis)),
-            b"rotation" => Some(Channel::Rotation(axis)),
-            _ => None,
+        let rest = tok.get(1..)?;
+        if rest.eq_ignore_ascii_case(b"position") {
+            Some(Channel::Position(axis))
+        } else if rest.eq_ignore_ascii_case(b"rotation") {
+            Some(Channel::Rotation(axis))
+        } else {
+            None
         }
     }
 }
@@ -171,8 +173,12 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
                 if stack.is_empty() { "expected ROOT or MOTION, found the end of the file" } else { "expected \"}\", found the end of the file" },
             ));
         }
-        let upper = tok.to_ascii_uppercase();
-        match upper.as_slice() {
+        // The keyword in capitals (tokens that are none of them: empty).
+        let upper: &[u8] = [&b"MOTION"[..], b"ROOT", b"JOINT", b"END", b"OFFSET", b"CHANNELS", b"}"]
+            .into_iter()
+            .find(|k| tok.eq_ignore_ascii_case(k))
+            .unwrap_or(b"");
+        match upper {
             b"MOTION" if stack.is_empty() => {
                 if nodes.is_empty() {
                     return Err(at.err(ErrorKind::Syntax, "expected ROOT before MOTION"));
@@ -180,11 +186,11 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
                 break;
             }
             b"ROOT" | b"JOINT" | b"END" => {
-                let is_end = upper.as_slice() == b"END";
-                if upper.as_slice() == b"ROOT" && !stack.is_empty() {
+                let is_end = upper == b"END";
+                if upper == b"ROOT" && !stack.is_empty() {
                     return Err(at.err(ErrorKind::Syntax, "ROOT inside a joint (missing \"}\"?)"));
                 }
-                if upper.as_slice() != b"ROOT" && stack.is_empty() {
+                if upper != b"ROOT" && stack.is_empty() {
                     return Err(at.err(ErrorKind::Syntax, format!("{} outside any ROOT", show(tok))));
                 }
                 if let Some(top) = stack.last_mut() {
