@@ -359,8 +359,9 @@ impl FkProgram {
             });
         }
 
-        // One frame's outputs.
+        // The two frames' outputs.
         let mut frame_out = vec![[0.0; 3]; outputs.len()];
+        let mut frame_out2 = vec![[0.0; 3]; outputs.len()];
         // Two frames at a time, each matrix element and coordinate a pair
         // (frame f, frame f + 1), so that the arithmetic is done on pairs:
         // the same products and sums, element by element and in the same
@@ -441,12 +442,14 @@ impl FkProgram {
                     };
                 }
             }
-            for lane in 0..(g - f + 1) {
-                for (x, &o) in frame_out.iter_mut().zip(outputs) {
-                    let p = pos[o];
-                    *x = [p[0][lane], p[1][lane], p[2][lane]];
-                }
-                sink(&frame_out);
+            for ((x0, x1), &o) in frame_out.iter_mut().zip(frame_out2.iter_mut()).zip(outputs) {
+                let p = pos[o];
+                *x0 = [p[0][0], p[1][0], p[2][0]];
+                *x1 = [p[0][1], p[1][1], p[2][1]];
+            }
+            sink(&frame_out);
+            if g != f {
+                sink(&frame_out2);
             }
             f += 2;
         }
