@@ -294,7 +294,8 @@ impl FkProgram {
     ) -> Result<(), FkProgramError> {
         self.check(values, frames, outputs)?;
         out.reserve(frames.saturating_mul(outputs.len()));
-        self.run_with(values, frames, outputs, |pos| out.extend_from_slice(pos))
+        self.run_checked(values, frames, outputs, |pos| out.extend_from_slice(pos));
+        Ok(())
     }
 
     /// [`Self::run`], handing each frame's positions (of the nodes in
@@ -305,9 +306,15 @@ impl FkProgram {
         values: &[f64],
         frames: usize,
         outputs: &[usize],
-        mut sink: impl FnMut(&[Vec3]),
+        sink: impl FnMut(&[Vec3]),
     ) -> Result<(), FkProgramError> {
         self.check(values, frames, outputs)?;
+        self.run_checked(values, frames, outputs, sink);
+        Ok(())
+    }
+
+    /// [`Self::run_with`] once [`Self::check`] passed.
+    fn run_checked(&self, values: &[f64], frames: usize, outputs: &[usize], mut sink: impl FnMut(&[Vec3])) {
         let n = self.nodes.len();
         // Which positions and rotations are needed (reverse topological pass).
         let mut need_pos = vec![false; n];
@@ -453,7 +460,6 @@ impl FkProgram {
             }
             f += 2;
         }
-        Ok(())
     }
 }
 
