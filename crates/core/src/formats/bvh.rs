@@ -421,8 +421,7 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
         // The rest of the file from the current value: values are read from
         // its start, and it advances past them.
         let mut rest = b.get(i..).unwrap_or(&[]);
-        for k in 0..channels {
-            let (Some(m), Some(slot)) = (memo.get_mut(k), row.get_mut(k)) else { break };
+        for (k, (m, slot)) in memo.iter_mut().zip(row.iter_mut()).enumerate() {
             // The next 32 bytes (not near the end of the file): the memo
             // compares the first 16, the short parser reads them all.
             let short = match rest.first_chunk::<32>() {
