@@ -280,26 +280,33 @@ fn expand_into(template: &str, side: Side, out: &mut String) {
         Side::R => ("right", "r"),
     };
     out.clear();
-    // One pass over the template.
-    let mut rest = template;
-    while let Some(open) = rest.find('{') {
-        out.push_str(&rest[..open]);
-        let tail = &rest[open..];
-        let (sub, skip) = if tail.starts_with("{Side}") {
+    // One pass over the template's bytes ('{' is ASCII, so the cuts are
+    // character boundaries).
+    let t = template.as_bytes();
+    let (mut i, mut copied) = (0, 0);
+    while let Some(&c) = t.get(i) {
+        if c != b'{' {
+            i += 1;
+            continue;
+        }
+        let tail = &t[i..];
+        let (sub, skip) = if tail.starts_with(b"{Side}") {
             (long, 6)
-        } else if tail.starts_with("{side}") {
+        } else if tail.starts_with(b"{side}") {
             (long_lc, 6)
-        } else if tail.starts_with("{S}") {
+        } else if tail.starts_with(b"{S}") {
             (s, 3)
-        } else if tail.starts_with("{s}") {
+        } else if tail.starts_with(b"{s}") {
             (s_lc, 3)
         } else {
             ("{", 1)
         };
+        out.push_str(template.get(copied..i).unwrap_or(""));
         out.push_str(sub);
-        rest = &tail[skip..];
+        i += skip;
+        copied = i;
     }
-    out.push_str(rest);
+    out.push_str(template.get(copied..).unwrap_or(""));
 }
 
 /// A rig with the [`base_name`] of every point worked out once, for the
@@ -308,17 +315,24 @@ fn expand_into(template: &str, side: Side, out: &mut String) {
 struct Names<'a> {
     rig: &'a Rig,
     bases: Vec<&'a str>,
+    /// Their lengths, to pass over most of them quickly.
+    lens: Vec<usize>,
 }
 
 impl<'a> Names<'a> {
     fn new(rig: &'a Rig) -> Names<'a> {
-        Names { rig, bases: rig.points.iter().map(|p| base_name(&p.name)).collect() }
+        let bases: Vec<&str> = rig.points.iter().map(|p| base_name(&p.name)).collect();
+        let lens = bases.iter().map(|b| b.len()).collect();
+        Names { rig, bases, lens }
     }
 
     /// [`Rig::find`].
     fn find(&self, name: &str) -> Option<usize> {
         let want = base_name(name);
-        self.bases.iter().position(|b| b.eq_ignore_ascii_case(want))
+        self.lens
+            .iter()
+            .zip(&self.bases)
+            .position(|(&l, b)| l == want.len() && b.eq_ignore_ascii_case(want))
     }
 
     /// The first of `names` that the rig has.
