@@ -652,6 +652,19 @@ mod tests {
     }
 
     #[test]
+    fn bytes_that_are_not_blanks_end_no_value() {
+        // Control and high bytes right after a value make it "not a number".
+        for byte in [0u8, 0x01, 0x1f, 0x7f, 0x80, 0x8a, 0xa0, 0xa1, 0xff] {
+            let mut text = TINY.as_bytes().to_vec();
+            let at = text.windows(9).position(|w| w == b"0 0 0 90 ").map(|p| p + 8).unwrap_or(0);
+            text.insert(at, byte);
+            let e = parse(&text).unwrap_err();
+            assert_eq!(e.kind, ErrorKind::BadNumber, "{byte:#x}: {e}");
+            assert!(e.message.contains("frame 2, value 4 of 9: \"90"), "{byte:#x}: {}", e.message);
+        }
+    }
+
+    #[test]
     fn errors_name_lines() {
         let short = TINY.replace("0 0 0 90 0 0 0 0 0", "0 0 0 90 0 0 0 0");
         let e = parse(short.as_bytes()).unwrap_err();

@@ -890,7 +890,10 @@ pub(crate) fn short_token(tail: &[u8], w: &[u8; 32]) -> Option<(f64, usize)> {
     // (Bytes 0x80 to 0xa0 count too, see `low_bytes`; the test below then
     // turns them away.)
     let e = (seps.trailing_zeros() / 8) as usize;
-    if e >= 16 || (ENDS >> at(e)) & 1 == 0 {
+    // (Bytes 0x80 to 0xa0 are found too: they are not ENDS, which a byte
+    // above b' ' must not be shifted by.)
+    let t = at(e);
+    if e >= 16 || t > b' ' || (ENDS >> t) & 1 == 0 {
         return None;
     }
     let sp = usize::from(at(0) == b' ');
@@ -1206,6 +1209,23 @@ mod tests {
                             "{t:?}"
                         ),
                     }
+                }
+            }
+        }
+        // Every byte after a number: only blanks and line breaks end it.
+        for c in ["1.5", "-48.0172", "7", "-5.51765e-07", "0.000322201", " 2.25"] {
+            for byte in 0..=255u8 {
+                let mut t = c.as_bytes().to_vec();
+                t.push(byte);
+                t.extend_from_slice(" 0".repeat(20).as_bytes());
+                let got = parse_short_token(&t, 0).map(|(v, e)| (v.to_bits(), e));
+                let start = usize::from(t[0] == b' ');
+                let want = parse_f64(&t, start).filter(|&(_, e)| end_of_token(&t, e)).map(|(v, e)| (v.to_bits(), e));
+                if got.is_some() || end_of_token(&[byte], 0) {
+                    assert_eq!(got, want, "{c:?} then byte {byte:#x}");
+                }
+                if !end_of_token(&[byte], 0) && !byte.is_ascii_alphanumeric() && !b".+-".contains(&byte) {
+                    assert_eq!(got, None, "{c:?} then byte {byte:#x}");
                 }
             }
         }
