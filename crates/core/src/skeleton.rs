@@ -801,9 +801,16 @@ impl FramePlan {
     /// `points` the plan was made for; missing ones read as the origin).
     #[inline]
     pub fn frame(&self, row: &[Vec3]) -> Frame {
+        let mut fr: Frame = [[0.0; 3]; JOINT_COUNT];
+        self.fill(row, &mut fr);
+        fr
+    }
+
+    /// [`Self::frame`] into `fr` (every joint is written).
+    #[inline]
+    pub fn fill(&self, row: &[Vec3], fr: &mut Frame) {
         let at = |k: usize| row.get(k).copied().unwrap_or([0.0; 3]);
         let hl = self.hl;
-        let mut fr: Frame = [[0.0; 3]; JOINT_COUNT];
         for &(ji, s) in &self.steps {
             match s {
                 PlanStep::P(k) => fr[ji] = at(k),
@@ -834,7 +841,6 @@ impl FramePlan {
                 _ => {}
             }
         }
-        fr
     }
 
     /// The number of positions per row.

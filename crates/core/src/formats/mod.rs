@@ -438,10 +438,13 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
         let mut out = Vec::with_capacity(frames);
         program
             .run_with(values, frames, &req, |row| {
-                let fr = plan.frame(row);
-                votes.add(&fr);
-                hand.add(&fr);
-                out.push(fr);
+                // Made in place (no copy of the frame into the vector).
+                out.push([[0.0; 3]; crate::canonical::JOINT_COUNT]);
+                if let Some(fr) = out.last_mut() {
+                    plan.fill(row, fr);
+                    votes.add(fr);
+                    hand.add(fr);
+                }
             })
             .map_err(fk_err)?;
         (CanonicalMotion { frame_rate, frames: out }, Vec::new())
