@@ -345,9 +345,14 @@ impl FkProgram {
         let mut angles: Vec<(Axis, usize, f64)> = Vec::new();
         for i in (0..n).filter(|&i| need_pos[i] || need_rot[i]) {
             let node = &self.nodes[i];
-            let first_angle = angles.len();
+            let mut rots = [(Axis::X, 0usize); 3];
+            let mut nrot = 0;
             if need_rot[i] {
-                angles.extend(node.rotations.iter().map(|&(a, c)| (a, c as usize, node.angle_scale)));
+                for (slot, &(a, c)) in rots.iter_mut().zip(&node.rotations) {
+                    *slot = (a, angles.len());
+                    angles.push((a, c as usize, node.angle_scale));
+                    nrot += 1;
+                }
             }
             steps.push(Step {
                 node: i,
@@ -356,7 +361,8 @@ impl FkProgram {
                 translation: node.translation.map(|c| c.map(|c| c as usize)),
                 add: node.translation_mode == TranslationMode::Add,
                 length_scale: node.length_scale,
-                angles: first_angle..angles.len(),
+                rots,
+                nrot,
                 pre: node.pre,
                 post: node.post,
                 rotates: node.rotates(),
@@ -366,6 +372,28 @@ impl FkProgram {
             });
         }
 
+        // Programs without fixed rotations, own-frame offsets or added
+        // translations (BVH) run a copy of the loop without those tests.
+        let simple = steps.iter().all(|st| st.pre.is_none() && st.post.is_none() && !st.own_frame && !st.add);
+        if simple {
+            self.frames::<true>(&steps, &angles, values, frames, outputs, &mut sink);
+        } else {
+            self.frames::<false>(&steps, &angles, values, frames, outputs, &mut sink);
+        }
+    }
+
+    /// The frame loop of [`Self::run_checked`]; `SIMPLE` when no step has
+    /// `pre`, `post`, `own_frame` or `add`.
+    fn frames<const SIMPLE: bool>(
+        &self,
+        steps: &[Step],
+        angles: &[(Axis, usize, f64)],
+        values: &[f64],
+        frames: usize,
+        outputs: &[usize],
+        sink: &mut impl FnMut(&[Vec3]),
+    ) {
+        let n = self.nodes.len();
         // The two frames' outputs.
         let mut frame_out = vec![[0.0; 3]; outputs.len()];
         let mut frame_out2 = vec![[0.0; 3]; outputs.len()];
@@ -385,7 +413,7 @@ impl FkProgram {
             let rows = [&values[f * self.channels..(f + 1) * self.channels], &values[g * self.channels..(g + 1) * self.channels]];
             // (A last frame paired with itself needs its values once.)
             let lanes = if g == f { 1 } else { 2 };
-            for (x, &(_, c, scale)) in sc.iter_mut().zip(&angles) {
+            for (x, &(_, c, scale)) in sc.iter_mut().zip(angles) {
                 for (lane, row) in rows.iter().enumerate().take(lanes) {
                     let a = row[c] * scale;
                     // sin(±0) = ±0 and cos(±0) = 1 exactly: no call for the
@@ -399,14 +427,14 @@ impl FkProgram {
                     x.1[1] = x.1[0];
                 }
             }
-            for st in &steps {
+            for st in steps {
                 // Translation.
                 let mut t = [[st.offset[0]; 2], [st.offset[1]; 2], [st.offset[2]; 2]];
                 for (k, ch) in st.translation.iter().enumerate() {
                     if let Some(c) = *ch {
                         for (lane, row) in rows.iter().enumerate() {
                             let v = row[c] * st.length_scale;
-                            if st.add {
+                            if !SIMPLE && st.add {
                                 t[k][lane] += v;
                             } else {
                                 t[k][lane] = v;
@@ -425,13 +453,15 @@ impl FkProgram {
                 if st.need_rot {
                     let mut r = *parent_rot;
                     if st.rotates {
-                        if let Some(pre) = &st.pre {
+                        if let (false, Some(pre)) = (SIMPLE, &st.pre) {
                             r = r.mul(pre);
                         }
-                        for (&(axis, _, _), &(s, co)) in angles[st.angles.clone()].iter().zip(&sc[st.angles.clone()]) {
-                            r.post_rotate(axis, s, co);
+                        for &(axis, a) in st.rots.iter().take(st.nrot) {
+                            if let Some(&(s, co)) = sc.get(a) {
+                                r.post_rotate(axis, s, co);
+                            }
                         }
-                        if let Some(post) = &st.post {
+                        if let (false, Some(post)) = (SIMPLE, &st.post) {
                             r = r.mul(post);
                         }
                     }
@@ -441,7 +471,7 @@ impl FkProgram {
                     pos[st.node] = match st.parent {
                         None => t,
                         Some(p) => {
-                            let frame_rot = if st.own_frame { &rest[0] } else { parent_rot };
+                            let frame_rot = if !SIMPLE && st.own_frame { &rest[0] } else { parent_rot };
                             let d = frame_rot.apply(&t);
                             let q = pos[p];
                             [add2(q[0], d[0]), add2(q[1], d[1]), add2(q[2], d[2])]
@@ -548,9 +578,10 @@ struct Step {
     translation: [Option<usize>; 3],
     add: bool,
     length_scale: f64,
-    /// Its rotation channels in the frame's list of angles (empty when
-    /// its rotation is not needed).
-    angles: std::ops::Range<usize>,
+    /// Its rotations: the axis and the angle's place in the frame's list
+    /// of angles (none when its rotation is not needed).
+    rots: [(Axis, usize); 3],
+    nrot: usize,
     pre: Option<Mat3>,
     post: Option<Mat3>,
     rotates: bool,
