@@ -387,9 +387,12 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
 /// parsing. The remembered bytes start where the previous column's token
 /// ended, so that the blanks before the token are compared rather than
 /// skipped. Only tokens of at most 15 bytes with their blanks that parsed
-/// are remembered,
-/// and a column whose text keeps changing is left alone for 32 rows at a
-/// time.
+/// are remembered, and a column whose text keeps changing is left alone
+/// for 32 rows at a time.
+///
+/// The other values are read by [`short_token`], which finds the end of the
+/// token before converting it, and otherwise by the general parser (which
+/// also finds the errors).
 fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Vec<f64>) -> Result<(), MotionError> {
     let b = c.b;
     let n = b.len();
@@ -529,8 +532,9 @@ fn load8(b: &[u8], at: usize) -> u64 {
     }
 }
 
-/// A column's previous token: its first `len + 1 ≤ 16` bytes (the token and
-/// the blank or line break after it) as two masked words.
+/// A column's previous token: its `len + 1 ≤ 16` bytes (the blanks before
+/// the token, the token and the blank or line break after it) as two masked
+/// words.
 #[derive(Clone, Copy)]
 struct Memo {
     lo: u64,
