@@ -12,7 +12,7 @@
 //!   `pose` per frame), the work of ingesting a clip.
 //!
 //! Frames per second are per core: the benchmark is single-threaded, and
-//! the CPU time of the thread (from `/proc/thread-self/schedstat`) is
+//! the CPU time of the thread (`CLOCK_THREAD_CPUTIME_ID`) is
 //! reported beside the wall time so that a busy machine shows up as
 //! wall > CPU rather than as a slower result.
 
@@ -23,10 +23,15 @@ use pgmotion_core::features::FeatureExtractor;
 use pgmotion_core::formats::{bvh, load_bvh, LoadOptions};
 use pgmotion_core::Pose;
 
-/// This thread's CPU seconds, when the kernel tells.
+/// This thread's CPU seconds, when the kernel tells:
+/// `clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, which counts the running slice
+/// to the nanosecond (`/proc/thread-self/schedstat`, used before, advances
+/// only at scheduler ticks on some kernels, 4 ms steps here).
 fn cpu_s() -> Option<f64> {
-    let t = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    Some(t.split_whitespace().next()?.parse::<f64>().ok()? / 1e9)
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `ts` is a valid, writable timespec for the call.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (rc == 0).then(|| ts.tv_sec as f64 + ts.tv_nsec as f64 / 1e9)
 }
 
 /// The BVH files of a folder, recursively, sorted.
