@@ -82,7 +82,6 @@ pub struct ClipRef {
 pub struct Generation {
     pub number: u32,
     pub tree: Rc<VocabTree>,
-    pub stats: Vec<NodeStats>,
     /// The directory, ascending by TID; clip k of `mem` is `clips[k]`.
     pub clips: Vec<ClipRef>,
     /// The generation's posting lists, with the inner nodes' unions (the
@@ -180,12 +179,6 @@ pub struct Contents {
     pub generation: Option<Rc<Generation>>,
     /// Every clip; clip id k of `postings` is `clips[k]`.
     pub clips: Vec<ClipRef>,
-    /// The pending clips not (yet) in the generation, in clip-id order
-    /// after the generation's.
-    pub pending: Vec<ClipRec>,
-    /// Pending entries of clips already in the generation (merged by a
-    /// VACUUM that has not removed them yet).
-    pub merged_pending: usize,
     pub postings: Postings,
     pub segmentation: bool,
     pub meta: MetaData,
@@ -364,7 +357,7 @@ pub unsafe fn read_generation(index: pg_sys::Relation, meta: &MetaData) -> Resul
             return Err(format!("leaf {i}: its posting list and its node disagree"));
         }
     }
-    Ok(Generation { number: meta.generation, tree: Rc::new(tree), stats, clips, mem, blocks })
+    Ok(Generation { number: meta.generation, tree: Rc::new(tree), clips, mem, blocks })
 }
 
 /// The generation the metapage names: from the cache, else read. `Err`
@@ -502,17 +495,15 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
             None => (Rc::new(build_tree(build_points(pending.iter().map(|c| c.units.as_slice()), &opts), &opts)), true),
         };
         let mut clips: Vec<ClipRef> = generation.as_ref().map_or_else(Vec::new, |g| g.clips.clone());
-        let mut fresh = Vec::with_capacity(pending.len());
-        let mut merged_pending = 0;
         let mut delta = MemIndex::new(tree.nodes.len());
         for p in pending {
+            // Pending entries of clips already in the generation (merged by
+            // a VACUUM that has not removed them yet) count once.
             if generation.as_ref().is_some_and(|g| g.find(p.tid).is_some()) {
-                merged_pending += 1;
                 continue;
             }
             delta.insert_units(&*tree, &p.core_units());
             clips.push(ClipRef { tid: p.tid, key: p.key });
-            fresh.push(p);
         }
         let postings = Postings::new(generation.clone(), delta, tree.nodes.len());
         let contents = Rc::new(Contents {
@@ -520,8 +511,6 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
             provisional,
             generation: generation.clone(),
             clips,
-            pending: fresh,
-            merged_pending,
             postings,
             segmentation: meta.segmentation != 0,
             meta,

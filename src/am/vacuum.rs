@@ -17,11 +17,12 @@
 //! list has clips; dead pending entries of a clip still being inserted
 //! (some parts missing) are removed in place. Cleanup merges what is pending
 //! (for an index created on an empty table, after building its first tree
-//! from the pending clips' build samples), frees pages a crash left behind
-//! (pages of a generation the metapage does not name, pages never written),
-//! compacts (a merge writes the new generation beside the old one: when it
-//! fits into the free pages below it, it is written there again and the
-//! free tail truncated, see [`compact`]), and reports the index's size.
+//! from the pending clips' build samples), compacts (a merge writes the new
+//! generation beside the old one: when it fits into the free pages below
+//! it, it is written there again and the free tail truncated, see
+//! [`compact`]), frees pages a crash left behind (pages of a generation the
+//! metapage does not name, pages never written), and reports the index's
+//! size.
 
 use std::collections::HashSet;
 
@@ -71,6 +72,8 @@ pub struct Merged {
     pub clips: u64,
     /// Dead clips removed.
     pub removed: u64,
+    /// Pending clips left pending (being inserted, or no tree yet), as read.
+    pub pending: u64,
 }
 
 /// Merges the pending list into a new generation, dropping dead clips;
@@ -92,6 +95,7 @@ pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: 
     // Which pending clips go into the new generation, which are dead.
     let mut merged: HashSet<(u32, u16)> = HashSet::new();
     let mut incoming: Vec<&ClipRec> = Vec::new();
+    let mut unfinished = 0u64;
     for p in &pending {
         if is_dead(dead, p.tid) {
             // removed by the sweep below
@@ -99,6 +103,8 @@ pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: 
             merged.insert(p.tid); // merged by a merge that did not finish
         } else if p.parts == p.nparts {
             incoming.push(p);
+        } else {
+            unfinished += 1;
         }
     }
     let mut kept: Vec<GenerationClip> = Vec::new();
@@ -145,6 +151,7 @@ pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: 
         }
     }
     result.clips = if switched { kept.len() as u64 } else { old.as_ref().map_or(0, |g| g.clips.len() as u64) };
+    result.pending = unfinished + if switched { 0 } else { incoming.len() as u64 };
     if switched {
         // Searches that read the old generation would miss what is merged
         // from the pending pages: wait for them first. (Leftovers of a merge
@@ -257,7 +264,7 @@ pub unsafe extern "C-unwind" fn ambulkdelete(
     let Some(callback) = callback else { return stats };
     let m = merge(index, Some((callback, callback_state)), false);
     (*stats).tuples_removed += m.removed as f64;
-    (*stats).num_index_tuples = (m.clips + pending_clips(index).len() as u64) as f64;
+    (*stats).num_index_tuples = (m.clips + m.pending) as f64;
     (*stats).num_pages = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
     stats
 }
@@ -273,12 +280,12 @@ pub unsafe extern "C-unwind" fn amvacuumcleanup(
     let index = (*info).index;
     let stats = new_stats(stats);
     let m = merge(index, None, true);
-    free_leftovers(index);
     compact(index);
+    let free = free_leftovers(index);
     pg_sys::IndexFreeSpaceMapVacuum(index);
-    (*stats).num_index_tuples = (m.clips + pending_clips(index).len() as u64) as f64;
+    (*stats).num_index_tuples = (m.clips + m.pending) as f64;
     (*stats).num_pages = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
-    (*stats).pages_free = free_page_count(index) as u32;
+    (*stats).pages_free = free as u32;
     stats
 }
 
@@ -286,8 +293,8 @@ pub unsafe extern "C-unwind" fn amvacuumcleanup(
 /// name (written by a merge or build that did not finish) and pages
 /// extended but never written; and records every free page in the
 /// free-space map. Only VACUUM writes generations, and it runs alone, so
-/// no such page is in use.
-unsafe fn free_leftovers(index: pg_sys::Relation) {
+/// no such page is in use. Returns the number of free pages.
+unsafe fn free_leftovers(index: pg_sys::Relation) -> usize {
     let current = read_meta(index).generation;
     let leftover = |page: pg_sys::Page| -> bool {
         match page_flags(page) {
@@ -297,16 +304,19 @@ unsafe fn free_leftovers(index: pg_sys::Relation) {
     };
     let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
     let mut stale = Vec::new();
+    let mut free = 0;
     for blk in 1..nblocks {
         pg_sys::vacuum_delay_point();
         let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
         if page_flags(b.page()) == DELETED_FLAG {
             pg_sys::RecordFreeIndexPage(index, blk);
+            free += 1;
         } else if leftover(b.page()) {
             stale.push(blk);
         }
     }
     free_pages(index, &stale, leftover);
+    free + stale.len()
 }
 
 /// Gives back the space of a merge: when the generation could be written
@@ -379,15 +389,4 @@ unsafe fn truncate_free_tail(index: pg_sys::Relation) {
         pg_sys::RelationTruncate(index, keep);
     }
     pg_sys::UnlockRelation(index, pg_sys::AccessExclusiveLock as i32);
-}
-
-/// Free pages (for the statistics).
-unsafe fn free_page_count(index: pg_sys::Relation) -> usize {
-    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
-    (1..nblocks)
-        .filter(|&blk| {
-            let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
-            page_flags(b.page()) == DELETED_FLAG
-        })
-        .count()
 }
