@@ -9,7 +9,6 @@
 //! * [`am`]: the `vocabtree` index access method and the search functions
 //!   `motion_similar`, `motion_score`, `motion_index_check`.
 
-
 ::pgrx::pg_module_magic!(name, version);
 
 pub mod am;
@@ -29,10 +28,7 @@ mod tests {
 
     #[pg_test]
     fn pose_is_fixed_length_by_value() {
-        let row = Spi::get_two::<i16, bool>(
-            "SELECT typlen, typbyval FROM pg_type WHERE typname = 'pose'",
-        )
-        .unwrap();
+        let row = Spi::get_two::<i16, bool>("SELECT typlen, typbyval FROM pg_type WHERE typname = 'pose'").unwrap();
         assert_eq!(row, (Some(8), Some(true)));
     }
 
@@ -74,8 +70,7 @@ mod tests {
         let by_bit = Spi::get_one::<i64>("SELECT count(DISTINCT b) FROM rp").unwrap();
         for (hashagg, sort) in [("on", "off"), ("off", "on")] {
             Spi::run(&format!("SET enable_hashagg = {hashagg}; SET enable_sort = {sort}")).unwrap();
-            let distinct =
-                Spi::get_one::<i64>("SELECT count(*) FROM (SELECT DISTINCT p FROM rp) s").unwrap();
+            let distinct = Spi::get_one::<i64>("SELECT count(*) FROM (SELECT DISTINCT p FROM rp) s").unwrap();
             assert_eq!(distinct, by_bit);
             let groups_differ = Spi::get_one::<i64>(
                 "SELECT count(*) FROM
@@ -93,10 +88,8 @@ mod tests {
         let via_hash = Spi::get_one::<i64>(
             "SET LOCAL enable_seqscan = off; SELECT count(*) FROM rp WHERE p = (SELECT min(p) FROM up)",
         );
-        let direct = Spi::get_one::<i64>(
-            "SELECT count(*) FROM rp WHERE b = (SELECT b FROM rp ORDER BY b LIMIT 1)",
-        )
-        .unwrap();
+        let direct =
+            Spi::get_one::<i64>("SELECT count(*) FROM rp WHERE b = (SELECT b FROM rp ORDER BY b LIMIT 1)").unwrap();
         assert_eq!(via_hash.unwrap(), direct);
     }
 
@@ -110,14 +103,12 @@ mod tests {
              SET enable_mergejoin = off; SET enable_nestloop = off;",
         )
         .unwrap();
-        let plan = Spi::get_one::<pgrx::Json>(
-            "EXPLAIN (FORMAT JSON) SELECT count(*) FROM a JOIN c ON a.b::pose = c.b::pose",
-        )
-        .unwrap()
-        .unwrap();
+        let plan =
+            Spi::get_one::<pgrx::Json>("EXPLAIN (FORMAT JSON) SELECT count(*) FROM a JOIN c ON a.b::pose = c.b::pose")
+                .unwrap()
+                .unwrap();
         assert!(plan.0.to_string().contains("Hash Join"), "plan: {}", plan.0);
-        let by_pose =
-            Spi::get_one::<i64>("SELECT count(*) FROM a JOIN c ON a.b::pose = c.b::pose").unwrap();
+        let by_pose = Spi::get_one::<i64>("SELECT count(*) FROM a JOIN c ON a.b::pose = c.b::pose").unwrap();
         let by_bit = Spi::get_one::<i64>("SELECT count(*) FROM a JOIN c ON a.b = c.b").unwrap();
         assert_eq!(by_pose, by_bit);
     }

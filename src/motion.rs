@@ -70,7 +70,10 @@ pub(crate) fn read_asf_amc(asf: &[u8], amc: &[u8], opts: &LoadOptions) -> Clip {
 
 /// One pose per frame of a clip.
 pub(crate) fn clip_poses(clip: &Clip) -> Vec<Pose> {
-    pgmotion_core::features::extract_poses(&clip.motion).into_iter().map(Pose).collect()
+    pgmotion_core::features::extract_poses(&clip.motion)
+        .into_iter()
+        .map(Pose)
+        .collect()
 }
 
 // ---------------------------------------------------------------------------
@@ -107,7 +110,11 @@ fn motion_poses_from_amc_text(
     mapping: default!(Option<pgrx::JsonB>, "NULL"),
 ) -> Option<Vec<Pose>> {
     let (asf, amc) = (asf?, amc?);
-    Some(clip_poses(&read_asf_amc(asf.as_bytes(), amc.as_bytes(), &options(frame_rate, mapping))))
+    Some(clip_poses(&read_asf_amc(
+        asf.as_bytes(),
+        amc.as_bytes(),
+        &options(frame_rate, mapping),
+    )))
 }
 
 /// One pose per frame of an AMC motion on its ASF skeleton, as raw bytes.
@@ -143,7 +150,10 @@ type ClipFacts = TableIterator<
 fn facts(clip: Clip) -> ClipFacts {
     let i = clip.info;
     let mapped = serde_json::Value::Object(
-        i.mapped.iter().map(|(c, r)| (c.clone(), serde_json::Value::String(r.clone()))).collect(),
+        i.mapped
+            .iter()
+            .map(|(c, r)| (c.clone(), serde_json::Value::String(r.clone())))
+            .collect(),
     );
     TableIterator::once((
         i.format.to_string(),
@@ -158,12 +168,13 @@ fn facts(clip: Clip) -> ClipFacts {
     ))
 }
 
-
 /// What reading a BVH file (raw bytes) found: frames, frame rate, rig
 /// joints, the mapping onto the canonical joints, up axis, units. The text
 /// forms are SQL wrappers (below).
 #[pg_extern(immutable, parallel_safe, strict, name = "motion_clip_info")]
-fn motion_clip_info_bvh_bytea(bvh: &[u8]) -> TableIterator<
+fn motion_clip_info_bvh_bytea(
+    bvh: &[u8],
+) -> TableIterator<
     'static,
     (
         name!(format, String),
@@ -180,10 +191,12 @@ fn motion_clip_info_bvh_bytea(bvh: &[u8]) -> TableIterator<
     facts(read_bvh(bvh, &LoadOptions::default()))
 }
 
-
 /// The same for an ASF skeleton and AMC motion, as raw bytes.
 #[pg_extern(immutable, parallel_safe, strict, name = "motion_clip_info")]
-fn motion_clip_info_amc_bytea(asf: &[u8], amc: &[u8]) -> TableIterator<
+fn motion_clip_info_amc_bytea(
+    asf: &[u8],
+    amc: &[u8],
+) -> TableIterator<
     'static,
     (
         name!(format, String),
@@ -223,9 +236,7 @@ CREATE FUNCTION motion_clip_info(asf text, amc text) RETURNS TABLE (
 /// Adaptive segmentation: runs of identical consecutive poses, each with
 /// its length in frames, in order.
 #[pg_extern(immutable, parallel_safe, strict)]
-fn motion_segments(
-    poses: Array<Pose>,
-) -> TableIterator<'static, (name!(pose, Pose), name!(frames, i32))> {
+fn motion_segments(poses: Array<Pose>) -> TableIterator<'static, (name!(pose, Pose), name!(frames, i32))> {
     let poses = crate::pose::array_poses(&poses, "motion_segments");
     let segs = pgmotion_core::segment::segment(&poses);
     TableIterator::new(segs.into_iter().map(|s| (Pose(s.pose), s.frames as i32)))
@@ -279,9 +290,7 @@ pub extern "C" fn pg_finfo_motion_extract_poses_wrapper() -> &'static pg_sys::Pg
 /// an UPDATE that changes neither the source nor the poses keeps them.
 #[no_mangle]
 #[pg_guard]
-pub unsafe extern "C-unwind" fn motion_extract_poses_wrapper(
-    fcinfo: pg_sys::FunctionCallInfo,
-) -> pg_sys::Datum {
+pub unsafe extern "C-unwind" fn motion_extract_poses_wrapper(fcinfo: pg_sys::FunctionCallInfo) -> pg_sys::Datum {
     let ctx = (*fcinfo).context;
     if ctx.is_null() || (*ctx).type_ != pg_sys::NodeTag::T_TriggerData {
         raise(
@@ -306,7 +315,9 @@ pub unsafe extern "C-unwind" fn motion_extract_poses_wrapper(
     let nargs = (*trig).tgnargs as usize;
     let args: Vec<String> = (0..nargs)
         .map(|i| {
-            std::ffi::CStr::from_ptr(*(*trig).tgargs.add(i)).to_string_lossy().into_owned()
+            std::ffi::CStr::from_ptr(*(*trig).tgargs.add(i))
+                .to_string_lossy()
+                .into_owned()
         })
         .collect();
     if nargs != 2 && nargs != 3 {
@@ -337,7 +348,11 @@ pub unsafe extern "C-unwind" fn motion_extract_poses_wrapper(
         );
     }
 
-    let tuple = if op == pg_sys::TRIGGER_EVENT_UPDATE { (*td).tg_newtuple } else { (*td).tg_trigtuple };
+    let tuple = if op == pg_sys::TRIGGER_EVENT_UPDATE {
+        (*td).tg_newtuple
+    } else {
+        (*td).tg_trigtuple
+    };
     let mut isnull = false;
     let mut values = Vec::with_capacity(sources.len());
     for &a in &sources {
@@ -367,7 +382,10 @@ pub unsafe extern "C-unwind" fn motion_extract_poses_wrapper(
         }
     }
 
-    let opts = LoadOptions { file_name: None, ..LoadOptions::default() };
+    let opts = LoadOptions {
+        file_name: None,
+        ..LoadOptions::default()
+    };
     let clip = if bytes.len() == 1 {
         match formats::load_bvh(bytes[0], &opts) {
             Ok(c) => c,
@@ -382,7 +400,10 @@ pub unsafe extern "C-unwind" fn motion_extract_poses_wrapper(
     let poses = clip_poses(&clip);
     let datum = match poses.into_datum() {
         Some(d) => d,
-        None => raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, "motion_extract_poses: could not build pose[]"),
+        None => raise(
+            PgSqlErrorCode::ERRCODE_INTERNAL_ERROR,
+            "motion_extract_poses: could not build pose[]",
+        ),
     };
     let mut replace = [target];
     let mut vals = [datum];

@@ -9,8 +9,8 @@
 
 use core::ffi::CStr;
 use pgmotion_core::pose::{PoseError, FEATURE_COUNT};
-use pgrx::datum::Datum as BorrowedDatum;
 use pgrx::callconv::{Arg, ArgAbi, BoxRet, FcInfo};
+use pgrx::datum::Datum as BorrowedDatum;
 use pgrx::datum::UnboxDatum;
 use pgrx::pgrx_sql_entity_graph::metadata::{
     ArgumentError, ReturnsError, ReturnsRef, SqlMappingRef, SqlTranslatable, TypeOrigin,
@@ -70,17 +70,12 @@ unsafe impl SqlTranslatable for Pose {
     // The type is created by the bootstrap SQL above, which pgrx emits first.
     const TYPE_ORIGIN: TypeOrigin = TypeOrigin::External;
     const ARGUMENT_SQL: Result<SqlMappingRef, ArgumentError> = Ok(SqlMappingRef::literal("pose"));
-    const RETURN_SQL: Result<ReturnsRef, ReturnsError> =
-        Ok(ReturnsRef::One(SqlMappingRef::literal("pose")));
+    const RETURN_SQL: Result<ReturnsRef, ReturnsError> = Ok(ReturnsRef::One(SqlMappingRef::literal("pose")));
 }
 
 impl FromDatum for Pose {
     #[inline]
-    unsafe fn from_polymorphic_datum(
-        datum: pg_sys::Datum,
-        is_null: bool,
-        _typoid: pg_sys::Oid,
-    ) -> Option<Pose> {
+    unsafe fn from_polymorphic_datum(datum: pg_sys::Datum, is_null: bool, _typoid: pg_sys::Oid) -> Option<Pose> {
         if is_null {
             None
         } else {
@@ -146,10 +141,7 @@ pub fn pose_type_oid() -> pg_sys::Oid {
 
 fn type_is_named(oid: pg_sys::Oid, name: &CStr) -> bool {
     unsafe {
-        let tup = pg_sys::SearchSysCache1(
-            pg_sys::SysCacheIdentifier::TYPEOID as i32,
-            pg_sys::Datum::from(oid),
-        );
+        let tup = pg_sys::SearchSysCache1(pg_sys::SysCacheIdentifier::TYPEOID as i32, pg_sys::Datum::from(oid));
         if tup.is_null() {
             return false;
         }
@@ -279,16 +271,11 @@ unsafe impl SqlTranslatable for BitString {
     const TYPE_IDENT: &'static str = pgrx::pgrx_resolved_type!(BitString);
     const TYPE_ORIGIN: TypeOrigin = TypeOrigin::External;
     const ARGUMENT_SQL: Result<SqlMappingRef, ArgumentError> = Ok(SqlMappingRef::literal("bit"));
-    const RETURN_SQL: Result<ReturnsRef, ReturnsError> =
-        Ok(ReturnsRef::One(SqlMappingRef::literal("bit")));
+    const RETURN_SQL: Result<ReturnsRef, ReturnsError> = Ok(ReturnsRef::One(SqlMappingRef::literal("bit")));
 }
 
 impl FromDatum for BitString {
-    unsafe fn from_polymorphic_datum(
-        datum: pg_sys::Datum,
-        is_null: bool,
-        _typoid: pg_sys::Oid,
-    ) -> Option<BitString> {
+    unsafe fn from_polymorphic_datum(datum: pg_sys::Datum, is_null: bool, _typoid: pg_sys::Oid) -> Option<BitString> {
         if is_null {
             return None;
         }
@@ -305,7 +292,10 @@ impl FromDatum for BitString {
             error!("malformed bit string");
         }
         let bytes = std::slice::from_raw_parts(base.add(hdr), (len as usize).div_ceil(8)).to_vec();
-        Some(BitString { len: len as usize, bytes })
+        Some(BitString {
+            len: len as usize,
+            bytes,
+        })
     }
 }
 
@@ -351,7 +341,10 @@ impl From<Pose> for BitString {
         // 39 bits, F1 first: shift the F1-most-significant key into 40 bits.
         let key = p.0.bit_string_key() << 1;
         let bytes = (0..5).map(|k| (key >> (32 - 8 * k)) as u8).collect();
-        BitString { len: FEATURE_COUNT, bytes }
+        BitString {
+            len: FEATURE_COUNT,
+            bytes,
+        }
     }
 }
 
@@ -450,12 +443,20 @@ fn pose_ge(a: Pose, b: Pose) -> bool {
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_smaller(a: Pose, b: Pose) -> Pose {
-    if b.0 < a.0 { b } else { a }
+    if b.0 < a.0 {
+        b
+    } else {
+        a
+    }
 }
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_larger(a: Pose, b: Pose) -> Pose {
-    if b.0 > a.0 { b } else { a }
+    if b.0 > a.0 {
+        b
+    } else {
+        a
+    }
 }
 
 /// btree support: the order of the `bit(39)` form.

@@ -13,10 +13,10 @@
 use std::collections::HashMap;
 use std::ffi::c_void;
 
-use pgrx::pg_sys;
-use pgrx::PgSqlErrorCode;
 use pgmotion_core::vocabtree::{Sampling, VocabTree};
 use pgmotion_core::Pose;
+use pgrx::pg_sys;
+use pgrx::PgSqlErrorCode;
 
 use super::*;
 use crate::pose::raise;
@@ -171,7 +171,10 @@ unsafe extern "C-unwind" fn build_callback(
     let poses = datum_poses(*values, "vocabtree");
     let key = match st.fetcher.key(&*tid, snapshot_any()) {
         Some(k) => k,
-        None => raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, "vocabtree: could not read the key of a row being indexed"),
+        None => raise(
+            PgSqlErrorCode::ERRCODE_INTERNAL_ERROR,
+            "vocabtree: could not read the key of a row being indexed",
+        ),
     };
     let units = aggregate_units(&poses, st.segmentation, &st.sampling);
     if st.build_clips == 0 || st.clips_seen < st.build_clips {
@@ -187,7 +190,10 @@ unsafe extern "C-unwind" fn build_callback(
 
 /// The tree from weighted build points.
 pub fn build_tree(points: HashMap<u64, u64>, opts: &options::VocabtreeOptions) -> VocabTree {
-    let mut pts: Vec<(Pose, u64)> = points.into_iter().map(|(b, w)| (Pose::from_bits_truncate(b), w)).collect();
+    let mut pts: Vec<(Pose, u64)> = points
+        .into_iter()
+        .map(|(b, w)| (Pose::from_bits_truncate(b), w))
+        .collect();
     pts.sort_unstable_by_key(|p| p.0.bits());
     VocabTree::build(&pts, &opts.tree_params())
 }
@@ -200,7 +206,10 @@ pub unsafe extern "C-unwind" fn ambuild(
 ) -> *mut pg_sys::IndexBuildResult {
     let name = rel_name(index);
     if pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM) != 0 {
-        raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, format!("index \"{name}\" already contains data"));
+        raise(
+            PgSqlErrorCode::ERRCODE_INTERNAL_ERROR,
+            format!("index \"{name}\" already contains data"),
+        );
     }
     let (pk_attnum, pk_type) = primary_key(heap);
     let opts = options::of(index);
@@ -236,7 +245,10 @@ pub unsafe extern "C-unwind" fn ambuild(
     {
         let b = LockedBuffer::extend(index);
         if b.block() != META_BLOCK {
-            raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, "vocabtree: metapage is not block 0");
+            raise(
+                PgSqlErrorCode::ERRCODE_INTERNAL_ERROR,
+                "vocabtree: metapage is not block 0",
+            );
         }
         let mut w = PageWriter::start(index);
         let p = w.register(b, true);
@@ -254,7 +266,11 @@ pub unsafe extern "C-unwind" fn ambuild(
                         progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_DONE, k as i64);
                     }
                     let (b, o) = tid_parts(&tid);
-                    GenerationClip { tid: tid_number(b, o), key, leaves: leaf_counts(tree, &units) }
+                    GenerationClip {
+                        tid: tid_number(b, o),
+                        key,
+                        leaves: leaf_counts(tree, &units),
+                    }
                 })
                 .collect();
             gen.sort_unstable_by_key(|c| c.tid);
@@ -303,7 +319,10 @@ unsafe fn append_new(index: pg_sys::Relation, target: pg_sys::BlockNumber, bytes
     let p = w.register(b, true);
     init_page(p, CLIP_FLAG);
     if !add_item(p, bytes) {
-        raise(PgSqlErrorCode::ERRCODE_PROGRAM_LIMIT_EXCEEDED, "vocabtree: clip entry does not fit a page");
+        raise(
+            PgSqlErrorCode::ERRCODE_PROGRAM_LIMIT_EXCEEDED,
+            "vocabtree: clip entry does not fit a page",
+        );
     }
     w.finish();
     blk
@@ -368,7 +387,13 @@ pub unsafe fn write_generation(
     // Posting lists, per leaf, and N_i.
     let n = tree.nodes.len();
     let mut lists: Vec<Vec<(u64, u64)>> = vec![Vec::new(); n];
-    let mut stats = vec![NodeStats { clips: 0, posting_block: INVALID_BLOCK }; n];
+    let mut stats = vec![
+        NodeStats {
+            clips: 0,
+            posting_block: INVALID_BLOCK
+        };
+        n
+    ];
     let mut last_clip = vec![usize::MAX; n];
     for (k, c) in clips.iter().enumerate() {
         for &(leaf, m) in &c.leaves {
@@ -405,7 +430,14 @@ pub unsafe fn write_generation(
     }
     let (tree_head, b, _) = w.finish();
     blocks.extend(b);
-    GenerationHeads { generation, tree_head, posting_head, directory_head, clips: clips.len() as u64, blocks }
+    GenerationHeads {
+        generation,
+        tree_head,
+        posting_head,
+        directory_head,
+        clips: clips.len() as u64,
+        blocks,
+    }
 }
 
 /// Adds an item to a page; false when it does not fit.

@@ -34,12 +34,14 @@
 
 use std::collections::{HashMap, HashSet};
 
+use pgmotion_core::scoring::{ClipId, PostingSource};
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
-use pgmotion_core::scoring::{ClipId, PostingSource};
 
 use super::build::{datum_poses, primary_key, snapshot_any, KeyFetcher};
-use super::scan::{group_clips, open_target, page_entries, read_contents, read_generation, sql_names, tid_data, ClipRef};
+use super::scan::{
+    group_clips, open_target, page_entries, read_contents, read_generation, sql_names, tid_data, ClipRef,
+};
 use super::*;
 use crate::pose::raise;
 
@@ -79,7 +81,10 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         let meta = read_meta(t.index);
         let (pk_attnum, pk_type) = primary_key(t.heap);
         if pk_attnum != meta.pk_attnum || pk_type.to_u32() != meta.pk_type {
-            fail(&name, "the table's primary key is no longer the one the index was built with; REINDEX it");
+            fail(
+                &name,
+                "the table's primary key is no longer the one the index was built with; REINDEX it",
+            );
         }
         let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(t.index, pg_sys::ForkNumber::MAIN_FORKNUM);
         let generation = if meta.generation > 0 {
@@ -93,7 +98,13 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
             None
         };
         if meta.insert_target != INVALID_BLOCK && meta.insert_target >= nblocks {
-            fail(&name, format!("insert target block {} is past the end ({nblocks} blocks)", meta.insert_target));
+            fail(
+                &name,
+                format!(
+                    "insert target block {} is past the end ({nblocks} blocks)",
+                    meta.insert_target
+                ),
+            );
         }
         // Pages and entries.
         let chains: HashSet<u32> = generation.iter().flat_map(|g| g.blocks.iter().copied()).collect();
@@ -107,7 +118,10 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
                 TREE_FLAG | POSTING_FLAG | DIRECTORY_FLAG => {
                     let g = (*opaque(page)).generation;
                     if g == meta.generation && !chains.contains(&blk) {
-                        fail(&name, format!("block {blk} belongs to generation {g} but is on none of its chains"));
+                        fail(
+                            &name,
+                            format!("block {blk} belongs to generation {g} but is on none of its chains"),
+                        );
                     }
                     if g != meta.generation {
                         leftover_pages += 1;
@@ -131,7 +145,10 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         // The row's units, None when the tuple is gone; checks TID and key.
         let mut row_units = |tid: (u32, u16), key: i64| -> Option<Option<Vec<Unit>>> {
             if tid.0 >= heap_blocks || tid.1 == 0 {
-                fail(&name, format!("clip {key} points to ({},{}), outside the table", tid.0, tid.1));
+                fail(
+                    &name,
+                    format!("clip {key} points to ({},{}), outside the table", tid.0, tid.1),
+                );
             }
             let slot = fetcher.fetch_slot(&tid_data(tid), snapshot_any())?;
             let mut isnull = false;
@@ -151,7 +168,11 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
             if isnull {
                 fail(&name, format!("clip {key} points to a row without poses"));
             }
-            Some(Some(aggregate_units(&datum_poses(d, "motion_index_check"), meta.segmentation != 0, &sampling)))
+            Some(Some(aggregate_units(
+                &datum_poses(d, "motion_index_check"),
+                meta.segmentation != 0,
+                &sampling,
+            )))
         };
         let mut all: Vec<ClipRef> = Vec::new();
         if let Some(g) = &generation {
@@ -170,7 +191,14 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         for c in &pending {
             if let Some(k) = generation.as_ref().and_then(|g| g.find(c.tid)) {
                 if generation.as_ref().unwrap().clips[k].key != c.key {
-                    fail(&name, format!("pending clip {} shares its TID with clip {} of the generation", c.key, generation.as_ref().unwrap().clips[k].key));
+                    fail(
+                        &name,
+                        format!(
+                            "pending clip {} shares its TID with clip {} of the generation",
+                            c.key,
+                            generation.as_ref().unwrap().clips[k].key
+                        ),
+                    );
                 }
                 merged_pending += 1;
                 continue;
@@ -178,11 +206,17 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
             all.push(ClipRef { tid: c.tid, key: c.key });
             match row_units(c.tid, c.key) {
                 None => dead += 1,
-                Some(Some(units)) if units != c.units => fail(&name, format!("entry for clip {} does not match the row's poses", c.key)),
+                Some(Some(units)) if units != c.units => fail(
+                    &name,
+                    format!("entry for clip {} does not match the row's poses", c.key),
+                ),
                 Some(_) => {}
             }
             if c.parts != c.nparts {
-                fail(&name, format!("entry for clip {} has {} of its {} parts", c.key, c.parts, c.nparts));
+                fail(
+                    &name,
+                    format!("entry for clip {} has {} of its {} parts", c.key, c.parts, c.nparts),
+                );
             }
         }
         drop(row_units);
@@ -192,7 +226,10 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         for c in &all {
             if fetcher.key(&tid_data(c.tid), snapshot) == Some(c.key) {
                 if let Some(other) = live_keys.insert(c.key, c.tid) {
-                    fail(&name, format!("clip {} has two live entries, at {:?} and {:?}", c.key, other, c.tid));
+                    fail(
+                        &name,
+                        format!("clip {} has two live entries, at {:?} and {:?}", c.key, other, c.tid),
+                    );
                 }
             }
         }
@@ -203,9 +240,13 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         // snapshot may predate the lock).
         pg_sys::PushActiveSnapshot(snapshot);
         let visible: Vec<i64> = Spi::connect(|s| {
-            s.select(&format!("SELECT {pk}::bigint FROM {table} WHERE {col} IS NOT NULL"), None, &[])?
-                .map(|r| r.get::<i64>(1).map(|v| v.unwrap_or(i64::MIN)))
-                .collect::<Result<Vec<i64>, pgrx::spi::Error>>()
+            s.select(
+                &format!("SELECT {pk}::bigint FROM {table} WHERE {col} IS NOT NULL"),
+                None,
+                &[],
+            )?
+            .map(|r| r.get::<i64>(1).map(|v| v.unwrap_or(i64::MIN)))
+            .collect::<Result<Vec<i64>, pgrx::spi::Error>>()
         })
         .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
         pg_sys::PopActiveSnapshot();
@@ -234,14 +275,26 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
                 if !n.is_leaf() {
                     let sum: u64 = n.children().map(|ch| by.get(&ch).copied().unwrap_or(0)).sum();
                     if sum != m {
-                        fail(&name, format!("clip {}: node {i} counts {m} frames but its children {sum}", all[d as usize].key));
+                        fail(
+                            &name,
+                            format!(
+                                "clip {}: node {i} counts {m} frames but its children {sum}",
+                                all[d as usize].key
+                            ),
+                        );
                     }
                 }
             }
         }
         for (i, &n) in node_clips.iter().enumerate() {
             if contents.postings.node_clips(i as u32) != n {
-                fail(&name, format!("node {i}: N_i is {} but {n} clips reach it", contents.postings.node_clips(i as u32)));
+                fail(
+                    &name,
+                    format!(
+                        "node {i}: N_i is {} but {n} clips reach it",
+                        contents.postings.node_clips(i as u32)
+                    ),
+                );
             }
         }
         if contents.postings.num_clips() != all.len() as u64 {

@@ -37,7 +37,11 @@ pub unsafe extern "C-unwind" fn aminsert(
             ),
         }
     };
-    for e in split_entry(&*heap_tid, key, aggregate_units(&poses, meta.segmentation != 0, &options::of(index).sampling())) {
+    for e in split_entry(
+        &*heap_tid,
+        key,
+        aggregate_units(&poses, meta.segmentation != 0, &options::of(index).sampling()),
+    ) {
         append_entry(index, &e.encode());
     }
     false
@@ -54,7 +58,10 @@ pub unsafe fn append_entry(index: pg_sys::Relation, bytes: &[u8]) {
                 let mut w = PageWriter::start(index);
                 let p = w.register(b, false);
                 if !add_item(p, bytes) {
-                    raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, "vocabtree: could not add an entry to a clip page");
+                    raise(
+                        PgSqlErrorCode::ERRCODE_INTERNAL_ERROR,
+                        "vocabtree: could not add an entry to a clip page",
+                    );
                 }
                 w.finish();
                 return;
@@ -74,7 +81,10 @@ pub unsafe fn append_entry(index: pg_sys::Relation, bytes: &[u8]) {
         let np = w.register(nb, true);
         init_page(np, CLIP_FLAG);
         if !add_item(np, bytes) {
-            raise(PgSqlErrorCode::ERRCODE_PROGRAM_LIMIT_EXCEEDED, "vocabtree: clip entry does not fit a page");
+            raise(
+                PgSqlErrorCode::ERRCODE_PROGRAM_LIMIT_EXCEEDED,
+                "vocabtree: clip entry does not fit a page",
+            );
         }
         meta.insert_target = blk;
         write_meta(mp, &meta);

@@ -95,13 +95,13 @@ pub mod cost;
 pub mod handler;
 pub mod insert;
 pub mod options;
-pub mod scan;
 mod oracle_tests;
+pub mod scan;
 pub mod vacuum;
 
+use pgmotion_core::Pose;
 use pgrx::pg_sys;
 use pgrx::PgSqlErrorCode;
-use pgmotion_core::Pose;
 
 use crate::pose::raise;
 
@@ -258,7 +258,10 @@ pub unsafe fn contents_len(page: pg_sys::Page) -> usize {
 
 /// Raises an error about a damaged index.
 pub fn corrupt(index: &str, what: impl std::fmt::Display) -> ! {
-    raise(PgSqlErrorCode::ERRCODE_INDEX_CORRUPTED, format!("vocabtree index \"{index}\" is damaged: {what}"))
+    raise(
+        PgSqlErrorCode::ERRCODE_INDEX_CORRUPTED,
+        format!("vocabtree index \"{index}\" is damaged: {what}"),
+    )
 }
 
 /// A pinned, locked buffer, released on drop.
@@ -329,14 +332,21 @@ pub struct PageWriter {
 impl PageWriter {
     /// Starts a record for `index`.
     pub unsafe fn start(index: pg_sys::Relation) -> PageWriter {
-        PageWriter { state: pg_sys::GenericXLogStart(index), buffers: Vec::new() }
+        PageWriter {
+            state: pg_sys::GenericXLogStart(index),
+            buffers: Vec::new(),
+        }
     }
 
     /// Registers a buffer locked exclusively; returns the page to change.
     /// `full` logs a full image (for new or re-initialised pages).
     pub unsafe fn register(&mut self, buffer: LockedBuffer, full: bool) -> pg_sys::Page {
         assert!(self.buffers.len() < 4, "GenericXLog takes at most four pages");
-        let flags = if full { pg_sys::GENERIC_XLOG_FULL_IMAGE as i32 } else { 0 };
+        let flags = if full {
+            pg_sys::GENERIC_XLOG_FULL_IMAGE as i32
+        } else {
+            0
+        };
         let page = pg_sys::GenericXLogRegisterBuffer(self.state, buffer.buf, flags);
         self.buffers.push(buffer);
         page
@@ -383,7 +393,10 @@ pub unsafe fn meta_of(name: &str, page: pg_sys::Page) -> MetaData {
     if m.version != VERSION {
         raise(
             PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
-            format!("vocabtree index \"{name}\" has format version {}, this pgmotion reads {VERSION}: REINDEX it", m.version),
+            format!(
+                "vocabtree index \"{name}\" has format version {}, this pgmotion reads {VERSION}: REINDEX it",
+                m.version
+            ),
         );
     }
     if page_flags(page) != META_FLAG {
@@ -400,7 +413,9 @@ pub unsafe fn write_meta(page: pg_sys::Page, m: &MetaData) {
 
 /// The relation's name.
 pub unsafe fn rel_name(rel: pg_sys::Relation) -> String {
-    std::ffi::CStr::from_ptr((*(*rel).rd_rel).relname.data.as_ptr()).to_string_lossy().into_owned()
+    std::ffi::CStr::from_ptr((*(*rel).rd_rel).relname.data.as_ptr())
+        .to_string_lossy()
+        .into_owned()
 }
 
 // ---------------------------------------------------------------------------
@@ -484,7 +499,15 @@ pub struct ChainWriter {
 
 impl ChainWriter {
     pub fn new(index: pg_sys::Relation, flags: u16, generation: u32) -> ChainWriter {
-        ChainWriter { index, flags, generation, cur: None, head: INVALID_BLOCK, blocks: Vec::new(), free: Vec::new() }
+        ChainWriter {
+            index,
+            flags,
+            generation,
+            cur: None,
+            head: INVALID_BLOCK,
+            blocks: Vec::new(),
+            free: Vec::new(),
+        }
     }
 
     /// Uses these free blocks first, lowest first, before the free-space
@@ -558,7 +581,11 @@ impl ChainWriter {
         if let Some((w, _, _)) = self.cur.take() {
             w.finish();
         }
-        (self.head, std::mem::take(&mut self.blocks), std::mem::take(&mut self.free))
+        (
+            self.head,
+            std::mem::take(&mut self.blocks),
+            std::mem::take(&mut self.free),
+        )
     }
 }
 
@@ -624,7 +651,13 @@ impl SegmentEncoder {
         let mut out = Vec::with_capacity(256);
         out.extend_from_slice(&tag.to_le_bytes());
         out.extend_from_slice(&0u32.to_le_bytes());
-        SegmentEncoder { out, n: 0, prev_tid: 0, prev_value: 0, directory: tag == DIRECTORY_TAG }
+        SegmentEncoder {
+            out,
+            n: 0,
+            prev_tid: 0,
+            prev_value: 0,
+            directory: tag == DIRECTORY_TAG,
+        }
     }
 
     /// Appends a pair if the segment stays within `limit` bytes (the first
@@ -632,7 +665,11 @@ impl SegmentEncoder {
     pub fn try_push(&mut self, (tid, value): (u64, u64), limit: usize) -> bool {
         debug_assert!(self.n == 0 || tid > self.prev_tid);
         let d = tid - self.prev_tid;
-        let v = if self.directory { zigzag((value as i64).wrapping_sub(self.prev_value as i64)) } else { value };
+        let v = if self.directory {
+            zigzag((value as i64).wrapping_sub(self.prev_value as i64))
+        } else {
+            value
+        };
         if self.n > 0 && self.out.len() + varint_len(d) + varint_len(v) > limit {
             return false;
         }
@@ -685,7 +722,11 @@ pub fn decode_segment(b: &[u8]) -> Option<(u32, Vec<(u64, u64)>)> {
         if tid >> 48 != 0 || tid & 0xFFFF == 0 {
             return None;
         }
-        value = if directory { (value as i64).wrapping_add(unzigzag(v)) as u64 } else { v };
+        value = if directory {
+            (value as i64).wrapping_add(unzigzag(v)) as u64
+        } else {
+            v
+        };
         pairs.push((tid, value));
     }
     (pos == b.len()).then_some((tag, pairs))
@@ -722,7 +763,10 @@ pub fn encode_tree(tree: &pgmotion_core::vocabtree::VocabTree, stats: &[NodeStat
 pub fn decode_tree(bytes: &[u8]) -> Result<(pgmotion_core::vocabtree::VocabTree, Vec<NodeStats>), String> {
     use pgmotion_core::vocabtree::{BuildStats, Node, TreeParams, VocabTree};
     if bytes.is_empty() || bytes.len() % NODE_BYTES != 0 {
-        return Err(format!("tree has {} bytes, not a positive multiple of {NODE_BYTES}", bytes.len()));
+        return Err(format!(
+            "tree has {} bytes, not a positive multiple of {NODE_BYTES}",
+            bytes.len()
+        ));
     }
     let u32_at = |b: &[u8], i: usize| u32::from_le_bytes(b[i..i + 4].try_into().unwrap());
     let mut nodes: Vec<Node> = Vec::with_capacity(bytes.len() / NODE_BYTES);
@@ -746,9 +790,16 @@ pub fn decode_tree(bytes: &[u8]) -> Result<(pgmotion_core::vocabtree::VocabTree,
             depth,
             build_frames: u32_at(b, 20) as u64,
         });
-        stats.push(NodeStats { clips: u32_at(b, 24), posting_block: u32_at(b, 28) });
+        stats.push(NodeStats {
+            clips: u32_at(b, 24),
+            posting_block: u32_at(b, 28),
+        });
     }
-    let tree = VocabTree { nodes, params: TreeParams::default(), stats: BuildStats::default() };
+    let tree = VocabTree {
+        nodes,
+        params: TreeParams::default(),
+        stats: BuildStats::default(),
+    };
     tree.validate()?;
     Ok((tree, stats))
 }
@@ -892,7 +943,14 @@ impl ClipEntry {
         if pos != b.len() {
             return None;
         }
-        Some(ClipEntry { block, offset, part, nparts, key, units })
+        Some(ClipEntry {
+            block,
+            offset,
+            part,
+            nparts,
+            key,
+            units,
+        })
     }
 
     /// The heap TID.
@@ -929,7 +987,9 @@ pub fn aggregate_units(poses: &[Pose], segmented: bool, sampling: &pgmotion_core
         }
     }
     let sat = |v: u64| v.min(u32::MAX as u64) as u32;
-    m.into_iter().map(|(p, (c, s))| (p, sat(c), sat(s).min(sat(c)))).collect()
+    m.into_iter()
+        .map(|(p, (c, s))| (p, sat(c), sat(s).min(sat(c))))
+        .collect()
 }
 
 /// Splits a clip's units into entry parts of at most [`PART_BYTES`].
@@ -952,12 +1012,22 @@ pub fn split_entry(tid: &pg_sys::ItemPointerData, key: i64, units: Vec<Unit>) ->
     }
     let nparts = parts.len().min(u16::MAX as usize) as u16;
     if parts.len() > u16::MAX as usize {
-        raise(PgSqlErrorCode::ERRCODE_PROGRAM_LIMIT_EXCEEDED, "vocabtree: clip has too many distinct poses");
+        raise(
+            PgSqlErrorCode::ERRCODE_PROGRAM_LIMIT_EXCEEDED,
+            "vocabtree: clip has too many distinct poses",
+        );
     }
     parts
         .into_iter()
         .enumerate()
-        .map(|(i, units)| ClipEntry { block, offset, part: i as u16, nparts, key, units })
+        .map(|(i, units)| ClipEntry {
+            block,
+            offset,
+            part: i as u16,
+            nparts,
+            key,
+            units,
+        })
         .collect()
 }
 
@@ -973,11 +1043,27 @@ mod tests {
 
     #[pg_test]
     fn entry_round_trip_and_split() {
-        let units: Vec<Unit> = (0..5000u64).map(|i| (i * 7919 % (1 << 39), (i % 13 + 1) as u32, (i % 3 + 1).min(i % 13 + 1) as u32)).collect();
+        let units: Vec<Unit> = (0..5000u64)
+            .map(|i| {
+                (
+                    i * 7919 % (1 << 39),
+                    (i % 13 + 1) as u32,
+                    (i % 3 + 1).min(i % 13 + 1) as u32,
+                )
+            })
+            .collect();
         let mut sorted = units.clone();
         sorted.sort();
         sorted.dedup_by_key(|u| u.0);
-        let tid = ClipEntry { block: 70000, offset: 3, part: 0, nparts: 1, key: -5, units: vec![] }.tid();
+        let tid = ClipEntry {
+            block: 70000,
+            offset: 3,
+            part: 0,
+            nparts: 1,
+            key: -5,
+            units: vec![],
+        }
+        .tid();
         let parts = split_entry(&tid, -5, sorted.clone());
         assert!(parts.len() > 1);
         let mut back = Vec::new();
@@ -995,13 +1081,20 @@ mod tests {
 
     #[pg_test]
     fn segment_round_trip_and_damage() {
-        let posting: Vec<(u64, u64)> = (1..3000u64).map(|i| (tid_number((i * 37) as u32, (i % 200 + 1) as u16), i % 17 + 1)).collect();
+        let posting: Vec<(u64, u64)> = (1..3000u64)
+            .map(|i| (tid_number((i * 37) as u32, (i % 200 + 1) as u16), i % 17 + 1))
+            .collect();
         let b = encode_segment(42, &posting);
         assert_eq!(decode_segment(&b), Some((42, posting.clone())));
-        let keys: Vec<(u64, u64)> = [(5, -3i64), (9, i64::MAX), (70000 << 16 | 4, i64::MIN), (70001 << 16 | 1, 0)]
-            .iter()
-            .map(|&(t, k)| (t, k as u64))
-            .collect();
+        let keys: Vec<(u64, u64)> = [
+            (5, -3i64),
+            (9, i64::MAX),
+            (70000 << 16 | 4, i64::MIN),
+            (70001 << 16 | 1, 0),
+        ]
+        .iter()
+        .map(|&(t, k)| (t, k as u64))
+        .collect();
         let b = encode_segment(DIRECTORY_TAG, &keys);
         assert_eq!(decode_segment(&b), Some((DIRECTORY_TAG, keys)));
         // A cut segment, trailing bytes, a zero count, descending TIDs.
@@ -1029,19 +1122,37 @@ mod tests {
     #[pg_test]
     fn tree_round_trip_with_statistics() {
         use pgmotion_core::vocabtree::{TreeParams, VocabTree};
-        let pts: Vec<(Pose, u64)> = (0..400u64).map(|i| (Pose::from_bits_truncate(i.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 25), 1 + i % 3)).collect();
+        let pts: Vec<(Pose, u64)> = (0..400u64)
+            .map(|i| {
+                (
+                    Pose::from_bits_truncate(i.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 25),
+                    1 + i % 3,
+                )
+            })
+            .collect();
         let tree = VocabTree::build(&pts, &TreeParams::default());
-        let stats: Vec<NodeStats> = (0..tree.nodes.len() as u32).map(|i| NodeStats { clips: i * 3, posting_block: i + 7 }).collect();
+        let stats: Vec<NodeStats> = (0..tree.nodes.len() as u32)
+            .map(|i| NodeStats {
+                clips: i * 3,
+                posting_block: i + 7,
+            })
+            .collect();
         let (back, s) = decode_tree(&encode_tree(&tree, &stats)).unwrap();
         assert_eq!(s, stats);
         assert_eq!(back.nodes.len(), tree.nodes.len());
         for (a, b) in back.nodes.iter().zip(&tree.nodes) {
-            assert_eq!((a.exemplar, a.parent, a.first_child, a.num_children), (b.exemplar, b.parent, b.first_child, b.num_children));
+            assert_eq!(
+                (a.exemplar, a.parent, a.first_child, a.num_children),
+                (b.exemplar, b.parent, b.first_child, b.num_children)
+            );
         }
         // Leaf counts expand to the core's node counts.
         let units: Vec<Unit> = pts.iter().take(50).map(|&(p, w)| (p.bits(), w as u32, 0)).collect();
         let mut scratch = vec![0; tree.nodes.len()];
-        let core: Vec<(Pose, u32)> = units.iter().map(|&(p, c, _)| (Pose::from_bits_truncate(p), c)).collect();
+        let core: Vec<(Pose, u32)> = units
+            .iter()
+            .map(|&(p, c, _)| (Pose::from_bits_truncate(p), c))
+            .collect();
         assert_eq!(
             node_counts_of_leaves(&tree, &leaf_counts(&tree, &units), &mut scratch),
             pgmotion_core::scoring::node_counts(&tree, &core)

@@ -12,8 +12,8 @@
 //! | `build_clips` | 0 | how many clips (in table order) build the tree; 0 = all |
 //! | `segmentation` | off | count runs of identical poses once (adaptive segmentation) |
 
-use pgrx::pg_sys;
 use pgmotion_core::vocabtree::{Sampling, TreeParams};
+use pgrx::pg_sys;
 use std::ffi::CStr;
 
 /// The options as `build_reloptions` lays them out.
@@ -62,7 +62,10 @@ impl VocabtreeOptions {
 
     /// The build-frame sampling these options give.
     pub fn sampling(&self) -> Sampling {
-        Sampling { max_stride: self.sample_stride as usize, min_per_clip: self.sample_min as usize }
+        Sampling {
+            max_stride: self.sample_stride as usize,
+            min_per_clip: self.sample_min as usize,
+        }
     }
 }
 
@@ -87,11 +90,41 @@ pub unsafe fn register() {
     let ints: [(&CStr, &CStr, i32, i32, i32); 7] = [
         (NAMES[0], c"fewest clusters per tree node", d.min_children, 2, 1000),
         (NAMES[1], c"most clusters per tree node", d.max_children, 2, 1000),
-        (NAMES[2], c"a node with fewer build frames is a leaf", d.leaf_size, 2, 1_000_000),
-        (NAMES[3], c"most distinct poses affinity propagation clusters at once", d.max_points, 10, 20000),
-        (NAMES[4], c"build frames: one in this many for long clips", d.sample_stride, 1, 1000),
-        (NAMES[5], c"build frames: at least this many per clip", d.sample_min, 1, 100000),
-        (NAMES[6], c"clips (in table order) that build the tree, 0 for all", 0, 0, i32::MAX),
+        (
+            NAMES[2],
+            c"a node with fewer build frames is a leaf",
+            d.leaf_size,
+            2,
+            1_000_000,
+        ),
+        (
+            NAMES[3],
+            c"most distinct poses affinity propagation clusters at once",
+            d.max_points,
+            10,
+            20000,
+        ),
+        (
+            NAMES[4],
+            c"build frames: one in this many for long clips",
+            d.sample_stride,
+            1,
+            1000,
+        ),
+        (
+            NAMES[5],
+            c"build frames: at least this many per clip",
+            d.sample_min,
+            1,
+            100000,
+        ),
+        (
+            NAMES[6],
+            c"clips (in table order) that build the tree, 0 for all",
+            0,
+            0,
+            i32::MAX,
+        ),
     ];
     for (name, desc, def, min, max) in ints {
         pg_sys::add_int_reloption(KIND, name.as_ptr(), desc.as_ptr(), def, min, max, lock);
@@ -110,14 +143,46 @@ pub unsafe fn register() {
 pub unsafe extern "C-unwind" fn amoptions(reloptions: pg_sys::Datum, validate: bool) -> *mut pg_sys::bytea {
     let off = |f: usize| f as i32;
     let tab: [pg_sys::relopt_parse_elt; 8] = [
-        elt(NAMES[0], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, min_children))),
-        elt(NAMES[1], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, max_children))),
-        elt(NAMES[2], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, leaf_size))),
-        elt(NAMES[3], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, max_points))),
-        elt(NAMES[4], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, sample_stride))),
-        elt(NAMES[5], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, sample_min))),
-        elt(NAMES[6], pg_sys::relopt_type::RELOPT_TYPE_INT, off(std::mem::offset_of!(VocabtreeOptions, build_clips))),
-        elt(NAMES[7], pg_sys::relopt_type::RELOPT_TYPE_BOOL, off(std::mem::offset_of!(VocabtreeOptions, segmentation))),
+        elt(
+            NAMES[0],
+            pg_sys::relopt_type::RELOPT_TYPE_INT,
+            off(std::mem::offset_of!(VocabtreeOptions, min_children)),
+        ),
+        elt(
+            NAMES[1],
+            pg_sys::relopt_type::RELOPT_TYPE_INT,
+            off(std::mem::offset_of!(VocabtreeOptions, max_children)),
+        ),
+        elt(
+            NAMES[2],
+            pg_sys::relopt_type::RELOPT_TYPE_INT,
+            off(std::mem::offset_of!(VocabtreeOptions, leaf_size)),
+        ),
+        elt(
+            NAMES[3],
+            pg_sys::relopt_type::RELOPT_TYPE_INT,
+            off(std::mem::offset_of!(VocabtreeOptions, max_points)),
+        ),
+        elt(
+            NAMES[4],
+            pg_sys::relopt_type::RELOPT_TYPE_INT,
+            off(std::mem::offset_of!(VocabtreeOptions, sample_stride)),
+        ),
+        elt(
+            NAMES[5],
+            pg_sys::relopt_type::RELOPT_TYPE_INT,
+            off(std::mem::offset_of!(VocabtreeOptions, sample_min)),
+        ),
+        elt(
+            NAMES[6],
+            pg_sys::relopt_type::RELOPT_TYPE_INT,
+            off(std::mem::offset_of!(VocabtreeOptions, build_clips)),
+        ),
+        elt(
+            NAMES[7],
+            pg_sys::relopt_type::RELOPT_TYPE_BOOL,
+            off(std::mem::offset_of!(VocabtreeOptions, segmentation)),
+        ),
     ];
     let r = pg_sys::build_reloptions(
         reloptions,
@@ -132,7 +197,10 @@ pub unsafe extern "C-unwind" fn amoptions(reloptions: pg_sys::Datum, validate: b
         if o.min_children > o.max_children {
             crate::pose::raise(
                 pgrx::PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
-                format!("vocabtree: min_children ({}) must not exceed max_children ({})", o.min_children, o.max_children),
+                format!(
+                    "vocabtree: min_children ({}) must not exceed max_children ({})",
+                    o.min_children, o.max_children
+                ),
             );
         }
     }
@@ -140,7 +208,11 @@ pub unsafe extern "C-unwind" fn amoptions(reloptions: pg_sys::Datum, validate: b
 }
 
 fn elt(name: &CStr, t: pg_sys::relopt_type::Type, offset: i32) -> pg_sys::relopt_parse_elt {
-    pg_sys::relopt_parse_elt { optname: name.as_ptr(), opttype: t, offset }
+    pg_sys::relopt_parse_elt {
+        optname: name.as_ptr(),
+        opttype: t,
+        offset,
+    }
 }
 
 /// The options of an index relation (defaults where none were given).

@@ -6,11 +6,11 @@
 #[cfg(any(test, feature = "pg_test"))]
 #[pgrx::pg_schema]
 mod tests {
-    use pgrx::prelude::*;
     use pgmotion_core::formats::{load_path, LoadOptions};
     use pgmotion_core::scoring::reference_scores;
     use pgmotion_core::segment::units;
     use pgmotion_core::Pose;
+    use pgrx::prelude::*;
     use std::path::Path;
 
     fn data_dir() -> std::path::PathBuf {
@@ -48,7 +48,9 @@ mod tests {
         }
         Spi::run(&format!("CREATE INDEX {table}_idx ON {table} USING vocabtree (poses)")).unwrap();
         // The index's own tree, read back from its pages.
-        let oid = Spi::get_one::<pg_sys::Oid>(&format!("SELECT '{table}_idx'::regclass::oid")).unwrap().unwrap();
+        let oid = Spi::get_one::<pg_sys::Oid>(&format!("SELECT '{table}_idx'::regclass::oid"))
+            .unwrap()
+            .unwrap();
         let tree = unsafe {
             let rel = pg_sys::index_open(oid, pg_sys::AccessShareLock as i32);
             let c = crate::am::scan::read_contents(rel);
@@ -61,7 +63,9 @@ mod tests {
             let want = reference_scores(&*tree, &db, &units(&clips[q], false));
             let mut want: Vec<(i64, f64)> = want.iter().enumerate().map(|(i, &s)| (i as i64 + 1, s)).collect();
             want.sort_by(|a, b| {
-                pgmotion_core::scoring::rank_key(a.1).cmp(&pgmotion_core::scoring::rank_key(b.1)).then(a.0.cmp(&b.0))
+                pgmotion_core::scoring::rank_key(a.1)
+                    .cmp(&pgmotion_core::scoring::rank_key(b.1))
+                    .then(a.0.cmp(&b.0))
             });
             let got: Vec<(i64, f64)> = Spi::connect(|c| {
                 c.select(&format!("SELECT clip_id, score FROM motion_similar((SELECT poses FROM {table} WHERE id = {}), '{table}_idx')", q + 1), None, &[])
@@ -71,12 +75,24 @@ mod tests {
             });
             assert_eq!(got.len(), want.len(), "{name}: query {q}: every clip is ranked");
             for (k, (g, w)) in got.iter().zip(&want).enumerate() {
-                assert!((g.1 - w.1).abs() < 1e-9, "{name}: query {}: rank {k}: score {} vs reference {}", q + 1, g.1, w.1);
+                assert!(
+                    (g.1 - w.1).abs() < 1e-9,
+                    "{name}: query {}: rank {k}: score {} vs reference {}",
+                    q + 1,
+                    g.1,
+                    w.1
+                );
             }
             // Same order, up to clips whose scores tie within 1e-9.
             for (k, (g, w)) in got.iter().zip(&want).enumerate() {
                 if g.0 != w.0 {
-                    assert!((g.1 - w.1).abs() < 1e-9, "{name}: query {}: rank {k}: clip {} vs reference {}", q + 1, g.0, w.0);
+                    assert!(
+                        (g.1 - w.1).abs() < 1e-9,
+                        "{name}: query {}: rank {k}: clip {} vs reference {}",
+                        q + 1,
+                        g.0,
+                        w.0
+                    );
                 }
             }
             let oracle = Spi::get_one::<i64>(&format!(
@@ -88,7 +104,12 @@ mod tests {
             ))
             .unwrap()
             .unwrap();
-            assert_eq!(oracle, 0, "{name}: query {}: motion_similar disagrees with motion_score", q + 1);
+            assert_eq!(
+                oracle,
+                0,
+                "{name}: query {}: motion_similar disagrees with motion_score",
+                q + 1
+            );
         }
     }
 

@@ -37,11 +37,11 @@ use std::cell::RefCell;
 use std::collections::{HashMap, HashSet};
 use std::rc::Rc;
 
-use pgrx::prelude::*;
-use pgrx::PgSqlErrorCode;
 use pgmotion_core::scoring::{idf, node_counts, rank_key, ClipId, FastScorer, MemIndex, PostingSource};
 use pgmotion_core::vocabtree::VocabTree;
 use pgmotion_core::Pose as CorePose;
+use pgrx::prelude::*;
+use pgrx::PgSqlErrorCode;
 
 use super::build::{build_tree, KeyFetcher};
 use super::*;
@@ -62,13 +62,24 @@ impl ClipRec {
         tid_data(self.tid)
     }
     pub fn core_units(&self) -> Vec<(CorePose, u32)> {
-        self.units.iter().map(|&(p, c, _)| (CorePose::from_bits_truncate(p), c)).collect()
+        self.units
+            .iter()
+            .map(|&(p, c, _)| (CorePose::from_bits_truncate(p), c))
+            .collect()
     }
 }
 
 /// The heap TID of a (block, offset).
 pub fn tid_data((block, offset): (u32, u16)) -> pg_sys::ItemPointerData {
-    ClipEntry { block, offset, part: 0, nparts: 1, key: 0, units: vec![] }.tid()
+    ClipEntry {
+        block,
+        offset,
+        part: 0,
+        nparts: 1,
+        key: 0,
+        units: vec![],
+    }
+    .tid()
 }
 
 /// A clip of the index: heap TID and key.
@@ -123,9 +134,17 @@ pub struct Postings {
 impl Postings {
     pub fn new(base: Option<Rc<Generation>>, delta: MemIndex, num_nodes: usize) -> Postings {
         let offset = base.as_ref().map_or(0, |g| g.clips.len() as u32);
-        let mut p = Postings { base, delta, offset, num_clips: 0, norms: Vec::new() };
+        let mut p = Postings {
+            base,
+            delta,
+            offset,
+            num_clips: 0,
+            norms: Vec::new(),
+        };
         p.num_clips = offset as u64 + p.delta.num_clips();
-        let w: Vec<f64> = (0..num_nodes as u32).map(|i| idf(p.num_clips, p.node_clips(i))).collect();
+        let w: Vec<f64> = (0..num_nodes as u32)
+            .map(|i| idf(p.num_clips, p.node_clips(i)))
+            .collect();
         let norm = |c: &[(u32, u64)]| -> f64 { c.iter().map(|&(i, m)| m as f64 * w[i as usize]).sum() };
         let mut norms = Vec::with_capacity(p.clip_slots());
         if let Some(g) = &p.base {
@@ -249,12 +268,18 @@ unsafe fn read_chain(
     let mut seen = 0u32;
     while blk != INVALID_BLOCK {
         if blk == META_BLOCK || blk >= nblocks || seen >= nblocks {
-            return Err(format!("the {kind} pages of generation {} lead to block {blk}", meta.generation));
+            return Err(format!(
+                "the {kind} pages of generation {} lead to block {blk}",
+                meta.generation
+            ));
         }
         let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
         let page = b.page();
         if page_flags(page) != flag || (*opaque(page)).generation != meta.generation {
-            return Err(format!("block {blk} is not a {kind} page of generation {}", meta.generation));
+            return Err(format!(
+                "block {blk} is not a {kind} page of generation {}",
+                meta.generation
+            ));
         }
         f(blk, page)?;
         blocks.push(blk);
@@ -274,73 +299,110 @@ pub unsafe fn read_generation(index: pg_sys::Relation, meta: &MetaData) -> Resul
     let mut bytes = Vec::with_capacity(meta.tree_nodes as usize * NODE_BYTES);
     read_chain(index, meta, meta.tree_head, TREE_FLAG, &mut blocks, |_, page| {
         let len = contents_len(page).min(page_capacity());
-        bytes.extend_from_slice(std::slice::from_raw_parts(pg_sys::PageGetContents(page) as *const u8, len));
+        bytes.extend_from_slice(std::slice::from_raw_parts(
+            pg_sys::PageGetContents(page) as *const u8,
+            len,
+        ));
         Ok(())
     })?;
     let (tree, stats) = decode_tree(&bytes)?;
     drop(bytes);
     if tree.nodes.len() != meta.tree_nodes as usize {
-        return Err(format!("tree has {} nodes, the metapage says {}", tree.nodes.len(), meta.tree_nodes));
+        return Err(format!(
+            "tree has {} nodes, the metapage says {}",
+            tree.nodes.len(),
+            meta.tree_nodes
+        ));
     }
     // Directory.
     let mut clips: Vec<ClipRef> = Vec::with_capacity(meta.generation_clips.min(1 << 24) as usize);
     let mut last = 0u64;
-    read_chain(index, meta, meta.directory_head, DIRECTORY_FLAG, &mut blocks, |blk, page| {
-        for (off, item) in page_items(page) {
-            let Some((DIRECTORY_TAG, pairs)) = decode_segment(item) else {
-                return Err(format!("block {blk}, item {off} is not a directory segment"));
-            };
-            for (tid, key) in pairs {
-                if tid <= last {
-                    return Err(format!("block {blk}, item {off}: directory TIDs are not ascending"));
+    read_chain(
+        index,
+        meta,
+        meta.directory_head,
+        DIRECTORY_FLAG,
+        &mut blocks,
+        |blk, page| {
+            for (off, item) in page_items(page) {
+                let Some((DIRECTORY_TAG, pairs)) = decode_segment(item) else {
+                    return Err(format!("block {blk}, item {off} is not a directory segment"));
+                };
+                for (tid, key) in pairs {
+                    if tid <= last {
+                        return Err(format!("block {blk}, item {off}: directory TIDs are not ascending"));
+                    }
+                    last = tid;
+                    clips.push(ClipRef {
+                        tid: tid_of_number(tid),
+                        key: key as i64,
+                    });
                 }
-                last = tid;
-                clips.push(ClipRef { tid: tid_of_number(tid), key: key as i64 });
             }
-        }
-        Ok(())
-    })?;
+            Ok(())
+        },
+    )?;
     if clips.len() as u64 != meta.generation_clips {
-        return Err(format!("the directory has {} clips, the metapage says {}", clips.len(), meta.generation_clips));
+        return Err(format!(
+            "the directory has {} clips, the metapage says {}",
+            clips.len(),
+            meta.generation_clips
+        ));
     }
     // Posting lists.
     let n = tree.nodes.len();
     let mut leaves: Vec<Vec<(u32, u64)>> = vec![Vec::new(); clips.len()];
     let mut cur: Option<(u32, u64)> = None; // (leaf, last TID)
-    read_chain(index, meta, meta.posting_head, POSTING_FLAG, &mut blocks, |blk, page| {
-        for (off, item) in page_items(page) {
-            let at = || format!("block {blk}, item {off}");
-            let Some((leaf, pairs)) = decode_segment(item) else {
-                return Err(format!("{} is not a posting segment", at()));
-            };
-            if leaf as usize >= n || !tree.nodes[leaf as usize].is_leaf() {
-                return Err(format!("{}: posting list of node {leaf}, which is not a leaf", at()));
-            }
-            let mut prev = match cur {
-                Some((l, t)) if l == leaf => t,
-                Some((l, _)) if l > leaf => return Err(format!("{}: posting lists are not in node order", at())),
-                _ => {
-                    if stats[leaf as usize].posting_block != blk {
-                        return Err(format!("{}: leaf {leaf}'s list starts here, its node says block {}", at(), stats[leaf as usize].posting_block));
-                    }
-                    0
-                }
-            };
-            for (tid, m) in pairs {
-                if tid <= prev {
-                    return Err(format!("{}: leaf {leaf}'s TIDs are not ascending", at()));
-                }
-                prev = tid;
-                let t = tid_of_number(tid);
-                let Ok(k) = clips.binary_search_by(|c| c.tid.cmp(&t)) else {
-                    return Err(format!("{}: leaf {leaf} lists ({},{}), which is not in the directory", at(), t.0, t.1));
+    read_chain(
+        index,
+        meta,
+        meta.posting_head,
+        POSTING_FLAG,
+        &mut blocks,
+        |blk, page| {
+            for (off, item) in page_items(page) {
+                let at = || format!("block {blk}, item {off}");
+                let Some((leaf, pairs)) = decode_segment(item) else {
+                    return Err(format!("{} is not a posting segment", at()));
                 };
-                leaves[k].push((leaf, m));
+                if leaf as usize >= n || !tree.nodes[leaf as usize].is_leaf() {
+                    return Err(format!("{}: posting list of node {leaf}, which is not a leaf", at()));
+                }
+                let mut prev = match cur {
+                    Some((l, t)) if l == leaf => t,
+                    Some((l, _)) if l > leaf => return Err(format!("{}: posting lists are not in node order", at())),
+                    _ => {
+                        if stats[leaf as usize].posting_block != blk {
+                            return Err(format!(
+                                "{}: leaf {leaf}'s list starts here, its node says block {}",
+                                at(),
+                                stats[leaf as usize].posting_block
+                            ));
+                        }
+                        0
+                    }
+                };
+                for (tid, m) in pairs {
+                    if tid <= prev {
+                        return Err(format!("{}: leaf {leaf}'s TIDs are not ascending", at()));
+                    }
+                    prev = tid;
+                    let t = tid_of_number(tid);
+                    let Ok(k) = clips.binary_search_by(|c| c.tid.cmp(&t)) else {
+                        return Err(format!(
+                            "{}: leaf {leaf} lists ({},{}), which is not in the directory",
+                            at(),
+                            t.0,
+                            t.1
+                        ));
+                    };
+                    leaves[k].push((leaf, m));
+                }
+                cur = Some((leaf, prev));
             }
-            cur = Some((leaf, prev));
-        }
-        Ok(())
-    })?;
+            Ok(())
+        },
+    )?;
     // Node counts and N_i.
     let mut mem = MemIndex::new(n);
     let mut scratch = vec![0u64; n];
@@ -351,13 +413,22 @@ pub unsafe fn read_generation(index: pg_sys::Relation, meta: &MetaData) -> Resul
     for (i, s) in stats.iter().enumerate() {
         let have = mem.node_clips(i as u32).min(u32::MAX as u64) as u32;
         if have != s.clips {
-            return Err(format!("node {i}: N_i is {} on the tree pages but {have} clips' postings reach it", s.clips));
+            return Err(format!(
+                "node {i}: N_i is {} on the tree pages but {have} clips' postings reach it",
+                s.clips
+            ));
         }
         if tree.nodes[i].is_leaf() && (s.posting_block == INVALID_BLOCK) != mem.postings(i as u32).is_empty() {
             return Err(format!("leaf {i}: its posting list and its node disagree"));
         }
     }
-    Ok(Generation { number: meta.generation, tree: Rc::new(tree), clips, mem, blocks })
+    Ok(Generation {
+        number: meta.generation,
+        tree: Rc::new(tree),
+        clips,
+        mem,
+        blocks,
+    })
 }
 
 /// The generation the metapage names: from the cache, else read. `Err`
@@ -391,7 +462,11 @@ pub fn build_points<'a>(
     opts: &options::VocabtreeOptions,
 ) -> HashMap<u64, u64> {
     let mut points = HashMap::new();
-    let limit = if opts.build_clips > 0 { opts.build_clips as usize } else { usize::MAX };
+    let limit = if opts.build_clips > 0 {
+        opts.build_clips as usize
+    } else {
+        usize::MAX
+    };
     for units in clips.take(limit) {
         for &(p, _, s) in units {
             if s > 0 {
@@ -416,7 +491,13 @@ pub fn group_clips(entries: impl Iterator<Item = ClipEntry>) -> Vec<ClipRec> {
             }
             _ => {
                 at.insert(t, clips.len());
-                clips.push(ClipRec { tid: t, key: e.key, units: e.units, parts: 1, nparts: e.nparts });
+                clips.push(ClipRec {
+                    tid: t,
+                    key: e.key,
+                    units: e.units,
+                    parts: 1,
+                    nparts: e.nparts,
+                });
             }
         }
     }
@@ -438,7 +519,10 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
         let mut cache = cache.borrow_mut();
         let c = cache.entry(oid).or_default();
         if !cacheable || c.relnode != relnode {
-            *c = Cache { relnode, ..Cache::default() };
+            *c = Cache {
+                relnode,
+                ..Cache::default()
+            };
         }
         // Metapage, generation, pending pages, metapage again: start over
         // when the generation changed meanwhile.
@@ -452,7 +536,9 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
                 );
             }
             let meta = read_meta(index);
-            let Ok(generation) = generation_of(index, &meta, c.generation.as_ref()) else { continue };
+            let Ok(generation) = generation_of(index, &meta, c.generation.as_ref()) else {
+                continue;
+            };
             let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
             // Pending pages: reuse decoded entries of pages whose LSN is unchanged.
             let mut signature = Vec::new();
@@ -492,7 +578,13 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
         let opts = options::of(index);
         let (tree, provisional) = match &generation {
             Some(g) => (g.tree.clone(), false),
-            None => (Rc::new(build_tree(build_points(pending.iter().map(|c| c.units.as_slice()), &opts), &opts)), true),
+            None => (
+                Rc::new(build_tree(
+                    build_points(pending.iter().map(|c| c.units.as_slice()), &opts),
+                    &opts,
+                )),
+                true,
+            ),
         };
         let mut clips: Vec<ClipRef> = generation.as_ref().map_or_else(Vec::new, |g| g.clips.clone());
         let mut delta = MemIndex::new(tree.nodes.len());
@@ -560,7 +652,12 @@ fn default_index(caller: &str) -> pg_sys::Oid {
             None,
             &[],
         )?
-        .map(|r| Ok((r.get::<pg_sys::Oid>(1)?.unwrap(), r.get::<String>(2)?.unwrap_or_default())))
+        .map(|r| {
+            Ok((
+                r.get::<pg_sys::Oid>(1)?.unwrap(),
+                r.get::<String>(2)?.unwrap_or_default(),
+            ))
+        })
         .collect::<Result<Vec<_>, pgrx::spi::Error>>()
     })
     .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
@@ -587,10 +684,15 @@ pub fn open_target(index: Option<pg_sys::Oid>, caller: &str) -> Target {
     unsafe {
         let rel = pg_sys::try_relation_open(oid, pg_sys::AccessShareLock as i32);
         if rel.is_null() {
-            raise(PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT, format!("{caller}: relation {oid:?} does not exist"));
+            raise(
+                PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT,
+                format!("{caller}: relation {oid:?} does not exist"),
+            );
         }
         let name = rel_name(rel);
-        if (*(*rel).rd_rel).relkind != pg_sys::RELKIND_INDEX as std::ffi::c_char || (*(*rel).rd_rel).relam != vocabtree_am() {
+        if (*(*rel).rd_rel).relkind != pg_sys::RELKIND_INDEX as std::ffi::c_char
+            || (*(*rel).rd_rel).relam != vocabtree_am()
+        {
             pg_sys::relation_close(rel, pg_sys::AccessShareLock as i32);
             raise(
                 PgSqlErrorCode::ERRCODE_WRONG_OBJECT_TYPE,
@@ -609,14 +711,17 @@ pub fn open_target(index: Option<pg_sys::Oid>, caller: &str) -> Target {
 unsafe fn check_select(t: &Target, caller: &str) {
     let heap_oid = (*t.heap).rd_id;
     let user = pg_sys::GetUserId();
-    if pg_sys::pg_class_aclcheck(heap_oid, user, pg_sys::ACL_SELECT as pg_sys::AclMode) == pg_sys::AclResult::ACLCHECK_OK {
+    if pg_sys::pg_class_aclcheck(heap_oid, user, pg_sys::ACL_SELECT as pg_sys::AclMode)
+        == pg_sys::AclResult::ACLCHECK_OK
+    {
         return;
     }
     let meta = read_meta(t.index);
     let pose_att = *(*(*t.index).rd_index).indkey.values.as_ptr();
     let ok = |att: i16| {
-        att > 0 && pg_sys::pg_attribute_aclcheck(heap_oid, att, user, pg_sys::ACL_SELECT as pg_sys::AclMode)
-            == pg_sys::AclResult::ACLCHECK_OK
+        att > 0
+            && pg_sys::pg_attribute_aclcheck(heap_oid, att, user, pg_sys::ACL_SELECT as pg_sys::AclMode)
+                == pg_sys::AclResult::ACLCHECK_OK
     };
     if !(ok(meta.pk_attnum) && ok(pose_att)) {
         raise(
@@ -641,7 +746,9 @@ pub unsafe fn sql_names(heap: pg_sys::Relation, att: i16) -> (String, String) {
 
 /// With row-level security on for the caller, the keys it may see.
 unsafe fn rls_keys(t: &Target, pk_attnum: i16) -> Option<HashSet<i64>> {
-    if pg_sys::check_enable_rls((*t.heap).rd_id, pg_sys::InvalidOid, false) != pg_sys::CheckEnableRlsResult::RLS_ENABLED as i32 {
+    if pg_sys::check_enable_rls((*t.heap).rd_id, pg_sys::InvalidOid, false)
+        != pg_sys::CheckEnableRlsResult::RLS_ENABLED as i32
+    {
         return None;
     }
     let (table, pk) = sql_names(t.heap, pk_attnum);
@@ -658,7 +765,10 @@ unsafe fn rls_keys(t: &Target, pk_attnum: i16) -> Option<HashSet<i64>> {
 fn query_poses(query: &Array<Pose>, caller: &str) -> Vec<CorePose> {
     let poses = crate::pose::array_poses(query, caller);
     if poses.is_empty() {
-        raise(PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE, format!("{caller}: the query clip has no poses"));
+        raise(
+            PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+            format!("{caller}: the query clip has no poses"),
+        );
     }
     poses
 }
@@ -718,12 +828,19 @@ impl Iterator for Ranked {
                         // No shortcut without the interlock (on a standby).
                         let all_visible = self.interlock.is_some()
                             && pg_sys::visibilitymap_get_status(heap, c.tid.0, &mut vmbuf)
-                            & pg_sys::VISIBILITYMAP_ALL_VISIBLE as u8
-                            != 0;
+                                & pg_sys::VISIBILITYMAP_ALL_VISIBLE as u8
+                                != 0;
                         if all_visible || f.key(&t, snapshot) == Some(c.key) {
                             let score = f64::from_bits(c.score_bits);
                             // A clip's score against itself is 0 up to rounding.
-                            self.ready.push_back((c.key, if score.abs() < 1e-12 { 0.0 } else { score.clamp(0.0, 2.0) }));
+                            self.ready.push_back((
+                                c.key,
+                                if score.abs() < 1e-12 {
+                                    0.0
+                                } else {
+                                    score.clamp(0.0, 2.0)
+                                },
+                            ));
                         }
                     }
                 }
@@ -797,8 +914,9 @@ pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
         // The fast scorer gives the clips the query's nodes reach; every other
         // clip scores ‖q̂‖₁ + ‖d̂‖₁ (2, or 1 for a zero vector on one side).
         let r = FastScorer::new().query(&contents.postings, &q);
-        let mut scores: Vec<f64> =
-            (0..contents.clips.len() as u32).map(|d| r.untouched_score(contents.postings.clip_norm(d))).collect();
+        let mut scores: Vec<f64> = (0..contents.clips.len() as u32)
+            .map(|d| r.untouched_score(contents.postings.clip_norm(d)))
+            .collect();
         for &(d, s) in &r.touched {
             scores[d as usize] = s;
         }
@@ -807,7 +925,12 @@ pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
             .clips
             .iter()
             .zip(&scores)
-            .map(|(c, &s)| RankedClip { grid: rank_key(s), key: c.key, tid: c.tid, score_bits: s.to_bits() })
+            .map(|(c, &s)| RankedClip {
+                grid: rank_key(s),
+                key: c.key,
+                tid: c.tid,
+                score_bits: s.to_bits(),
+            })
             .collect();
         order.sort_unstable();
         let meta = contents.meta;
@@ -836,9 +959,15 @@ pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
 /// (ascending score, ties by clip id), from the given vocabtree index or
 /// the database's only one.
 #[pg_extern(stable, parallel_restricted, name = "motion_similar")]
-fn motion_similar_poses(query: Option<Array<Pose>>, index: default!(Option<pgrx::PgRelation>, "NULL")) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
+fn motion_similar_poses(
+    query: Option<Array<Pose>>,
+    index: default!(Option<pgrx::PgRelation>, "NULL"),
+) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
     let Some(query) = query else {
-        raise(PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED, "motion_similar: the query clip is NULL")
+        raise(
+            PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED,
+            "motion_similar: the query clip is NULL",
+        )
     };
     let poses = query_poses(&query, "motion_similar");
     let t = open_target(index.map(|r| r.oid()), "motion_similar");
@@ -847,9 +976,15 @@ fn motion_similar_poses(query: Option<Array<Pose>>, index: default!(Option<pgrx:
 
 /// The same, for the clip with this key in the index's table.
 #[pg_extern(stable, parallel_restricted, name = "motion_similar")]
-fn motion_similar_key(clip_key: Option<i64>, index: default!(Option<pgrx::PgRelation>, "NULL")) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
+fn motion_similar_key(
+    clip_key: Option<i64>,
+    index: default!(Option<pgrx::PgRelation>, "NULL"),
+) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
     let Some(key) = clip_key else {
-        raise(PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED, "motion_similar: the clip key is NULL")
+        raise(
+            PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED,
+            "motion_similar: the clip key is NULL",
+        )
     };
     let t = open_target(index.map(|r| r.oid()), "motion_similar");
     let poses = unsafe { clip_poses_by_key(&t, key, "motion_similar") };
@@ -862,7 +997,10 @@ unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> Vec<CorePose>
     let meta = read_meta(t.index);
     let pose_att = *(*(*t.index).rd_index).indkey.values.as_ptr();
     if pose_att <= 0 {
-        raise(PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED, format!("{caller}: the index is on an expression; pass the query poses"));
+        raise(
+            PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
+            format!("{caller}: the index is on an expression; pass the query poses"),
+        );
     }
     let (table, pk) = sql_names(t.heap, meta.pk_attnum);
     let (_, col) = sql_names(t.heap, pose_att);
@@ -879,14 +1017,27 @@ unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> Vec<CorePose>
     })
     .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
     let Some(poses) = poses else {
-        raise(PgSqlErrorCode::ERRCODE_NO_DATA_FOUND, format!("{caller}: no clip with key {key} in table {table}"))
+        raise(
+            PgSqlErrorCode::ERRCODE_NO_DATA_FOUND,
+            format!("{caller}: no clip with key {key} in table {table}"),
+        )
     };
     let poses: Vec<CorePose> = poses
         .into_iter()
-        .map(|p| p.map(|p| p.0).unwrap_or_else(|| raise(PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED, format!("{caller}: clip {key} has a NULL pose"))))
+        .map(|p| {
+            p.map(|p| p.0).unwrap_or_else(|| {
+                raise(
+                    PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED,
+                    format!("{caller}: clip {key} has a NULL pose"),
+                )
+            })
+        })
         .collect();
     if poses.is_empty() {
-        raise(PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE, format!("{caller}: clip {key} has no poses"));
+        raise(
+            PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+            format!("{caller}: clip {key} has no poses"),
+        );
     }
     poses
 }
@@ -926,8 +1077,16 @@ pub fn pair_score(c: &Contents, query: &[CorePose], clip: &[CorePose]) -> f64 {
     nodes
         .into_iter()
         .map(|i| {
-            let a = if qn > 0.0 { qv.get(&i).copied().unwrap_or(0.0) / qn } else { 0.0 };
-            let b = if dn > 0.0 { dv.get(&i).copied().unwrap_or(0.0) / dn } else { 0.0 };
+            let a = if qn > 0.0 {
+                qv.get(&i).copied().unwrap_or(0.0) / qn
+            } else {
+                0.0
+            };
+            let b = if dn > 0.0 {
+                dv.get(&i).copied().unwrap_or(0.0) / dn
+            } else {
+                0.0
+            };
             (a - b).abs()
         })
         .sum()

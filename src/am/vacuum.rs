@@ -32,7 +32,10 @@ use super::build::{build_tree, write_generation, GenerationClip};
 use super::scan::{build_points, group_clips, page_entries, read_generation, ClipRec};
 use super::*;
 
-type DeadCallback = (unsafe extern "C-unwind" fn(pg_sys::ItemPointer, *mut std::ffi::c_void) -> bool, *mut std::ffi::c_void);
+type DeadCallback = (
+    unsafe extern "C-unwind" fn(pg_sys::ItemPointer, *mut std::ffi::c_void) -> bool,
+    *mut std::ffi::c_void,
+);
 
 unsafe fn is_dead(dead: Option<DeadCallback>, tid: (u32, u16)) -> bool {
     match dead {
@@ -117,7 +120,11 @@ pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: 
             if is_dead(dead, c.tid) {
                 old_dead += 1;
             } else {
-                kept.push(GenerationClip { tid: tid_number(c.tid.0, c.tid.1), key: c.key, leaves: g.leaves(k) });
+                kept.push(GenerationClip {
+                    tid: tid_number(c.tid.0, c.tid.1),
+                    key: c.key,
+                    leaves: g.leaves(k),
+                });
             }
         }
     }
@@ -133,7 +140,11 @@ pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: 
     if let Some((tree, new_tree)) = &tree {
         if old_dead > 0 || !incoming.is_empty() {
             for p in &incoming {
-                kept.push(GenerationClip { tid: tid_number(p.tid.0, p.tid.1), key: p.key, leaves: leaf_counts(tree, &p.units) });
+                kept.push(GenerationClip {
+                    tid: tid_number(p.tid.0, p.tid.1),
+                    key: p.key,
+                    leaves: leaf_counts(tree, &p.units),
+                });
                 merged.insert(p.tid);
             }
             kept.sort_unstable_by_key(|c| c.tid);
@@ -150,7 +161,11 @@ pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: 
             result.removed += old_dead;
         }
     }
-    result.clips = if switched { kept.len() as u64 } else { old.as_ref().map_or(0, |g| g.clips.len() as u64) };
+    result.clips = if switched {
+        kept.len() as u64
+    } else {
+        old.as_ref().map_or(0, |g| g.clips.len() as u64)
+    };
     result.pending = unfinished + if switched { 0 } else { incoming.len() as u64 };
     if switched {
         // Searches that read the old generation would miss what is merged
@@ -246,7 +261,9 @@ unsafe fn is_generation_page(page: pg_sys::Page, generation: u32) -> bool {
 
 fn new_stats(stats: *mut pg_sys::IndexBulkDeleteResult) -> *mut pg_sys::IndexBulkDeleteResult {
     if stats.is_null() {
-        unsafe { pg_sys::palloc0(std::mem::size_of::<pg_sys::IndexBulkDeleteResult>()) as *mut pg_sys::IndexBulkDeleteResult }
+        unsafe {
+            pg_sys::palloc0(std::mem::size_of::<pg_sys::IndexBulkDeleteResult>()) as *mut pg_sys::IndexBulkDeleteResult
+        }
     } else {
         stats
     }
@@ -347,7 +364,11 @@ unsafe fn compact(index: pg_sys::Relation) {
             .clips
             .iter()
             .enumerate()
-            .map(|(k, c)| GenerationClip { tid: tid_number(c.tid.0, c.tid.1), key: c.key, leaves: g.leaves(k) })
+            .map(|(k, c)| GenerationClip {
+                tid: tid_number(c.tid.0, c.tid.1),
+                key: c.key,
+                leaves: g.leaves(k),
+            })
             .collect();
         let number = start_generation(index);
         let heads = write_generation(index, &g.tree, number, &clips, free_below);

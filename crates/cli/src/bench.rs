@@ -216,8 +216,16 @@ fn run_tree(args: &Args) -> Result<(), String> {
             "| tree build, {frames} frames ({} distinct), max_points {} | {build_s:.2} s CPU, {build_wall:.2} s wall ({} nodes, {} leaves, depth {}, {} AP runs, {} AP iterations, {} subsampled nodes, {} unconverged) |",
             tree.stats.distinct, params.ap.max_points, tree.len(), tree.stats.leaves, tree.stats.depth, tree.stats.ap_runs, tree.stats.ap_iterations, tree.stats.subsampled_nodes, tree.stats.unconverged_nodes
         );
-        println!("| descent, {} frames | {:.2} M frames/s (CPU time) |", all.len(), all.len() as f64 / descent_s / 1e6);
-        println!("| index {} clips, {db_frames} frames ({} postings) | built in {index_s:.2} s |", db.len(), index.total_postings());
+        println!(
+            "| descent, {} frames | {:.2} M frames/s (CPU time) |",
+            all.len(),
+            all.len() as f64 / descent_s / 1e6
+        );
+        println!(
+            "| index {} clips, {db_frames} frames ({} postings) | built in {index_s:.2} s |",
+            db.len(),
+            index.total_postings()
+        );
         println!("| query (full ranking), {} queries | {query_cpu_ms:.3} ms CPU per query; wall: mean {mean_ms:.3} ms, p50 {p50:.3}, p95 {p95:.3}, max {max:.3} |", times.len());
     }
     Ok(())

@@ -81,7 +81,12 @@ fn stage(name: &'static str, passes: usize, mut pass: impl FnMut() -> Result<usi
         wall.push(w);
         cpu.push(c);
     }
-    Ok(Stage { name, frames, wall, cpu })
+    Ok(Stage {
+        name,
+        frames,
+        wall,
+        cpu,
+    })
 }
 
 /// Runs the ingestion benchmark with the shared `pgmotion bench` arguments
@@ -191,5 +196,9 @@ fn machine() -> String {
         .map(|s| s.trim().to_string())
         .unwrap_or_else(|| "unknown CPU".into());
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    format!("{model}, {cores} logical cores available, {} {}", std::env::consts::OS, std::env::consts::ARCH)
+    format!(
+        "{model}, {cores} logical cores available, {} {}",
+        std::env::consts::OS,
+        std::env::consts::ARCH
+    )
 }

@@ -183,7 +183,8 @@ fn connect(url: &str) -> Result<postgres::Client, String> {
 
 fn exec(c: &mut postgres::Client, sql: &str) -> Result<f64, String> {
     let t = Instant::now();
-    c.batch_execute(sql).map_err(|e| db_err(&sql.chars().take(80).collect::<String>(), e))?;
+    c.batch_execute(sql)
+        .map_err(|e| db_err(&sql.chars().take(80).collect::<String>(), e))?;
     Ok(t.elapsed().as_secs_f64())
 }
 
@@ -192,7 +193,10 @@ fn log(msg: &str) {
 }
 
 fn chrono_now() -> String {
-    let s = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
     format!("{:02}:{:02}:{:02}", (s / 3600) % 24, (s / 60) % 60, s % 60)
 }
 
@@ -202,9 +206,14 @@ fn pose_text(poses: &[Pose]) -> String {
 
 /// Runs `pgmotion bench-sql`.
 pub fn run(args: Args) -> Result<(), String> {
-    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
-    let mut rep = Report { machine: machine(), ..Default::default() };
+    let mut rep = Report {
+        machine: machine(),
+        ..Default::default()
+    };
     let mut c = connect(&args.db)?;
     for s in [
         "server_version",
@@ -220,7 +229,10 @@ pub fn run(args: Args) -> Result<(), String> {
         "max_parallel_workers_per_gather",
         "effective_cache_size",
     ] {
-        let v: String = c.query_one(&format!("SHOW {s}"), &[]).map_err(|e| db_err("SHOW", e))?.get(0);
+        let v: String = c
+            .query_one(&format!("SHOW {s}"), &[])
+            .map_err(|e| db_err("SHOW", e))?
+            .get(0);
         rep.settings.push((s.to_string(), v));
     }
 
@@ -231,7 +243,12 @@ pub fn run(args: Args) -> Result<(), String> {
     let (sources, desc) = load_sources(&args.data, args.smoke, threads)?;
     rep.sources = desc;
     rep.n_sources = sources.len();
-    log(&format!("{} source clips ({} frames) in {:.1} s", sources.len(), sources.iter().map(|s| s.poses.len()).sum::<usize>(), t.elapsed().as_secs_f64()));
+    log(&format!(
+        "{} source clips ({} frames) in {:.1} s",
+        sources.len(),
+        sources.iter().map(|s| s.poses.len()).sum::<usize>(),
+        t.elapsed().as_secs_f64()
+    ));
 
     // 2. Quality.
     quality(&mut c, &args, &sources, &mut rep)?;
@@ -243,7 +260,12 @@ pub fn run(args: Args) -> Result<(), String> {
     let clips = generate(&sources, max, threads);
     rep.generate_s = t.elapsed().as_secs_f64();
     rep.generated_clips = clips.len();
-    log(&format!("generated {} clips ({} frames) in {:.1} s on {threads} threads", clips.len(), clips.iter().map(|c| c.poses.len() as u64).sum::<u64>(), rep.generate_s));
+    log(&format!(
+        "generated {} clips ({} frames) in {:.1} s on {threads} threads",
+        clips.len(),
+        clips.iter().map(|c| c.poses.len() as u64).sum::<u64>(),
+        rep.generate_s
+    ));
     scale(&mut c, &args, &sources, &clips, &mut rep)?;
     let so_after = so_stamp();
     if so_after != so_before {
@@ -256,14 +278,24 @@ pub fn run(args: Args) -> Result<(), String> {
 
 /// Size and modification time of the installed pgmotion.so.
 fn so_stamp() -> String {
-    let dir = std::process::Command::new("pg_config").arg("--pkglibdir").output().ok().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()).unwrap_or_else(|| "/usr/lib/postgresql/15/lib".into());
+    let dir = std::process::Command::new("pg_config")
+        .arg("--pkglibdir")
+        .output()
+        .ok()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "/usr/lib/postgresql/15/lib".into());
     let p = match std::env::var_os("PGMOTION_SO") {
         Some(p) => PathBuf::from(p),
         None => Path::new(&dir).join("pgmotion.so"),
     };
     match std::fs::metadata(&p) {
         Ok(m) => {
-            let t = m.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()).map(|d| d.as_secs()).unwrap_or(0);
+            let t = m
+                .modified()
+                .ok()
+                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+                .map(|d| d.as_secs())
+                .unwrap_or(0);
             format!("{} ({} bytes, modified at Unix time {t})", p.display(), m.len())
         }
         Err(e) => format!("{}: {e}", p.display()),
@@ -272,11 +304,25 @@ fn so_stamp() -> String {
 
 fn machine() -> Vec<(String, String)> {
     let cpu = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let model = cpu.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).unwrap_or("?").trim().to_string();
+    let model = cpu
+        .lines()
+        .find(|l| l.starts_with("model name"))
+        .and_then(|l| l.split(':').nth(1))
+        .unwrap_or("?")
+        .trim()
+        .to_string();
     let cores = cpu.lines().filter(|l| l.starts_with("processor")).count();
     let mem = std::fs::read_to_string("/proc/meminfo").unwrap_or_default();
-    let kb: f64 = mem.lines().find(|l| l.starts_with("MemTotal")).and_then(|l| l.split_whitespace().nth(1)).and_then(|v| v.parse().ok()).unwrap_or(0.0);
-    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease").unwrap_or_default().trim().to_string();
+    let kb: f64 = mem
+        .lines()
+        .find(|l| l.starts_with("MemTotal"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0.0);
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
+        .unwrap_or_default()
+        .trim()
+        .to_string();
     vec![
         ("CPU".into(), model),
         ("logical cores".into(), cores.to_string()),
@@ -289,12 +335,18 @@ fn machine() -> Vec<(String, String)> {
 // Sources
 
 fn load_sources(data: &Path, smoke: bool, threads: usize) -> Result<(Vec<Source>, String), String> {
-    let sets: &[&str] = if smoke { &["bandai-namco-1"] } else { &["bandai-namco-1", "hdm05-train", "cmu-iclone-subset"] };
+    let sets: &[&str] = if smoke {
+        &["bandai-namco-1"]
+    } else {
+        &["bandai-namco-1", "hdm05-train", "cmu-iclone-subset"]
+    };
     let mut items: Vec<(String, PathBuf, Option<PathBuf>, Option<String>)> = Vec::new();
     let mut used = Vec::new();
     for ds in sets {
         let dir = data.join(ds);
-        let Ok(text) = std::fs::read_to_string(dir.join("labels.csv")) else { continue };
+        let Ok(text) = std::fs::read_to_string(dir.join("labels.csv")) else {
+            continue;
+        };
         let rows = crate::load::parse_csv(&text);
         let mut n = 0;
         for r in rows.iter().skip(1) {
@@ -309,15 +361,29 @@ fn load_sources(data: &Path, smoke: bool, threads: usize) -> Result<(Vec<Source>
         used.push(format!("{ds} ({n} clips)"));
     }
     if items.is_empty() {
-        let cfg = SynthConfig { seed: 1, per_action: 10, actions: Action::ALL.to_vec() };
+        let cfg = SynthConfig {
+            seed: 1,
+            per_action: 10,
+            actions: Action::ALL.to_vec(),
+        };
         let mut fx = FeatureExtractor::new();
         let mut out = Vec::new();
         for s in corpus(&cfg) {
             let clip = load_bvh(s.bvh.as_bytes(), &LoadOptions::default()).map_err(|e| e.to_string())?;
             let poses = fx.poses(&clip.motion);
-            out.push(Source { dataset: "synthetic".into(), key: s.file_name.clone(), label: Some(s.label().to_string()), motion: clip.motion, poses });
+            out.push(Source {
+                dataset: "synthetic".into(),
+                key: s.file_name.clone(),
+                label: Some(s.label().to_string()),
+                motion: clip.motion,
+                poses,
+            });
         }
-        let d = format!("the synthetic corpus (`pgmotion synth --seed 1`, {} clips; no {} on this machine)", out.len(), data.display());
+        let d = format!(
+            "the synthetic corpus (`pgmotion synth --seed 1`, {} clips; no {} on this machine)",
+            out.len(),
+            data.display()
+        );
         return Ok((out, d));
     }
     let next = AtomicUsize::new(0);
@@ -328,13 +394,27 @@ fn load_sources(data: &Path, smoke: bool, threads: usize) -> Result<(Vec<Source>
                 let mut fx = FeatureExtractor::new();
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some((key, path, skel, label)) = items.get(i) else { break };
-                    let opts = LoadOptions { file_name: path.file_name().map(|f| f.to_string_lossy().into_owned()), ..Default::default() };
+                    let Some((key, path, skel, label)) = items.get(i) else {
+                        break;
+                    };
+                    let opts = LoadOptions {
+                        file_name: path.file_name().map(|f| f.to_string_lossy().into_owned()),
+                        ..Default::default()
+                    };
                     match load_path(path, skel.as_deref(), &opts) {
                         Ok(clip) => {
                             let poses = fx.poses(&clip.motion);
                             let ds = key.split('/').next().unwrap_or("").to_string();
-                            results.lock().unwrap().push((i, Source { dataset: ds, key: key.clone(), label: label.clone(), motion: clip.motion, poses }));
+                            results.lock().unwrap().push((
+                                i,
+                                Source {
+                                    dataset: ds,
+                                    key: key.clone(),
+                                    label: label.clone(),
+                                    motion: clip.motion,
+                                    poses,
+                                },
+                            ));
                         }
                         Err(e) => eprintln!("skipping {}: {e}", path.display()),
                     }
@@ -344,7 +424,10 @@ fn load_sources(data: &Path, smoke: bool, threads: usize) -> Result<(Vec<Source>
     });
     let mut v = results.into_inner().unwrap();
     v.sort_by_key(|x| x.0);
-    Ok((v.into_iter().map(|x| x.1).collect(), format!("{} in {}", used.join(", "), data.display())))
+    Ok((
+        v.into_iter().map(|x| x.1).collect(),
+        format!("{} in {}", used.join(", "), data.display()),
+    ))
 }
 
 // ---------------------------------------------------------------------------
@@ -404,7 +487,13 @@ fn generate(sources: &[Source], target: u64, threads: usize) -> Vec<GenClip> {
 
 /// COPYs clips `range` into `table` (id = k + 1), in transactions of about
 /// 50,000 frames; returns (seconds in COPY, frames).
-fn copy_clips(c: &mut postgres::Client, table: &str, sources: &[Source], clips: &[GenClip], range: std::ops::Range<usize>) -> Result<(f64, u64), String> {
+fn copy_clips(
+    c: &mut postgres::Client,
+    table: &str,
+    sources: &[Source],
+    clips: &[GenClip],
+    range: std::ops::Range<usize>,
+) -> Result<(f64, u64), String> {
     let mut secs = 0.0;
     let mut frames = 0u64;
     let mut k = range.start;
@@ -414,14 +503,24 @@ fn copy_clips(c: &mut postgres::Client, table: &str, sources: &[Source], clips: 
         while k < range.end && f < 50_000 {
             let g = &clips[k];
             let label = sources[g.src].label.as_deref().unwrap_or("\\N");
-            let _ = writeln!(buf, "{}\t{}\t{}\t{}\t{}", k + 1, g.src, label.replace(['\t', '\n', '\\'], " "), g.poses.len(), pose_text(&g.poses));
+            let _ = writeln!(
+                buf,
+                "{}\t{}\t{}\t{}\t{}",
+                k + 1,
+                g.src,
+                label.replace(['\t', '\n', '\\'], " "),
+                g.poses.len(),
+                pose_text(&g.poses)
+            );
             f += g.poses.len() as u64;
             k += 1;
         }
         let t = Instant::now();
         let mut tx = c.transaction().map_err(|e| db_err("BEGIN", e))?;
         {
-            let mut w = tx.copy_in(&format!("COPY {table} (id, src, label, frame_count, poses) FROM STDIN")).map_err(|e| db_err("COPY", e))?;
+            let mut w = tx
+                .copy_in(&format!("COPY {table} (id, src, label, frame_count, poses) FROM STDIN"))
+                .map_err(|e| db_err("COPY", e))?;
             w.write_all(buf.as_bytes()).map_err(|e| format!("COPY: {e}"))?;
             w.finish().map_err(|e| db_err("COPY", e))?;
         }
@@ -497,7 +596,10 @@ fn hamming_sql(frames: &str, limit: usize) -> String {
 // ---------------------------------------------------------------------------
 // Quality
 
-fn metrics_of(rankings: &[(String, Vec<Option<String>>)], labels_count: &HashMap<String, usize>) -> (usize, f64, f64, f64) {
+fn metrics_of(
+    rankings: &[(String, Vec<Option<String>>)],
+    labels_count: &HashMap<String, usize>,
+) -> (usize, f64, f64, f64) {
     let (mut n, mut rs, mut ap, mut p10) = (0usize, 0.0, 0.0, 0.0);
     for (label, ranked) in rankings {
         let r = labels_count[label] - 1;
@@ -519,35 +621,81 @@ fn quality(c: &mut postgres::Client, args: &Args, sources: &[Source], rep: &mut 
     let set: Vec<usize> = (0..sources.len()).filter(|&i| sources[i].dataset == ds).collect();
     log(&format!("quality: SQL paths on {ds} ({} clips)", set.len()));
     create_clip_table(c, "q_clips")?;
-    let gen: Vec<GenClip> = set.iter().map(|&i| GenClip { src: i, poses: sources[i].poses.clone() }).collect();
+    let gen: Vec<GenClip> = set
+        .iter()
+        .map(|&i| GenClip {
+            src: i,
+            poses: sources[i].poses.clone(),
+        })
+        .collect();
     copy_clips(c, "q_clips", sources, &gen, 0..gen.len())?;
-    exec(c, "CREATE INDEX q_idx ON q_clips USING vocabtree (poses); ANALYZE q_clips")?;
+    exec(
+        c,
+        "CREATE INDEX q_idx ON q_clips USING vocabtree (poses); ANALYZE q_clips",
+    )?;
     let mut count: HashMap<String, usize> = HashMap::new();
     for s in &gen {
         if let Some(l) = &sources[s.src].label {
             *count.entry(l.clone()).or_default() += 1;
         }
     }
-    let label_of: HashMap<i64, Option<String>> = (0..gen.len()).map(|k| (k as i64 + 1, sources[gen[k].src].label.clone())).collect();
-    let queries: Vec<usize> = (0..gen.len()).filter(|&k| sources[gen[k].src].label.as_ref().map(|l| count[l] >= 5).unwrap_or(false)).collect();
+    let label_of: HashMap<i64, Option<String>> = (0..gen.len())
+        .map(|k| (k as i64 + 1, sources[gen[k].src].label.clone()))
+        .collect();
+    let queries: Vec<usize> = (0..gen.len())
+        .filter(|&k| {
+            sources[gen[k].src]
+                .label
+                .as_ref()
+                .map(|l| count[l] >= 5)
+                .unwrap_or(false)
+        })
+        .collect();
     // pgmotion: motion_similar by key, leave-one-out.
     let mut rank_pg = Vec::new();
     let t = Instant::now();
     for &k in &queries {
         let id = k as i64 + 1;
-        let rows = c.query("SELECT clip_id FROM motion_similar($1::bigint, 'q_idx'::regclass)", &[&id]).map_err(|e| db_err("motion_similar", e))?;
-        let ranked: Vec<Option<String>> = rows.iter().map(|r| r.get::<_, i64>(0)).filter(|&x| x != id).map(|x| label_of[&x].clone()).collect();
+        let rows = c
+            .query(
+                "SELECT clip_id FROM motion_similar($1::bigint, 'q_idx'::regclass)",
+                &[&id],
+            )
+            .map_err(|e| db_err("motion_similar", e))?;
+        let ranked: Vec<Option<String>> = rows
+            .iter()
+            .map(|r| r.get::<_, i64>(0))
+            .filter(|&x| x != id)
+            .map(|x| label_of[&x].clone())
+            .collect();
         rank_pg.push((sources[gen[k].src].label.clone().unwrap(), ranked));
     }
     let ms = 1000.0 * t.elapsed().as_secs_f64() / queries.len().max(1) as f64;
     let (n, rs, ap, p10) = metrics_of(&rank_pg, &count);
-    rep.quality.push(Quality { method: "pgmotion (vocabtree index, motion_similar)".into(), dataset: ds.clone(), path: "SQL".into(), queries: n, rank_score: rs, map: ap, p_at_10: p10, ms_per_query: ms });
+    rep.quality.push(Quality {
+        method: "pgmotion (vocabtree index, motion_similar)".into(),
+        dataset: ds.clone(),
+        path: "SQL".into(),
+        queries: n,
+        rank_score: rs,
+        map: ap,
+        p_at_10: p10,
+        ms_per_query: ms,
+    });
     // Exhaustive motion_score: the same scores by construction; check the top 10 of a few.
     let mut same = 0;
     let checks = queries.len().min(5);
     for &k in queries.iter().take(checks) {
         let id = k as i64 + 1;
-        let a: Vec<f64> = c.query("SELECT score FROM motion_similar($1::bigint, 'q_idx'::regclass) LIMIT 10", &[&id]).map_err(|e| db_err("motion_similar", e))?.iter().map(|r| r.get(0)).collect();
+        let a: Vec<f64> = c
+            .query(
+                "SELECT score FROM motion_similar($1::bigint, 'q_idx'::regclass) LIMIT 10",
+                &[&id],
+            )
+            .map_err(|e| db_err("motion_similar", e))?
+            .iter()
+            .map(|r| r.get(0))
+            .collect();
         let b: Vec<f64> = c
             .query("SELECT motion_score('q_idx'::regclass, (SELECT poses FROM q_clips WHERE id = $1), poses) s FROM q_clips ORDER BY s, id LIMIT 10", &[&id])
             .map_err(|e| db_err("motion_score", e))?
@@ -567,7 +715,9 @@ fn quality(c: &mut postgres::Client, args: &Args, sources: &[Source], rep: &mut 
     for &k in &queries {
         let id = k as i64 + 1;
         let text = pose_text(&gen[k].poses);
-        let rows = c.query(&inverted_sql("q", None), &[&text]).map_err(|e| db_err("inverted file", e))?;
+        let rows = c
+            .query(&inverted_sql("q", None), &[&text])
+            .map_err(|e| db_err("inverted file", e))?;
         let mut seen: HashSet<i64> = HashSet::new();
         let mut ranked: Vec<Option<String>> = Vec::new();
         for r in &rows {
@@ -586,8 +736,18 @@ fn quality(c: &mut postgres::Client, args: &Args, sources: &[Source], rep: &mut 
     }
     let ms = 1000.0 * t.elapsed().as_secs_f64() / queries.len().max(1) as f64;
     let (n, rs, ap, p10) = metrics_of(&rank_inv, &count);
-    rep.quality.push(Quality { method: "exact-pose inverted file (postings + btree)".into(), dataset: ds.clone(), path: "SQL".into(), queries: n, rank_score: rs, map: ap, p_at_10: p10, ms_per_query: ms });
-    rep.notes.push(format!("The SQL inverted file over {ds} built in {bt:.2} s."));
+    rep.quality.push(Quality {
+        method: "exact-pose inverted file (postings + btree)".into(),
+        dataset: ds.clone(),
+        path: "SQL".into(),
+        queries: n,
+        rank_score: rs,
+        map: ap,
+        p_at_10: p10,
+        ms_per_query: ms,
+    });
+    rep.notes
+        .push(format!("The SQL inverted file over {ds} built in {bt:.2} s."));
     write_all(args, rep)?;
     // In memory, per labelled dataset.
     let mut dsets: Vec<String> = sources.iter().map(|s| s.dataset.clone()).collect();
@@ -596,15 +756,39 @@ fn quality(c: &mut postgres::Client, args: &Args, sources: &[Source], rep: &mut 
         let clips: Vec<EvalClip> = sources
             .iter()
             .filter(|s| s.dataset == d && s.label.is_some())
-            .map(|s| EvalClip { key: s.key.clone(), label: s.label.clone().unwrap(), poses: s.poses.clone() })
+            .map(|s| EvalClip {
+                key: s.key.clone(),
+                label: s.label.clone().unwrap(),
+                poses: s.poses.clone(),
+            })
             .collect();
-        for (m, name) in [(Method::Tree, "vocabulary tree (core, in memory)"), (Method::Flat, "flat vocabulary (core, in memory)"), (Method::NearestNeighbour, "Hamming NN voting (core, in memory)")] {
+        for (m, name) in [
+            (Method::Tree, "vocabulary tree (core, in memory)"),
+            (Method::Flat, "flat vocabulary (core, in memory)"),
+            (Method::NearestNeighbour, "Hamming NN voting (core, in memory)"),
+        ] {
             let t = Instant::now();
-            let cfg = EvalConfig { method: m, ..Default::default() };
+            let cfg = EvalConfig {
+                method: m,
+                ..Default::default()
+            };
             let r = evaluate(&clips, &cfg);
             let a = &r.query_average;
-            log(&format!("eval {d} {name}: {:.1} % rank score in {:.1} s", 100.0 * a.rank_score, t.elapsed().as_secs_f64()));
-            rep.quality.push(Quality { method: name.into(), dataset: d.clone(), path: "memory".into(), queries: a.queries, rank_score: a.rank_score, map: a.map, p_at_10: a.p_at_10, ms_per_query: a.query_ms });
+            log(&format!(
+                "eval {d} {name}: {:.1} % rank score in {:.1} s",
+                100.0 * a.rank_score,
+                t.elapsed().as_secs_f64()
+            ));
+            rep.quality.push(Quality {
+                method: name.into(),
+                dataset: d.clone(),
+                path: "memory".into(),
+                queries: a.queries,
+                rank_score: a.rank_score,
+                map: a.map,
+                p_at_10: a.p_at_10,
+                ms_per_query: a.query_ms,
+            });
         }
         write_all(args, rep)?;
     }
@@ -614,9 +798,18 @@ fn quality(c: &mut postgres::Client, args: &Args, sources: &[Source], rep: &mut 
 // ---------------------------------------------------------------------------
 // Scale
 
-fn scale(c: &mut postgres::Client, args: &Args, sources: &[Source], clips: &[GenClip], rep: &mut Report) -> Result<(), String> {
+fn scale(
+    c: &mut postgres::Client,
+    args: &Args,
+    sources: &[Source],
+    clips: &[GenClip],
+    rep: &mut Report,
+) -> Result<(), String> {
     create_clip_table(c, "bench_clips")?;
-    exec(c, "DROP TABLE IF EXISTS bench_frames; CREATE TABLE bench_frames (clip_id bigint, pose bit(39))")?;
+    exec(
+        c,
+        "DROP TABLE IF EXISTS bench_frames; CREATE TABLE bench_frames (clip_id bigint, pose bit(39))",
+    )?;
     // Queries: labelled originals, evenly spaced.
     let labelled: Vec<usize> = (0..sources.len()).filter(|&i| sources[i].label.is_some()).collect();
     let nq = args.queries.min(labelled.len()).max(1);
@@ -636,7 +829,10 @@ fn scale(c: &mut postgres::Client, args: &Args, sources: &[Source], clips: &[Gen
         let n = upto(size);
         let probe_frames = (size / 100).clamp(20_000, 100_000).min(size / 2);
         let p = upto(size.saturating_sub(probe_frames)).max(loaded);
-        let mut r = SizeResult { target_frames: size, ..Default::default() };
+        let mut r = SizeResult {
+            target_frames: size,
+            ..Default::default()
+        };
         log(&format!("size {size}: COPY clips {loaded}..{p} (no index)"));
         exec(c, "DROP INDEX IF EXISTS bench_idx")?;
         let (s, f) = copy_clips(c, "bench_clips", sources, clips, loaded..p)?;
@@ -645,7 +841,10 @@ fn scale(c: &mut postgres::Client, args: &Args, sources: &[Source], clips: &[Gen
         exec(c, "ANALYZE bench_clips; CHECKPOINT")?;
         log(&format!("size {size}: CREATE INDEX"));
         r.create_index_s = exec(c, "CREATE INDEX bench_idx ON bench_clips USING vocabtree (poses)")?;
-        log(&format!("size {size}: CREATE INDEX took {:.1} s; COPY {p}..{n} into the indexed table", r.create_index_s));
+        log(&format!(
+            "size {size}: CREATE INDEX took {:.1} s; COPY {p}..{n} into the indexed table",
+            r.create_index_s
+        ));
         let (s, f) = copy_clips(c, "bench_clips", sources, clips, p..n)?;
         r.copy_indexed_s = s;
         r.copy_indexed_frames = f;
@@ -655,8 +854,14 @@ fn scale(c: &mut postgres::Client, args: &Args, sources: &[Source], clips: &[Gen
         // As autovacuum would in production: sets the visibility map, which
         // motion_similar uses to skip heap visits (as index-only scans do).
         exec(c, "VACUUM ANALYZE bench_clips")?;
-        r.index_bytes = c.query_one("SELECT pg_relation_size('bench_idx')", &[]).map_err(|e| db_err("size", e))?.get(0);
-        r.heap_bytes = c.query_one("SELECT pg_table_size('bench_clips')", &[]).map_err(|e| db_err("size", e))?.get(0);
+        r.index_bytes = c
+            .query_one("SELECT pg_relation_size('bench_idx')", &[])
+            .map_err(|e| db_err("size", e))?
+            .get(0);
+        r.heap_bytes = c
+            .query_one("SELECT pg_table_size('bench_clips')", &[])
+            .map_err(|e| db_err("size", e))?
+            .get(0);
 
         // pgmotion: motion_similar, a fresh session.
         log(&format!("size {size}: motion_similar"));
@@ -690,7 +895,10 @@ fn scale(c: &mut postgres::Client, args: &Args, sources: &[Source], clips: &[Gen
         r.p50_ms = pct(&lat, 0.50);
         r.p95_ms = pct(&lat, 0.95);
         r.pg_p_at_10 = hits as f64 / tot.max(1) as f64;
-        log(&format!("size {size}: p50 {:.2} ms, p95 {:.2} ms, first {:.2} s", r.p50_ms, r.p95_ms, r.first_query_s));
+        log(&format!(
+            "size {size}: p50 {:.2} ms, p95 {:.2} ms, first {:.2} s",
+            r.p50_ms, r.p95_ms, r.first_query_s
+        ));
         drop(s2);
 
         // (c) inverted file.
@@ -698,7 +906,15 @@ fn scale(c: &mut postgres::Client, args: &Args, sources: &[Source], clips: &[Gen
         let (bt, bb) = build_inverted(c, "bench_clips", "bench")?;
         r.inverted_build_s = bt;
         r.inverted_bytes = bb;
-        r.inverted = run_peer(&args.db, &inverted_sql("bench", Some(11)), &qs, sources, clips, timeout, 1)?;
+        r.inverted = run_peer(
+            &args.db,
+            &inverted_sql("bench", Some(11)),
+            &qs,
+            sources,
+            clips,
+            timeout,
+            1,
+        )?;
 
         // (a) exhaustive motion_score.
         if exh_timed_out {
@@ -706,19 +922,41 @@ fn scale(c: &mut postgres::Client, args: &Args, sources: &[Source], clips: &[Gen
         } else {
             log(&format!("size {size}: exhaustive motion_score"));
             let sql = "SELECT id FROM bench_clips ORDER BY motion_score('bench_idx'::regclass, $1::text::pose[], poses), id LIMIT 11";
-            r.exhaustive = run_peer(&args.db, sql, &qs[..args.peer_queries.min(qs.len())], sources, clips, timeout, 0)?;
+            r.exhaustive = run_peer(
+                &args.db,
+                sql,
+                &qs[..args.peer_queries.min(qs.len())],
+                sources,
+                clips,
+                timeout,
+                0,
+            )?;
             exh_timed_out = r.exhaustive.finished() == 0;
         }
         // (b) Hamming NN.
         log(&format!("size {size}: frames table"));
-        r.hamming_fill_s = exec(c, &format!("INSERT INTO bench_frames SELECT id, unnest(poses)::bit(39) FROM bench_clips WHERE id > {framed}"))? + exec(c, "VACUUM ANALYZE bench_frames")?;
+        r.hamming_fill_s = exec(
+            c,
+            &format!("INSERT INTO bench_frames SELECT id, unnest(poses)::bit(39) FROM bench_clips WHERE id > {framed}"),
+        )? + exec(c, "VACUUM ANALYZE bench_frames")?;
         framed = n;
-        r.hamming_bytes = c.query_one("SELECT pg_total_relation_size('bench_frames')", &[]).map_err(|e| db_err("size", e))?.get(0);
+        r.hamming_bytes = c
+            .query_one("SELECT pg_total_relation_size('bench_frames')", &[])
+            .map_err(|e| db_err("size", e))?
+            .get(0);
         if ham_timed_out {
             r.hamming.note = "skipped: timed out at a smaller size".into();
         } else {
             log(&format!("size {size}: Hamming NN"));
-            r.hamming = run_peer(&args.db, &hamming_sql("bench_frames", 11), &qs[..args.peer_queries.min(qs.len())], sources, clips, timeout, 0)?;
+            r.hamming = run_peer(
+                &args.db,
+                &hamming_sql("bench_frames", 11),
+                &qs[..args.peer_queries.min(qs.len())],
+                sources,
+                clips,
+                timeout,
+                0,
+            )?;
             ham_timed_out = r.hamming.finished() == 0;
         }
         rep.sizes.push(r);
@@ -728,7 +966,10 @@ fn scale(c: &mut postgres::Client, args: &Args, sources: &[Source], clips: &[Gen
 }
 
 fn loadavg() -> f64 {
-    std::fs::read_to_string("/proc/loadavg").ok().and_then(|t| t.split_whitespace().next().and_then(|v| v.parse().ok())).unwrap_or(f64::NAN)
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|t| t.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(f64::NAN)
 }
 
 fn pct(sorted: &[f64], p: f64) -> f64 {
@@ -743,14 +984,30 @@ fn pct(sorted: &[f64], p: f64) -> f64 {
 fn label_hits(rows: &[postgres::Row], q: usize, clips: &[GenClip], sources: &[Source]) -> (usize, usize) {
     let qid = q as i64 + 1;
     let ql = sources[q].label.as_deref();
-    let ids: Vec<i64> = rows.iter().map(|r| r.get::<_, i64>(0)).filter(|&x| x != qid).take(10).collect();
-    let h = ids.iter().filter(|&&x| sources[clips[(x - 1) as usize].src].label.as_deref() == ql).count();
+    let ids: Vec<i64> = rows
+        .iter()
+        .map(|r| r.get::<_, i64>(0))
+        .filter(|&x| x != qid)
+        .take(10)
+        .collect();
+    let h = ids
+        .iter()
+        .filter(|&&x| sources[clips[(x - 1) as usize].src].label.as_deref() == ql)
+        .count();
     (h, ids.len())
 }
 
 /// Runs a peer's query for each of `qs` in a fresh session with a
 /// statement_timeout, after `warm` untimed warm-up queries.
-fn run_peer(url: &str, sql: &str, qs: &[usize], sources: &[Source], clips: &[GenClip], timeout_ms: u64, warm: usize) -> Result<PeerRun, String> {
+fn run_peer(
+    url: &str,
+    sql: &str,
+    qs: &[usize],
+    sources: &[Source],
+    clips: &[GenClip],
+    timeout_ms: u64,
+    warm: usize,
+) -> Result<PeerRun, String> {
     let mut s = connect(url)?;
     exec(&mut s, &format!("SET statement_timeout = {timeout_ms}"))?;
     let mut out = PeerRun::default();
@@ -770,7 +1027,12 @@ fn run_peer(url: &str, sql: &str, qs: &[usize], sources: &[Source], clips: &[Gen
             }
             Err(e) => {
                 out.times_s.push(None);
-                out.note = format!("{} of {} queries stopped: {}", out.times_s.iter().filter(|x| x.is_none()).count(), qs.len(), db_err("", e).trim_start_matches(": "));
+                out.note = format!(
+                    "{} of {} queries stopped: {}",
+                    out.times_s.iter().filter(|x| x.is_none()).count(),
+                    qs.len(),
+                    db_err("", e).trim_start_matches(": ")
+                );
             }
         }
     }
@@ -785,7 +1047,11 @@ fn run_peer(url: &str, sql: &str, qs: &[usize], sources: &[Source], clips: &[Gen
 
 /// Least-squares slope of log y against log x.
 fn slope(pts: &[(f64, f64)]) -> Option<f64> {
-    let p: Vec<(f64, f64)> = pts.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0 && y.is_finite()).map(|(x, y)| (x.ln(), y.ln())).collect();
+    let p: Vec<(f64, f64)> = pts
+        .iter()
+        .filter(|(x, y)| *x > 0.0 && *y > 0.0 && y.is_finite())
+        .map(|(x, y)| (x.ln(), y.ln()))
+        .collect();
     if p.len() < 2 {
         return None;
     }
@@ -838,12 +1104,30 @@ fn write_all(args: &Args, rep: &Report) -> Result<(), String> {
     if let Some(n) = &args.cluster_note {
         let _ = writeln!(m, "\n{n}");
     }
-    let _ = writeln!(m, "\nSource clips: {}. The machine is shared with other work; timings are wall-clock.\n", rep.sources);
+    let _ = writeln!(
+        m,
+        "\nSource clips: {}. The machine is shared with other work; timings are wall-clock.\n",
+        rep.sources
+    );
 
-    let _ = writeln!(m, "## Retrieval quality (leave-one-out, labels with ≥ 5 clips, mean over queries)\n");
+    let _ = writeln!(
+        m,
+        "## Retrieval quality (leave-one-out, labels with ≥ 5 clips, mean over queries)\n"
+    );
     let _ = writeln!(m, "| method | dataset | path | queries | rank-weighted score | mAP | P@10 | ms / query |\n|---|---|---|---:|---:|---:|---:|---:|");
     for q in &rep.quality {
-        let _ = writeln!(m, "| {} | {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.2} |", q.method, q.dataset, q.path, q.queries, 100.0 * q.rank_score, 100.0 * q.map, 100.0 * q.p_at_10, q.ms_per_query);
+        let _ = writeln!(
+            m,
+            "| {} | {} | {} | {} | {:.1} % | {:.1} % | {:.1} % | {:.2} |",
+            q.method,
+            q.dataset,
+            q.path,
+            q.queries,
+            100.0 * q.rank_score,
+            100.0 * q.map,
+            100.0 * q.p_at_10,
+            q.ms_per_query
+        );
     }
     let _ = writeln!(m, "\nSQL rows: every labelled clip queries the index of its dataset through SQL (`motion_similar(id, index)`; the inverted file's query below), its own clip removed from the ranking and from R; clips sharing no pose with the query rank last, by id. Memory rows: `pgmotion_core::eval` with its defaults (the same as `pgmotion eval --format json`, `query_average`), ms / query there is in-process.");
     for n in &rep.notes {
@@ -876,7 +1160,9 @@ fn write_all(args: &Args, rep: &Report) -> Result<(), String> {
             );
         }
         let pts = |f: &dyn Fn(&SizeResult) -> f64| -> String {
-            slope(&rep.sizes.iter().map(|r| (r.frames as f64, f(r))).collect::<Vec<_>>()).map(|s| format!("{s:.2}")).unwrap_or("—".into())
+            slope(&rep.sizes.iter().map(|r| (r.frames as f64, f(r))).collect::<Vec<_>>())
+                .map(|s| format!("{s:.2}"))
+                .unwrap_or("—".into())
         };
         let _ = writeln!(
             m,
@@ -952,23 +1238,43 @@ type Series = (String, RGBColor, Vec<(f64, f64)>);
 
 fn plot(path: &Path, title: &str, ylabel: &str, series: &[Series], logy: bool) -> Result<(), String> {
     let e = |e: &dyn std::fmt::Display| e.to_string();
-    let pts: Vec<(f64, f64)> = series.iter().flat_map(|s| s.2.iter().copied()).filter(|p| p.0 > 0.0 && p.1 > 0.0 && p.1.is_finite()).collect();
+    let pts: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.2.iter().copied())
+        .filter(|p| p.0 > 0.0 && p.1 > 0.0 && p.1.is_finite())
+        .collect();
     if pts.is_empty() {
         return Ok(());
     }
-    let (x0, x1) = pts.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.0), a.1.max(p.0)));
-    let (y0, y1) = pts.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.1), a.1.max(p.1)));
+    let (x0, x1) = pts
+        .iter()
+        .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.0), a.1.max(p.0)));
+    let (y0, y1) = pts
+        .iter()
+        .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.1), a.1.max(p.1)));
     let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let mut ch = ChartBuilder::on(&root);
-    ch.caption(title, ("sans-serif", 22)).margin(15).x_label_area_size(45).y_label_area_size(80);
+    ch.caption(title, ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(80);
     let xr = ((x0 / 2.0)..(x1 * 2.0)).log_scale();
     macro_rules! draw {
         ($chart:expr) => {{
             let mut chart = $chart;
-            chart.configure_mesh().x_desc("frames indexed").y_desc(ylabel).draw().map_err(|x| e(&x))?;
+            chart
+                .configure_mesh()
+                .x_desc("frames indexed")
+                .y_desc(ylabel)
+                .draw()
+                .map_err(|x| e(&x))?;
             for (name, col, s) in series {
-                let s: Vec<(f64, f64)> = s.iter().copied().filter(|p| p.0 > 0.0 && p.1 > 0.0 && p.1.is_finite()).collect();
+                let s: Vec<(f64, f64)> = s
+                    .iter()
+                    .copied()
+                    .filter(|p| p.0 > 0.0 && p.1 > 0.0 && p.1.is_finite())
+                    .collect();
                 if s.is_empty() {
                     continue;
                 }
@@ -978,13 +1284,23 @@ fn plot(path: &Path, title: &str, ylabel: &str, series: &[Series], logy: bool) -
                     .map_err(|x| e(&x))?
                     .label(name.as_str())
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col.stroke_width(2)));
-                chart.draw_series(s.iter().map(|&p| Circle::new(p, 4, col.filled()))).map_err(|x| e(&x))?;
+                chart
+                    .draw_series(s.iter().map(|&p| Circle::new(p, 4, col.filled())))
+                    .map_err(|x| e(&x))?;
             }
-            chart.configure_series_labels().background_style(WHITE.mix(0.85)).border_style(BLACK).position(SeriesLabelPosition::UpperLeft).draw().map_err(|x| e(&x))?;
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::UpperLeft)
+                .draw()
+                .map_err(|x| e(&x))?;
         }};
     }
     if logy {
-        draw!(ch.build_cartesian_2d(xr, ((y0 / 3.0)..(y1 * 3.0)).log_scale()).map_err(|x| e(&x))?);
+        draw!(ch
+            .build_cartesian_2d(xr, ((y0 / 3.0)..(y1 * 3.0)).log_scale())
+            .map_err(|x| e(&x))?);
     } else {
         draw!(ch.build_cartesian_2d(xr, 0.0..(y1 * 1.15)).map_err(|x| e(&x))?);
     }
@@ -996,8 +1312,14 @@ fn plots(out: &Path, rep: &Report) -> Result<(), String> {
     if rep.sizes.is_empty() {
         return Ok(());
     }
-    plotters::style::register_font("sans-serif", FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT).map_err(|_| "cannot load the built-in font".to_string())?;
-    let f = |g: &dyn Fn(&SizeResult) -> Option<f64>| -> Vec<(f64, f64)> { rep.sizes.iter().filter_map(|r| g(r).map(|y| (r.frames as f64, y))).collect() };
+    plotters::style::register_font("sans-serif", FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT)
+        .map_err(|_| "cannot load the built-in font".to_string())?;
+    let f = |g: &dyn Fn(&SizeResult) -> Option<f64>| -> Vec<(f64, f64)> {
+        rep.sizes
+            .iter()
+            .filter_map(|r| g(r).map(|y| (r.frames as f64, y)))
+            .collect()
+    };
     let blue = RGBColor(31, 119, 180);
     let orange = RGBColor(255, 127, 14);
     let green = RGBColor(44, 160, 44);
@@ -1011,10 +1333,26 @@ fn plots(out: &Path, rep: &Report) -> Result<(), String> {
         &[
             ("pgmotion motion_similar p50".into(), blue, f(&|r| Some(r.p50_ms))),
             ("pgmotion p95".into(), RGBColor(120, 170, 220), f(&|r| Some(r.p95_ms))),
-            ("(a) exhaustive motion_score".into(), orange, f(&|r| r.exhaustive.median().map(|s| s * 1000.0))),
-            ("(b) Hamming NN (SQL)".into(), green, f(&|r| r.hamming.median().map(|s| s * 1000.0))),
-            ("(c) inverted file (SQL)".into(), red, f(&|r| r.inverted.median().map(|s| s * 1000.0))),
-            ("(d) thesis, published".into(), grey, vec![(10_000.0, 5000.0), (50_000.0, 12_000.0)]),
+            (
+                "(a) exhaustive motion_score".into(),
+                orange,
+                f(&|r| r.exhaustive.median().map(|s| s * 1000.0)),
+            ),
+            (
+                "(b) Hamming NN (SQL)".into(),
+                green,
+                f(&|r| r.hamming.median().map(|s| s * 1000.0)),
+            ),
+            (
+                "(c) inverted file (SQL)".into(),
+                red,
+                f(&|r| r.inverted.median().map(|s| s * 1000.0)),
+            ),
+            (
+                "(d) thesis, published".into(),
+                grey,
+                vec![(10_000.0, 5000.0), (50_000.0, 12_000.0)],
+            ),
         ],
         true,
     )?;
@@ -1024,7 +1362,11 @@ fn plots(out: &Path, rep: &Report) -> Result<(), String> {
         "seconds",
         &[
             ("pgmotion CREATE INDEX".into(), blue, f(&|r| Some(r.create_index_s))),
-            ("(c) inverted file tables + btree".into(), red, f(&|r| Some(r.inverted_build_s))),
+            (
+                "(c) inverted file tables + btree".into(),
+                red,
+                f(&|r| Some(r.inverted_build_s)),
+            ),
         ],
         true,
     )?;
@@ -1033,10 +1375,26 @@ fn plots(out: &Path, rep: &Report) -> Result<(), String> {
         "Index bytes per 1,000 frames",
         "bytes / 1,000 frames",
         &[
-            ("pgmotion vocabtree index".into(), blue, f(&|r| Some(r.index_bytes as f64 / (r.frames as f64 / 1000.0)))),
-            ("(c) inverted file (postings, btree, df, norms)".into(), red, f(&|r| Some(r.inverted_bytes as f64 / (r.frames as f64 / 1000.0)))),
-            ("(b) frames table, bit(39)".into(), green, f(&|r| Some(r.hamming_bytes as f64 / (r.frames as f64 / 1000.0)))),
-            ("heap (pose[] column)".into(), purple, f(&|r| Some(r.heap_bytes as f64 / (r.frames as f64 / 1000.0)))),
+            (
+                "pgmotion vocabtree index".into(),
+                blue,
+                f(&|r| Some(r.index_bytes as f64 / (r.frames as f64 / 1000.0))),
+            ),
+            (
+                "(c) inverted file (postings, btree, df, norms)".into(),
+                red,
+                f(&|r| Some(r.inverted_bytes as f64 / (r.frames as f64 / 1000.0))),
+            ),
+            (
+                "(b) frames table, bit(39)".into(),
+                green,
+                f(&|r| Some(r.hamming_bytes as f64 / (r.frames as f64 / 1000.0))),
+            ),
+            (
+                "heap (pose[] column)".into(),
+                purple,
+                f(&|r| Some(r.heap_bytes as f64 / (r.frames as f64 / 1000.0))),
+            ),
             ("(d) thesis, 8 KB".into(), grey, f(&|_| Some(8192.0))),
         ],
         true,
@@ -1046,8 +1404,16 @@ fn plots(out: &Path, rep: &Report) -> Result<(), String> {
         "COPY throughput (log-log)",
         "frames per second",
         &[
-            ("COPY into the vocabtree-indexed table".into(), blue, f(&|r| Some(r.copy_indexed_frames as f64 / r.copy_indexed_s.max(1e-9)))),
-            ("COPY, no index".into(), purple, f(&|r| Some(r.copy_plain_frames as f64 / r.copy_plain_s.max(1e-9)))),
+            (
+                "COPY into the vocabtree-indexed table".into(),
+                blue,
+                f(&|r| Some(r.copy_indexed_frames as f64 / r.copy_indexed_s.max(1e-9))),
+            ),
+            (
+                "COPY, no index".into(),
+                purple,
+                f(&|r| Some(r.copy_plain_frames as f64 / r.copy_plain_s.max(1e-9))),
+            ),
             ("(d) thesis, 60 frames/s".into(), grey, f(&|_| Some(60.0))),
         ],
         true,

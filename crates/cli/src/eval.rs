@@ -203,7 +203,11 @@ pub fn load_clips(labels: &Path, poses_csv: Option<&Path>) -> Result<Vec<EvalCli
                 compute_poses(&resolve(base, &r.file), sk.as_deref()).map_err(|e| format!("{}: {e}", r.file))?
             }
         };
-        clips.push(EvalClip { key: r.file, label: r.label, poses });
+        clips.push(EvalClip {
+            key: r.file,
+            label: r.label,
+            poses,
+        });
     }
     Ok(clips)
 }
@@ -223,8 +227,15 @@ impl Args {
             frame_step: self.frame_step.max(1),
             min_label_clips: self.min_label_clips,
             include_self: self.include_self,
-            sampling: Sampling { max_stride: self.sample_stride, min_per_clip: self.sample_min },
-            build_from: if self.build_from == "frames" { BuildFrom::Frames } else { BuildFrom::Segments },
+            sampling: Sampling {
+                max_stride: self.sample_stride,
+                min_per_clip: self.sample_min,
+            },
+            build_from: if self.build_from == "frames" {
+                BuildFrom::Frames
+            } else {
+                BuildFrom::Segments
+            },
             ..EvalConfig::default()
         };
         cfg.tree.ap.min_clusters = self.min_clusters;

@@ -123,7 +123,11 @@ pub fn run(args: Args) -> Result<(), String> {
                         if args.values {
                             o["values"] = serde_json::json!(tr.values[t]
                                 .iter()
-                                .map(|x| if x.is_finite() { serde_json::json!(x) } else { serde_json::Value::Null })
+                                .map(|x| if x.is_finite() {
+                                    serde_json::json!(x)
+                                } else {
+                                    serde_json::Value::Null
+                                })
                                 .collect::<Vec<_>>());
                         }
                         o
@@ -143,7 +147,11 @@ pub fn run(args: Args) -> Result<(), String> {
         }
     }
     if args.format == Format::Json {
-        let v = if json.len() == 1 { json.pop().unwrap_or_default() } else { serde_json::Value::Array(json) };
+        let v = if json.len() == 1 {
+            json.pop().unwrap_or_default()
+        } else {
+            serde_json::Value::Array(json)
+        };
         stdout = serde_json::to_string_pretty(&v).map_err(|e| e.to_string())? + "\n";
     }
     emit(&stdout)
@@ -175,7 +183,10 @@ fn load(path: &Path, skeleton: Option<&Path>, frame_rate: Option<f64>) -> Result
         }
         (None, false) => None,
     };
-    let opts = LoadOptions { frame_rate, ..LoadOptions::default() };
+    let opts = LoadOptions {
+        frame_rate,
+        ..LoadOptions::default()
+    };
     load_path(path, skel, &opts).map_err(|e| e.to_string())
 }
 
@@ -194,7 +205,9 @@ pub fn find_asf(amc: &Path) -> Result<PathBuf, String> {
                 let si = header.iter().position(|h| h == "skeleton");
                 if let (Some(fi), Some(si)) = (fi, si) {
                     for r in &rows[1..] {
-                        let (Some(f), Some(s)) = (r.get(fi), r.get(si)) else { continue };
+                        let (Some(f), Some(s)) = (r.get(fi), r.get(si)) else {
+                            continue;
+                        };
                         if s.is_empty() {
                             continue;
                         }
@@ -212,7 +225,11 @@ pub fn find_asf(amc: &Path) -> Result<PathBuf, String> {
         let asfs: Vec<PathBuf> = std::fs::read_dir(&cand)
             .map(|rd| {
                 rd.filter_map(|e| e.ok().map(|e| e.path()))
-                    .filter(|p| p.extension().map(|e| e.to_string_lossy().eq_ignore_ascii_case("asf")).unwrap_or(false))
+                    .filter(|p| {
+                        p.extension()
+                            .map(|e| e.to_string_lossy().eq_ignore_ascii_case("asf"))
+                            .unwrap_or(false)
+                    })
                     .collect()
             })
             .unwrap_or_default();
@@ -228,7 +245,10 @@ pub fn find_asf(amc: &Path) -> Result<PathBuf, String> {
             ));
         }
     }
-    Err(format!("{}: no ASF skeleton found; give one with --skeleton", amc.display()))
+    Err(format!(
+        "{}: no ASF skeleton found; give one with --skeleton",
+        amc.display()
+    ))
 }
 
 /// A minimal CSV reader: comma-separated, double-quoted fields may hold
@@ -269,7 +289,10 @@ struct Counts {
 
 impl Default for Counts {
     fn default() -> Counts {
-        Counts { frames: 0, on: [0; FEATURE_COUNT] }
+        Counts {
+            frames: 0,
+            on: [0; FEATURE_COUNT],
+        }
     }
 }
 
@@ -291,7 +314,11 @@ fn report(dir: &Path, args: &Args) -> Result<String, String> {
     let rows = parse_csv(&labels_text);
     let header = rows.first().ok_or("empty labels.csv")?;
     let col = |name: &str| header.iter().position(|h| h == name);
-    let (fi, li, si) = (col("file").ok_or("labels.csv has no file column")?, col("label"), col("skeleton"));
+    let (fi, li, si) = (
+        col("file").ok_or("labels.csv has no file column")?,
+        col("label"),
+        col("skeleton"),
+    );
     // Reference poses by file.
     let mut reference: BTreeMap<String, Vec<u64>> = BTreeMap::new();
     if let Ok(text) = std::fs::read_to_string(dir.join("poses-reference.csv")) {
@@ -301,7 +328,10 @@ fn report(dir: &Path, args: &Args) -> Result<String, String> {
             }
         }
     }
-    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let mut by_class: BTreeMap<String, (usize, Counts)> = BTreeMap::new();
     let mut all = Counts::default();
     let (mut ref_frames, mut ref_same, mut ref_files) = (0usize, 0usize, 0usize);
@@ -358,7 +388,11 @@ fn report(dir: &Path, args: &Args) -> Result<String, String> {
         by_class.values().map(|c| c.0).sum::<usize>(),
         all.frames,
         by_class.len(),
-        rates.iter().map(|(r, n)| format!("{r} Hz ×{n}")).collect::<Vec<_>>().join(", ")
+        rates
+            .iter()
+            .map(|(r, n)| format!("{r} Hz ×{n}"))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     if !failures.is_empty() {
         let _ = writeln!(out, "Problems:\n");
@@ -397,7 +431,12 @@ fn report(dir: &Path, args: &Args) -> Result<String, String> {
     let classes: Vec<(&String, &(usize, Counts))> = by_class.iter().collect();
     let _ = write!(out, "Firing rate (% of frames) per class:\n\n| feature |");
     for (c, (n, k)) in &classes {
-        let _ = write!(out, " {} ({n} clips, {} fr) |", if c.is_empty() { "-" } else { c.as_str() }, k.frames);
+        let _ = write!(
+            out,
+            " {} ({n} clips, {} fr) |",
+            if c.is_empty() { "-" } else { c.as_str() },
+            k.frames
+        );
     }
     let _ = write!(out, " all |\n|---|");
     for _ in &classes {
@@ -418,7 +457,11 @@ fn report(dir: &Path, args: &Args) -> Result<String, String> {
     let _ = writeln!(
         out,
         "\nConstant over the whole dataset: {}.\n",
-        if constant.is_empty() { "none".to_string() } else { constant.join(", ") }
+        if constant.is_empty() {
+            "none".to_string()
+        } else {
+            constant.join(", ")
+        }
     );
     Ok(out)
 }

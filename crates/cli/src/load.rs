@@ -109,17 +109,28 @@ pub fn run(args: Args) -> Result<(), String> {
     // Skip what is already there.
     let present: HashSet<String> = match client.as_mut() {
         Some(c) => c
-            .query(&format!("SELECT source_path FROM {table} WHERE source_path IS NOT NULL"), &[])
+            .query(
+                &format!("SELECT source_path FROM {table} WHERE source_path IS NOT NULL"),
+                &[],
+            )
             .map_err(|e| db_err("reading existing source paths", e))?
             .iter()
             .map(|r| r.get::<_, String>(0))
             .collect(),
         None => HashSet::new(),
     };
-    let todo: Vec<Item> = items.iter().filter(|i| !present.contains(&i.source_path)).cloned().collect();
+    let todo: Vec<Item> = items
+        .iter()
+        .filter(|i| !present.contains(&i.source_path))
+        .cloned()
+        .collect();
     let skipped = items.len() - todo.len();
 
-    let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(todo.len() as u64) };
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(todo.len() as u64)
+    };
     bar.set_style(
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} clips, {msg}")
             .map_err(|e| e.to_string())?,
@@ -129,7 +140,10 @@ pub fn run(args: Args) -> Result<(), String> {
         .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
         .max(1);
     let batch = args.batch.max(1);
-    let opts = LoadOptions { frame_rate: args.frame_rate, ..LoadOptions::default() };
+    let opts = LoadOptions {
+        frame_rate: args.frame_rate,
+        ..LoadOptions::default()
+    };
     let mut bad: Vec<(PathBuf, String)> = Vec::new();
     let (mut loaded, mut frames) = (0usize, 0usize);
     for chunk in todo.chunks(batch) {
@@ -159,8 +173,16 @@ pub fn run(args: Args) -> Result<(), String> {
     let verb = if args.dry_run { "parsed" } else { "loaded" };
     eprintln!(
         "{verb} {loaded} clips ({frames} frames){}{}",
-        if skipped > 0 { format!(", skipped {skipped} already in {}", args.table) } else { String::new() },
-        if bad.is_empty() { String::new() } else { format!(", {} bad files:", bad.len()) }
+        if skipped > 0 {
+            format!(", skipped {skipped} already in {}", args.table)
+        } else {
+            String::new()
+        },
+        if bad.is_empty() {
+            String::new()
+        } else {
+            format!(", {} bad files:", bad.len())
+        }
     );
     for (p, e) in &bad {
         eprintln!("  {}: {e}", p.display());
@@ -176,7 +198,11 @@ pub fn run(args: Args) -> Result<(), String> {
 
 fn db_err(what: &str, e: postgres::Error) -> String {
     match e.as_db_error() {
-        Some(d) => format!("{what}: {}{}", d.message(), d.detail().map(|s| format!(" ({s})")).unwrap_or_default()),
+        Some(d) => format!(
+            "{what}: {}{}",
+            d.message(),
+            d.detail().map(|s| format!(" ({s})")).unwrap_or_default()
+        ),
         None => format!("{what}: {e}"),
     }
 }
@@ -187,7 +213,11 @@ fn quote_table(name: &str) -> Result<String, String> {
     if parts.is_empty() || parts.len() > 2 || parts.iter().any(|p| p.is_empty()) {
         return Err(format!("bad table name {name:?}"));
     }
-    Ok(parts.iter().map(|p| format!("\"{}\"", p.replace('"', "\"\""))).collect::<Vec<_>>().join("."))
+    Ok(parts
+        .iter()
+        .map(|p| format!("\"{}\"", p.replace('"', "\"\"")))
+        .collect::<Vec<_>>()
+        .join("."))
 }
 
 fn connect(url: &str, table: &str) -> Result<postgres::Client, String> {
@@ -296,7 +326,9 @@ fn parse_parallel(items: &[Item], opts: &LoadOptions, threads: usize) -> Vec<Res
             });
         }
     });
-    out.into_iter().map(|r| r.unwrap_or_else(|| Err("not parsed".into()))).collect()
+    out.into_iter()
+        .map(|r| r.unwrap_or_else(|| Err("not parsed".into())))
+        .collect()
 }
 
 fn parse_one(item: &Item, opts: &LoadOptions, fx: &mut FeatureExtractor) -> Result<Row, String> {
@@ -311,7 +343,11 @@ fn parse_one(item: &Item, opts: &LoadOptions, fx: &mut FeatureExtractor) -> Resu
     .map_err(|e| e.to_string())?;
     let poses = fx.poses(&clip.motion);
     Ok(Row {
-        name: item.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+        name: item
+            .path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
         label: item.label.clone(),
         source_path: item.source_path.clone(),
         frame_rate: clip.info.frame_rate,
@@ -320,11 +356,16 @@ fn parse_one(item: &Item, opts: &LoadOptions, fx: &mut FeatureExtractor) -> Resu
 }
 
 fn ext_is(p: &Path, ext: &str) -> bool {
-    p.extension().map(|e| e.to_string_lossy().eq_ignore_ascii_case(ext)).unwrap_or(false)
+    p.extension()
+        .map(|e| e.to_string_lossy().eq_ignore_ascii_case(ext))
+        .unwrap_or(false)
 }
 
 fn canonical(p: &Path) -> String {
-    std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).to_string_lossy().into_owned()
+    std::fs::canonicalize(p)
+        .unwrap_or_else(|_| p.to_path_buf())
+        .to_string_lossy()
+        .into_owned()
 }
 
 /// A minimal CSV reader: comma-separated, double quotes with `""` escapes
@@ -352,9 +393,18 @@ fn read_labels(csv: &Path) -> Result<Vec<(PathBuf, Option<String>, Option<PathBu
     let base = csv.parent().unwrap_or(Path::new("."));
     let mut out = Vec::new();
     for r in rows.iter().skip(1) {
-        let Some(f) = r.get(fc).map(|s| s.trim()).filter(|s| !s.is_empty()) else { continue };
-        let label = lc.and_then(|i| r.get(i)).map(|s| s.trim().to_string()).filter(|s| !s.is_empty());
-        let skel = sc.and_then(|i| r.get(i)).map(|s| s.trim()).filter(|s| !s.is_empty()).map(|s| base.join(s));
+        let Some(f) = r.get(fc).map(|s| s.trim()).filter(|s| !s.is_empty()) else {
+            continue;
+        };
+        let label = lc
+            .and_then(|i| r.get(i))
+            .map(|s| s.trim().to_string())
+            .filter(|s| !s.is_empty());
+        let skel = sc
+            .and_then(|i| r.get(i))
+            .map(|s| s.trim())
+            .filter(|s| !s.is_empty())
+            .map(|s| base.join(s));
         out.push((base.join(f), label, skel));
     }
     Ok(out)
@@ -379,7 +429,10 @@ fn find_asf(amc: &Path, asfs: &[PathBuf]) -> Option<PathBuf> {
     let stem = amc.file_stem()?.to_string_lossy().to_ascii_lowercase();
     let mut best: Option<(usize, &PathBuf)> = None;
     for a in asfs {
-        let s = a.file_stem().map(|s| s.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+        let s = a
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_ascii_lowercase())
+            .unwrap_or_default();
         if !s.is_empty() && stem.starts_with(&s) && best.map_or(true, |(n, _)| s.len() > n) {
             best = Some((s.len(), a));
         }
@@ -406,7 +459,12 @@ fn find_asf(amc: &Path, asfs: &[PathBuf]) -> Option<PathBuf> {
 pub fn asf_near(amc: &Path) -> Option<PathBuf> {
     let dir = amc.parent()?;
     let mut asfs = Vec::new();
-    for d in [dir.to_path_buf(), dir.join("asf"), dir.join(".."), dir.join("..").join("asf")] {
+    for d in [
+        dir.to_path_buf(),
+        dir.join("asf"),
+        dir.join(".."),
+        dir.join("..").join("asf"),
+    ] {
         if let Ok(rd) = std::fs::read_dir(&d) {
             asfs.extend(rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| ext_is(p, "asf")));
         }
@@ -428,11 +486,17 @@ fn collect(args: &Args) -> Result<Vec<Item>, String> {
         asfs.retain(|p| ext_is(p, "asf"));
         for (path, label, skel) in read_labels(input)? {
             let skeleton = if ext_is(&path, "amc") {
-                skel.or_else(|| args.skeleton.clone()).or_else(|| find_asf(&path, &asfs))
+                skel.or_else(|| args.skeleton.clone())
+                    .or_else(|| find_asf(&path, &asfs))
             } else {
                 None
             };
-            items.push(Item { source_path: canonical(&path), path, label, skeleton });
+            items.push(Item {
+                source_path: canonical(&path),
+                path,
+                label,
+                skeleton,
+            });
         }
         return Ok(items);
     }
@@ -453,11 +517,17 @@ fn collect(args: &Args) -> Result<Vec<Item>, String> {
         let source_path = canonical(&path);
         let (label, skel) = known.get(&source_path).cloned().unwrap_or((None, None));
         let skeleton = if ext_is(&path, "amc") {
-            skel.or_else(|| args.skeleton.clone()).or_else(|| find_asf(&path, &asfs))
+            skel.or_else(|| args.skeleton.clone())
+                .or_else(|| find_asf(&path, &asfs))
         } else {
             None
         };
-        items.push(Item { path, label, skeleton, source_path });
+        items.push(Item {
+            path,
+            label,
+            skeleton,
+            source_path,
+        });
     }
     Ok(items)
 }
@@ -484,7 +554,10 @@ mod tests {
     #[test]
     fn csv_and_table_names() {
         let r = parse_csv("file,label\n\"a,b.bvh\",x\r\nc.bvh,\"say \"\"hi\"\"\"\n\n");
-        assert_eq!(r, vec![vec!["file", "label"], vec!["a,b.bvh", "x"], vec!["c.bvh", "say \"hi\""]]);
+        assert_eq!(
+            r,
+            vec![vec!["file", "label"], vec!["a,b.bvh", "x"], vec!["c.bvh", "say \"hi\""]]
+        );
         assert_eq!(quote_table("clips").unwrap(), "\"clips\"");
         assert_eq!(quote_table("s.Clips").unwrap(), "\"s\".\"Clips\"");
         assert!(quote_table("a.b.c").is_err());
@@ -493,8 +566,15 @@ mod tests {
 
     #[test]
     fn asf_by_stem_prefix() {
-        let asfs = vec![PathBuf::from("/x/asf/HDM_bd.asf"), PathBuf::from("/x/asf/HDM_b.asf"), PathBuf::from("/c/01.asf")];
-        assert_eq!(find_asf(Path::new("/x/amc/HDM_bd_kick_001_120.amc"), &asfs), Some(asfs[0].clone()));
+        let asfs = vec![
+            PathBuf::from("/x/asf/HDM_bd.asf"),
+            PathBuf::from("/x/asf/HDM_b.asf"),
+            PathBuf::from("/c/01.asf"),
+        ];
+        assert_eq!(
+            find_asf(Path::new("/x/amc/HDM_bd_kick_001_120.amc"), &asfs),
+            Some(asfs[0].clone())
+        );
         assert_eq!(find_asf(Path::new("/c/01_02.AMC"), &asfs), Some(asfs[2].clone()));
     }
 }

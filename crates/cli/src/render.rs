@@ -85,14 +85,21 @@ pub fn run(args: Args) -> Result<(), String> {
         clip.info.mapping,
         rig.rig.points.len()
     );
-    let band = Band { title, caption, figure: Some(Strip::new(&clip, &rig, args.frames.unwrap_or(8).max(1))), note: None };
+    let band = Band {
+        title,
+        caption,
+        figure: Some(Strip::new(&clip, &rig, args.frames.unwrap_or(8).max(1))),
+        note: None,
+    };
     draw(&args.out, &[band], Cell { w: 150, h: 220 })?;
     eprintln!("wrote {}", args.out.display());
     Ok(())
 }
 
 fn file_name(p: &Path) -> String {
-    p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string())
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
 }
 
 fn register_font() -> Result<(), String> {
@@ -171,7 +178,13 @@ impl Strip {
                 (norm(p.offset) > 0.0 || !p.end_site).then_some((par, i))
             })
             .collect();
-        Strip { keys, bones, frame_rate: m.frame_rate, ground, height: (top - ground).max(1e-9) }
+        Strip {
+            keys,
+            bones,
+            frame_rate: m.frame_rate,
+            ground,
+            height: (top - ground).max(1e-9),
+        }
     }
 }
 
@@ -231,7 +244,11 @@ const HEADER: i32 = 40;
 const ROW_LABEL: i32 = 46;
 
 fn draw(out: &Path, bands: &[Band], cell: Cell) -> Result<(), String> {
-    let cols = bands.iter().filter_map(|b| b.figure.as_ref().map(|f| f.keys.len())).max().unwrap_or(1) as i32;
+    let cols = bands
+        .iter()
+        .filter_map(|b| b.figure.as_ref().map(|f| f.keys.len()))
+        .max()
+        .unwrap_or(1) as i32;
     let band_h = |b: &Band| HEADER + if b.figure.is_some() { 2 * cell.h } else { 24 };
     let width = (ROW_LABEL + cols * cell.w + 10).max(420);
     let height: i32 = bands.iter().map(band_h).sum::<i32>() + 10;
@@ -242,30 +259,41 @@ fn draw(out: &Path, bands: &[Band], cell: Cell) -> Result<(), String> {
     let small = ("sans-serif", 12).into_font().color(&RGBColor(90, 90, 90));
     let mut y0 = 5;
     for b in bands {
-        root.draw(&Text::new(b.title.clone(), (8, y0 + 4), title_font.clone())).map_err(e)?;
-        root.draw(&Text::new(b.caption.clone(), (8, y0 + 24), small.clone())).map_err(e)?;
+        root.draw(&Text::new(b.title.clone(), (8, y0 + 4), title_font.clone()))
+            .map_err(e)?;
+        root.draw(&Text::new(b.caption.clone(), (8, y0 + 24), small.clone()))
+            .map_err(e)?;
         if let Some(note) = &b.note {
-            root.draw(&Text::new(note.clone(), (ROW_LABEL, y0 + HEADER), small.clone())).map_err(e)?;
+            root.draw(&Text::new(note.clone(), (ROW_LABEL, y0 + HEADER), small.clone()))
+                .map_err(e)?;
         }
         if let Some(strip) = &b.figure {
             let top = y0 + HEADER;
             for (row, view) in [(0, "front"), (1, "side")] {
                 let ry = top + row * cell.h;
-                root.draw(&Text::new(view, (6, ry + cell.h / 2), small.clone())).map_err(e)?;
+                root.draw(&Text::new(view, (6, ry + cell.h / 2), small.clone()))
+                    .map_err(e)?;
                 for (col, key) in strip.keys.iter().enumerate() {
                     let cx = ROW_LABEL + col as i32 * cell.w;
                     draw_figure(&root, strip, key, row == 1, cx, ry, cell).map_err(e)?;
                     if row == 1 {
                         let label = format!("{:.2} s", key.0 as f64 / strip.frame_rate);
-                        root.draw(&Text::new(label, (cx + cell.w / 2 - 16, ry + cell.h - 14), small.clone()))
-                            .map_err(e)?;
+                        root.draw(&Text::new(
+                            label,
+                            (cx + cell.w / 2 - 16, ry + cell.h - 14),
+                            small.clone(),
+                        ))
+                        .map_err(e)?;
                     }
                 }
             }
         }
         y0 += band_h(b);
-        root.draw(&PathElement::new(vec![(0, y0 - 2), (width, y0 - 2)], RGBColor(230, 230, 230)))
-            .map_err(e)?;
+        root.draw(&PathElement::new(
+            vec![(0, y0 - 2), (width, y0 - 2)],
+            RGBColor(230, 230, 230),
+        ))
+        .map_err(e)?;
     }
     root.present().map_err(e)?;
     Ok(())
@@ -287,10 +315,16 @@ fn draw_figure<DB: DrawingBackend>(
     let hx = |p: &Vec3| if side { p[2] - root[2] } else { p[0] - root[0] };
     let base = cy + cell.h - 22;
     let px = |p: &Vec3| -> (i32, i32) {
-        (cx + cell.w / 2 + (hx(p) * scale).round() as i32, base - ((p[1] - strip.ground) * scale).round() as i32)
+        (
+            cx + cell.w / 2 + (hx(p) * scale).round() as i32,
+            base - ((p[1] - strip.ground) * scale).round() as i32,
+        )
     };
     // Ground line.
-    area.draw(&PathElement::new(vec![(cx + 8, base), (cx + cell.w - 8, base)], RGBColor(170, 170, 170)))?;
+    area.draw(&PathElement::new(
+        vec![(cx + 8, base), (cx + cell.w - 8, base)],
+        RGBColor(170, 170, 170),
+    ))?;
     for &(a, b) in &strip.bones {
         if let (Some(p), Some(q)) = (rig.get(a), rig.get(b)) {
             area.draw(&PathElement::new(vec![px(p), px(q)], FAINT.stroke_width(1)))?;
@@ -307,7 +341,10 @@ fn draw_figure<DB: DrawingBackend>(
             -1 => RIGHT,
             _ => MID,
         };
-        area.draw(&PathElement::new(vec![px(&fr[a.index()]), px(&fr[b.index()])], colour.stroke_width(2)))?;
+        area.draw(&PathElement::new(
+            vec![px(&fr[a.index()]), px(&fr[b.index()])],
+            colour.stroke_width(2),
+        ))?;
     }
     // Head: a circle between head and head top.
     let h = fr[Joint::Head.index()];
@@ -338,11 +375,22 @@ fn run_query(args: &Args, query: &Path) -> Result<(), String> {
     let hits: Vec<(i64, f64)> = rows.iter().map(|r| (r.get(0), r.get(1))).collect();
     let ids: Vec<i64> = hits.iter().map(|h| h.0).collect();
     let info = db
-        .query(&format!("SELECT id, name, label, source_path FROM {table} WHERE id = ANY($1)"), &[&ids])
+        .query(
+            &format!("SELECT id, name, label, source_path FROM {table} WHERE id = ANY($1)"),
+            &[&ids],
+        )
         .map_err(|e| db_err(&format!("reading {table}"), e))?;
     let mut bands = vec![Band {
-        title: args.title.clone().unwrap_or_else(|| format!("query: {}", file_name(query))),
-        caption: format!("{} frames at {} Hz; top {} of {index}", clip.info.frames, clip.info.frame_rate, hits.len()),
+        title: args
+            .title
+            .clone()
+            .unwrap_or_else(|| format!("query: {}", file_name(query))),
+        caption: format!(
+            "{} frames at {} Hz; top {} of {index}",
+            clip.info.frames,
+            clip.info.frame_rate,
+            hits.len()
+        ),
         figure: Some(Strip::new(&clip, &rig, k)),
         note: None,
     }];
@@ -359,13 +407,22 @@ fn run_query(args: &Args, query: &Path) -> Result<(), String> {
             if score.abs() < 5e-5 { 0.0 } else { *score }
         );
         let (figure, caption, note) = match path.as_deref() {
-            None => (None, format!("clip_id {id}"), Some("no source_path in the table".to_string())),
+            None => (
+                None,
+                format!("clip_id {id}"),
+                Some("no source_path in the table".to_string()),
+            ),
             Some(p) => match load(Path::new(p), None) {
                 Ok((c, r)) => (Some(Strip::new(&c, &r, k)), format!("clip_id {id}, {p}"), None),
                 Err(e) => (None, format!("clip_id {id}, {p}"), Some(format!("cannot draw: {e}"))),
             },
         };
-        bands.push(Band { title, caption, figure, note });
+        bands.push(Band {
+            title,
+            caption,
+            figure,
+            note,
+        });
     }
     draw(&args.out, &bands, Cell { w: 110, h: 165 })?;
     eprintln!("wrote {} ({} results)", args.out.display(), hits.len());
@@ -410,7 +467,10 @@ fn find_index(db: &mut postgres::Client, index: Option<&str>, table: Option<&str
         }
         _ => {
             let names: Vec<String> = rows.iter().map(|r| r.get::<_, String>(0)).collect();
-            Err(format!("several vocabtree indexes ({}): choose one with --index", names.join(", ")))
+            Err(format!(
+                "several vocabtree indexes ({}): choose one with --index",
+                names.join(", ")
+            ))
         }
     }
 }
@@ -436,8 +496,18 @@ mod tests {
         let l = sub(f[Joint::LHip.index()], f[Joint::RHip.index()]);
         assert!(l[0] > 0.0 && l[2].abs() < 1e-6 * norm(l).max(1.0), "{l:?}");
         let bands = [
-            Band { title: "t".into(), caption: "c".into(), figure: Some(strip), note: None },
-            Band { title: "missing".into(), caption: "c".into(), figure: None, note: Some("n".into()) },
+            Band {
+                title: "t".into(),
+                caption: "c".into(),
+                figure: Some(strip),
+                note: None,
+            },
+            Band {
+                title: "missing".into(),
+                caption: "c".into(),
+                figure: None,
+                note: Some("n".into()),
+            },
         ];
         draw(&out, &bands, Cell { w: 100, h: 150 }).unwrap();
         let png = std::fs::read(&out).unwrap();

@@ -47,7 +47,11 @@ pub fn run(args: Args) -> Result<(), String> {
             })
             .collect::<Result<Vec<_>, _>>()?
     };
-    let cfg = SynthConfig { seed: args.seed, per_action: args.per_action, actions };
+    let cfg = SynthConfig {
+        seed: args.seed,
+        per_action: args.per_action,
+        actions,
+    };
     let clips = write_corpus(&args.out, &cfg).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let frames: usize = clips.iter().map(|c| c.params.frames).sum();
     eprintln!(

@@ -149,13 +149,7 @@ pub struct ApRun {
 /// Plain affinity propagation on a dense row-major `n × n` similarity matrix
 /// whose diagonal holds the preferences (see the module documentation).
 /// If no point ever becomes an exemplar, `exemplars` is empty.
-pub fn affinity_propagation(
-    s: &[f32],
-    n: usize,
-    damping: f64,
-    max_iter: usize,
-    conv_iter: usize,
-) -> ApRun {
+pub fn affinity_propagation(s: &[f32], n: usize, damping: f64, max_iter: usize, conv_iter: usize) -> ApRun {
     assert_eq!(s.len(), n * n, "similarity matrix must be n × n");
     let lam = damping as f32;
     let om = 1.0 - lam;
@@ -230,7 +224,12 @@ pub fn affinity_propagation(
             ex.extend_from_slice(&prev);
         }
     }
-    ApRun { exemplars: ex, converged, iterations: it, damping }
+    ApRun {
+        exemplars: ex,
+        converged,
+        iterations: it,
+        damping,
+    }
 }
 
 /// The maximum of a slice (−∞ when empty), in eight lanes so that it
@@ -529,7 +528,11 @@ mod tests {
     #[test]
     fn known_exemplars_of_three_groups() {
         let (pts, centres) = three_groups();
-        let params = ApParams { min_clusters: 3, max_clusters: 3, ..ApParams::default() };
+        let params = ApParams {
+            min_clusters: 3,
+            max_clusters: 3,
+            ..ApParams::default()
+        };
         let c = cluster_poses(&pts, &params);
         let mut want = centres.to_vec();
         want.sort_unstable_by_key(|p| p.bits());
@@ -550,7 +553,11 @@ mod tests {
             pts.push((f, 3));
             pts.push((p(f.bits() ^ 1 << 37), 1));
         }
-        let params = ApParams { min_clusters: 5, max_clusters: 5, ..ApParams::default() };
+        let params = ApParams {
+            min_clusters: 5,
+            max_clusters: 5,
+            ..ApParams::default()
+        };
         let plain = cluster_poses(&pts, &params);
         assert!(plain.exemplars.contains(&b), "{:?}", plain.exemplars);
         pts[0].1 = 100;
@@ -585,13 +592,16 @@ mod tests {
 
     #[test]
     fn subsample_is_reported() {
-        let pts: Vec<(Pose, u64)> =
-            (0..300u64).map(|i| (Pose::from_bits_truncate(splitmix64(i)), 1 + i % 3)).collect();
-        let params = ApParams { max_points: 100, ..ApParams::default() };
+        let pts: Vec<(Pose, u64)> = (0..300u64)
+            .map(|i| (Pose::from_bits_truncate(splitmix64(i)), 1 + i % 3))
+            .collect();
+        let params = ApParams {
+            max_points: 100,
+            ..ApParams::default()
+        };
         let c = cluster_poses(&pts, &params);
         assert!(c.subsampled);
         assert_eq!(c.points, 100);
         assert_eq!(c.distinct, 300);
     }
 }
-

@@ -40,7 +40,14 @@ pub struct Augment {
 impl Augment {
     /// The identity: no change at all.
     pub fn identity() -> Augment {
-        Augment { yaw: 0.0, mirror: false, speed: 1.0, warp: 0.0, noise: 0.0, seed: 0 }
+        Augment {
+            yaw: 0.0,
+            mirror: false,
+            speed: 1.0,
+            warp: 0.0,
+            noise: 0.0,
+            seed: 0,
+        }
     }
 
     /// A random augmentation: yaw uniform in [0, 2π), mirrored half the
@@ -165,7 +172,10 @@ pub fn apply(m: &CanonicalMotion, a: &Augment) -> CanonicalMotion {
         let mut waves = [[[(0.0f64, 0.0f64); 2]; 3]; JOINT_COUNT];
         for w in waves.iter_mut().flatten().flatten() {
             let period_s = 0.5 + 2.5 * r.unit();
-            *w = (std::f64::consts::TAU / (period_s * rate), r.unit() * std::f64::consts::TAU);
+            *w = (
+                std::f64::consts::TAU / (period_s * rate),
+                r.unit() * std::f64::consts::TAU,
+            );
         }
         for (t, fr) in frames.iter_mut().enumerate() {
             for (k, p) in fr.iter_mut().enumerate() {
@@ -176,7 +186,10 @@ pub fn apply(m: &CanonicalMotion, a: &Augment) -> CanonicalMotion {
             }
         }
     }
-    CanonicalMotion { frame_rate: m.frame_rate, frames }
+    CanonicalMotion {
+        frame_rate: m.frame_rate,
+        frames,
+    }
 }
 
 #[cfg(test)]

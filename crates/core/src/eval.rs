@@ -86,14 +86,25 @@ impl Selection {
     /// Parses `all`, `first:N`, `per-label:N`, `random:N[:SEED]`.
     pub fn parse(s: &str) -> Result<Selection, String> {
         let parts: Vec<&str> = s.split(':').collect();
-        let num = |x: &str| x.parse::<u64>().map_err(|_| format!("bad number {x:?} in selection {s:?}"));
+        let num = |x: &str| {
+            x.parse::<u64>()
+                .map_err(|_| format!("bad number {x:?} in selection {s:?}"))
+        };
         match parts.as_slice() {
             ["all"] => Ok(Selection::All),
             ["first", n] => Ok(Selection::First(num(n)? as usize)),
             ["per-label", n] => Ok(Selection::PerLabel(num(n)? as usize)),
-            ["random", n] => Ok(Selection::Random { n: num(n)? as usize, seed: 0 }),
-            ["random", n, seed] => Ok(Selection::Random { n: num(n)? as usize, seed: num(seed)? }),
-            _ => Err(format!("selection {s:?}: expected all, first:N, per-label:N or random:N[:SEED]")),
+            ["random", n] => Ok(Selection::Random {
+                n: num(n)? as usize,
+                seed: 0,
+            }),
+            ["random", n, seed] => Ok(Selection::Random {
+                n: num(n)? as usize,
+                seed: num(seed)?,
+            }),
+            _ => Err(format!(
+                "selection {s:?}: expected all, first:N, per-label:N or random:N[:SEED]"
+            )),
         }
     }
 
@@ -246,7 +257,10 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
         Method::Tree => {
             let seq_poses: Vec<Vec<Pose>> = match cfg.build_from {
                 BuildFrom::Segments => build.iter().map(|&c| seqs[c].iter().map(|u| u.0).collect()).collect(),
-                BuildFrom::Frames => build.iter().map(|&c| downsample(&clips[c].poses, cfg.frame_step)).collect(),
+                BuildFrom::Frames => build
+                    .iter()
+                    .map(|&c| downsample(&clips[c].poses, cfg.frame_step))
+                    .collect(),
             };
             let tree = VocabTree::build_from_clips(seq_poses.iter().map(|s| s.as_slice()), &cfg.sampling, &cfg.tree);
             tree_stats = Some(tree.stats.clone());
@@ -276,8 +290,10 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
         let t = Instant::now();
         let ranking = engine.rank(&seqs[qi], exclude, &mut scorer);
         let ms = t.elapsed().as_secs_f64() * 1e3;
-        let relevant: Vec<bool> =
-            ranking.iter().map(|&c| labels[populate[c as usize]] == clip.label).collect();
+        let relevant: Vec<bool> = ranking
+            .iter()
+            .map(|&c| labels[populate[c as usize]] == clip.label)
+            .collect();
         let r = relevant.iter().filter(|&&b| b).count();
         match query_metrics(&relevant, r) {
             Some(m) => per_label.entry(clip.label.clone()).or_default().push((
@@ -299,8 +315,7 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
             query_ms: v.iter().map(|x| x.3).sum::<f64>() / n,
         }
     };
-    let labels_out: BTreeMap<String, Summary> =
-        per_label.iter().map(|(l, v)| (l.clone(), summarise(v))).collect();
+    let labels_out: BTreeMap<String, Summary> = per_label.iter().map(|(l, v)| (l.clone(), summarise(v))).collect();
     let nl = labels_out.len().max(1) as f64;
     let average = Summary {
         queries: labels_out.values().map(|s| s.queries).sum(),
@@ -318,7 +333,10 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
         clips: clips.len(),
         build_clips: build.len(),
         populated_clips: populate.len(),
-        populated_units: populate.iter().map(|&c| seqs[c].iter().map(|u| u.1 as u64).sum::<u64>()).sum(),
+        populated_units: populate
+            .iter()
+            .map(|&c| seqs[c].iter().map(|u| u.1 as u64).sum::<u64>())
+            .sum(),
         skipped_queries: skipped,
         vocabulary_nodes,
         tree_stats,
@@ -327,8 +345,14 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
 }
 
 enum Engine {
-    Index { vocab: Box<dyn VocabularyObj>, index: MemIndex, live: Vec<ClipId> },
-    Nn { poses: Vec<(u64, Vec<ClipId>)> },
+    Index {
+        vocab: Box<dyn VocabularyObj>,
+        index: MemIndex,
+        live: Vec<ClipId>,
+    },
+    Nn {
+        poses: Vec<(u64, Vec<ClipId>)>,
+    },
 }
 
 /// Object-safe view of a [`Vocabulary`].
@@ -394,7 +418,11 @@ impl Engine {
                 r.into_iter().map(|x| x.0).filter(|&c| Some(c) != exclude).collect()
             }
             Engine::Nn { poses } => {
-                let n = poses.iter().flat_map(|p| p.1.iter()).max().map_or(0, |&m| m as usize + 1);
+                let n = poses
+                    .iter()
+                    .flat_map(|p| p.1.iter())
+                    .max()
+                    .map_or(0, |&m| m as usize + 1);
                 let mut votes = vec![0f64; n];
                 let mut by_pose: HashMap<u64, u64> = HashMap::new();
                 for &(p, c) in query {
@@ -428,10 +456,12 @@ impl Engine {
                         }
                     }
                 }
-                let mut order: Vec<ClipId> =
-                    (0..n as ClipId).filter(|&c| Some(c) != exclude).collect();
+                let mut order: Vec<ClipId> = (0..n as ClipId).filter(|&c| Some(c) != exclude).collect();
                 order.sort_by(|&a, &b| {
-                    votes[b as usize].partial_cmp(&votes[a as usize]).unwrap().then(a.cmp(&b))
+                    votes[b as usize]
+                        .partial_cmp(&votes[a as usize])
+                        .unwrap()
+                        .then(a.cmp(&b))
                 });
                 order
             }
@@ -461,7 +491,10 @@ mod tests {
         assert_eq!(r.len(), 3);
         assert_eq!(r, Selection::Random { n: 3, seed: 7 }.select(&labels));
         assert_eq!(Selection::parse("per-label:4").unwrap(), Selection::PerLabel(4));
-        assert_eq!(Selection::parse("random:5:9").unwrap(), Selection::Random { n: 5, seed: 9 });
+        assert_eq!(
+            Selection::parse("random:5:9").unwrap(),
+            Selection::Random { n: 5, seed: 9 }
+        );
         assert!(Selection::parse("some").is_err());
     }
 
@@ -471,18 +504,32 @@ mod tests {
         let mut clips = vec![];
         for i in 0..6u64 {
             clips.push(clip(&format!("a{i}"), "a", &[1, 1, 2, 3 + (i % 2), 1, 2]));
-            clips.push(clip(&format!("b{i}"), "b", &[1 << 20, 1 << 21, 1 << 22, (1 << 23) + i % 2]));
+            clips.push(clip(
+                &format!("b{i}"),
+                "b",
+                &[1 << 20, 1 << 21, 1 << 22, (1 << 23) + i % 2],
+            ));
         }
         for method in [Method::Tree, Method::Flat, Method::NearestNeighbour] {
-            let cfg = EvalConfig { method, ..EvalConfig::default() };
+            let cfg = EvalConfig {
+                method,
+                ..EvalConfig::default()
+            };
             let r = evaluate(&clips, &cfg);
             assert_eq!(r.average.queries, 12);
-            assert!((r.average.rank_score - 1.0).abs() < 1e-12, "{method:?}: {:?}", r.average);
+            assert!(
+                (r.average.rank_score - 1.0).abs() < 1e-12,
+                "{method:?}: {:?}",
+                r.average
+            );
             assert!((r.average.map - 1.0).abs() < 1e-12);
             assert!((r.average.p_at_10 - 0.5).abs() < 1e-12);
         }
         // Labels below min_label_clips do not query.
-        let cfg = EvalConfig { min_label_clips: 7, ..EvalConfig::default() };
+        let cfg = EvalConfig {
+            min_label_clips: 7,
+            ..EvalConfig::default()
+        };
         assert_eq!(evaluate(&clips, &cfg).average.queries, 0);
     }
 }

@@ -39,8 +39,8 @@ use crate::canonical::{CanonicalMotion, Frame, Joint, Vec3};
 use crate::pose::{Pose, FEATURE_COUNT};
 
 use geom::{angle_cos, cos_to_deg, norm, plane_normal, proj, sub, unit};
-pub use smooth::{smoothed_velocity, window_frames};
 use smooth::{smooth_group, Scratch};
+pub use smooth::{smoothed_velocity, window_frames};
 pub use spec::{BodyMeasures, FeatureSpec, Measure, Test, Thresholds, FEATURE_SPECS};
 
 /// Smoothing window of F1, F2, F5, F6 (ms).
@@ -233,9 +233,7 @@ impl FeatureExtractor {
             } else {
                 (n - 2, n - 1)
             };
-            let v0 = |a: Vec3, b: Vec3| -> Vec3 {
-                [fs * (b[0] - a[0]), fs * (b[1] - a[1]), fs * (b[2] - a[2])]
-            };
+            let v0 = |a: Vec3, b: Vec3| -> Vec3 { [fs * (b[0] - a[0]), fs * (b[1] - a[1]), fs * (b[2] - a[2])] };
             let root_rw = |s: usize| sub(p(s, J::Root), p(s, J::RWrist));
             let root_lw = |s: usize| sub(p(s, J::Root), p(s, J::LWrist));
             let v0_root_rw = v0(root_rw(ta), root_rw(tb));
@@ -270,13 +268,7 @@ fn cosines_to_degrees(x: &mut [f64; FEATURE_COUNT]) {
 /// smoothed velocities, except that the angle features ([`ANGLE_FEATURES`])
 /// hold the angle's cosine.
 #[inline]
-fn frame_values(
-    f: &Frame,
-    v250: &[Vec3; N250],
-    v100: &[Vec3; N100],
-    v0: [Vec3; 3],
-    x: &mut [f64; FEATURE_COUNT],
-) {
+fn frame_values(f: &Frame, v250: &[Vec3; N250], v100: &[Vec3; N100], v0: [Vec3; 3], x: &mut [f64; FEATURE_COUNT]) {
     use Joint as J;
     let g = |j: Joint| f[j.index()];
     let (root, lhip, rhip, lknee, rknee) = (g(J::Root), g(J::LHip), g(J::RHip), g(J::LKnee), g(J::RKnee));
@@ -293,7 +285,12 @@ fn frame_values(
         if y > ymax {
             ymax = y;
         }
-        if i != J::LWrist.index() && i != J::RWrist.index() && i != J::LFingers.index() && i != J::RFingers.index() && y < ymin_body {
+        if i != J::LWrist.index()
+            && i != J::RWrist.index()
+            && i != J::LFingers.index()
+            && i != J::RFingers.index()
+            && y < ymin_body
+        {
             ymin_body = y;
         }
     }

@@ -234,19 +234,13 @@ impl FkProgram {
         for (i, n) in self.nodes.iter().enumerate() {
             if let Some(p) = n.parent {
                 if p >= i {
-                    return Err(FkProgramError(format!(
-                        "node {i}: parent {p} does not precede it"
-                    )));
+                    return Err(FkProgramError(format!("node {i}: parent {p} does not precede it")));
                 }
             }
             if n.rotations.len() > 3 {
                 return Err(FkProgramError(format!("node {i}: more than 3 rotations")));
             }
-            let chans = n
-                .translation
-                .iter()
-                .flatten()
-                .chain(n.rotations.iter().map(|(_, c)| c));
+            let chans = n.translation.iter().flatten().chain(n.rotations.iter().map(|(_, c)| c));
             for &c in chans {
                 if c as usize >= self.channels {
                     return Err(FkProgramError(format!(
@@ -374,7 +368,9 @@ impl FkProgram {
 
         // Programs without fixed rotations, own-frame offsets or added
         // translations (BVH) run a copy of the loop without those tests.
-        let simple = steps.iter().all(|st| st.pre.is_none() && st.post.is_none() && !st.own_frame && !st.add);
+        let simple = steps
+            .iter()
+            .all(|st| st.pre.is_none() && st.post.is_none() && !st.own_frame && !st.add);
         if simple {
             self.frames::<true>(&steps, &angles, values, frames, outputs, &mut sink);
         } else {
@@ -410,7 +406,10 @@ impl FkProgram {
         let mut f = 0;
         while f < frames {
             let g = if f + 1 < frames { f + 1 } else { f };
-            let rows = [&values[f * self.channels..(f + 1) * self.channels], &values[g * self.channels..(g + 1) * self.channels]];
+            let rows = [
+                &values[f * self.channels..(f + 1) * self.channels],
+                &values[g * self.channels..(g + 1) * self.channels],
+            ];
             // (A last frame paired with itself needs its values once.)
             let lanes = if g == f { 1 } else { 2 };
             for (x, &(_, c, scale)) in sc.iter_mut().zip(angles) {
@@ -521,7 +520,11 @@ fn scale2(a: P2, k: f64) -> P2 {
 struct M2([[P2; 3]; 3]);
 
 impl M2 {
-    const IDENTITY: M2 = M2([[[1.0; 2], [0.0; 2], [0.0; 2]], [[0.0; 2], [1.0; 2], [0.0; 2]], [[0.0; 2], [0.0; 2], [1.0; 2]]]);
+    const IDENTITY: M2 = M2([
+        [[1.0; 2], [0.0; 2], [0.0; 2]],
+        [[0.0; 2], [1.0; 2], [0.0; 2]],
+        [[0.0; 2], [0.0; 2], [1.0; 2]],
+    ]);
 
     /// [`post_rotate`].
     #[inline(always)]
@@ -553,7 +556,10 @@ impl M2 {
         for (r, row) in out.iter_mut().enumerate() {
             for (c, v) in row.iter_mut().enumerate() {
                 let a = &self.0[r];
-                *v = add2(add2(scale2(a[0], m[0][c]), scale2(a[1], m[1][c])), scale2(a[2], m[2][c]));
+                *v = add2(
+                    add2(scale2(a[0], m[0][c]), scale2(a[1], m[1][c])),
+                    scale2(a[2], m[2][c]),
+                );
             }
         }
         M2(out)
@@ -632,9 +638,13 @@ mod tests {
         child.rotations = vec![(Axis::Z, 4)];
         child.angle_scale = deg;
         let tip = FkNode::fixed(Some(1), [0.0, 2.0, 0.0], OffsetFrame::Parent);
-        let prog = FkProgram { nodes: vec![root, child, tip], channels: 5 };
+        let prog = FkProgram {
+            nodes: vec![root, child, tip],
+            channels: 5,
+        };
         let mut out = Vec::new();
-        prog.run(&[10.0, 20.0, 30.0, 90.0, 90.0], 1, &[0, 1, 2], &mut out).unwrap();
+        prog.run(&[10.0, 20.0, 30.0, 90.0, 90.0], 1, &[0, 1, 2], &mut out)
+            .unwrap();
         assert!(close(out[0], [10.0, 20.0, 30.0]));
         assert!(close(out[1], [10.0, 21.0, 30.0]));
         assert!(close(out[2], [10.0, 19.0, 30.0]));
@@ -648,9 +658,13 @@ mod tests {
         root.translation_mode = TranslationMode::Add;
         let mut bone = FkNode::fixed(Some(0), [0.0, 0.0, 3.0], OffsetFrame::Own);
         bone.rotations = vec![(Axis::Y, 1)];
-        let prog = FkProgram { nodes: vec![root, bone], channels: 2 };
+        let prog = FkProgram {
+            nodes: vec![root, bone],
+            channels: 2,
+        };
         let mut out = Vec::new();
-        prog.run(&[2.0, std::f64::consts::FRAC_PI_2], 1, &[0, 1], &mut out).unwrap();
+        prog.run(&[2.0, std::f64::consts::FRAC_PI_2], 1, &[0, 1], &mut out)
+            .unwrap();
         assert!(close(out[0], [3.0, 0.0, 0.0]));
         assert!(close(out[1], [6.0, 0.0, 0.0]));
     }

@@ -101,10 +101,7 @@ impl fmt::Display for PoseError {
                 f,
                 "invalid character {ch:?} at position {position} of a pose: only 0 and 1 are allowed"
             ),
-            PoseError::OutOfRange(v) => write!(
-                f,
-                "pose value {v} has bits set above the {FEATURE_COUNT} features"
-            ),
+            PoseError::OutOfRange(v) => write!(f, "pose value {v} has bits set above the {FEATURE_COUNT} features"),
             PoseError::NoSuchFeatureNumber(n) => write!(
                 f,
                 "feature number {n} is out of range: features are numbered 1 to {FEATURE_COUNT}"

@@ -348,21 +348,24 @@ impl FastScorer {
             self.seen[du] = false;
         }
         self.touched.clear();
-        QueryResult { query_nonzero: qnorm > 0.0, touched: out }
+        QueryResult {
+            query_nonzero: qnorm > 0.0,
+            touched: out,
+        }
     }
 
     /// The full ranking of `clips` (every live clip id to rank) for a query.
-    pub fn rank<S: PostingSource>(
-        &mut self,
-        src: &S,
-        query: &[(u32, u64)],
-        clips: &[ClipId],
-    ) -> Vec<(ClipId, f64)> {
+    pub fn rank<S: PostingSource>(&mut self, src: &S, query: &[(u32, u64)], clips: &[ClipId]) -> Vec<(ClipId, f64)> {
         let r = self.query(src, query);
         let mut scored: HashMap<ClipId, f64> = r.touched.iter().copied().collect();
         let mut out: Vec<(ClipId, f64)> = clips
             .iter()
-            .map(|&c| (c, scored.remove(&c).unwrap_or_else(|| r.untouched_score(src.clip_norm(c)))))
+            .map(|&c| {
+                (
+                    c,
+                    scored.remove(&c).unwrap_or_else(|| r.untouched_score(src.clip_norm(c))),
+                )
+            })
             .collect();
         sort_ranking(&mut out);
         out
@@ -383,7 +386,10 @@ pub struct MemIndex {
 impl MemIndex {
     /// An empty index over a vocabulary of `num_nodes` nodes.
     pub fn new(num_nodes: usize) -> MemIndex {
-        MemIndex { postings: vec![Vec::new(); num_nodes], ..MemIndex::default() }
+        MemIndex {
+            postings: vec![Vec::new(); num_nodes],
+            ..MemIndex::default()
+        }
     }
 
     /// Adds a clip from its node counts ([`node_counts`]); returns its id.
@@ -409,7 +415,9 @@ impl MemIndex {
 
     /// Removes a clip (its id is not reused). Returns whether it was live.
     pub fn remove(&mut self, id: ClipId) -> bool {
-        let Some(slot) = self.clips.get_mut(id as usize) else { return false };
+        let Some(slot) = self.clips.get_mut(id as usize) else {
+            return false;
+        };
         let Some(counts) = slot.take() else { return false };
         for (i, _) in counts {
             let p = &mut self.postings[i as usize];
@@ -442,7 +450,9 @@ impl MemIndex {
 
     /// Ids of the live clips, ascending.
     pub fn live_clips(&self) -> Vec<ClipId> {
-        (0..self.clips.len() as ClipId).filter(|&c| self.clips[c as usize].is_some()).collect()
+        (0..self.clips.len() as ClipId)
+            .filter(|&c| self.clips[c as usize].is_some())
+            .collect()
     }
 
     /// A clip's node counts, if live.
@@ -570,7 +580,11 @@ mod tests {
     #[test]
     fn norm_parts_follow_inserts() {
         let db: Vec<Vec<(Pose, u32)>> = (0..12u64)
-            .map(|c| (0..5u64).map(|j| (p((c * 7 + j * 3) % 9), 1 + (j % 2) as u32)).collect())
+            .map(|c| {
+                (0..5u64)
+                    .map(|j| (p((c * 7 + j * 3) % 9), 1 + (j % 2) as u32))
+                    .collect()
+            })
             .collect();
         let vocab = FlatVocabulary::new((0..9).map(p));
         let mut idx = MemIndex::new(vocab.num_nodes());

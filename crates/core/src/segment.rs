@@ -38,7 +38,11 @@ pub fn segment(poses: &[Pose]) -> Vec<Segment> {
     for (i, &p) in poses.iter().enumerate() {
         match out.last_mut() {
             Some(s) if s.pose == p => s.frames += 1,
-            _ => out.push(Segment { pose: p, start: i as u32, frames: 1 }),
+            _ => out.push(Segment {
+                pose: p,
+                start: i as u32,
+                frames: 1,
+            }),
         }
     }
     out
@@ -93,10 +97,26 @@ mod tests {
         assert_eq!(
             s,
             vec![
-                Segment { pose: p(1), start: 0, frames: 2 },
-                Segment { pose: p(2), start: 2, frames: 3 },
-                Segment { pose: p(1), start: 5, frames: 1 },
-                Segment { pose: p(3), start: 6, frames: 1 },
+                Segment {
+                    pose: p(1),
+                    start: 0,
+                    frames: 2
+                },
+                Segment {
+                    pose: p(2),
+                    start: 2,
+                    frames: 3
+                },
+                Segment {
+                    pose: p(1),
+                    start: 5,
+                    frames: 1
+                },
+                Segment {
+                    pose: p(3),
+                    start: 6,
+                    frames: 1
+                },
             ]
         );
         assert_eq!(expand(&s), poses.to_vec());

@@ -194,10 +194,7 @@ impl SkeletonMapping {
 
 /// The canonical joint named `name` (its [`Joint::name`], any case).
 pub fn joint_by_name(name: &str) -> Option<Joint> {
-    Joint::ALL
-        .iter()
-        .copied()
-        .find(|j| j.name().eq_ignore_ascii_case(name))
+    Joint::ALL.iter().copied().find(|j| j.name().eq_ignore_ascii_case(name))
 }
 
 /// Where a canonical joint's position comes from.
@@ -379,7 +376,13 @@ const TOE_BASE_NAMES: &[&str] = &[
     "{Side}Toes",
     "{S}_ToeBase",
 ];
-const SHOULDER_NAMES: &[&str] = &["{Side}Arm", "UpperArm_{S}", "CC_Base_{S}_Upperarm", "{Side}UpperArm", "{S}_Upperarm"];
+const SHOULDER_NAMES: &[&str] = &[
+    "{Side}Arm",
+    "UpperArm_{S}",
+    "CC_Base_{S}_Upperarm",
+    "{Side}UpperArm",
+    "{S}_Upperarm",
+];
 const ELBOW_NAMES: &[&str] = &[
     "{Side}ForeArm",
     "LowerArm_{S}",
@@ -448,23 +451,25 @@ fn family(names: &Names<'_>) -> &'static str {
 pub type RestPositions = [Vec3];
 
 /// The automatic choice for one joint (`None` when not found).
-fn auto_source(names: &Names<'_>, first: &RestPositions, j: Joint, partial: &[Option<Source>; JOINT_COUNT]) -> Option<Source> {
+fn auto_source(
+    names: &Names<'_>,
+    first: &RestPositions,
+    j: Joint,
+    partial: &[Option<Source>; JOINT_COUNT],
+) -> Option<Source> {
     let rig = names.rig;
     let side = side_of(j);
     let pt = |o: Option<usize>| o.map(Source::Point);
     if rig.kind == RigKind::Asf {
         return match j {
-            Joint::LFingers | Joint::RFingers => Some(pt(names.first_sided(asf_templates(j), side)).unwrap_or(Source::Fingers)),
+            Joint::LFingers | Joint::RFingers => {
+                Some(pt(names.first_sided(asf_templates(j), side)).unwrap_or(Source::Fingers))
+            }
             Joint::HeadTop => Some(pt(names.first_sided(asf_templates(j), side)).unwrap_or(Source::HeadTop)),
             _ => pt(names.first_sided(asf_templates(j), side)),
         };
     }
-    let has_len = |i: usize| {
-        rig.points
-            .get(i)
-            .map(|p| norm(p.offset) > 0.0)
-            .unwrap_or(false)
-    };
+    let has_len = |i: usize| rig.points.get(i).map(|p| norm(p.offset) > 0.0).unwrap_or(false);
     match j {
         Joint::Root => pt(names.first(ROOT_NAMES)),
         Joint::LHip | Joint::RHip => pt(names.first_sided(HIP_NAMES, side)),
@@ -715,7 +720,12 @@ pub fn resolve(
     } else {
         family(&names).to_string()
     };
-    Ok(ResolvedMapping { label, sources, mapped, hl })
+    Ok(ResolvedMapping {
+        label,
+        sources,
+        mapped,
+        hl,
+    })
 }
 
 impl ResolvedMapping {
@@ -742,14 +752,25 @@ impl ResolvedMapping {
     /// [`Self::required_points`] (or any superset, in the same order as the
     /// rows). Returns `None` if a needed point is missing from `points` or
     /// `positions` is too short.
-    pub fn build(&self, points: &[usize], positions: &[Vec3], frames: usize, frame_rate: f64) -> Option<CanonicalMotion> {
+    pub fn build(
+        &self,
+        points: &[usize],
+        positions: &[Vec3],
+        frames: usize,
+        frame_rate: f64,
+    ) -> Option<CanonicalMotion> {
         let w = points.len();
         if positions.len() < frames.checked_mul(w)? {
             return None;
         }
         let plan = self.plan(points)?;
-        let out = (0..frames).map(|f| plan.frame(&positions[f * w..(f + 1) * w])).collect();
-        Some(CanonicalMotion { frame_rate, frames: out })
+        let out = (0..frames)
+            .map(|f| plan.frame(&positions[f * w..(f + 1) * w]))
+            .collect();
+        Some(CanonicalMotion {
+            frame_rate,
+            frames: out,
+        })
     }
 
     /// How [`Self::build`] makes one canonical frame from one row of
@@ -769,11 +790,22 @@ impl ResolvedMapping {
                         PlanStep::Fing(Joint::RWrist, Joint::RElbow)
                     }
                 }
-                Source::ToeTip(b) => PlanStep::Toe(slot(b)?, if side_of(j) == Side::L { Joint::LAnkle } else { Joint::RAnkle }),
+                Source::ToeTip(b) => PlanStep::Toe(
+                    slot(b)?,
+                    if side_of(j) == Side::L {
+                        Joint::LAnkle
+                    } else {
+                        Joint::RAnkle
+                    },
+                ),
             };
             steps.push((j.index(), s));
         }
-        Some(FramePlan { steps, width: points.len(), hl: self.hl })
+        Some(FramePlan {
+            steps,
+            width: points.len(),
+            hl: self.hl,
+        })
     }
 }
 
@@ -869,11 +901,11 @@ impl UpAxis {
         let [x, y, z] = p;
         match (self.axis, self.sign > 0) {
             ('Y', true) => p,
-            ('Y', false) => [x, -y, -z],  // 180° about X
-            ('Z', true) => [x, z, -y],    // −90° about X
-            ('Z', false) => [x, -z, y],   // +90° about X
-            ('X', true) => [-y, x, z],    // +90° about Z
-            ('X', false) => [y, -x, z],   // −90° about Z
+            ('Y', false) => [x, -y, -z], // 180° about X
+            ('Z', true) => [x, z, -y],   // −90° about X
+            ('Z', false) => [x, -z, y],  // +90° about X
+            ('X', true) => [-y, x, z],   // +90° about Z
+            ('X', false) => [y, -x, z],  // −90° about Z
             _ => p,
         }
     }
@@ -1001,7 +1033,12 @@ mod tests {
     use super::*;
 
     fn pt(name: &str, parent: Option<usize>, offset: Vec3) -> RigPoint {
-        RigPoint { name: name.into(), parent, offset, end_site: false }
+        RigPoint {
+            name: name.into(),
+            parent,
+            offset,
+            end_site: false,
+        }
     }
 
     #[test]
@@ -1027,7 +1064,11 @@ mod tests {
             let x = u.apply([1.0, 0.0, 0.0]);
             let y = u.apply([0.0, 1.0, 0.0]);
             let z = u.apply([0.0, 0.0, 1.0]);
-            let c = [x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]];
+            let c = [
+                x[1] * y[2] - x[2] * y[1],
+                x[2] * y[0] - x[0] * y[2],
+                x[0] * y[1] - x[1] * y[0],
+            ];
             assert_eq!(c, z, "{axis}{sign} must be a proper rotation");
         }
     }
@@ -1061,12 +1102,18 @@ mod tests {
         let chest = auto_source(&Names::new(&rig), &first, Joint::Chest, &partial);
         assert_eq!(chest, Some(Source::Point(3)));
         partial[Joint::Chest.index()] = chest;
-        assert_eq!(auto_source(&Names::new(&rig), &first, Joint::Belly, &partial), Some(Source::Point(2)));
+        assert_eq!(
+            auto_source(&Names::new(&rig), &first, Joint::Belly, &partial),
+            Some(Source::Point(2))
+        );
     }
 
     #[test]
     fn missing_joints_are_named() {
-        let rig = Rig { kind: RigKind::Bvh, points: vec![pt("Hips", None, [0.0; 3])] };
+        let rig = Rig {
+            kind: RigKind::Bvh,
+            points: vec![pt("Hips", None, [0.0; 3])],
+        };
         let e = resolve(&rig, &[[0.0; 3]], None).unwrap_err();
         assert_eq!(e.kind, ErrorKind::Mapping);
         assert!(e.message.contains("lshoulder"), "{}", e.message);

@@ -116,7 +116,11 @@ pub struct SynthConfig {
 
 impl Default for SynthConfig {
     fn default() -> Self {
-        SynthConfig { seed: 1, per_action: 10, actions: Action::ALL.to_vec() }
+        SynthConfig {
+            seed: 1,
+            per_action: 10,
+            actions: Action::ALL.to_vec(),
+        }
     }
 }
 
@@ -487,8 +491,20 @@ const R: usize = 1;
 fn idle(t: f64, sway: f64) -> Pose {
     let mut p = Pose::default();
     for s in [L, R] {
-        p.arms[s] = Arm { clav: 0.0, flex: 3.0, abd: 6.0, elbow: 10.0, elbow_side: 0.0 };
-        p.legs[s] = Leg { flex: 2.0, abd: 2.0, twist: 6.0, knee: 4.0, foot: 0.0 };
+        p.arms[s] = Arm {
+            clav: 0.0,
+            flex: 3.0,
+            abd: 6.0,
+            elbow: 10.0,
+            elbow_side: 0.0,
+        };
+        p.legs[s] = Leg {
+            flex: 2.0,
+            abd: 2.0,
+            twist: 6.0,
+            knee: 4.0,
+            foot: 0.0,
+        };
     }
     p.spine_bend = 1.5 * (2.0 * PI * 0.23 * t + sway).sin();
     p.pelvis_roll = 1.5 * (2.0 * PI * 0.13 * t + 2.0 * sway).sin();
@@ -498,7 +514,13 @@ fn idle(t: f64, sway: f64) -> Pose {
 /// `a` blended toward `b` by `w` in [0, 1].
 fn lerp_pose(a: &Pose, b: &Pose, w: f64) -> Pose {
     let m = |x: f64, y: f64| x + (y - x) * w;
-    let leg = |x: &Leg, y: &Leg| Leg { flex: m(x.flex, y.flex), abd: m(x.abd, y.abd), twist: m(x.twist, y.twist), knee: m(x.knee, y.knee), foot: m(x.foot, y.foot) };
+    let leg = |x: &Leg, y: &Leg| Leg {
+        flex: m(x.flex, y.flex),
+        abd: m(x.abd, y.abd),
+        twist: m(x.twist, y.twist),
+        knee: m(x.knee, y.knee),
+        foot: m(x.foot, y.foot),
+    };
     let arm = |x: &Arm, y: &Arm| Arm {
         clav: m(x.clav, y.clav),
         flex: m(x.flex, y.flex),
@@ -576,7 +598,10 @@ struct Plan {
 }
 
 fn cyclic(a: Action) -> bool {
-    matches!(a, Action::Walk | Action::Run | Action::Hop | Action::Squat | Action::JumpingJack)
+    matches!(
+        a,
+        Action::Walk | Action::Run | Action::Hop | Action::Squat | Action::JumpingJack
+    )
 }
 
 impl Plan {
@@ -589,7 +614,18 @@ impl Plan {
             let start = rng.unit();
             let length = rng.range(2.5, 5.5);
             let fidget = Plan::draw_fidget(rng, action, length);
-            return Plan { action, speed, amp, start, reps: Vec::new(), style, length, action_len: length, sway, fidget };
+            return Plan {
+                action,
+                speed,
+                amp,
+                start,
+                reps: Vec::new(),
+                style,
+                length,
+                action_len: length,
+                sway,
+                fidget,
+            };
         }
         let lead = rng.range(0.2, 1.6);
         let mut reps = Vec::new();
@@ -648,7 +684,18 @@ impl Plan {
         let action_len = length;
         length += lead + rng.range(0.2, 1.6);
         let fidget = Plan::draw_fidget(rng, action, length);
-        Plan { action, speed, amp, start: lead, reps, style, length, action_len, sway, fidget }
+        Plan {
+            action,
+            speed,
+            amp,
+            start: lead,
+            reps,
+            style,
+            length,
+            action_len,
+            sway,
+            fidget,
+        }
     }
 
     /// With probability 0.35, a gesture of an arm the action leaves free:
@@ -672,9 +719,27 @@ impl Plan {
             let e = ss((t - t0) / 0.35) * (1.0 - ss((t - (t0 + d - 0.35)) / 0.35));
             if e > 0.0 {
                 let target = match kind {
-                    0 => Arm { clav: 5.0, flex: 55.0, abd: 25.0, elbow: 128.0, elbow_side: 0.0 },
-                    1 => Arm { clav: 0.0, flex: -8.0, abd: 38.0, elbow: 100.0, elbow_side: 0.0 },
-                    _ => Arm { clav: 4.0, flex: 80.0, abd: 5.0, elbow: 10.0, elbow_side: 0.0 },
+                    0 => Arm {
+                        clav: 5.0,
+                        flex: 55.0,
+                        abd: 25.0,
+                        elbow: 128.0,
+                        elbow_side: 0.0,
+                    },
+                    1 => Arm {
+                        clav: 0.0,
+                        flex: -8.0,
+                        abd: 38.0,
+                        elbow: 100.0,
+                        elbow_side: 0.0,
+                    },
+                    _ => Arm {
+                        clav: 4.0,
+                        flex: 80.0,
+                        abd: 5.0,
+                        elbow: 10.0,
+                        elbow_side: 0.0,
+                    },
                 };
                 let a = &mut p.arms[side];
                 let mix = |x: f64, y: f64| x + (y - x) * e;
@@ -734,7 +799,11 @@ impl Plan {
             Action::Run => {
                 // A third of the runs are slow jogs.
                 let jog = st[4] < 0.35;
-                let (cadence, hip, swing_knee, bounce) = if jog { (1.2, 0.6, 55.0, 0.015) } else { (1.4, 1.0, 80.0, 0.035) };
+                let (cadence, hip, swing_knee, bounce) = if jog {
+                    (1.2, 0.6, 55.0, 0.015)
+                } else {
+                    (1.4, 1.0, 80.0, 0.035)
+                };
                 let phi = 2.0 * PI * (self.start + t * cadence * sp);
                 let mut p = idle(t, self.sway);
                 for s in [L, R] {
@@ -768,9 +837,17 @@ impl Plan {
                 let mut p = idle(t, self.sway);
                 // Variants: hands on the hips, long forward hops, free arms.
                 let hands_on_hips = st[4] < 0.3;
-                let travel = if (0.3..0.6).contains(&st[4]) { 0.25 + 0.2 * st[0] } else { 0.15 * st[0] }; // statures per hop
+                let travel = if (0.3..0.6).contains(&st[4]) {
+                    0.25 + 0.2 * st[0]
+                } else {
+                    0.15 * st[0]
+                }; // statures per hop
                 let tf = (1.0 - c) * period;
-                let (crouch, flight) = if u < c { ((PI * u / c).sin(), -1.0) } else { (0.0, (u - c) / (1.0 - c)) };
+                let (crouch, flight) = if u < c {
+                    ((PI * u / c).sin(), -1.0)
+                } else {
+                    (0.0, (u - c) / (1.0 - c))
+                };
                 let push = if u < c { ss((u / c - 0.6) / 0.4) } else { 0.0 };
                 for s in [L, R] {
                     p.legs[s] = Leg {
@@ -780,11 +857,27 @@ impl Plan {
                         knee: 8.0 + a * 55.0 * crouch + if flight >= 0.0 { 18.0 * (PI * flight).sin() } else { 0.0 },
                         foot: 25.0 * push + if flight >= 0.0 { 20.0 * (1.0 - flight) } else { 0.0 },
                     };
-                    let arm_swing = if u < c { -35.0 * crouch * (1.0 - push) + 60.0 * push } else { 60.0 * (1.0 - flight) };
-                    p.arms[s] = if hands_on_hips {
-                        Arm { clav: 0.0, flex: -8.0, abd: 38.0, elbow: 100.0, elbow_side: 0.0 }
+                    let arm_swing = if u < c {
+                        -35.0 * crouch * (1.0 - push) + 60.0 * push
                     } else {
-                        Arm { clav: 0.0, flex: a * arm_swing * (0.6 + 0.4 * st[1]), abd: 10.0, elbow: 25.0, elbow_side: 0.0 }
+                        60.0 * (1.0 - flight)
+                    };
+                    p.arms[s] = if hands_on_hips {
+                        Arm {
+                            clav: 0.0,
+                            flex: -8.0,
+                            abd: 38.0,
+                            elbow: 100.0,
+                            elbow_side: 0.0,
+                        }
+                    } else {
+                        Arm {
+                            clav: 0.0,
+                            flex: a * arm_swing * (0.6 + 0.4 * st[1]),
+                            abd: 10.0,
+                            elbow: 25.0,
+                            elbow_side: 0.0,
+                        }
                     };
                 }
                 p.pelvis_pitch = 15.0 * crouch;
@@ -807,7 +900,13 @@ impl Plan {
                 p.pelvis_pitch = 22.0 * s * depth;
                 p.spine_bend = 15.0 * s;
                 for side in [L, R] {
-                    p.legs[side] = Leg { flex: p.pelvis_pitch + thigh, abd: 10.0 * s + 2.0, twist: 10.0, knee: 4.0 + knee, foot: 0.0 };
+                    p.legs[side] = Leg {
+                        flex: p.pelvis_pitch + thigh,
+                        abd: 10.0 * s + 2.0,
+                        twist: 10.0,
+                        knee: 4.0 + knee,
+                        foot: 0.0,
+                    };
                     p.arms[side] = Arm {
                         clav: 0.0,
                         flex: 3.0 + (40.0 + 35.0 * st[0]) * s,
@@ -832,8 +931,20 @@ impl Plan {
                     (-1.0, (PI * w / 0.6).sin())
                 };
                 for s in [L, R] {
-                    p.legs[s] = Leg { flex: 4.0, abd: 3.0 + a * 20.0 * open, twist: 10.0, knee: 6.0 + 28.0 * land, foot: if flight >= 0.0 { 15.0 } else { 0.0 } };
-                    p.arms[s] = Arm { clav: 8.0 * open, flex: 5.0, abd: 8.0 + a.min(1.05) * if st[4] < 0.35 { 90.0 } else { 160.0 } * open, elbow: 10.0 + 10.0 * st[0], elbow_side: 0.0 };
+                    p.legs[s] = Leg {
+                        flex: 4.0,
+                        abd: 3.0 + a * 20.0 * open,
+                        twist: 10.0,
+                        knee: 6.0 + 28.0 * land,
+                        foot: if flight >= 0.0 { 15.0 } else { 0.0 },
+                    };
+                    p.arms[s] = Arm {
+                        clav: 8.0 * open,
+                        flex: 5.0,
+                        abd: 8.0 + a.min(1.05) * if st[4] < 0.35 { 90.0 } else { 160.0 } * open,
+                        elbow: 10.0 + 10.0 * st[0],
+                        elbow_side: 0.0,
+                    };
                 }
                 if flight >= 0.0 {
                     let tf = 0.4 * half;
@@ -851,10 +962,18 @@ impl Plan {
                 let down_start = end - 0.6 / sp;
                 let r = ss((t - t0) / up) * (1.0 - ss((t - down_start) / (0.6 / sp)));
                 let wave_t = (t - t0 - up).max(0.0);
-                let w = if t > t0 + up && t < down_start { (2.0 * PI * wave_t * sp / 0.5).sin() } else { 0.0 };
+                let w = if t > t0 + up && t < down_start {
+                    (2.0 * PI * wave_t * sp / 0.5).sin()
+                } else {
+                    0.0
+                };
                 // A third wave the straight arm overhead, the others the forearm.
                 let straight = st[4] < 0.3;
-                let abd = if straight { 150.0 } else { (115.0 + 55.0 * st[0]) * a.clamp(0.9, 1.03) };
+                let abd = if straight {
+                    150.0
+                } else {
+                    (115.0 + 55.0 * st[0]) * a.clamp(0.9, 1.03)
+                };
                 let (sw, base, ew) = if straight { (15.0, 8.0, 4.0) } else { (8.0, 35.0, 28.0) };
                 p.arms[side] = Arm {
                     clav: 10.0 * r,
@@ -873,11 +992,37 @@ impl Plan {
                 for &(t0, side) in &self.reps {
                     let d = |x: f64| t0 + x / sp;
                     let height = a.clamp(0.9, 1.1) * (60.0 + 35.0 * st[0]);
-                    let flex = keys(t, &[(d(0.0), 2.0), (d(0.3), height * 0.85), (d(0.45), height), (d(0.55), height), (d(0.75), height * 0.8), (d(1.1), 2.0)]);
-                    let knee = keys(t, &[(d(0.0), 4.0), (d(0.3), 100.0), (d(0.45), 8.0), (d(0.55), 8.0), (d(0.75), 100.0), (d(1.1), 4.0)]);
+                    let flex = keys(
+                        t,
+                        &[
+                            (d(0.0), 2.0),
+                            (d(0.3), height * 0.85),
+                            (d(0.45), height),
+                            (d(0.55), height),
+                            (d(0.75), height * 0.8),
+                            (d(1.1), 2.0),
+                        ],
+                    );
+                    let knee = keys(
+                        t,
+                        &[
+                            (d(0.0), 4.0),
+                            (d(0.3), 100.0),
+                            (d(0.45), 8.0),
+                            (d(0.55), 8.0),
+                            (d(0.75), 100.0),
+                            (d(1.1), 4.0),
+                        ],
+                    );
                     let e = keys(t, &[(d(-0.1), 0.0), (d(0.2), 1.0), (d(0.9), 1.0), (d(1.15), 0.0)]);
                     if e > 0.0 || (t >= d(0.0) && t <= d(1.1)) {
-                        p.legs[side] = Leg { flex, abd: 2.0, twist: 6.0, knee, foot: 20.0 * e };
+                        p.legs[side] = Leg {
+                            flex,
+                            abd: 2.0,
+                            twist: 6.0,
+                            knee,
+                            foot: 20.0 * e,
+                        };
                         p.legs[1 - side].knee = 4.0 + 12.0 * e;
                         p.legs[1 - side].flex = 2.0 + 8.0 * e;
                     }
@@ -917,7 +1062,13 @@ impl Plan {
                 let g = ss((t - t0 + 0.3) / 0.3) * (1.0 - ss((t - end) / 0.3));
                 for s in [L, R] {
                     let (gf, ge) = if st[5] < 0.4 { (18.0, 80.0) } else { (32.0, 105.0) };
-                    p.arms[s] = Arm { clav: 3.0 * g, flex: 3.0 + gf * g, abd: 6.0 + 12.0 * g, elbow: 10.0 + ge * g, elbow_side: 0.0 };
+                    p.arms[s] = Arm {
+                        clav: 3.0 * g,
+                        flex: 3.0 + gf * g,
+                        abd: 6.0 + 12.0 * g,
+                        elbow: 10.0 + ge * g,
+                        elbow_side: 0.0,
+                    };
                     p.legs[s].knee = 4.0 + 12.0 * g;
                 }
                 p.legs[L].flex = 2.0 + 14.0 * g;
@@ -953,8 +1104,20 @@ impl Plan {
                 p.pelvis_pitch = 30.0 * lean * (0.7 + 0.6 * st[0]) + 4.0 * s;
                 p.spine_bend = 10.0 * lean;
                 for side in [L, R] {
-                    p.legs[side] = Leg { flex: p.pelvis_pitch + 86.0 * s * a.min(1.05), abd: 4.0 + 6.0 * s, twist: 6.0, knee: 4.0 + 88.0 * s, foot: 0.0 };
-                    p.arms[side] = Arm { clav: 0.0, flex: 3.0 + 45.0 * s, abd: 6.0, elbow: 10.0 + 35.0 * s * st[1], elbow_side: 0.0 };
+                    p.legs[side] = Leg {
+                        flex: p.pelvis_pitch + 86.0 * s * a.min(1.05),
+                        abd: 4.0 + 6.0 * s,
+                        twist: 6.0,
+                        knee: 4.0 + 88.0 * s,
+                        foot: 0.0,
+                    };
+                    p.arms[side] = Arm {
+                        clav: 0.0,
+                        flex: 3.0 + 45.0 * s,
+                        abd: 6.0,
+                        elbow: 10.0 + 35.0 * s * st[1],
+                        elbow_side: 0.0,
+                    };
                 }
                 p
             }
@@ -1031,11 +1194,25 @@ pub fn generate(seed: u64, action: Action, index: usize) -> SynthClip {
     let fs = if rng.chance(0.5) { 30.0 } else { 60.0 };
     let noise = rng.range(0.5, 3.5);
     let facing = rng.range(0.0, 360.0);
-    let turn = if matches!(action, Action::Walk | Action::Run) { rng.range(-15.0, 15.0) } else { 0.0 };
-    let mut drift = [[Drift { amp: [0.0; 2], freq: [0.0; 2], phase: [0.0; 2] }; 3]; JOINTS];
+    let turn = if matches!(action, Action::Walk | Action::Run) {
+        rng.range(-15.0, 15.0)
+    } else {
+        0.0
+    };
+    let mut drift = [[Drift {
+        amp: [0.0; 2],
+        freq: [0.0; 2],
+        phase: [0.0; 2],
+    }; 3]; JOINTS];
     for (j, d) in drift.iter_mut().enumerate() {
         // Legs carry the body: less drift there, or the free foot wanders.
-        let scale = if j >= L_UPLEG { 0.25 } else if j <= SPINE1 { 0.5 } else { 1.0 };
+        let scale = if j >= L_UPLEG {
+            0.25
+        } else if j <= SPINE1 {
+            0.5
+        } else {
+            1.0
+        };
         for c in d.iter_mut() {
             *c = Drift::draw(&mut rng, noise * scale);
         }
@@ -1131,7 +1308,10 @@ fn write_joint(out: &mut String, body: &Body, j: usize, depth: usize) {
     let _ = writeln!(out, "{ind}{{");
     let _ = writeln!(out, "{ind}\tOFFSET {:.4} {:.4} {:.4}", o[0], o[1], o[2]);
     if j == HIPS {
-        let _ = writeln!(out, "{ind}\tCHANNELS 6 Xposition Yposition Zposition Yrotation Xrotation Zrotation");
+        let _ = writeln!(
+            out,
+            "{ind}\tCHANNELS 6 Xposition Yposition Zposition Yrotation Xrotation Zrotation"
+        );
     } else {
         let _ = writeln!(out, "{ind}\tCHANNELS 3 Zrotation Xrotation Yrotation");
     }

@@ -87,7 +87,11 @@ pub struct TreeParams {
 
 impl Default for TreeParams {
     fn default() -> Self {
-        TreeParams { ap: ApParams::default(), min_node_frames: 20, max_depth: 32 }
+        TreeParams {
+            ap: ApParams::default(),
+            min_node_frames: 20,
+            max_depth: 32,
+        }
     }
 }
 
@@ -144,7 +148,10 @@ pub struct Sampling {
 
 impl Default for Sampling {
     fn default() -> Self {
-        Sampling { max_stride: 10, min_per_clip: 20 }
+        Sampling {
+            max_stride: 10,
+            min_per_clip: 20,
+        }
     }
 }
 
@@ -234,7 +241,11 @@ impl VocabTree {
         }
         stats.leaves = nodes.iter().filter(|n| n.is_leaf()).count();
         stats.depth = nodes.iter().map(|n| n.depth).max().unwrap_or(0);
-        VocabTree { nodes, params: params.clone(), stats }
+        VocabTree {
+            nodes,
+            params: params.clone(),
+            stats,
+        }
     }
 
     /// Builds from clips' pose sequences, each sampled by `sampling`.
@@ -318,7 +329,9 @@ impl VocabTree {
 
     /// Indices of the leaves, ascending.
     pub fn leaves(&self) -> Vec<u32> {
-        (0..self.nodes.len() as u32).filter(|&i| self.nodes[i as usize].is_leaf()).collect()
+        (0..self.nodes.len() as u32)
+            .filter(|&i| self.nodes[i as usize].is_leaf())
+            .collect()
     }
 
     /// Checks the arena's invariants: root at 0 without parent, children

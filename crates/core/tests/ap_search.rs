@@ -33,11 +33,19 @@ fn frames() -> Vec<(Pose, u64)> {
 fn narrow_targets_are_reached() {
     let pts = frames();
     for (lo, hi) in [(3, 4), (5, 6), (8, 10), (12, 15), (5, 20)] {
-        let params = ApParams { min_clusters: lo, max_clusters: hi, ..ApParams::default() };
+        let params = ApParams {
+            min_clusters: lo,
+            max_clusters: hi,
+            ..ApParams::default()
+        };
         let c = cluster_poses(&pts, &params);
         assert!(c.subsampled && c.points == 1000, "{} points", c.points);
         let k = c.exemplars.len();
-        assert!((lo..=hi).contains(&k), "target {lo}..={hi}: {k} clusters after {} runs", c.runs);
+        assert!(
+            (lo..=hi).contains(&k),
+            "target {lo}..={hi}: {k} clusters after {} runs",
+            c.runs
+        );
         assert!(c.converged);
         assert!(c.preference < 0.0);
     }
@@ -46,13 +54,52 @@ fn narrow_targets_are_reached() {
 #[test]
 fn fewer_clusters_for_a_lower_target_and_seeds_agree_on_range() {
     let pts = frames();
-    let few = cluster_poses(&pts, &ApParams { min_clusters: 3, max_clusters: 4, ..ApParams::default() });
-    let many = cluster_poses(&pts, &ApParams { min_clusters: 12, max_clusters: 15, ..ApParams::default() });
+    let few = cluster_poses(
+        &pts,
+        &ApParams {
+            min_clusters: 3,
+            max_clusters: 4,
+            ..ApParams::default()
+        },
+    );
+    let many = cluster_poses(
+        &pts,
+        &ApParams {
+            min_clusters: 12,
+            max_clusters: 15,
+            ..ApParams::default()
+        },
+    );
     // A lower target needs a more negative preference.
-    assert!(few.preference < many.preference, "{} vs {}", few.preference, many.preference);
+    assert!(
+        few.preference < many.preference,
+        "{} vs {}",
+        few.preference,
+        many.preference
+    );
     for seed in 1..3 {
-        let c = cluster_poses(&pts, &ApParams { seed, ..ApParams::default() });
-        assert!((5..=20).contains(&c.exemplars.len()), "seed {seed}: {}", c.exemplars.len());
-        assert_eq!(c, cluster_poses(&pts, &ApParams { seed, ..ApParams::default() }), "not deterministic");
+        let c = cluster_poses(
+            &pts,
+            &ApParams {
+                seed,
+                ..ApParams::default()
+            },
+        );
+        assert!(
+            (5..=20).contains(&c.exemplars.len()),
+            "seed {seed}: {}",
+            c.exemplars.len()
+        );
+        assert_eq!(
+            c,
+            cluster_poses(
+                &pts,
+                &ApParams {
+                    seed,
+                    ..ApParams::default()
+                }
+            ),
+            "not deterministic"
+        );
     }
 }

@@ -67,6 +67,9 @@ fn speed_changes_length_and_random_changes_poses() {
     // Time-shifted, so not frame by frame, but mostly the source's poses.
     let set: std::collections::HashSet<_> = p.iter().copied().collect();
     let inset = q.iter().filter(|x| set.contains(x)).count();
-    assert!(inset as f64 > 0.5 * q.len() as f64, "{inset} of {} poses in the source's", q.len());
+    assert!(
+        inset as f64 > 0.5 * q.len() as f64,
+        "{inset} of {} poses in the source's",
+        q.len()
+    );
 }
-

@@ -53,9 +53,18 @@ fn check(folder: &str) {
     for (bad, f) in worst.iter().take(5).filter(|w| w.0 > 0) {
         eprintln!("  {f}: {bad} frames differ");
     }
-    assert!(pct(same) >= 99.0, "{folder}: only {:.3} % of frames identical", pct(same));
+    assert!(
+        pct(same) >= 99.0,
+        "{folder}: only {:.3} % of frames identical",
+        pct(same)
+    );
     for (i, &d) in feat.iter().enumerate() {
-        assert!(100.0 - pct(d) >= 98.0, "{folder}: F{} agrees on only {:.3} %", i + 1, 100.0 - pct(d));
+        assert!(
+            100.0 - pct(d) >= 98.0,
+            "{folder}: F{} agrees on only {:.3} %",
+            i + 1,
+            100.0 - pct(d)
+        );
     }
 }
 

@@ -5,8 +5,7 @@
 
 use pgmotion_core::canonical::{CanonicalMotion, Frame, Joint, JOINT_COUNT};
 use pgmotion_core::features::{
-    extract_poses, hysteresis, trace_features, window_frames, BodyMeasures, FeatureTrace, Measure,
-    FEATURE_SPECS,
+    extract_poses, hysteresis, trace_features, window_frames, BodyMeasures, FeatureTrace, Measure, FEATURE_SPECS,
 };
 use pgmotion_core::pose::{Pose, FEATURE_COUNT, MIRROR_PAIRS};
 
@@ -84,7 +83,12 @@ fn check_static(n: usize, values: [f64; 6], set: impl Fn(&mut Frame, f64)) {
             let t = 1 + 3 * k + r;
             let x = tr.values[t][n - 1];
             assert!((x - v).abs() < 1e-9, "F{n}: value {v} gave x = {x}");
-            assert_eq!(bit(tr.poses[t], n), EXPECT[k], "F{n}: step {k} (x = {v}), frame {t}: {:?}", tr.poses[t]);
+            assert_eq!(
+                bit(tr.poses[t], n),
+                EXPECT[k],
+                "F{n}: step {k} (x = {v}), frame {t}: {:?}",
+                tr.poses[t]
+            );
         }
     }
     assert_eq!(bit(tr.poses[0], n), 0);
@@ -94,7 +98,11 @@ fn check_static(n: usize, values: [f64; 6], set: impl Fn(&mut Frame, f64)) {
 /// `axis_b` (both unit axes).
 fn at_angle(len: f64, deg: f64, a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     let (s, c) = deg.to_radians().sin_cos();
-    [len * (c * a[0] + s * b[0]), len * (c * a[1] + s * b[1]), len * (c * a[2] + s * b[2])]
+    [
+        len * (c * a[0] + s * b[0]),
+        len * (c * a[1] + s * b[1]),
+        len * (c * a[2] + s * b[2]),
+    ]
 }
 
 fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -352,8 +360,16 @@ fn check_velocity(n: usize, speeds: [f64; 6], base: impl Fn(&mut Frame), set: im
         for k in 0..6 {
             let t = k * seg + seg / 2;
             let x = tr.values[t][n - 1];
-            assert!((x - speeds[k]).abs() < 1e-6, "F{n} at {fs} Hz: speed {} gave x = {x}", speeds[k]);
-            assert_eq!(bit(tr.poses[t], n), EXPECT[k], "F{n} at {fs} Hz, segment {k}, frame {t}");
+            assert!(
+                (x - speeds[k]).abs() < 1e-6,
+                "F{n} at {fs} Hz: speed {} gave x = {x}",
+                speeds[k]
+            );
+            assert_eq!(
+                bit(tr.poses[t], n),
+                EXPECT[k],
+                "F{n} at {fs} Hz, segment {k}, frame {t}"
+            );
         }
     }
 }
@@ -427,8 +443,18 @@ fn f11_f12_hand_away_from_root() {
     // Unsmoothed: on ≥ 1.4 hl = 0.42/s, hold ≥ 0.36/s. The wrist at root
     // height moves outward along X.
     let sp = [0.2, 0.39, 0.5, 0.39, 0.3, 0.39];
-    check_velocity(11, sp, |f| f[J::RWrist.index()] = [-0.5, 1.0, 0.0], |f, s| f[J::RWrist.index()][0] -= s);
-    check_velocity(12, sp, |f| f[J::LWrist.index()] = [0.5, 1.0, 0.0], |f, s| f[J::LWrist.index()][0] += s);
+    check_velocity(
+        11,
+        sp,
+        |f| f[J::RWrist.index()] = [-0.5, 1.0, 0.0],
+        |f, s| f[J::RWrist.index()][0] -= s,
+    );
+    check_velocity(
+        12,
+        sp,
+        |f| f[J::LWrist.index()] = [0.5, 1.0, 0.0],
+        |f, s| f[J::LWrist.index()][0] += s,
+    );
 }
 
 #[test]
@@ -452,7 +478,12 @@ fn f13_f14_hand_fast() {
 fn f23_f24_feet_approaching_and_apart() {
     // on ≥ 1.5 hl = 0.45/s, hold ≥ 1.3 hl = 0.39/s.
     let sp = [0.2, 0.42, 0.5, 0.42, 0.3, 0.42];
-    check_velocity(23, sp, |f| f[J::RAnkle.index()] = [-10.0, 0.1, 0.0], |f, s| f[J::RAnkle.index()][0] += s);
+    check_velocity(
+        23,
+        sp,
+        |f| f[J::RAnkle.index()] = [-10.0, 0.1, 0.0],
+        |f, s| f[J::RAnkle.index()][0] += s,
+    );
     check_velocity(24, sp, nothing, |f, s| f[J::RAnkle.index()][0] -= s);
     check_velocity(24, sp, nothing, |f, s| f[J::LAnkle.index()][0] += s);
 }
@@ -507,7 +538,12 @@ fn impulse(n: usize, fs: f64, set: impl Fn(&mut Frame, f64)) -> (usize, f64) {
         })
         .collect();
     let tr = trace_features(&motion(fs, frames));
-    let hot: Vec<f64> = tr.values.iter().map(|x| x[n - 1]).filter(|&x| x.abs() > 1e-12).collect();
+    let hot: Vec<f64> = tr
+        .values
+        .iter()
+        .map(|x| x[n - 1])
+        .filter(|&x| x.abs() > 1e-12)
+        .collect();
     (hot.len(), hot.iter().cloned().fold(0.0, f64::max))
 }
 
@@ -602,7 +638,11 @@ fn trace_is_consistent_with_poses() {
     for i in 0..FEATURE_COUNT {
         let on: Vec<bool> = tr.on.iter().map(|b| b >> i & 1 == 1).collect();
         let hold: Vec<bool> = tr.hold.iter().map(|b| b >> i & 1 == 1).collect();
-        assert!(on.iter().zip(&hold).all(|(&o, &h)| !o || h), "F{}: on without hold", i + 1);
+        assert!(
+            on.iter().zip(&hold).all(|(&o, &h)| !o || h),
+            "F{}: on without hold",
+            i + 1
+        );
         let st = hysteresis(&on, &hold);
         let got: Vec<bool> = tr.poses.iter().map(|p| p.feature(i + 1)).collect();
         assert_eq!(st, got, "F{}", i + 1);
@@ -629,7 +669,11 @@ fn wavy_clip(fs: f64, n: usize) -> Vec<Frame> {
             for (j, q) in f.iter_mut().enumerate() {
                 let jf = j as f64;
                 // Extremities swing further.
-                let a = if [5, 6, 7, 8, 18, 19, 20, 21].contains(&j) { 1.6 } else { 1.0 };
+                let a = if [5, 6, 7, 8, 18, 19, 20, 21].contains(&j) {
+                    1.6
+                } else {
+                    1.0
+                };
                 for c in 0..3 {
                     q[c] += walk[c];
                 }
@@ -651,7 +695,10 @@ fn every_feature_fires_somewhere_in_a_wavy_clip() {
     let always: Vec<usize> = (1..=39).filter(|&n| all >> (n - 1) & 1 == 1).collect();
     // The wavy clip is not a body (its frame-1 body length is inflated), so
     // allow a few features to stay constant; real-data tests are stricter.
-    assert!(never.len() + always.len() <= 3, "never on: {never:?}, always on: {always:?}");
+    assert!(
+        never.len() + always.len() <= 3,
+        "never on: {never:?}, always on: {always:?}"
+    );
 }
 
 #[test]
@@ -668,7 +715,9 @@ fn short_clips() {
             // smoothing near its end; static features agree exactly.
             let long = extract_poses(&motion(fs, wavy_clip(fs, 200)));
             for t in 0..n {
-                for f in [3, 4, 7, 8, 9, 15, 16, 17, 18, 19, 20, 21, 22, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38] {
+                for f in [
+                    3, 4, 7, 8, 9, 15, 16, 17, 18, 19, 20, 21, 22, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38,
+                ] {
                     assert_eq!(poses[t].feature(f), long[t].feature(f), "n={n} t={t} F{f}");
                 }
             }
@@ -688,7 +737,9 @@ fn degenerate_geometry_never_panics() {
     let zero = [[0.0; 3]; JOINT_COUNT];
     let tr = trace_features(&motion(120.0, vec![zero; 10]));
     assert_eq!(tr.poses.len(), 10);
-    for i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 14, 15, 18, 19, 20, 21, 22, 23, 26, 27, 28, 29, 30, 31, 34, 35] {
+    for i in [
+        0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 14, 15, 18, 19, 20, 21, 22, 23, 26, 27, 28, 29, 30, 31, 34, 35,
+    ] {
         assert!(tr.values[3][i].is_nan(), "F{}", i + 1);
         assert!(!tr.poses[3].feature(i + 1), "F{}", i + 1);
     }
@@ -750,5 +801,7 @@ fn mirror_swaps_pairs_on_a_symmetric_synthetic_clip() {
     let b = extract_poses(&mirrored);
     let diff: usize = a.iter().zip(&b).filter(|(p, q)| p.mirrored() != **q).count();
     assert_eq!(diff, 0);
-    assert!(a.iter().any(|p| MIRROR_PAIRS.iter().any(|&(r, l)| p.feature(r) != p.feature(l))));
+    assert!(a
+        .iter()
+        .any(|p| MIRROR_PAIRS.iter().any(|&(r, l)| p.feature(r) != p.feature(l))));
 }

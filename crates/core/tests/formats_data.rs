@@ -24,7 +24,11 @@ fn labels(folder: &Path) -> Vec<(String, String, Option<String>)> {
         .filter(|l| !l.trim().is_empty())
         .map(|l| {
             let f: Vec<&str> = l.trim_end_matches('\r').split(',').collect();
-            (f[0].to_string(), f.get(1).unwrap_or(&"").to_string(), f.get(2).map(|s| s.to_string()))
+            (
+                f[0].to_string(),
+                f.get(1).unwrap_or(&"").to_string(),
+                f.get(2).map(|s| s.to_string()),
+            )
         })
         .collect()
 }
@@ -39,8 +43,7 @@ fn load_folder(name: &str) -> Option<Vec<(String, Clip)>> {
     for (file, _label, skel) in labels(&dir) {
         let path = dir.join(&file);
         let skel = skel.map(|s| dir.join(s));
-        let clip = load_path(&path, skel.as_deref(), &LoadOptions::default())
-            .unwrap_or_else(|e| panic!("{file}: {e}"));
+        let clip = load_path(&path, skel.as_deref(), &LoadOptions::default()).unwrap_or_else(|e| panic!("{file}: {e}"));
         out.push((file, clip));
     }
     Some(out)
@@ -69,8 +72,14 @@ fn check_clip(file: &str, clip: &Clip, expect_rate: f64, expect_mapping: &str) {
     // every clip of the shared data starts upright).
     assert_eq!(clip.info.up_axis, 'Y', "{file}");
     let y = |j: Joint| m.at(0, j)[1];
-    assert!(y(Joint::HeadTop) > y(Joint::Neck) && y(Joint::Neck) > y(Joint::Root), "{file}: not upright on frame 1");
-    assert!(y(Joint::Root) > y(Joint::LAnkle).min(y(Joint::RAnkle)), "{file}: feet above the root on frame 1");
+    assert!(
+        y(Joint::HeadTop) > y(Joint::Neck) && y(Joint::Neck) > y(Joint::Root),
+        "{file}: not upright on frame 1"
+    );
+    assert!(
+        y(Joint::Root) > y(Joint::LAnkle).min(y(Joint::RAnkle)),
+        "{file}: feet above the root on frame 1"
+    );
     let hl = dist(m.at(0, Joint::RShoulder), m.at(0, Joint::RElbow));
     assert!(hl > 0.0, "{file}: zero humerus");
     // Bones of a body are between 0.1 and 3 humerus lengths.
@@ -96,14 +105,23 @@ fn check_clip(file: &str, clip: &Clip, expect_rate: f64, expect_mapping: &str) {
 
 #[test]
 fn bandai_clips_load() {
-    let Some(clips) = load_folder("bandai-namco-1") else { return };
+    let Some(clips) = load_folder("bandai-namco-1") else {
+        return;
+    };
     assert_eq!(clips.len(), 174);
     for (file, clip) in &clips {
         check_clip(file, clip, 30.0, "bandai");
         assert_eq!(clip.info.up_axis, 'Y');
     }
     let (_, c) = &clips[0];
-    let src = |j: &str| c.info.mapped.iter().find(|(k, _)| k == j).map(|(_, v)| v.as_str()).unwrap();
+    let src = |j: &str| {
+        c.info
+            .mapped
+            .iter()
+            .find(|(k, _)| k == j)
+            .map(|(_, v)| v.as_str())
+            .unwrap()
+    };
     assert_eq!(src("root"), "Hips");
     assert_eq!(src("lshoulder"), "UpperArm_L");
     assert_eq!(src("ltoes"), "Toes_L");
@@ -114,14 +132,23 @@ fn bandai_clips_load() {
 
 #[test]
 fn hdm05_clips_load() {
-    let Some(clips) = load_folder("hdm05-train") else { return };
+    let Some(clips) = load_folder("hdm05-train") else {
+        return;
+    };
     assert_eq!(clips.len(), 189);
     for (file, clip) in &clips {
         check_clip(file, clip, 120.0, "hdm05-asf");
         assert_eq!(clip.info.units.as_deref(), Some("cm"));
     }
     let (_, c) = &clips[0];
-    let src = |j: &str| c.info.mapped.iter().find(|(k, _)| k == j).map(|(_, v)| v.as_str()).unwrap();
+    let src = |j: &str| {
+        c.info
+            .mapped
+            .iter()
+            .find(|(k, _)| k == j)
+            .map(|(_, v)| v.as_str())
+            .unwrap()
+    };
     assert_eq!(src("lwrist"), "lwrist");
     assert_eq!(src("headtop"), "head");
     assert_eq!(src("lhip"), "lhipjoint");
@@ -129,11 +156,20 @@ fn hdm05_clips_load() {
 
 #[test]
 fn iclone_clips_load() {
-    let Some(clips) = load_folder("cmu-iclone-subset") else { return };
+    let Some(clips) = load_folder("cmu-iclone-subset") else {
+        return;
+    };
     assert_eq!(clips.len(), 61);
     for (file, clip) in &clips {
         check_clip(file, clip, 60.0, "iclone-cc-base");
-        let src = |j: &str| clip.info.mapped.iter().find(|(k, _)| k == j).map(|(_, v)| v.as_str()).unwrap();
+        let src = |j: &str| {
+            clip.info
+                .mapped
+                .iter()
+                .find(|(k, _)| k == j)
+                .map(|(_, v)| v.as_str())
+                .unwrap()
+        };
         assert_eq!(src("root"), "CC_Base_Hip", "{file}");
         assert_eq!(src("belly"), "CC_Base_Spine01", "{file}");
         assert_eq!(src("chest"), "CC_Base_Spine02", "{file}");

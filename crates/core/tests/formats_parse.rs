@@ -193,7 +193,10 @@ fn asf_fk_by_hand() {
     let p = asf_positions(FK_ASF.as_bytes(), amc, 1);
     close(p[2], [5.0, 10.0, 0.0], "rest pose: direction normalised, times length");
     let skel = asf::parse_asf(FK_ASF.as_bytes()).unwrap();
-    assert_eq!(skel.rig().points.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(), ["root", "a", "b"]);
+    assert_eq!(
+        skel.rig().points.iter().map(|p| p.name.as_str()).collect::<Vec<_>>(),
+        ["root", "a", "b"]
+    );
 }
 
 #[test]
@@ -202,7 +205,9 @@ fn asf_units_degrees_radians_and_length() {
     let want = asf_positions(FK_ASF.as_bytes(), amc_deg, 0);
     // angle rad: axis angles and AMC values in radians.
     let h = std::f64::consts::FRAC_PI_2;
-    let asf_rad = FK_ASF.replace("angle deg", "angle rad").replace("axis 0 0 90", &format!("axis 0 0 {h}"));
+    let asf_rad = FK_ASF
+        .replace("angle deg", "angle rad")
+        .replace("axis 0 0 90", &format!("axis 0 0 {h}"));
     let amc_rad = format!("1\nroot 1 2 3 0 0 0\na 0 0 {h}\nb {h}\n");
     let got = asf_positions(asf_rad.as_bytes(), amc_rad.as_bytes(), 0);
     for k in 0..3 {
@@ -248,7 +253,14 @@ fn generic_bvh_maps() {
     assert_eq!(c.info.frame_rate, 30.0);
     assert_eq!(c.info.mapping, "generic-bvh");
     assert_eq!(c.info.up_axis, 'Y');
-    let src = |j: &str| c.info.mapped.iter().find(|(k, _)| k == j).map(|(_, v)| v.clone()).unwrap();
+    let src = |j: &str| {
+        c.info
+            .mapped
+            .iter()
+            .find(|(k, _)| k == j)
+            .map(|(_, v)| v.clone())
+            .unwrap()
+    };
     assert_eq!(src("lshoulder"), "LeftArm");
     assert_eq!(src("chest"), "Spine2");
     assert_eq!(src("belly"), "Spine1");
@@ -262,20 +274,32 @@ fn generic_bvh_maps() {
 fn bvh_channel_order_does_not_matter_when_values_follow_names() {
     let base = load_generic(&BvhStyle::default());
     for order in [["X", "Y", "Z"], ["Y", "Z", "X"], ["Z", "Y", "X"]] {
-        let c = load_generic(&BvhStyle { order, ..BvhStyle::default() });
+        let c = load_generic(&BvhStyle {
+            order,
+            ..BvhStyle::default()
+        });
         same_motion(&base, &c, &format!("{order:?}"));
     }
-    let c = load_generic(&BvhStyle { positions_first: false, ..BvhStyle::default() });
+    let c = load_generic(&BvhStyle {
+        positions_first: false,
+        ..BvhStyle::default()
+    });
     same_motion(&base, &c, "positions after rotations");
 }
 
 #[test]
 fn bvh_wrapper_root_and_several_roots() {
     let base = load_generic(&BvhStyle::default());
-    let c = load_generic(&BvhStyle { wrapper: true, ..BvhStyle::default() });
+    let c = load_generic(&BvhStyle {
+        wrapper: true,
+        ..BvhStyle::default()
+    });
     same_motion(&base, &c, "RL_BoneRoot wrapper");
     assert_eq!(c.info.joints_found[0], "RL_BoneRoot");
-    let c = load_generic(&BvhStyle { second_root: true, ..BvhStyle::default() });
+    let c = load_generic(&BvhStyle {
+        second_root: true,
+        ..BvhStyle::default()
+    });
     same_motion(&base, &c, "second ROOT");
     assert!(c.info.joints_found.contains(&"Prop".to_string()));
 }
@@ -284,10 +308,17 @@ fn bvh_wrapper_root_and_several_roots() {
 fn bvh_crlf_cr_tabs_and_scientific_notation() {
     let base = load_generic(&BvhStyle::default());
     for (eol, indent) in [("\r\n", "  "), ("\r", "\t"), ("\n", "\t"), ("\r\n", "\t")] {
-        let c = load_generic(&BvhStyle { eol, indent, ..BvhStyle::default() });
+        let c = load_generic(&BvhStyle {
+            eol,
+            indent,
+            ..BvhStyle::default()
+        });
         same_motion(&base, &c, &format!("{eol:?} {indent:?}"));
     }
-    let c = load_generic(&BvhStyle { scientific: true, ..BvhStyle::default() });
+    let c = load_generic(&BvhStyle {
+        scientific: true,
+        ..BvhStyle::default()
+    });
     same_motion(&base, &c, "scientific");
     // Explicit forms: 1E+1, -2.5e-1, 1.e0 parse.
     let text = FK_BVH.replace("1 2 3 90 0 0 90 0 0", "1E0 2.e0 +3 9e1 0 -0.0e-3 90.0E+0 0 0");
@@ -301,7 +332,11 @@ fn bvh_crlf_cr_tabs_and_scientific_notation() {
 #[test]
 fn bvh_latin1_joint_names_and_mixamo_prefix() {
     // Not UTF-8: a Latin-1 byte in a comment-free joint name of the wrapper.
-    let mut bytes = generic_bvh(&BvhStyle { wrapper: true, ..BvhStyle::default() }).into_bytes();
+    let mut bytes = generic_bvh(&BvhStyle {
+        wrapper: true,
+        ..BvhStyle::default()
+    })
+    .into_bytes();
     let at = bytes.windows(11).position(|w| w == b"RL_BoneRoot").unwrap();
     bytes[at + 2] = 0xe9;
     let c = load_bvh(&bytes, &opts()).unwrap();
@@ -334,7 +369,10 @@ fn bvh_z_up_is_converted() {
     let still: String = text
         .lines()
         .map(|l| {
-            if l.chars().next().is_some_and(|c| c.is_ascii_digit() || c == '-') && l.contains(' ') && !l.starts_with("Frame") {
+            if l.chars().next().is_some_and(|c| c.is_ascii_digit() || c == '-')
+                && l.contains(' ')
+                && !l.starts_with("Frame")
+            {
                 let n = l.split(' ').count();
                 let mut v = vec!["0".to_string(); n];
                 v[2] = "90".into();
@@ -368,7 +406,14 @@ fn cmu_asf_amc_maps() {
     assert_eq!(c.info.mapping, "hdm05-asf");
     assert_eq!(c.info.units.as_deref(), Some("cm"));
     assert_eq!(c.info.up_axis, 'Y');
-    let src = |j: &str| c.info.mapped.iter().find(|(k, _)| k == j).map(|(_, v)| v.clone()).unwrap();
+    let src = |j: &str| {
+        c.info
+            .mapped
+            .iter()
+            .find(|(k, _)| k == j)
+            .map(|(_, v)| v.clone())
+            .unwrap()
+    };
     assert_eq!(src("lwrist"), "lwrist");
     assert_eq!(src("lshoulder"), "lclavicle");
     assert_eq!(src("headtop"), "head");
@@ -378,19 +423,49 @@ fn cmu_asf_amc_maps() {
 fn amc_bones_in_any_order_upper_case_latin1_crlf() {
     let base = load_cmu(&AsfStyle::default());
     for s in [
-        AsfStyle { shuffle: true, ..AsfStyle::default() },
-        AsfStyle { upper: true, ..AsfStyle::default() },
-        AsfStyle { latin1: true, ..AsfStyle::default() },
-        AsfStyle { eol: "\r\n", ..AsfStyle::default() },
-        AsfStyle { reverse_bones: true, ..AsfStyle::default() },
-        AsfStyle { radians: true, ..AsfStyle::default() },
-        AsfStyle { shuffle: true, upper: true, latin1: true, eol: "\r\n", reverse_bones: true, radians: true, frames: 40 },
+        AsfStyle {
+            shuffle: true,
+            ..AsfStyle::default()
+        },
+        AsfStyle {
+            upper: true,
+            ..AsfStyle::default()
+        },
+        AsfStyle {
+            latin1: true,
+            ..AsfStyle::default()
+        },
+        AsfStyle {
+            eol: "\r\n",
+            ..AsfStyle::default()
+        },
+        AsfStyle {
+            reverse_bones: true,
+            ..AsfStyle::default()
+        },
+        AsfStyle {
+            radians: true,
+            ..AsfStyle::default()
+        },
+        AsfStyle {
+            shuffle: true,
+            upper: true,
+            latin1: true,
+            eol: "\r\n",
+            reverse_bones: true,
+            radians: true,
+            frames: 40,
+        },
     ] {
         let c = load_cmu(&s);
         same_motion(&base, &c, "variant");
     }
     // The Latin-1 AMC really is not UTF-8.
-    assert!(std::str::from_utf8(&cmu_amc(&AsfStyle { latin1: true, ..AsfStyle::default() })).is_err());
+    assert!(std::str::from_utf8(&cmu_amc(&AsfStyle {
+        latin1: true,
+        ..AsfStyle::default()
+    }))
+    .is_err());
 }
 
 #[test]
@@ -409,8 +484,14 @@ fn amc_upper_case_extension_and_rate_from_name() {
     let mut amc = b":SAMPLES-PER-SECOND 240\n".to_vec();
     amc.extend_from_slice(&cmu_amc(&s));
     std::fs::write(&amc_path, &amc).unwrap();
-    assert_eq!(load_path(&amc_path, Some(&asf_path), &opts()).unwrap().info.frame_rate, 240.0);
-    let o = LoadOptions { frame_rate: Some(25.0), ..opts() };
+    assert_eq!(
+        load_path(&amc_path, Some(&asf_path), &opts()).unwrap().info.frame_rate,
+        240.0
+    );
+    let o = LoadOptions {
+        frame_rate: Some(25.0),
+        ..opts()
+    };
     assert_eq!(load_path(&amc_path, Some(&asf_path), &o).unwrap().info.frame_rate, 25.0);
     let bvh_path = dir.join("X.BVH");
     std::fs::write(&bvh_path, generic_bvh(&BvhStyle::default())).unwrap();
@@ -422,23 +503,53 @@ fn amc_upper_case_extension_and_rate_from_name() {
     assert!(e.to_string().contains("needs its ASF"), "{e}");
     std::fs::write(&bvh_path, "HIERARCHY\nROOT\n").unwrap();
     let e = load_path(&bvh_path, None, &opts()).unwrap_err();
-    assert!(e.to_string().starts_with("X.BVH:line 2, column 5: expected a joint name"), "{e}");
+    assert!(
+        e.to_string()
+            .starts_with("X.BVH:line 2, column 5: expected a joint name"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn user_mapping() {
     // Rename two joints so that the automatic rules fail, then map them.
-    let text = generic_bvh(&BvhStyle::default()).replace("LeftArm", "L_UpArm").replace("RightArm", "R_UpArm");
+    let text = generic_bvh(&BvhStyle::default())
+        .replace("LeftArm", "L_UpArm")
+        .replace("RightArm", "R_UpArm");
     let e = load_bvh(text.as_bytes(), &opts()).unwrap_err();
-    assert_msg(&e, ErrorKind::Mapping, None, &["lshoulder", "rshoulder", "could not find"]);
+    assert_msg(
+        &e,
+        ErrorKind::Mapping,
+        None,
+        &["lshoulder", "rshoulder", "could not find"],
+    );
     let m = SkeletonMapping::from_json(r#"{"lshoulder": "L_UpArm", "rshoulder": "R_UpArm"}"#).unwrap();
-    let c = load_bvh(text.as_bytes(), &LoadOptions { mapping: Some(m), ..opts() }).unwrap();
+    let c = load_bvh(
+        text.as_bytes(),
+        &LoadOptions {
+            mapping: Some(m),
+            ..opts()
+        },
+    )
+    .unwrap();
     assert_eq!(c.info.mapping, "user");
     same_motion(&load_generic(&BvhStyle::default()), &c, "user mapping");
     let m = SkeletonMapping::from_json(r#"{"lshoulder": "Nope", "elbowz": "X"}"#).unwrap();
-    let e = load_bvh(text.as_bytes(), &LoadOptions { mapping: Some(m), ..opts() }).unwrap_err();
-    assert_msg(&e, ErrorKind::Mapping, None, &["rig has no joint \"Nope\"", "\"elbowz\" is not a canonical joint"]);
+    let e = load_bvh(
+        text.as_bytes(),
+        &LoadOptions {
+            mapping: Some(m),
+            ..opts()
+        },
+    )
+    .unwrap_err();
+    assert_msg(
+        &e,
+        ErrorKind::Mapping,
+        None,
+        &["rig has no joint \"Nope\"", "\"elbowz\" is not a canonical joint"],
+    );
 }
 
 // ---------------------------------------------------------------------------
@@ -449,30 +560,70 @@ fn bvh_wrong_channel_count_on_a_frame_row() {
     // Row of frame 2 is line 19.
     let short = FK_BVH.replace("1 2 3 0 90 90 0 0 0", "1 2 3 0 90 90 0 0");
     let e = bvh_err(&short);
-    assert_msg(&e, ErrorKind::ChannelCount, Some(20), &["frame 2 has 8 values, expected 9"]);
+    assert_msg(
+        &e,
+        ErrorKind::ChannelCount,
+        Some(20),
+        &["frame 2 has 8 values, expected 9"],
+    );
     let long = FK_BVH.replace("1 2 3 0 90 90 0 0 0", "1 2 3 0 90 90 0 0 0 7");
     let e = bvh_err(&long);
-    assert_msg(&e, ErrorKind::ChannelCount, Some(20), &["frame 2 has more than 9 values"]);
+    assert_msg(
+        &e,
+        ErrorKind::ChannelCount,
+        Some(20),
+        &["frame 2 has more than 9 values"],
+    );
     assert_eq!(e.column, Some(21));
     // Rows beyond Frames:.
     let extra = format!("{FK_BVH}0 0 0 0 0 0 0 0 0\n");
-    assert_msg(&bvh_err(&extra), ErrorKind::ChannelCount, Some(22), &["expected the end of the file after 3 frames"]);
+    assert_msg(
+        &bvh_err(&extra),
+        ErrorKind::ChannelCount,
+        Some(22),
+        &["expected the end of the file after 3 frames"],
+    );
 }
 
 #[test]
 fn bvh_unknown_or_duplicate_joint_and_syntax() {
     let dup = FK_BVH.replace("JOINT A", "JOINT Hips");
-    assert_msg(&bvh_err(&dup), ErrorKind::UnknownJoint, Some(6), &["duplicate joint name \"Hips\""]);
+    assert_msg(
+        &bvh_err(&dup),
+        ErrorKind::UnknownJoint,
+        Some(6),
+        &["duplicate joint name \"Hips\""],
+    );
     let bad_ch = FK_BVH.replace("Xrotation Yrotation Zrotation", "Xrotation Wrotation Zrotation");
-    assert_msg(&bvh_err(&bad_ch), ErrorKind::Syntax, Some(9), &["expected a channel name", "Wrotation"]);
+    assert_msg(
+        &bvh_err(&bad_ch),
+        ErrorKind::Syntax,
+        Some(9),
+        &["expected a channel name", "Wrotation"],
+    );
     let no_offset = FK_BVH.replace("  OFFSET 0 10 0\n", "");
-    assert_msg(&bvh_err(&no_offset), ErrorKind::Syntax, Some(9), &["expected OFFSET before End"]);
+    assert_msg(
+        &bvh_err(&no_offset),
+        ErrorKind::Syntax,
+        Some(9),
+        &["expected OFFSET before End"],
+    );
     let kw = FK_BVH.replace("HIERARCHY", "HIERARCHIE");
-    assert_msg(&bvh_err(&kw), ErrorKind::Syntax, Some(1), &["expected HIERARCHY, found \"HIERARCHIE\""]);
+    assert_msg(
+        &bvh_err(&kw),
+        ErrorKind::Syntax,
+        Some(1),
+        &["expected HIERARCHY, found \"HIERARCHIE\""],
+    );
     let e = bvh_err(&FK_BVH.replace("Frame Time:", "FrameTime:"));
     assert_msg(&e, ErrorKind::Syntax, Some(18), &["expected \"Frame Time:\""]);
     let e = bvh_err(&FK_BVH.replace("Frame Time: 0.008333333", "Frame Time: 0"));
-    assert_msg(&e, ErrorKind::BadNumber, Some(18), &["frame time 0 is not a positive number"]);
+    assert_msg(
+        &e,
+        ErrorKind::BadNumber,
+        Some(18),
+        &["frame time 0 is not a positive number"],
+    );
     // The user mapping names a joint the rig does not have: see user_mapping.
 }
 
@@ -490,23 +641,49 @@ fn bvh_truncated_files() {
         assert!(e.line.is_some(), "cut {cut}: {e}");
     }
     let e = bvh_err(&FK_BVH.replace("0 0 0 0 0 0 0 0 0\n", ""));
-    assert_msg(&e, ErrorKind::Truncated, Some(21), &["the file ends after 2 of 3 frames"]);
+    assert_msg(
+        &e,
+        ErrorKind::Truncated,
+        Some(21),
+        &["the file ends after 2 of 3 frames"],
+    );
     let e = bvh_err("HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n");
     assert_msg(&e, ErrorKind::Truncated, Some(5), &["found the end of the file"]);
     let e = bvh_err(&FK_BVH[..FK_BVH.find("MOTION").unwrap()]);
-    assert_msg(&e, ErrorKind::Truncated, None, &["expected ROOT or MOTION, found the end of the file"]);
+    assert_msg(
+        &e,
+        ErrorKind::Truncated,
+        None,
+        &["expected ROOT or MOTION, found the end of the file"],
+    );
 }
 
 #[test]
 fn bvh_nan_and_infinite_values() {
-    for (bad, what) in [("nan", "is not a number"), ("inf", "is not a number"), ("-inf", "is not a number"), ("1e999", "is out of range"), ("1.5x", "is not a number")] {
+    for (bad, what) in [
+        ("nan", "is not a number"),
+        ("inf", "is not a number"),
+        ("-inf", "is not a number"),
+        ("1e999", "is out of range"),
+        ("1.5x", "is not a number"),
+    ] {
         let text = FK_BVH.replace("1 2 3 0 90 90", &format!("1 2 {bad} 0 90 90"));
         let e = bvh_err(&text);
-        assert_msg(&e, ErrorKind::BadNumber, Some(20), &[&format!("frame 2, value 3 of 9: \"{bad}\" {what}")]);
+        assert_msg(
+            &e,
+            ErrorKind::BadNumber,
+            Some(20),
+            &[&format!("frame 2, value 3 of 9: \"{bad}\" {what}")],
+        );
         assert_eq!(e.column, Some(5));
     }
     let e = bvh_err(&FK_BVH.replace("OFFSET 0 10 0", "OFFSET 0 NaN 0"));
-    assert_msg(&e, ErrorKind::BadNumber, Some(8), &["expected OFFSET Y value, found \"NaN\""]);
+    assert_msg(
+        &e,
+        ErrorKind::BadNumber,
+        Some(8),
+        &["expected OFFSET Y value, found \"NaN\""],
+    );
     let e = bvh_err(&FK_BVH.replace("OFFSET 0 10 0", "OFFSET 0 1e400 0"));
     assert_msg(&e, ErrorKind::BadNumber, Some(8), &["out of range"]);
 }
@@ -520,16 +697,31 @@ fn bvh_zero_frames_and_absurd_sizes() {
     let e = bvh_err(&FK_BVH.replace("Frames: 3", "Frames: 999999999999999999999999"));
     assert_msg(&e, ErrorKind::Syntax, Some(17), &["expected the number of frames"]);
     let e = bvh_err(&FK_BVH.replace("Frames: 3", "Frames: -3"));
-    assert_msg(&e, ErrorKind::Syntax, Some(17), &["expected the number of frames, found \"-3\""]);
+    assert_msg(
+        &e,
+        ErrorKind::Syntax,
+        Some(17),
+        &["expected the number of frames, found \"-3\""],
+    );
     let e = bvh_err(&FK_BVH.replace("CHANNELS 3 X", "CHANNELS 7 X"));
     assert_msg(&e, ErrorKind::TooLarge, Some(9), &["7 channels; a joint has at most 6"]);
     // Frames × channels over the cap, with few bytes behind it: no huge
     // allocation, an error.
     // (69 channels × 999,999 frames > 64 Mi values.)
     let e = bvh_err(&generic_bvh(&BvhStyle::default()).replace("Frames: 40", "Frames: 999999"));
-    assert_msg(&e, ErrorKind::TooLarge, None, &["999999 frames of 69 channels; at most 67108864 values"]);
+    assert_msg(
+        &e,
+        ErrorKind::TooLarge,
+        None,
+        &["999999 frames of 69 channels; at most 67108864 values"],
+    );
     let e = bvh_err(&FK_BVH.replace("Frames: 3", "Frames: 90000"));
-    assert_msg(&e, ErrorKind::Truncated, None, &["the file ends after 3 of 90000 frames"]);
+    assert_msg(
+        &e,
+        ErrorKind::Truncated,
+        None,
+        &["the file ends after 3 of 90000 frames"],
+    );
     // Too deep a hierarchy.
     let mut deep = String::from("HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n");
     for k in 0..300 {
@@ -553,14 +745,20 @@ fn amc_err(asf_text: &str, amc: &str) -> MotionError {
     }
 }
 
-const AMC_OK: &str = ":FULLY-SPECIFIED\n:DEGREES\n1\nroot 1 2 3 0 0 0\na 0 0 90\nb 90\n2\nroot 0 0 0 0 0 0\nb 0\na 0 0 0\n";
+const AMC_OK: &str =
+    ":FULLY-SPECIFIED\n:DEGREES\n1\nroot 1 2 3 0 0 0\na 0 0 90\nb 90\n2\nroot 0 0 0 0 0 0\nb 0\na 0 0 0\n";
 
 #[test]
 fn amc_malformed() {
     assert!(asf::parse_amc(&asf::parse_asf(FK_ASF.as_bytes()).unwrap(), AMC_OK.as_bytes()).is_ok());
     // Wrong value count on a bone line (line 5 / 11).
     let e = amc_err(FK_ASF, &AMC_OK.replace("a 0 0 90", "a 0 90"));
-    assert_msg(&e, ErrorKind::ChannelCount, Some(5), &["bone a has 2 values, expected 3"]);
+    assert_msg(
+        &e,
+        ErrorKind::ChannelCount,
+        Some(5),
+        &["bone a has 2 values, expected 3"],
+    );
     let e = amc_err(FK_ASF, &AMC_OK.replace("b 90", "b 90 1"));
     assert_msg(&e, ErrorKind::ChannelCount, Some(6), &["bone b has more than 1 values"]);
     // Unknown bone, bone listed twice, bone missing from a frame.
@@ -572,7 +770,12 @@ fn amc_malformed() {
     assert_msg(&e, ErrorKind::Truncated, Some(11), &["frame 3 does not list bone b"]);
     // NaN / inf / garbage.
     let e = amc_err(FK_ASF, &AMC_OK.replace("a 0 0 90", "a 0 nan 90"));
-    assert_msg(&e, ErrorKind::BadNumber, Some(5), &["value 2 of 3 for bone a", "\"nan\""]);
+    assert_msg(
+        &e,
+        ErrorKind::BadNumber,
+        Some(5),
+        &["value 2 of 3 for bone a", "\"nan\""],
+    );
     let e = amc_err(FK_ASF, &AMC_OK.replace("a 0 0 90", "a 0 1e999 90"));
     assert_msg(&e, ErrorKind::BadNumber, Some(5), &["out of range"]);
     // Frame numbers.
@@ -599,17 +802,32 @@ fn amc_malformed() {
 fn asf_malformed() {
     let asf_err = |t: &str| asf::parse_asf(t.as_bytes()).unwrap_err();
     let e = asf_err(&FK_ASF.replace("    a b\n", "    a c\n"));
-    assert_msg(&e, ErrorKind::UnknownJoint, Some(35), &["unknown bone \"c\" in :hierarchy"]);
+    assert_msg(
+        &e,
+        ErrorKind::UnknownJoint,
+        Some(35),
+        &["unknown bone \"c\" in :hierarchy"],
+    );
     let e = asf_err(&FK_ASF.replace("    a b\n", ""));
     assert_msg(&e, ErrorKind::Syntax, Some(24), &["bone \"b\" is not in :hierarchy"]);
     let e = asf_err(&FK_ASF.replace("angle deg", "angle grad"));
-    assert_msg(&e, ErrorKind::Syntax, Some(6), &["expected angle unit deg or rad, found \"grad\""]);
+    assert_msg(
+        &e,
+        ErrorKind::Syntax,
+        Some(6),
+        &["expected angle unit deg or rad, found \"grad\""],
+    );
     let e = asf_err(&FK_ASF.replace("length 10", "length -1"));
     assert_msg(&e, ErrorKind::BadNumber, Some(17), &["bone length -1 is negative"]);
     let e = asf_err(&FK_ASF.replace("direction 0 1 0", "direction 0 inf 0"));
     assert_msg(&e, ErrorKind::BadNumber, Some(16), &["expected direction Y"]);
     let e = asf_err(&FK_ASF.replace("dof rx ry rz", "dof rx rq rz"));
-    assert_msg(&e, ErrorKind::Syntax, Some(19), &["expected a dof (rx ry rz), found \"rq\""]);
+    assert_msg(
+        &e,
+        ErrorKind::Syntax,
+        Some(19),
+        &["expected a dof (rx ry rz), found \"rq\""],
+    );
     let e = asf_err(&FK_ASF.replace("dof rx ry rz", "dof rx tx"));
     assert_msg(&e, ErrorKind::Unsupported, Some(19), &["translation dof"]);
     let e = asf_err(&FK_ASF.replace("axis 0 0 90  XYZ", "axis 0 0 90 XXZ"));
@@ -632,19 +850,39 @@ fn asf_malformed() {
 fn frame_rate_override_is_checked() {
     let text = generic_bvh(&BvhStyle::default());
     for bad in [0.0, -30.0, f64::NAN, f64::INFINITY] {
-        let e = load_bvh(text.as_bytes(), &LoadOptions { frame_rate: Some(bad), ..opts() }).unwrap_err();
+        let e = load_bvh(
+            text.as_bytes(),
+            &LoadOptions {
+                frame_rate: Some(bad),
+                ..opts()
+            },
+        )
+        .unwrap_err();
         assert_eq!(e.kind, ErrorKind::BadNumber, "{e}");
     }
-    let c = load_bvh(text.as_bytes(), &LoadOptions { frame_rate: Some(60.0), ..opts() }).unwrap();
+    let c = load_bvh(
+        text.as_bytes(),
+        &LoadOptions {
+            frame_rate: Some(60.0),
+            ..opts()
+        },
+    )
+    .unwrap();
     assert_eq!(c.info.frame_rate, 60.0);
     assert_eq!(c.motion.frame_rate, 60.0);
 }
 
 #[test]
 fn error_names_the_file_when_given() {
-    let o = LoadOptions { file_name: Some("walk.bvh".into()), ..opts() };
+    let o = LoadOptions {
+        file_name: Some("walk.bvh".into()),
+        ..opts()
+    };
     let e = load_bvh(FK_BVH.replace("Frames: 3", "Frames: 0").as_bytes(), &o).unwrap_err();
-    assert_eq!(e.to_string(), "walk.bvh:line 17, column 1: the file has no frames (Frames: 0)");
+    assert_eq!(
+        e.to_string(),
+        "walk.bvh:line 17, column 1: the file has no frames (Frames: 0)"
+    );
 }
 
 /// Writes the fuzz seed corpora (`fuzz/seeds/`) from the synthetic files
@@ -657,17 +895,44 @@ fn fuzz_seeds() {
     let bvh_seeds: Vec<(&str, Vec<u8>)> = vec![
         ("fk.bvh", FK_BVH.as_bytes().to_vec()),
         ("generic.bvh", small(BvhStyle::default()).into_bytes()),
-        ("wrapper_crlf_tabs.bvh", small(BvhStyle { wrapper: true, eol: "\r\n", indent: "\t", ..BvhStyle::default() }).into_bytes()),
-        ("sci_second_root.bvh", small(BvhStyle { scientific: true, second_root: true, order: ["X", "Y", "Z"], ..BvhStyle::default() }).into_bytes()),
+        (
+            "wrapper_crlf_tabs.bvh",
+            small(BvhStyle {
+                wrapper: true,
+                eol: "\r\n",
+                indent: "\t",
+                ..BvhStyle::default()
+            })
+            .into_bytes(),
+        ),
+        (
+            "sci_second_root.bvh",
+            small(BvhStyle {
+                scientific: true,
+                second_root: true,
+                order: ["X", "Y", "Z"],
+                ..BvhStyle::default()
+            })
+            .into_bytes(),
+        ),
     ];
-    let a = AsfStyle { frames: 3, ..AsfStyle::default() };
+    let a = AsfStyle {
+        frames: 3,
+        ..AsfStyle::default()
+    };
     let skel = cmu_asf(&a).into_bytes();
     let mut pair = FK_ASF.as_bytes().to_vec();
     pair.push(0);
     pair.extend_from_slice(AMC_OK.as_bytes());
     let mut full = skel.clone();
     full.push(0);
-    full.extend_from_slice(&cmu_amc(&AsfStyle { shuffle: true, upper: true, latin1: true, eol: "\r\n", ..a.clone() }));
+    full.extend_from_slice(&cmu_amc(&AsfStyle {
+        shuffle: true,
+        upper: true,
+        latin1: true,
+        eol: "\r\n",
+        ..a.clone()
+    }));
     let asf_seeds: Vec<(&str, Vec<u8>)> = vec![
         ("skeleton.asf", skel.clone()),
         ("motion.amc", cmu_amc(&a)),
@@ -687,13 +952,21 @@ fn fuzz_seeds() {
         return;
     }
     for (name, bytes) in &bvh_seeds {
-        assert_eq!(&std::fs::read(root.join("bvh").join(name)).unwrap(), bytes, "fuzz/seeds/bvh/{name} is stale: rerun with PGMOTION_WRITE_FUZZ_SEEDS=1");
+        assert_eq!(
+            &std::fs::read(root.join("bvh").join(name)).unwrap(),
+            bytes,
+            "fuzz/seeds/bvh/{name} is stale: rerun with PGMOTION_WRITE_FUZZ_SEEDS=1"
+        );
         if *name != "fk.bvh" {
             load_bvh(bytes, &opts()).unwrap();
         }
     }
     for (name, bytes) in &asf_seeds {
-        assert_eq!(&std::fs::read(root.join("asf_amc").join(name)).unwrap(), bytes, "fuzz/seeds/asf_amc/{name} is stale");
+        assert_eq!(
+            &std::fs::read(root.join("asf_amc").join(name)).unwrap(),
+            bytes,
+            "fuzz/seeds/asf_amc/{name} is stale"
+        );
     }
     load_asf_amc(&skel, &cmu_amc(&a), &opts()).unwrap();
 }
@@ -702,6 +975,18 @@ fn fuzz_seeds() {
 fn mapping_errors_stay_on_one_line() {
     // JSON strings may hold line breaks; the message escapes them.
     let m = SkeletonMapping::from_json("{\"lshoulder\": \"a\\nb\", \"x\\ny\": \"Hips\"}").unwrap();
-    let e = load_bvh(generic_bvh(&BvhStyle::default()).as_bytes(), &LoadOptions { mapping: Some(m), ..opts() }).unwrap_err();
-    assert_msg(&e, ErrorKind::Mapping, None, &["rig has no joint \"a\\nb\"", "\"x\\ny\" is not a canonical joint"]);
+    let e = load_bvh(
+        generic_bvh(&BvhStyle::default()).as_bytes(),
+        &LoadOptions {
+            mapping: Some(m),
+            ..opts()
+        },
+    )
+    .unwrap_err();
+    assert_msg(
+        &e,
+        ErrorKind::Mapping,
+        None,
+        &["rig has no joint \"a\\nb\"", "\"x\\ny\" is not a canonical joint"],
+    );
 }

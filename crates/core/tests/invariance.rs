@@ -46,7 +46,12 @@ struct Diff {
 
 impl Diff {
     fn new(mask: u64) -> Diff {
-        Diff { mask, frames: 0, differ: 0, per_feature: [0; FEATURE_COUNT] }
+        Diff {
+            mask,
+            frames: 0,
+            differ: 0,
+            per_feature: [0; FEATURE_COUNT],
+        }
     }
 
     fn add(&mut self, want: &[Pose], got: &[Pose]) {
@@ -70,7 +75,12 @@ impl Diff {
             .filter(|&i| self.per_feature[i] > 0)
             .map(|i| format!("F{} {}", i + 1, self.per_feature[i]))
             .collect();
-        eprintln!("{what}: {} of {} frames differ [{}]", self.differ, self.frames, feats.join(", "));
+        eprintln!(
+            "{what}: {} of {} frames differ [{}]",
+            self.differ,
+            self.frames,
+            feats.join(", ")
+        );
         assert!(self.frames > 0);
         assert!(
             self.differ as f64 <= max_frames * self.frames as f64,
@@ -90,7 +100,10 @@ impl Diff {
 }
 
 fn datasets() -> Vec<(&'static str, Vec<Entry>)> {
-    DATASETS.iter().filter_map(|d| load_dataset(d).map(|c| (*d, c))).collect()
+    DATASETS
+        .iter()
+        .filter_map(|d| load_dataset(d).map(|c| (*d, c)))
+        .collect()
 }
 
 /// Bits of features F_i for i in `feats`.
@@ -145,13 +158,23 @@ fn rotation_about_the_vertical_axis() {
 
 #[test]
 fn translation() {
-    check_transform("translate", |m| map_points(m, |p| [p[0] + 1234.5, p[1] - 77.0, p[2] + 3.25]), same, same);
+    check_transform(
+        "translate",
+        |m| map_points(m, |p| [p[0] + 1234.5, p[1] - 77.0, p[2] + 3.25]),
+        same,
+        same,
+    );
 }
 
 #[test]
 fn uniform_scale() {
     for k in [0.01, 2.54, 100.0] {
-        check_transform(&format!("scale ×{k}"), |m| map_points(m, |p| [p[0] * k, p[1] * k, p[2] * k]), same, same);
+        check_transform(
+            &format!("scale ×{k}"),
+            |m| map_points(m, |p| [p[0] * k, p[1] * k, p[2] * k]),
+            same,
+            same,
+        );
     }
 }
 
@@ -159,7 +182,11 @@ fn uniform_scale() {
 fn all_rigid_transforms_and_scale_together() {
     check_transform(
         "rotate 47°, scale ×0.37, translate",
-        |m| map_points(&rotate_y(m, 47.0), |p| [0.37 * p[0] - 500.0, 0.37 * p[1] + 20.0, 0.37 * p[2] + 9.0]),
+        |m| {
+            map_points(&rotate_y(m, 47.0), |p| {
+                [0.37 * p[0] - 500.0, 0.37 * p[1] + 20.0, 0.37 * p[2] + 9.0]
+            })
+        },
         same,
         same,
     );
@@ -202,7 +229,12 @@ fn resampling_to_a_higher_frame_rate() {
     // original frame crosses (see the module comment); measured at most
     // 0.2 % of frames for a feature (F11/F12, unsmoothed).
     for k in [2usize, 4] {
-        let diffs = compare(|m| upsample(m, k), |p| p.into_iter().step_by(k).collect(), same, |e| same_span_features(e, k));
+        let diffs = compare(
+            |m| upsample(m, k),
+            |p| p.into_iter().step_by(k).collect(),
+            same,
+            |e| same_span_features(e, k),
+        );
         for (name, d) in diffs {
             d.check(&format!("upsample ×{k}, {name} (mask {:#x})", d.mask), 0.01, 0.005);
         }
@@ -255,7 +287,11 @@ fn mirror_swaps_exactly_the_left_right_pairs() {
             }
         }
         if exact.frames > 0 {
-            exact.check(&format!("mirror, {name}, all but F1/F2"), MAX_DIFF_FRAC, MAX_FEATURE_DIFF_FRAC);
+            exact.check(
+                &format!("mirror, {name}, all but F1/F2"),
+                MAX_DIFF_FRAC,
+                MAX_FEATURE_DIFF_FRAC,
+            );
             f12.check(&format!("mirror, {name}, F1/F2 (left-hip anchor)"), 0.10, 0.10);
         }
         if asym.frames > 0 {
@@ -268,7 +304,10 @@ fn mirror_swaps_exactly_the_left_right_pairs() {
         }
     }
     if data_present() {
-        assert!(symmetric_clips >= 200, "only {symmetric_clips} clips with symmetric arms");
+        assert!(
+            symmetric_clips >= 200,
+            "only {symmetric_clips} clips with symmetric arms"
+        );
     }
     // The transform is not vacuous: mirrored poses differ from the
     // originals on many frames (the swap is observable).
@@ -288,4 +327,3 @@ fn mirror_swaps_exactly_the_left_right_pairs() {
 fn data_present() -> bool {
     features_common::data_dir().is_some()
 }
-

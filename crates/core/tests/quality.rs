@@ -24,7 +24,9 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 fn data_dir(ds: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(ds)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(ds)
 }
 
 /// `(file, label, skeleton)` rows of a labels CSV (no quoted fields there).
@@ -36,7 +38,11 @@ fn labels(ds: &str) -> Option<Vec<(String, String, Option<String>)>> {
             .filter(|l| !l.trim().is_empty())
             .map(|l| {
                 let f: Vec<&str> = l.trim_end_matches('\r').split(',').collect();
-                (f[0].to_string(), f[1].to_string(), f.get(2).filter(|s| !s.is_empty()).map(|s| s.to_string()))
+                (
+                    f[0].to_string(),
+                    f[1].to_string(),
+                    f.get(2).filter(|s| !s.is_empty()).map(|s| s.to_string()),
+                )
             })
             .collect(),
     )
@@ -56,14 +62,23 @@ fn reference_clips(ds: &str) -> Option<Vec<EvalClip>> {
         let file = f.next().unwrap();
         let frame: u64 = f.next().unwrap().parse().unwrap();
         let bits: u64 = f.next().unwrap().parse().unwrap();
-        by_file.entry(file).or_default().push((frame, Pose::from_bits(bits).unwrap()));
+        by_file
+            .entry(file)
+            .or_default()
+            .push((frame, Pose::from_bits(bits).unwrap()));
     }
     Some(
         rows.into_iter()
             .map(|(file, label, _)| {
-                let mut v = by_file.remove(file.as_str()).unwrap_or_else(|| panic!("{file}: no reference poses"));
+                let mut v = by_file
+                    .remove(file.as_str())
+                    .unwrap_or_else(|| panic!("{file}: no reference poses"));
                 v.sort_by_key(|x| x.0);
-                EvalClip { key: file, label, poses: v.into_iter().map(|x| x.1).collect() }
+                EvalClip {
+                    key: file,
+                    label,
+                    poses: v.into_iter().map(|x| x.1).collect(),
+                }
             })
             .collect(),
     )
@@ -86,14 +101,24 @@ fn own_clips(ds: &str) -> Option<Vec<EvalClip>> {
                     &pgmotion_core::formats::LoadOptions::default(),
                 )
                 .unwrap_or_else(|e| panic!("{file}: {e}"));
-                EvalClip { key: file, label, poses: pgmotion_core::features::extract_poses(&clip.motion) }
+                EvalClip {
+                    key: file,
+                    label,
+                    poses: pgmotion_core::features::extract_poses(&clip.motion),
+                }
             })
             .collect(),
     )
 }
 
 fn run(clips: &[EvalClip], method: Method) -> EvalReport {
-    evaluate(clips, &EvalConfig { method, ..EvalConfig::default() })
+    evaluate(
+        clips,
+        &EvalConfig {
+            method,
+            ..EvalConfig::default()
+        },
+    )
 }
 
 fn check(ds: &str, clips: &[EvalClip], min_rank: f64, min_map: f64, source: &str) {
@@ -105,24 +130,42 @@ fn check(ds: &str, clips: &[EvalClip], min_rank: f64, min_map: f64, source: &str
         t.rank_score, t.map, t.p_at_10, f.rank_score, f.map, t.queries, tree.tree_stats
     );
     assert_eq!(tree.skipped_queries, 0);
-    assert!(t.rank_score >= min_rank, "{ds} ({source}): rank-weighted {:.4} < {min_rank}", t.rank_score);
+    assert!(
+        t.rank_score >= min_rank,
+        "{ds} ({source}): rank-weighted {:.4} < {min_rank}",
+        t.rank_score
+    );
     assert!(t.map >= min_map, "{ds} ({source}): mAP {:.4} < {min_map}", t.map);
-    assert!(t.rank_score > f.rank_score + 0.05, "{ds} ({source}): tree {:.4} does not beat flat {:.4}", t.rank_score, f.rank_score);
-    assert!(t.map > f.map + 0.05, "{ds} ({source}): tree mAP {:.4} does not beat flat {:.4}", t.map, f.map);
+    assert!(
+        t.rank_score > f.rank_score + 0.05,
+        "{ds} ({source}): tree {:.4} does not beat flat {:.4}",
+        t.rank_score,
+        f.rank_score
+    );
+    assert!(
+        t.map > f.map + 0.05,
+        "{ds} ({source}): tree mAP {:.4} does not beat flat {:.4}",
+        t.map,
+        f.map
+    );
     let stats = tree.tree_stats.as_ref().unwrap();
     assert_eq!(stats.off_target_nodes, 0, "{ds}: nodes whose AP missed 5..20 clusters");
 }
 
 #[test]
 fn hdm05_reference_poses() {
-    let Some(clips) = reference_clips("hdm05-train") else { return };
+    let Some(clips) = reference_clips("hdm05-train") else {
+        return;
+    };
     assert_eq!(clips.len(), 189);
     check("hdm05-train", &clips, 0.90, 0.88, "reference poses");
 }
 
 #[test]
 fn bandai_reference_poses() {
-    let Some(clips) = reference_clips("bandai-namco-1") else { return };
+    let Some(clips) = reference_clips("bandai-namco-1") else {
+        return;
+    };
     assert_eq!(clips.len(), 174);
     check("bandai-namco-1", &clips, 0.37, 0.0, "reference poses");
 }
@@ -135,7 +178,9 @@ fn hdm05_own_features() {
 
 #[test]
 fn bandai_own_features() {
-    let Some(clips) = own_clips("bandai-namco-1") else { return };
+    let Some(clips) = own_clips("bandai-namco-1") else {
+        return;
+    };
     check("bandai-namco-1", &clips, 0.37, 0.0, "own features");
 }
 
@@ -144,7 +189,9 @@ fn bandai_own_features() {
 /// trees; this covers a tree of the real shape, 1,000+ nodes, depth 5).
 #[test]
 fn fast_scorer_equals_reference_on_real_data() {
-    let Some(clips) = reference_clips("hdm05-train") else { return };
+    let Some(clips) = reference_clips("hdm05-train") else {
+        return;
+    };
     let seqs: Vec<&[Pose]> = clips.iter().map(|c| c.poses.as_slice()).collect();
     let tree = VocabTree::build_from_clips(seqs.iter().copied(), &Sampling::default(), &TreeParams::default());
     for segmented in [false, true] {
@@ -161,10 +208,18 @@ fn fast_scorer_equals_reference_on_real_data() {
             let refs = reference_scores(&tree, &db, qu);
             let fast = fs.rank(&idx, &node_counts(&tree, qu), &live);
             for &(c, s) in &fast {
-                assert!((s - refs[c as usize]).abs() < 1e-9, "query {q} clip {c}: {s} vs {}", refs[c as usize]);
+                assert!(
+                    (s - refs[c as usize]).abs() < 1e-9,
+                    "query {q} clip {c}: {s} vs {}",
+                    refs[c as usize]
+                );
             }
             let own = fast.iter().find(|x| x.0 == q as u32).unwrap().1;
-            assert!(own.abs() < 1e-12 && fast[0].1.abs() < 1e-12, "query {q}: own score {own}, best {:?}", fast[0]);
+            assert!(
+                own.abs() < 1e-12 && fast[0].1.abs() < 1e-12,
+                "query {q}: own score {own}, best {:?}",
+                fast[0]
+            );
         }
     }
 }

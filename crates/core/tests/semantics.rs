@@ -27,7 +27,11 @@ struct Counts {
 
 impl Counts {
     fn new() -> Counts {
-        Counts { clips: 0, frames: 0, on: [0; FEATURE_COUNT] }
+        Counts {
+            clips: 0,
+            frames: 0,
+            on: [0; FEATURE_COUNT],
+        }
     }
 
     fn add(&mut self, poses: &[Pose]) {
@@ -67,7 +71,12 @@ fn load_all() -> Option<Vec<Dataset>> {
             all.add(&poses);
             clips.push((e, poses));
         }
-        out.push(Dataset { name, clips, by_class, all });
+        out.push(Dataset {
+            name,
+            clips,
+            by_class,
+            all,
+        });
     }
     Some(out)
 }
@@ -102,7 +111,13 @@ fn firing_table(sets: &[Dataset]) -> String {
     );
     for d in sets {
         let _ = writeln!(out, "\n## {}\n", d.name);
-        let _ = writeln!(out, "{} clips, {} frames, {} classes.\n", d.all.clips, d.all.frames, d.by_class.len());
+        let _ = writeln!(
+            out,
+            "{} clips, {} frames, {} classes.\n",
+            d.all.clips,
+            d.all.frames,
+            d.by_class.len()
+        );
         out.push_str("| feature |");
         for (c, k) in &d.by_class {
             let _ = write!(out, " {} ({}, {}) |", c.replace('|', "/"), k.clips, k.frames);
@@ -132,7 +147,9 @@ fn with_data(f: impl FnOnce(&[Dataset])) {
 
 fn class<'a>(sets: &'a [Dataset], ds: &str, label: &str) -> &'a Counts {
     let d = sets.iter().find(|d| d.name == ds).expect("dataset");
-    d.by_class.get(label).unwrap_or_else(|| panic!("{ds}: no class {label}"))
+    d.by_class
+        .get(label)
+        .unwrap_or_else(|| panic!("{ds}: no class {label}"))
 }
 
 /// Firing rate of F`f` over every class of `ds` except `label`.
@@ -171,7 +188,12 @@ fn no_feature_is_constant_over_a_dataset() {
         for d in sets {
             for f in 1..=FEATURE_COUNT {
                 let k = d.all.on[f - 1];
-                assert!(k > 0 && k < d.all.frames, "{}: F{f} is constant ({k} of {} frames)", d.name, d.all.frames);
+                assert!(
+                    k > 0 && k < d.all.frames,
+                    "{}: F{f} is constant ({k} of {} frames)",
+                    d.name,
+                    d.all.frames
+                );
             }
         }
     });
@@ -187,7 +209,10 @@ fn squats_bend_both_knees() {
             let other = rate_elsewhere(sets, "hdm05-train", "squat1Reps", f);
             eprintln!("squat: F{f} {r:.3} (other classes {other:.3})");
             assert!(r >= 0.3, "squat: F{f} fires on only {r:.3} of frames");
-            assert!(r >= 2.0 * other, "squat: F{f} {r:.3} not well above other classes {other:.3}");
+            assert!(
+                r >= 2.0 * other,
+                "squat: F{f} {r:.3} not well above other classes {other:.3}"
+            );
         }
         // In every squat clip both knees bend at some point.
         let d = sets.iter().find(|d| d.name == "hdm05-train").unwrap();
@@ -211,7 +236,11 @@ fn lying_down_fires_spine_horizontal() {
         }
         assert!(r >= 0.3, "lieDownFloor: F32 on only {r:.3} of frames");
         for (e, poses) in d.clips.iter().filter(|(e, _)| e.label == "lieDownFloor") {
-            assert!(poses.iter().any(|p| p.feature(32)), "{}: spine never horizontal", e.file);
+            assert!(
+                poses.iter().any(|p| p.feature(32)),
+                "{}: spine never horizontal",
+                e.file
+            );
         }
     });
 }
@@ -231,7 +260,13 @@ fn left_front_kick_lifts_the_left_thigh() {
         let d = sets.iter().find(|d| d.name == "hdm05-train").unwrap();
         for (e, _) in d.clips.iter().filter(|(e, _)| e.label == "kickLFront1Reps") {
             let tr = trace_features(&e.motion);
-            let peak = |i: usize| tr.values.iter().map(|v| v[i - 1]).filter(|x| x.is_finite()).fold(0.0f64, f64::max);
+            let peak = |i: usize| {
+                tr.values
+                    .iter()
+                    .map(|v| v[i - 1])
+                    .filter(|x| x.is_finite())
+                    .fold(0.0f64, f64::max)
+            };
             let (pl, pr) = (peak(30), peak(29));
             eprintln!("{}: peak thigh angle left {pl:.1}°, right {pr:.1}°", e.file);
             assert!(pl > pr + 10.0, "{}: left thigh peak {pl:.1}° vs right {pr:.1}°", e.file);
@@ -250,9 +285,14 @@ fn raising_the_right_hand_fires_right_hand_features() {
         for (rf, lf) in [(3, 4), (5, 6)] {
             let (r, l) = (c.rate(rf), c.rate(lf));
             eprintln!("grabHighR: F{rf} {r:.3}, F{lf} {l:.3}");
-            assert!(r >= 0.05 && r >= 3.0 * l.max(0.001), "grabHighR: F{rf} {r:.3} vs F{lf} {l:.3}");
+            assert!(
+                r >= 0.05 && r >= 3.0 * l.max(0.001),
+                "grabHighR: F{rf} {r:.3} vs F{lf} {l:.3}"
+            );
         }
-        let (sr, sl) = HAND_PAIRS.iter().fold((0.0, 0.0), |(a, b), &(r, l)| (a + c.rate(r), b + c.rate(l)));
+        let (sr, sl) = HAND_PAIRS
+            .iter()
+            .fold((0.0, 0.0), |(a, b), &(r, l)| (a + c.rate(r), b + c.rate(l)));
         eprintln!("grabHighR: right-hand features {sr:.3}, left-hand {sl:.3}");
         assert!(sr >= 2.0 * sl, "grabHighR: right {sr:.3} vs left {sl:.3}");
     });
@@ -268,16 +308,32 @@ fn waving_raises_hands_above_the_neck() {
             let c = class(sets, "bandai-namco-1", label);
             let w = class(sets, "bandai-namco-1", "walk");
             let up = c.rate(3).max(c.rate(4));
-            eprintln!("{label}: F3 {:.3} F4 {:.3}; walk F3 {:.3} F4 {:.3}", c.rate(3), c.rate(4), w.rate(3), w.rate(4));
-            assert!(up >= 0.2 && up >= 10.0 * w.rate(3).max(w.rate(4)).max(0.001), "{label}: hands above neck {up:.3}");
+            eprintln!(
+                "{label}: F3 {:.3} F4 {:.3}; walk F3 {:.3} F4 {:.3}",
+                c.rate(3),
+                c.rate(4),
+                w.rate(3),
+                w.rate(4)
+            );
+            assert!(
+                up >= 0.2 && up >= 10.0 * w.rate(3).max(w.rate(4)).max(0.001),
+                "{label}: hands above neck {up:.3}"
+            );
         }
         // "bye" waves the right hand only: right-hand features far more
         // than left-hand ones.
         let c = class(sets, "bandai-namco-1", "bye");
-        let (sr, sl) = HAND_PAIRS.iter().fold((0.0, 0.0), |(a, b), &(r, l)| (a + c.rate(r), b + c.rate(l)));
+        let (sr, sl) = HAND_PAIRS
+            .iter()
+            .fold((0.0, 0.0), |(a, b), &(r, l)| (a + c.rate(r), b + c.rate(l)));
         eprintln!("bye: right-hand features {sr:.3}, left-hand {sl:.3}");
         assert!(sr >= 2.0 * sl, "bye: right {sr:.3} vs left {sl:.3}");
-        assert!(c.rate(3) >= 10.0 * c.rate(4).max(0.001), "bye: F3 {:.3} vs F4 {:.3}", c.rate(3), c.rate(4));
+        assert!(
+            c.rate(3) >= 10.0 * c.rate(4).max(0.001),
+            "bye: F3 {:.3} vs F4 {:.3}",
+            c.rate(3),
+            c.rate(4)
+        );
     });
 }
 
@@ -302,7 +358,11 @@ fn two_footed_hops_are_fast_not_foot_raised() {
         let d = sets.iter().find(|d| d.name == "hdm05-train").unwrap();
         for (e, poses) in d.clips.iter().filter(|(e, _)| e.label == label) {
             assert!(poses.iter().any(|p| p.feature(39)), "{}: root never fast", e.file);
-            assert!(poses.iter().any(|p| p.feature(25) && p.feature(26)), "{}: feet never both fast", e.file);
+            assert!(
+                poses.iter().any(|p| p.feature(25) && p.feature(26)),
+                "{}: feet never both fast",
+                e.file
+            );
         }
     });
 }

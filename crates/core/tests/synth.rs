@@ -26,14 +26,23 @@ struct Loaded {
 fn loaded() -> &'static Vec<Loaded> {
     static C: OnceLock<Vec<Loaded>> = OnceLock::new();
     C.get_or_init(|| {
-        let cfg = SynthConfig { seed: SEED, per_action: PER_ACTION, actions: Action::ALL.to_vec() };
+        let cfg = SynthConfig {
+            seed: SEED,
+            per_action: PER_ACTION,
+            actions: Action::ALL.to_vec(),
+        };
         corpus(&cfg)
             .into_iter()
             .map(|c| {
                 let clip = load_bvh(c.bvh.as_bytes(), &LoadOptions::default())
                     .unwrap_or_else(|e| panic!("{}: {e}", c.file_name));
                 let poses = extract_poses(&clip.motion);
-                Loaded { action: c.action, file: c.file_name, clip, poses }
+                Loaded {
+                    action: c.action,
+                    file: c.file_name,
+                    clip,
+                    poses,
+                }
             })
             .collect()
     })
@@ -57,13 +66,23 @@ fn clips_firing(action: Action, f: usize) -> f64 {
 
 #[test]
 fn deterministic_for_a_seed() {
-    let cfg = SynthConfig { seed: 99, per_action: 2, actions: Action::ALL.to_vec() };
+    let cfg = SynthConfig {
+        seed: 99,
+        per_action: 2,
+        actions: Action::ALL.to_vec(),
+    };
     let a = corpus(&cfg);
     let b = corpus(&cfg);
     assert_eq!(a, b);
     // A clip depends on (seed, action, index) only.
-    assert_eq!(generate(99, Action::Bow, 1), a.iter().find(|c| c.file_name == "bow_001.bvh").unwrap().clone());
-    let bigger = corpus(&SynthConfig { per_action: 3, ..cfg.clone() });
+    assert_eq!(
+        generate(99, Action::Bow, 1),
+        a.iter().find(|c| c.file_name == "bow_001.bvh").unwrap().clone()
+    );
+    let bigger = corpus(&SynthConfig {
+        per_action: 3,
+        ..cfg.clone()
+    });
     assert!(a.iter().all(|c| bigger.contains(c)));
     // Another seed, other clips.
     let other = corpus(&SynthConfig { seed: 100, ..cfg });
@@ -75,7 +94,11 @@ fn deterministic_for_a_seed() {
 
 #[test]
 fn clips_vary() {
-    let cfg = SynthConfig { seed: 5, per_action: 6, actions: Action::ALL.to_vec() };
+    let cfg = SynthConfig {
+        seed: 5,
+        per_action: 6,
+        actions: Action::ALL.to_vec(),
+    };
     let cs = corpus(&cfg);
     for a in Action::ALL {
         let p: Vec<_> = cs.iter().filter(|c| c.action == a).map(|c| c.params.clone()).collect();
@@ -99,11 +122,20 @@ fn every_clip_parses_and_maps() {
         assert_eq!(info.format, "bvh");
         assert_eq!(info.mapping, "generic-bvh", "{}", c.file);
         assert_eq!(info.up_axis, 'Y', "{}", c.file);
-        assert!(info.frame_rate == 30.0 || info.frame_rate == 60.0, "{}: {}", c.file, info.frame_rate);
+        assert!(
+            info.frame_rate == 30.0 || info.frame_rate == 60.0,
+            "{}: {}",
+            c.file,
+            info.frame_rate
+        );
         // Real joints for everything but nothing synthesised: the rig has
         // End Sites for the head top, finger and toe tips.
         for (canon, rig) in &info.mapped {
-            assert!(rig != "synthesised" && !rig.starts_with("midpoint"), "{}: {canon} -> {rig}", c.file);
+            assert!(
+                rig != "synthesised" && !rig.starts_with("midpoint"),
+                "{}: {canon} -> {rig}",
+                c.file
+            );
         }
         assert_eq!(c.poses.len(), info.frames);
         assert!(info.frames >= 60, "{}: {} frames", c.file, info.frames);
@@ -112,7 +144,11 @@ fn every_clip_parses_and_maps() {
         let h = dist(m.at(0, Joint::HeadTop), m.at(0, Joint::LAnkle));
         for t in 0..m.len() {
             let low = m.frames[t].iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
-            assert!(low > -0.01 * h && low < 0.35 * h, "{} frame {t}: lowest joint at {low}", c.file);
+            assert!(
+                low > -0.01 * h && low < 0.35 * h,
+                "{} frame {t}: lowest joint at {low}",
+                c.file
+            );
         }
     }
 }
@@ -164,8 +200,24 @@ fn squat_bends_both_knees() {
 #[test]
 fn waving_raises_that_hand_above_the_head() {
     for (a, on, off, fast, fast_off, arm, arm_off) in [
-        (Action::WaveRight, HAND_ABOVE_NECK_R, HAND_ABOVE_NECK_L, HAND_FAST_R, HAND_FAST_L, ARM_RAISED_R, ARM_RAISED_L),
-        (Action::WaveLeft, HAND_ABOVE_NECK_L, HAND_ABOVE_NECK_R, HAND_FAST_L, HAND_FAST_R, ARM_RAISED_L, ARM_RAISED_R),
+        (
+            Action::WaveRight,
+            HAND_ABOVE_NECK_R,
+            HAND_ABOVE_NECK_L,
+            HAND_FAST_R,
+            HAND_FAST_L,
+            ARM_RAISED_R,
+            ARM_RAISED_L,
+        ),
+        (
+            Action::WaveLeft,
+            HAND_ABOVE_NECK_L,
+            HAND_ABOVE_NECK_R,
+            HAND_FAST_L,
+            HAND_FAST_R,
+            ARM_RAISED_L,
+            ARM_RAISED_R,
+        ),
     ] {
         assert!(rate(a, on) > 0.3, "{a:?} F{on}: {}", rate(a, on));
         assert_eq!(clips_firing(a, on), 1.0, "{a:?}");
@@ -230,7 +282,11 @@ fn bowing_bends_the_spine_forward() {
 #[test]
 fn jumping_jacks_spread_arms_and_legs() {
     for f in [HANDS_APART, FEET_APART, HAND_ABOVE_NECK_R, HAND_ABOVE_NECK_L, ROOT_FAST] {
-        assert!(rate(Action::JumpingJack, f) > 0.25, "F{f}: {}", rate(Action::JumpingJack, f));
+        assert!(
+            rate(Action::JumpingJack, f) > 0.25,
+            "F{f}: {}",
+            rate(Action::JumpingJack, f)
+        );
         assert!(rate(Action::JumpingJack, f) > 3.0 * rate(Action::Bow, f), "F{f}");
     }
 }
@@ -244,7 +300,10 @@ fn punches_bend_elbows_push_hands_and_turn_shoulders() {
         assert!(clips_firing(Action::Punch, f) >= 0.75, "F{f}");
     }
     for f in [SHOULDERS_ROT_R, SHOULDERS_ROT_L] {
-        assert!(rate(Action::Punch, f) > 3.0 * rate(Action::Squat, f).max(rate(Action::Walk, f)), "F{f}");
+        assert!(
+            rate(Action::Punch, f) > 3.0 * rate(Action::Squat, f).max(rate(Action::Walk, f)),
+            "F{f}"
+        );
     }
 }
 
@@ -284,7 +343,11 @@ fn no_feature_is_constant_over_the_corpus() {
 fn retrieval_on_the_corpus_is_well_above_chance() {
     let clips: Vec<EvalClip> = loaded()
         .iter()
-        .map(|c| EvalClip { key: c.file.clone(), label: c.action.label().to_string(), poses: c.poses.clone() })
+        .map(|c| EvalClip {
+            key: c.file.clone(),
+            label: c.action.label().to_string(),
+            poses: c.poses.clone(),
+        })
         .collect();
     // The same clips with the labels shuffled (seeded Fisher–Yates).
     let mut labels: Vec<String> = clips.iter().map(|c| c.label.clone()).collect();
@@ -302,21 +365,30 @@ fn retrieval_on_the_corpus_is_well_above_chance() {
     let mut by_method = BTreeMap::new();
     // Every second frame keeps the test quick; the tree as `pgmotion eval` builds it.
     for method in [Method::Tree] {
-        let mut cfg = EvalConfig { method, frame_step: 2, ..EvalConfig::default() };
+        let mut cfg = EvalConfig {
+            method,
+            frame_step: 2,
+            ..EvalConfig::default()
+        };
         // Cluster at most 300 distinct poses per node: a debug build stays quick.
         cfg.tree.ap.max_points = 300;
         let real = evaluate(&clips, &cfg);
         let fake = evaluate(&shuffled, &cfg);
         let s = real.average.rank_score;
         let s0 = fake.average.rank_score;
-        eprintln!("{method:?}: rank score {s:.3} (shuffled labels {s0:.3}, chance {chance:.3}), mAP {:.3}, P@10 {:.3}",
-            real.average.map, real.average.p_at_10);
+        eprintln!(
+            "{method:?}: rank score {s:.3} (shuffled labels {s0:.3}, chance {chance:.3}), mAP {:.3}, P@10 {:.3}",
+            real.average.map, real.average.p_at_10
+        );
         assert!(s > 4.0 * chance, "{method:?}: {s} vs chance {chance}");
         assert!(s > s0 + 0.3, "{method:?}: {s} vs shuffled {s0}");
         assert!(s0 < 2.0 * chance, "{method:?}: shuffled labels score {s0}");
         by_method.insert(format!("{method:?}"), s);
         // Some labels are hard (that is the point of the variation): not
         // every label scores perfectly.
-        assert!(real.labels.values().any(|l| l.rank_score < 0.95), "{by_method:?}: every label near perfect; too easy");
+        assert!(
+            real.labels.values().any(|l| l.rank_score < 0.95),
+            "{by_method:?}: every label near perfect; too easy"
+        );
     }
 }

@@ -43,7 +43,10 @@ fn brute_descend(t: &VocabTree, p: Pose) -> u32 {
         if n.is_leaf() {
             return i;
         }
-        i = n.children().min_by_key(|&c| (t.nodes[c as usize].exemplar.hamming(p), c)).unwrap();
+        i = n
+            .children()
+            .min_by_key(|&c| (t.nodes[c as usize].exemplar.hamming(p), c))
+            .unwrap();
     }
 }
 
@@ -71,9 +74,20 @@ fn stop_rules_and_structure() {
         assert!(ex.windows(2).all(|w| w[0] < w[1]));
     }
     // Nodes big enough to split into 5..20 mostly did.
-    let big: Vec<_> = t.nodes.iter().filter(|n| n.build_frames >= 200 && !n.is_leaf()).collect();
-    let in_range = big.iter().filter(|n| (5..=20).contains(&(n.num_children as usize))).count();
-    assert!(in_range * 10 >= big.len() * 9, "{in_range} of {} big nodes have 5..20 children", big.len());
+    let big: Vec<_> = t
+        .nodes
+        .iter()
+        .filter(|n| n.build_frames >= 200 && !n.is_leaf())
+        .collect();
+    let in_range = big
+        .iter()
+        .filter(|n| (5..=20).contains(&(n.num_children as usize)))
+        .count();
+    assert!(
+        in_range * 10 >= big.len() * 9,
+        "{in_range} of {} big nodes have 5..20 children",
+        big.len()
+    );
     // Leaves: fewer than 20 frames, or one distinct pose, or a single cluster.
     let mut leaf_poses: HashMap<u32, std::collections::HashSet<u64>> = HashMap::new();
     for &p in clips.iter().flatten() {
@@ -81,8 +95,12 @@ fn stop_rules_and_structure() {
     }
     for (leaf, poses) in leaf_poses {
         let n = &t.nodes[leaf as usize];
-        assert!(n.build_frames < 20 || poses.len() == 1 || n.depth == params.max_depth || t.stats.off_target_nodes > 0,
-            "leaf {leaf} has {} frames and {} poses", n.build_frames, poses.len());
+        assert!(
+            n.build_frames < 20 || poses.len() == 1 || n.depth == params.max_depth || t.stats.off_target_nodes > 0,
+            "leaf {leaf} has {} frames and {} poses",
+            n.build_frames,
+            poses.len()
+        );
     }
 }
 
@@ -106,7 +124,10 @@ fn descent_is_nearest_child_with_lowest_index_ties() {
     for (c, n) in t.nodes.iter().enumerate().skip(1) {
         let mut i = t.nodes[n.parent as usize].first_child as usize;
         let ch = t.nodes[n.parent as usize].children();
-        let best = ch.clone().min_by_key(|&k| (t.nodes[k as usize].exemplar.hamming(n.exemplar), k)).unwrap();
+        let best = ch
+            .clone()
+            .min_by_key(|&k| (t.nodes[k as usize].exemplar.hamming(n.exemplar), k))
+            .unwrap();
         i = i.max(best as usize);
         assert_eq!(i, c, "exemplar of node {c} goes to {i}");
     }
@@ -152,7 +173,11 @@ fn ap_reaches_the_cluster_range() {
     let clips = synthetic_frames(50, 100);
     let c = cluster_poses(&weighted(&clips), &ApParams::default());
     assert!((5..=20).contains(&c.exemplars.len()), "{} clusters", c.exemplars.len());
-    let params = ApParams { min_clusters: 8, max_clusters: 10, ..ApParams::default() };
+    let params = ApParams {
+        min_clusters: 8,
+        max_clusters: 10,
+        ..ApParams::default()
+    };
     let c = cluster_poses(&weighted(&clips), &params);
     assert!((8..=10).contains(&c.exemplars.len()), "{} clusters", c.exemplars.len());
 }
@@ -160,7 +185,10 @@ fn ap_reaches_the_cluster_range() {
 /// On the reference poses of the shared data, when present.
 #[test]
 fn real_poses_build_a_sane_tree() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/hdm05-train/poses-reference.csv");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/data/hdm05-train/poses-reference.csv"
+    );
     let Ok(text) = std::fs::read_to_string(path) else {
         println!("note: {path} not found; skipping the real-data tree test");
         return;
@@ -181,6 +209,16 @@ fn real_poses_build_a_sane_tree() {
     let t = VocabTree::build_from_clips(seqs, &Sampling::default(), &TreeParams::default());
     t.validate().unwrap();
     let root = &t.nodes[0];
-    assert!((5..=20).contains(&(root.num_children as usize)), "root has {} children", root.num_children);
-    println!("hdm05-train tree: {} nodes, {} leaves, depth {}, stats {:?}", t.nodes.len(), t.stats.leaves, t.stats.depth, t.stats);
+    assert!(
+        (5..=20).contains(&(root.num_children as usize)),
+        "root has {} children",
+        root.num_children
+    );
+    println!(
+        "hdm05-train tree: {} nodes, {} leaves, depth {}, stats {:?}",
+        t.nodes.len(),
+        t.stats.leaves,
+        t.stats.depth,
+        t.stats
+    );
 }

@@ -49,7 +49,11 @@ fn build_and_descent_partition_identically_and_stop_rules_hold() {
     }
     for (i, n) in t.nodes.iter().enumerate() {
         let frames: u64 = at[i].values().sum();
-        assert_eq!(frames, n.build_frames, "node {i}: descent brings {frames} frames, build counted {}", n.build_frames);
+        assert_eq!(
+            frames, n.build_frames,
+            "node {i}: descent brings {frames} frames, build counted {}",
+            n.build_frames
+        );
         let own: Vec<(Pose, u64)> = at[i].iter().map(|(&b, &w)| (Pose::from_bits(b).unwrap(), w)).collect();
         if n.is_leaf() {
             // A leaf: too few frames, one distinct pose, the depth cap, or
@@ -57,17 +61,28 @@ fn build_and_descent_partition_identically_and_stop_rules_hold() {
             let small = frames < params.min_node_frames || own.len() <= 1 || n.depth >= params.max_depth;
             if !small {
                 let c = cluster_poses(&own, &params.ap);
-                assert!(c.exemplars.len() <= 1, "leaf {i} ({frames} frames, {} poses) would split into {}", own.len(), c.exemplars.len());
+                assert!(
+                    c.exemplars.len() <= 1,
+                    "leaf {i} ({frames} frames, {} poses) would split into {}",
+                    own.len(),
+                    c.exemplars.len()
+                );
             }
         } else {
             assert!(frames >= params.min_node_frames && own.len() > 1);
             let c = cluster_poses(&own, &params.ap);
             let ex: Vec<Pose> = n.children().map(|k| t.nodes[k as usize].exemplar).collect();
-            assert_eq!(c.exemplars, ex, "node {i}: children are not AP's exemplars of its own poses");
+            assert_eq!(
+                c.exemplars, ex,
+                "node {i}: children are not AP's exemplars of its own poses"
+            );
             // Every child holds its own exemplar.
             for k in n.children() {
                 let e = t.nodes[k as usize].exemplar;
-                assert!(at[k as usize].contains_key(&e.bits()), "child {k} does not hold its exemplar");
+                assert!(
+                    at[k as usize].contains_key(&e.bits()),
+                    "child {k} does not hold its exemplar"
+                );
             }
         }
     }

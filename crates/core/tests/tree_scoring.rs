@@ -4,8 +4,7 @@
 
 use pgmotion_core::ap::ApParams;
 use pgmotion_core::scoring::{
-    node_counts, reference_scores, sort_ranking, FastScorer, FlatVocabulary, MemIndex,
-    PostingSource, Vocabulary,
+    node_counts, reference_scores, sort_ranking, FastScorer, FlatVocabulary, MemIndex, PostingSource, Vocabulary,
 };
 use pgmotion_core::segment::units;
 use pgmotion_core::vocabtree::{Sampling, TreeParams, VocabTree};
@@ -47,7 +46,13 @@ fn check<V: Vocabulary>(vocab: &V, db: &[Option<Vec<(Pose, u32)>>], idx: &MemInd
 
 fn small_params() -> TreeParams {
     TreeParams {
-        ap: ApParams { min_clusters: 2, max_clusters: 6, max_points: 60, max_tuning_runs: 6, ..ApParams::default() },
+        ap: ApParams {
+            min_clusters: 2,
+            max_clusters: 6,
+            max_points: 60,
+            max_tuning_runs: 6,
+            ..ApParams::default()
+        },
         min_node_frames: 4,
         max_depth: 8,
     }
@@ -112,7 +117,11 @@ fn own_clip_scores_zero_and_incremental_insert_matches_rebuild() {
             .collect()
     };
     let clips: Vec<Vec<Pose>> = (0..20).map(|s| mk(s * 31, 50 + s as usize)).collect();
-    let tree = VocabTree::build_from_clips(clips.iter().map(|c| c.as_slice()), &Sampling::default(), &small_params());
+    let tree = VocabTree::build_from_clips(
+        clips.iter().map(|c| c.as_slice()),
+        &Sampling::default(),
+        &small_params(),
+    );
     // Incremental: insert one by one, refreshing in between; compare with a
     // fresh index holding the same clips.
     let mut inc = MemIndex::new(tree.len());

@@ -149,7 +149,11 @@ mod tests {
                 } else if i + 1 < n {
                     [x[i + 1][0] - x[i][0], x[i + 1][1] - x[i][1], x[i + 1][2] - x[i][2]]
                 } else {
-                    [x[n - 1][0] - x[n - 2][0], x[n - 1][1] - x[n - 2][1], x[n - 1][2] - x[n - 2][2]]
+                    [
+                        x[n - 1][0] - x[n - 2][0],
+                        x[n - 1][1] - x[n - 2][1],
+                        x[n - 1][2] - x[n - 2][2],
+                    ]
                 }
             })
             .collect();
@@ -216,7 +220,14 @@ mod tests {
         };
         for &n in &[1usize, 2, 3, 5, 7, 8, 13, 29, 31, 64, 200] {
             let x: Vec<Vec3> = (0..n).map(|_| [rnd(), rnd(), rnd()]).collect();
-            for &(fs, w) in &[(120.0, 100.0), (120.0, 250.0), (30.0, 100.0), (30.0, 250.0), (60.0, 0.0), (29.97, 100.0)] {
+            for &(fs, w) in &[
+                (120.0, 100.0),
+                (120.0, 250.0),
+                (30.0, 100.0),
+                (30.0, 250.0),
+                (60.0, 0.0),
+                (29.97, 100.0),
+            ] {
                 let a = smoothed_velocity(&x, fs, w);
                 let b = naive(&x, fs, w);
                 assert_eq!(a.len(), n);
@@ -233,7 +244,13 @@ mod tests {
     fn constant_velocity_is_exact_everywhere() {
         // x = 0.5 t along X: d is constant, so mirroring changes nothing.
         let x: Vec<Vec3> = (0..50).map(|t| [0.5 * t as f64, 1.0, -2.0]).collect();
-        for &(fs, w) in &[(120.0, 100.0), (120.0, 250.0), (30.0, 100.0), (30.0, 250.0), (30.0, 0.0)] {
+        for &(fs, w) in &[
+            (120.0, 100.0),
+            (120.0, 250.0),
+            (30.0, 100.0),
+            (30.0, 250.0),
+            (30.0, 0.0),
+        ] {
             for v in smoothed_velocity(&x, fs, w) {
                 assert!((v[0] - 0.5 * fs).abs() < 1e-9);
                 assert!(v[1].abs() < 1e-12 && v[2].abs() < 1e-12);

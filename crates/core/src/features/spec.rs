@@ -99,7 +99,13 @@ pub struct FeatureSpec {
 }
 
 const fn f(number: usize, on: Test, hold: Test, measure: Measure, per_second: bool) -> FeatureSpec {
-    FeatureSpec { number, on, hold, measure, per_second }
+    FeatureSpec {
+        number,
+        on,
+        hold,
+        measure,
+        per_second,
+    }
 }
 
 use Measure::*;
@@ -269,7 +275,11 @@ impl Thresholds {
             on_hi: [0.0; FEATURE_COUNT],
             hold_lo: [0.0; FEATURE_COUNT],
             hold_hi: [0.0; FEATURE_COUNT],
-            cos: [AngleCos { index: 0, on: (0.0, 0.0), hold: (0.0, 0.0) }; 9],
+            cos: [AngleCos {
+                index: 0,
+                on: (0.0, 0.0),
+                hold: (0.0, 0.0),
+            }; 9],
         };
         let mut nc = 0;
         for (i, s) in FEATURE_SPECS.iter().enumerate() {
@@ -338,8 +348,27 @@ mod tests {
 
     #[test]
     fn intervals_are_exact() {
-        let xs = [-1.0, -0.5, 0.0, 0.3, 1.0, 1.0f64.next_up(), 1.0f64.next_down(), 2.0, f64::NAN, f64::INFINITY];
-        for t in [Test::Gt(1.0), Test::Ge(1.0), Test::Lt(1.0), Test::Le(1.0), Test::Between(0.0, 1.0), Test::Lt(-0.5), Test::Gt(0.0)] {
+        let xs = [
+            -1.0,
+            -0.5,
+            0.0,
+            0.3,
+            1.0,
+            1.0f64.next_up(),
+            1.0f64.next_down(),
+            2.0,
+            f64::NAN,
+            f64::INFINITY,
+        ];
+        for t in [
+            Test::Gt(1.0),
+            Test::Ge(1.0),
+            Test::Lt(1.0),
+            Test::Le(1.0),
+            Test::Between(0.0, 1.0),
+            Test::Lt(-0.5),
+            Test::Gt(0.0),
+        ] {
             let (lo, hi) = interval(t);
             for &x in &xs {
                 assert_eq!(t.eval(x), lo <= x && x <= hi, "{t:?} at {x}");
@@ -349,7 +378,14 @@ mod tests {
 
     #[test]
     fn cosine_evaluation_matches_angles() {
-        let th = Thresholds::new(&BodyMeasures { hl_r: 1.0, hl_l: 1.0, sw: 1.0, hw: 1.0, cl: 1.0, bl: 1.0 });
+        let th = Thresholds::new(&BodyMeasures {
+            hl_r: 1.0,
+            hl_l: 1.0,
+            sw: 1.0,
+            hw: 1.0,
+            cl: 1.0,
+            bl: 1.0,
+        });
         let mut cosines = vec![f64::NAN, -1.0, 1.0, 0.0];
         for k in 0..=200_000 {
             cosines.push(-1.0 + k as f64 * 1e-5);

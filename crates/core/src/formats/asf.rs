@@ -199,7 +199,10 @@ impl AsfSkeleton {
                 });
             }
         }
-        Rig { kind: RigKind::Asf, points }
+        Rig {
+            kind: RigKind::Asf,
+            points,
+        }
     }
 
     /// The forward-kinematics program over [`AmcMotion::values`] rows; node
@@ -252,7 +255,10 @@ impl AsfSkeleton {
             }
             nodes.push(n);
         }
-        FkProgram { nodes, channels: self.channel_count() }
+        FkProgram {
+            nodes,
+            channels: self.channel_count(),
+        }
     }
 }
 
@@ -386,7 +392,11 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
             Section::Units => {
                 match kw.as_slice() {
                     b"length" => {
-                        let vat = { let mut x = c.clone(); x.skip_blanks(); x };
+                        let vat = {
+                            let mut x = c.clone();
+                            x.skip_blanks();
+                            x
+                        };
                         let v = c.number("the length unit")?;
                         if !(v > 0.0) {
                             return Err(vat.err(ErrorKind::BadNumber, format!("length unit {v} must be positive")));
@@ -394,12 +404,21 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
                         length_unit = Some(v);
                     }
                     b"angle" => {
-                        let vat = { let mut x = c.clone(); x.skip_blanks(); x };
+                        let vat = {
+                            let mut x = c.clone();
+                            x.skip_blanks();
+                            x
+                        };
                         let u = c.token().to_ascii_lowercase();
                         degrees = match u.as_slice() {
                             b"deg" | b"degree" | b"degrees" => true,
                             b"rad" | b"radian" | b"radians" => false,
-                            _ => return Err(vat.err(ErrorKind::Syntax, format!("expected angle unit deg or rad, found \"{}\"", show(&u)))),
+                            _ => {
+                                return Err(vat.err(
+                                    ErrorKind::Syntax,
+                                    format!("expected angle unit deg or rad, found \"{}\"", show(&u)),
+                                ))
+                            }
                         };
                     }
                     _ => {} // mass and unknown units: ignored
@@ -411,27 +430,53 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
                     b"order" => {
                         root.order.clear();
                         loop {
-                            let dat = { let mut x = c.clone(); x.skip_blanks(); x };
+                            let dat = {
+                                let mut x = c.clone();
+                                x.skip_blanks();
+                                x
+                            };
                             let t = c.token();
                             if t.is_empty() {
                                 break;
                             }
-                            let d = Dof::parse(t).ok_or_else(|| dat.err(ErrorKind::Syntax, format!("expected a root channel (TX TY TZ RX RY RZ), found \"{}\"", show(t))))?;
+                            let d = Dof::parse(t).ok_or_else(|| {
+                                dat.err(
+                                    ErrorKind::Syntax,
+                                    format!("expected a root channel (TX TY TZ RX RY RZ), found \"{}\"", show(t)),
+                                )
+                            })?;
                             if root.order.contains(&d) || root.order.len() >= 6 {
-                                return Err(dat.err(ErrorKind::Syntax, format!("root channel {} listed twice", show(t))));
+                                return Err(
+                                    dat.err(ErrorKind::Syntax, format!("root channel {} listed twice", show(t)))
+                                );
                             }
                             root.order.push(d);
                         }
                     }
                     b"axis" => {
-                        let aat = { let mut x = c.clone(); x.skip_blanks(); x };
+                        let aat = {
+                            let mut x = c.clone();
+                            x.skip_blanks();
+                            x
+                        };
                         let t = c.token();
-                        root.axis_order = parse_axis_order(t).ok_or_else(|| aat.err(ErrorKind::Syntax, format!("expected an axis order such as XYZ, found \"{}\"", show(t))))?;
+                        root.axis_order = parse_axis_order(t).ok_or_else(|| {
+                            aat.err(
+                                ErrorKind::Syntax,
+                                format!("expected an axis order such as XYZ, found \"{}\"", show(t)),
+                            )
+                        })?;
                     }
                     b"position" => root.position = three(&mut c, "root position")?,
                     b"orientation" => root.orientation = three(&mut c, "root orientation")?,
                     _ => {
-                        return Err(at.err(ErrorKind::Syntax, format!("expected order, axis, position or orientation in :root, found \"{}\"", show(tok))));
+                        return Err(at.err(
+                            ErrorKind::Syntax,
+                            format!(
+                                "expected order, axis, position or orientation in :root, found \"{}\"",
+                                show(tok)
+                            ),
+                        ));
                     }
                 }
                 end_of_line(&mut c, "the root property")?;
@@ -439,7 +484,10 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
             Section::Bonedata => {
                 if current.is_none() {
                     if kw.as_slice() != b"begin" {
-                        return Err(at.err(ErrorKind::Syntax, format!("expected \"begin\" in :bonedata, found \"{}\"", show(tok))));
+                        return Err(at.err(
+                            ErrorKind::Syntax,
+                            format!("expected \"begin\" in :bonedata, found \"{}\"", show(tok)),
+                        ));
                     }
                     if bones.len() >= MAX_POINTS {
                         return Err(at.err(ErrorKind::TooLarge, format!("more than {MAX_POINTS} bones")));
@@ -461,7 +509,9 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
                     c.next_line();
                     continue;
                 }
-                let Some((bone, has_dir, has_len)) = current.as_mut() else { continue };
+                let Some((bone, has_dir, has_len)) = current.as_mut() else {
+                    continue;
+                };
                 if tok.first() == Some(&b'(') {
                     // Continuation of `limits`.
                     c.next_line();
@@ -470,7 +520,10 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
                 match kw.as_slice() {
                     b"end" => {
                         if bone.name.is_empty() {
-                            return Err(at.err(ErrorKind::Syntax, format!("bone starting at line {} has no name", bone.line)));
+                            return Err(at.err(
+                                ErrorKind::Syntax,
+                                format!("bone starting at line {} has no name", bone.line),
+                            ));
                         }
                         if !*has_dir || !*has_len {
                             let what = if *has_dir { "length" } else { "direction" };
@@ -488,7 +541,11 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
                         continue;
                     }
                     b"name" => {
-                        let nat = { let mut x = c.clone(); x.skip_blanks(); x };
+                        let nat = {
+                            let mut x = c.clone();
+                            x.skip_blanks();
+                            x
+                        };
                         let n = c.token();
                         if n.is_empty() || n.len() > 256 {
                             return Err(nat.err(ErrorKind::Syntax, "expected a bone name of 1 to 256 bytes"));
@@ -505,7 +562,11 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
                         *has_dir = true;
                     }
                     b"length" => {
-                        let lat = { let mut x = c.clone(); x.skip_blanks(); x };
+                        let lat = {
+                            let mut x = c.clone();
+                            x.skip_blanks();
+                            x
+                        };
                         let l = c.number("the bone length")?;
                         if l < 0.0 {
                             return Err(lat.err(ErrorKind::BadNumber, format!("bone length {l} is negative")));
@@ -515,16 +576,29 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
                     }
                     b"axis" => {
                         bone.axis = three(&mut c, "axis")?;
-                        let oat = { let mut x = c.clone(); x.skip_blanks(); x };
+                        let oat = {
+                            let mut x = c.clone();
+                            x.skip_blanks();
+                            x
+                        };
                         let t = c.token();
                         if !t.is_empty() {
-                            bone.axis_order = parse_axis_order(t).ok_or_else(|| oat.err(ErrorKind::Syntax, format!("expected an axis order such as XYZ, found \"{}\"", show(t))))?;
+                            bone.axis_order = parse_axis_order(t).ok_or_else(|| {
+                                oat.err(
+                                    ErrorKind::Syntax,
+                                    format!("expected an axis order such as XYZ, found \"{}\"", show(t)),
+                                )
+                            })?;
                         }
                     }
                     b"dof" => {
                         bone.dofs.clear();
                         loop {
-                            let dat = { let mut x = c.clone(); x.skip_blanks(); x };
+                            let dat = {
+                                let mut x = c.clone();
+                                x.skip_blanks();
+                                x
+                            };
                             let t = c.token();
                             if t.is_empty() {
                                 break;
@@ -537,13 +611,21 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
                                     bone.dofs.push(a);
                                 }
                                 Some(Dof::Translation(_)) => {
-                                    return Err(dat.err(ErrorKind::Unsupported, format!("bone translation dof \"{}\" is not supported", show(t))));
+                                    return Err(dat.err(
+                                        ErrorKind::Unsupported,
+                                        format!("bone translation dof \"{}\" is not supported", show(t)),
+                                    ));
                                 }
                                 None if t.eq_ignore_ascii_case(b"l") => {
-                                    return Err(dat.err(ErrorKind::Unsupported, "bone length dof \"l\" is not supported"));
+                                    return Err(
+                                        dat.err(ErrorKind::Unsupported, "bone length dof \"l\" is not supported")
+                                    );
                                 }
                                 None => {
-                                    return Err(dat.err(ErrorKind::Syntax, format!("expected a dof (rx ry rz), found \"{}\"", show(t))));
+                                    return Err(dat.err(
+                                        ErrorKind::Syntax,
+                                        format!("expected a dof (rx ry rz), found \"{}\"", show(t)),
+                                    ));
                                 }
                             }
                         }
@@ -559,10 +641,16 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
             Section::Hierarchy => {
                 if !hierarchy_open {
                     if hierarchy_done {
-                        return Err(at.err(ErrorKind::Syntax, format!("unexpected \"{}\" after the hierarchy's end", show(tok))));
+                        return Err(at.err(
+                            ErrorKind::Syntax,
+                            format!("unexpected \"{}\" after the hierarchy's end", show(tok)),
+                        ));
                     }
                     if kw.as_slice() != b"begin" {
-                        return Err(at.err(ErrorKind::Syntax, format!("expected \"begin\" in :hierarchy, found \"{}\"", show(tok))));
+                        return Err(at.err(
+                            ErrorKind::Syntax,
+                            format!("expected \"begin\" in :hierarchy, found \"{}\"", show(tok)),
+                        ));
                     }
                     hierarchy_open = true;
                     c.next_line();
@@ -578,21 +666,34 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
                     None
                 } else {
                     Some(*by_name.get(&String::from_utf8_lossy(&kw).into_owned()).ok_or_else(|| {
-                        at.err(ErrorKind::UnknownJoint, format!("unknown bone \"{}\" in :hierarchy", show(tok)))
+                        at.err(
+                            ErrorKind::UnknownJoint,
+                            format!("unknown bone \"{}\" in :hierarchy", show(tok)),
+                        )
                     })?)
                 };
                 loop {
-                    let cat = { let mut x = c.clone(); x.skip_blanks(); x };
+                    let cat = {
+                        let mut x = c.clone();
+                        x.skip_blanks();
+                        x
+                    };
                     let t = c.token();
                     if t.is_empty() {
                         break;
                     }
                     let lower = String::from_utf8_lossy(&t.to_ascii_lowercase()).into_owned();
                     let child = *by_name.get(&lower).ok_or_else(|| {
-                        cat.err(ErrorKind::UnknownJoint, format!("unknown bone \"{}\" in :hierarchy", show(t)))
+                        cat.err(
+                            ErrorKind::UnknownJoint,
+                            format!("unknown bone \"{}\" in :hierarchy", show(t)),
+                        )
                     })?;
                     if parent_set.get(child).copied().unwrap_or(true) {
-                        return Err(cat.err(ErrorKind::Syntax, format!("bone \"{}\" is given a parent twice", show(t))));
+                        return Err(cat.err(
+                            ErrorKind::Syntax,
+                            format!("bone \"{}\" is given a parent twice", show(t)),
+                        ));
                     }
                     if let Some(s) = parent_set.get_mut(child) {
                         *s = true;
@@ -606,10 +707,18 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
         }
     }
     if let Some((b, _, _)) = current {
-        return Err(MotionError::at(ErrorKind::Truncated, b.line, 0, format!("bone \"{}\" has no \"end\"", b.name)));
+        return Err(MotionError::at(
+            ErrorKind::Truncated,
+            b.line,
+            0,
+            format!("bone \"{}\" has no \"end\"", b.name),
+        ));
     }
     if hierarchy_open {
-        return Err(c.err_line(ErrorKind::Truncated, "the file ends inside :hierarchy (expected \"end\")"));
+        return Err(c.err_line(
+            ErrorKind::Truncated,
+            "the file ends inside :hierarchy (expected \"end\")",
+        ));
     }
     if !seen_root {
         return Err(c.err_line(ErrorKind::Syntax, "no :root section"));
@@ -621,7 +730,12 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
         return Err(c.err_line(ErrorKind::Syntax, "no :hierarchy section"));
     }
     if let Some(b) = bones.iter().zip(&parent_set).find(|(_, &s)| !s).map(|(b, _)| b) {
-        return Err(MotionError::at(ErrorKind::Syntax, b.line, 0, format!("bone \"{}\" is not in :hierarchy", b.name)));
+        return Err(MotionError::at(
+            ErrorKind::Syntax,
+            b.line,
+            0,
+            format!("bone \"{}\" is not in :hierarchy", b.name),
+        ));
     }
     // Topological order from the root (breadth-first keeps siblings in file order).
     let mut order: Vec<usize> = Vec::with_capacity(bones.len());
@@ -649,10 +763,24 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
         for &o in &order {
             reached[o] = true;
         }
-        let b = bones.iter().zip(&reached).find(|(_, &r)| !r).map(|(b, _)| b.name.clone()).unwrap_or_default();
-        return Err(c.err_line(ErrorKind::Syntax, format!("bone \"{b}\" is not connected to the root (cycle in :hierarchy)")));
+        let b = bones
+            .iter()
+            .zip(&reached)
+            .find(|(_, &r)| !r)
+            .map(|(b, _)| b.name.clone())
+            .unwrap_or_default();
+        return Err(c.err_line(
+            ErrorKind::Syntax,
+            format!("bone \"{b}\" is not connected to the root (cycle in :hierarchy)"),
+        ));
     }
-    Ok(AsfSkeleton { length_unit, degrees, root, bones, order })
+    Ok(AsfSkeleton {
+        length_unit,
+        degrees,
+        root,
+        bones,
+        order,
+    })
 }
 
 /// The rate in an HDM05-style file name `…_<take>_<rate>.amc`
@@ -687,7 +815,11 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
     let mut slots: Vec<(String, usize, usize)> = Vec::with_capacity(skel.bones.len() + 1);
     slots.push(("root".into(), 0, skel.root.order.len()));
     for (i, b) in skel.bones.iter().enumerate() {
-        slots.push((b.name.to_ascii_lowercase(), first.get(i).copied().unwrap_or(0), b.dofs.len()));
+        slots.push((
+            b.name.to_ascii_lowercase(),
+            first.get(i).copied().unwrap_or(0),
+            b.dofs.len(),
+        ));
     }
     let by_name: HashMap<&str, usize> = slots.iter().enumerate().map(|(i, s)| (s.0.as_str(), i)).collect();
     // Per-channel conversion: translations to rig units, angles to radians.
@@ -710,7 +842,11 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
                 b":DEGREES" => degrees = true,
                 b":RADIANS" => degrees = false,
                 b":SAMPLES-PER-SECOND" => {
-                    let vat = { let mut x = c.clone(); x.skip_blanks(); x };
+                    let vat = {
+                        let mut x = c.clone();
+                        x.skip_blanks();
+                        x
+                    };
                     let v = c.number("the samples per second")?;
                     if !(v > 0.0 && v <= 1.0e6) {
                         return Err(vat.err(ErrorKind::BadNumber, format!("samples per second {v} must be positive")));
@@ -774,11 +910,20 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
                 ErrorKind::Truncated,
                 frame_line,
                 0,
-                format!("frame {frame_no} does not list bone{} {} (the first frame does)", if missing.len() == 1 { "" } else { "s" }, missing.join(", ")),
+                format!(
+                    "frame {frame_no} does not list bone{} {} (the first frame does)",
+                    if missing.len() == 1 { "" } else { "s" },
+                    missing.join(", ")
+                ),
             ));
         }
         if values.len() + row.len() > MAX_VALUES {
-            return Err(MotionError::at(ErrorKind::TooLarge, frame_line, 0, format!("more than {MAX_VALUES} values")));
+            return Err(MotionError::at(
+                ErrorKind::TooLarge,
+                frame_line,
+                0,
+                format!("more than {MAX_VALUES} values"),
+            ));
         }
         values.extend_from_slice(row);
         *frames += 1;
@@ -797,12 +942,30 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
         }
         if tok.first().is_some_and(u8::is_ascii_digit) {
             // A frame number.
-            let n = parse_uint(tok).ok_or_else(|| at.err(ErrorKind::Syntax, format!("expected a frame number or a bone name, found \"{}\"", show(tok))))?;
+            let n = parse_uint(tok).ok_or_else(|| {
+                at.err(
+                    ErrorKind::Syntax,
+                    format!("expected a frame number or a bone name, found \"{}\"", show(tok)),
+                )
+            })?;
             end_of_line(&mut c, "the frame number")?;
             if let Some(prev) = frame_number {
-                finish_frame(&mut frames, &mut values, &row, listed, &expected, expected_count, &seen_in, frame_line, prev)?;
+                finish_frame(
+                    &mut frames,
+                    &mut values,
+                    &row,
+                    listed,
+                    &expected,
+                    expected_count,
+                    &seen_in,
+                    frame_line,
+                    prev,
+                )?;
                 if n != prev + 1 {
-                    return Err(at.err(ErrorKind::Syntax, format!("frame number {n} follows frame {prev} (expected {})", prev + 1)));
+                    return Err(at.err(
+                        ErrorKind::Syntax,
+                        format!("frame number {n} follows frame {prev} (expected {})", prev + 1),
+                    ));
                 }
             } else if frames == 0 && listed > 0 {
                 return Err(at.err(ErrorKind::Syntax, "bone lines before the first frame number"));
@@ -817,7 +980,10 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
             continue;
         }
         if frame_number.is_none() {
-            return Err(at.err(ErrorKind::Syntax, format!("expected a frame number, found \"{}\"", show(tok))));
+            return Err(at.err(
+                ErrorKind::Syntax,
+                format!("expected a frame number, found \"{}\"", show(tok)),
+            ));
         }
         // A bone line: predict the bone from the previous frame's order.
         let slot = match prev_order.get(line_in_frame) {
@@ -825,7 +991,10 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
             _ => {
                 let lower = String::from_utf8_lossy(&tok.to_ascii_lowercase()).into_owned();
                 *by_name.get(lower.as_str()).ok_or_else(|| {
-                    at.err(ErrorKind::UnknownJoint, format!("unknown bone \"{}\" (not in the ASF skeleton)", show(tok)))
+                    at.err(
+                        ErrorKind::UnknownJoint,
+                        format!("unknown bone \"{}\" (not in the ASF skeleton)", show(tok)),
+                    )
                 })?
             }
         };
@@ -836,40 +1005,70 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
         }
         line_in_frame += 1;
         if seen_in[slot] == frames {
-            return Err(at.err(ErrorKind::UnknownJoint, format!("bone \"{}\" listed twice in frame {}", show(tok), frame_number.unwrap_or(0))));
+            return Err(at.err(
+                ErrorKind::UnknownJoint,
+                format!(
+                    "bone \"{}\" listed twice in frame {}",
+                    show(tok),
+                    frame_number.unwrap_or(0)
+                ),
+            ));
         }
         if frames == 0 {
             expected[slot] = true;
             expected_count += 1;
         } else if !expected[slot] {
-            return Err(at.err(ErrorKind::UnknownJoint, format!("bone \"{}\" is not listed in the first frame", show(tok))));
+            return Err(at.err(
+                ErrorKind::UnknownJoint,
+                format!("bone \"{}\" is not listed in the first frame", show(tok)),
+            ));
         }
         seen_in[slot] = frames;
         listed += 1;
         let (_, ch0, ndof) = slots[slot];
         for k in 0..ndof {
-            let v = c.number(&format!("value {} of {ndof} for bone {}", k + 1, show(tok))).map_err(|mut e| {
-                if e.kind == ErrorKind::Truncated {
-                    e.kind = ErrorKind::ChannelCount;
-                    e.message = format!("bone {} has {k} values, expected {ndof} (its dofs)", show(tok));
-                }
-                e
-            })?;
+            let v = c
+                .number(&format!("value {} of {ndof} for bone {}", k + 1, show(tok)))
+                .map_err(|mut e| {
+                    if e.kind == ErrorKind::Truncated {
+                        e.kind = ErrorKind::ChannelCount;
+                        e.message = format!("bone {} has {k} values, expected {ndof} (its dofs)", show(tok));
+                    }
+                    e
+                })?;
             if let (Some(r), Some(s)) = (row.get_mut(ch0 + k), conv.get(ch0 + k)) {
                 *r = v * s;
             }
         }
         c.skip_blanks();
         if !c.at_eol() {
-            return Err(c.err(ErrorKind::ChannelCount, format!("bone {} has more than {ndof} values (its dofs)", show(tok))));
+            return Err(c.err(
+                ErrorKind::ChannelCount,
+                format!("bone {} has more than {ndof} values (its dofs)", show(tok)),
+            ));
         }
         c.eat_newline();
     }
     match frame_number {
-        Some(prev) => finish_frame(&mut frames, &mut values, &row, listed, &expected, expected_count, &seen_in, frame_line, prev)?,
+        Some(prev) => finish_frame(
+            &mut frames,
+            &mut values,
+            &row,
+            listed,
+            &expected,
+            expected_count,
+            &seen_in,
+            frame_line,
+            prev,
+        )?,
         None => return Err(c.err_line(ErrorKind::NoFrames, "the AMC file has no frames")),
     }
-    Ok(AmcMotion { frames, channels, values, samples_per_second })
+    Ok(AmcMotion {
+        frames,
+        channels,
+        values,
+        samples_per_second,
+    })
 }
 
 #[cfg(test)]
@@ -879,7 +1078,10 @@ mod tests {
     #[test]
     fn file_name_rates() {
         assert_eq!(rate_from_file_name("HDM_bd_depositFloorR_001_120.amc"), Some(120.0));
-        assert_eq!(rate_from_file_name("x/HDM_bk_sneak2StepsLStart_006_120.AMC"), Some(120.0));
+        assert_eq!(
+            rate_from_file_name("x/HDM_bk_sneak2StepsLStart_006_120.AMC"),
+            Some(120.0)
+        );
         assert_eq!(rate_from_file_name("02_01.amc"), None);
         assert_eq!(rate_from_file_name("a_b_01_0120.amc"), None);
         assert_eq!(rate_from_file_name("walk.amc"), None);

@@ -24,7 +24,8 @@ use crate::kinematics::{Axis, FkNode, FkProgram, OffsetFrame, TranslationMode};
 use crate::skeleton::{Rig, RigKind, RigPoint};
 
 use super::{
-    parse_f64, parse_short_f64, short_token, show, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES, MAX_POINTS, MAX_VALUES,
+    parse_f64, parse_short_f64, short_token, show, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES, MAX_POINTS,
+    MAX_VALUES,
 };
 
 /// One BVH channel.
@@ -132,7 +133,10 @@ impl BvhFile {
                 f
             })
             .collect();
-        FkProgram { nodes, channels: self.channels }
+        FkProgram {
+            nodes,
+            channels: self.channels,
+        }
     }
 }
 
@@ -143,8 +147,16 @@ fn expect_keyword(c: &mut Cursor<'_>, kw: &str) -> Result<(), MotionError> {
     if tok.eq_ignore_ascii_case(kw.as_bytes()) {
         Ok(())
     } else {
-        let found = if tok.is_empty() { "the end of the file".to_string() } else { format!("\"{}\"", show(tok)) };
-        let kind = if tok.is_empty() { ErrorKind::Truncated } else { ErrorKind::Syntax };
+        let found = if tok.is_empty() {
+            "the end of the file".to_string()
+        } else {
+            format!("\"{}\"", show(tok))
+        };
+        let kind = if tok.is_empty() {
+            ErrorKind::Truncated
+        } else {
+            ErrorKind::Syntax
+        };
         Err(save.err(kind, format!("expected {kw}, found {found}")))
     }
 }
@@ -170,7 +182,11 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
         if tok.is_empty() {
             return Err(at.err(
                 ErrorKind::Truncated,
-                if stack.is_empty() { "expected ROOT or MOTION, found the end of the file" } else { "expected \"}\", found the end of the file" },
+                if stack.is_empty() {
+                    "expected ROOT or MOTION, found the end of the file"
+                } else {
+                    "expected \"}\", found the end of the file"
+                },
             ));
         }
         // The keyword in capitals (tokens that are none of them: empty).
@@ -195,7 +211,10 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
                 }
                 if let Some(top) = stack.last_mut() {
                     if nodes.get(top.idx).is_some_and(|n| n.end_site) {
-                        return Err(at.err(ErrorKind::Syntax, format!("expected \"}}\" closing the End Site, found {}", show(tok))));
+                        return Err(at.err(
+                            ErrorKind::Syntax,
+                            format!("expected \"}}\" closing the End Site, found {}", show(tok)),
+                        ));
                     }
                     if !top.offset || !top.channels {
                         let what = if top.offset { "CHANNELS" } else { "OFFSET" };
@@ -213,10 +232,15 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
                 let name = if is_end {
                     let site = c.token();
                     if !site.eq_ignore_ascii_case(b"Site") {
-                        return Err(c.err(ErrorKind::Syntax, format!("expected \"Site\" after End, found \"{}\"", show(site))));
+                        return Err(c.err(
+                            ErrorKind::Syntax,
+                            format!("expected \"Site\" after End, found \"{}\"", show(site)),
+                        ));
                     }
                     let pname = parent.and_then(|p| nodes.get(p)).map(|n| n.name.as_str()).unwrap_or("");
-                    let count = parent.map_or(0, |p| nodes.iter().filter(|n| n.end_site && n.parent == Some(p)).count());
+                    let count = parent.map_or(0, |p| {
+                        nodes.iter().filter(|n| n.end_site && n.parent == Some(p)).count()
+                    });
                     if count == 0 {
                         format!("{pname}/End Site")
                     } else {
@@ -245,12 +269,22 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
                     end_site: is_end,
                     line: at.line,
                 });
-                stack.push(Open { idx: nodes.len() - 1, offset: false, channels: is_end, children: false });
+                stack.push(Open {
+                    idx: nodes.len() - 1,
+                    offset: false,
+                    channels: is_end,
+                    children: false,
+                });
             }
             b"OFFSET" if !stack.is_empty() => {
-                let top = stack.last_mut().ok_or_else(|| at.err(ErrorKind::Syntax, "OFFSET outside a joint"))?;
+                let top = stack
+                    .last_mut()
+                    .ok_or_else(|| at.err(ErrorKind::Syntax, "OFFSET outside a joint"))?;
                 if top.offset || top.children {
-                    return Err(at.err(ErrorKind::Syntax, "unexpected OFFSET (one per joint, before its children)"));
+                    return Err(at.err(
+                        ErrorKind::Syntax,
+                        "unexpected OFFSET (one per joint, before its children)",
+                    ));
                 }
                 let mut v = [0.0; 3];
                 for (k, slot) in v.iter_mut().enumerate() {
@@ -262,9 +296,15 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
                 top.offset = true;
             }
             b"CHANNELS" if !stack.is_empty() => {
-                let top = stack.last_mut().ok_or_else(|| at.err(ErrorKind::Syntax, "CHANNELS outside a joint"))?;
+                let top = stack
+                    .last_mut()
+                    .ok_or_else(|| at.err(ErrorKind::Syntax, "CHANNELS outside a joint"))?;
                 if top.channels || top.children {
-                    let what = if nodes.get(top.idx).is_some_and(|n| n.end_site) { "an End Site has no CHANNELS" } else { "one CHANNELS per joint, before its children" };
+                    let what = if nodes.get(top.idx).is_some_and(|n| n.end_site) {
+                        "an End Site has no CHANNELS"
+                    } else {
+                        "one CHANNELS per joint, before its children"
+                    };
                     return Err(at.err(ErrorKind::Syntax, format!("unexpected CHANNELS ({what})")));
                 }
                 let count_at = c.clone();
@@ -279,7 +319,11 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
                     let t = c.token();
                     let ch = Channel::parse(t).ok_or_else(|| {
                         ch_at.err(
-                            if t.is_empty() { ErrorKind::Truncated } else { ErrorKind::Syntax },
+                            if t.is_empty() {
+                                ErrorKind::Truncated
+                            } else {
+                                ErrorKind::Syntax
+                            },
                             format!("expected a channel name (Xposition … Zrotation), found \"{}\"", show(t)),
                         )
                     })?;
@@ -296,7 +340,9 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
                 top.channels = true;
             }
             b"}" if !stack.is_empty() => {
-                let top = stack.pop().ok_or_else(|| at.err(ErrorKind::Syntax, "unbalanced \"}\""))?;
+                let top = stack
+                    .pop()
+                    .ok_or_else(|| at.err(ErrorKind::Syntax, "unbalanced \"}\""))?;
                 if !top.offset {
                     return Err(at.err(ErrorKind::Syntax, "expected OFFSET before \"}\""));
                 }
@@ -310,7 +356,10 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
                 } else {
                     "OFFSET, CHANNELS, JOINT, End Site or \"}\""
                 };
-                return Err(at.err(ErrorKind::Syntax, format!("expected {expected}, found \"{}\"", show(tok))));
+                return Err(at.err(
+                    ErrorKind::Syntax,
+                    format!("expected {expected}, found \"{}\"", show(tok)),
+                ));
             }
         }
     }
@@ -324,34 +373,66 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
     let frames = if tok.eq_ignore_ascii_case(b"Frames:") {
         c.integer("the number of frames")?
     } else if tok.len() > 7 && tok[..7].eq_ignore_ascii_case(b"Frames:") {
-        super::parse_uint(&tok[7..]).ok_or_else(|| at.err(ErrorKind::Syntax, format!("expected \"Frames: <count>\", found \"{}\"", show(tok))))?
+        super::parse_uint(&tok[7..]).ok_or_else(|| {
+            at.err(
+                ErrorKind::Syntax,
+                format!("expected \"Frames: <count>\", found \"{}\"", show(tok)),
+            )
+        })?
     } else {
-        let kind = if tok.is_empty() { ErrorKind::Truncated } else { ErrorKind::Syntax };
+        let kind = if tok.is_empty() {
+            ErrorKind::Truncated
+        } else {
+            ErrorKind::Syntax
+        };
         return Err(at.err(kind, format!("expected \"Frames:\", found \"{}\"", show(tok))));
     };
     if frames == 0 {
         return Err(at.err(ErrorKind::NoFrames, "the file has no frames (Frames: 0)"));
     }
     if frames > MAX_FRAMES as u64 {
-        return Err(at.err(ErrorKind::TooLarge, format!("{frames} frames; at most {MAX_FRAMES} are accepted")));
+        return Err(at.err(
+            ErrorKind::TooLarge,
+            format!("{frames} frames; at most {MAX_FRAMES} are accepted"),
+        ));
     }
     let frames = frames as usize;
     let total = frames
         .checked_mul(channels)
         .filter(|&t| t <= MAX_VALUES)
-        .ok_or_else(|| at.err(ErrorKind::TooLarge, format!("{frames} frames of {channels} channels; at most {MAX_VALUES} values are accepted")))?;
+        .ok_or_else(|| {
+            at.err(
+                ErrorKind::TooLarge,
+                format!("{frames} frames of {channels} channels; at most {MAX_VALUES} values are accepted"),
+            )
+        })?;
     c.skip_ws();
     let at = c.clone();
     let t1 = c.token();
-    let t2 = if t1.eq_ignore_ascii_case(b"Frame") { c.token() } else { &[][..] };
+    let t2 = if t1.eq_ignore_ascii_case(b"Frame") {
+        c.token()
+    } else {
+        &[][..]
+    };
     if !t1.eq_ignore_ascii_case(b"Frame") || !t2.eq_ignore_ascii_case(b"Time:") {
-        let kind = if t1.is_empty() { ErrorKind::Truncated } else { ErrorKind::Syntax };
+        let kind = if t1.is_empty() {
+            ErrorKind::Truncated
+        } else {
+            ErrorKind::Syntax
+        };
         return Err(at.err(kind, format!("expected \"Frame Time:\", found \"{}\"", show(t1))));
     }
-    let ft_at = { let mut x = c.clone(); x.skip_blanks(); x };
+    let ft_at = {
+        let mut x = c.clone();
+        x.skip_blanks();
+        x
+    };
     let frame_time = c.number("the frame time in seconds")?;
     if !(frame_time > 0.0 && frame_time <= 3600.0) {
-        return Err(ft_at.err(ErrorKind::BadNumber, format!("frame time {frame_time} is not a positive number of seconds")));
+        return Err(ft_at.err(
+            ErrorKind::BadNumber,
+            format!("frame time {frame_time} is not a positive number of seconds"),
+        ));
     }
     c.skip_blanks();
     if !c.at_eol() {
@@ -368,10 +449,19 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
         let tok = c.clone().token();
         return Err(c.err(
             ErrorKind::ChannelCount,
-            format!("expected the end of the file after {frames} frames (Frames: says {frames}), found \"{}\"", show(tok)),
+            format!(
+                "expected the end of the file after {frames} frames (Frames: says {frames}), found \"{}\"",
+                show(tok)
+            ),
         ));
     }
-    Ok(BvhFile { nodes, channels, frame_time, frames, values })
+    Ok(BvhFile {
+        nodes,
+        channels,
+        frame_time,
+        frames,
+        values,
+    })
 }
 
 /// Reads `frames` rows of `channels` values, one row per line (blank lines
@@ -458,9 +548,15 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
             if f >= m.skip_until {
                 *m = if m.misses >= 3 {
                     // A column that keeps changing: stop comparing for 32 rows.
-                    Memo { skip_until: f + 33, ..Memo::NONE }
+                    Memo {
+                        skip_until: f + 33,
+                        ..Memo::NONE
+                    }
                 } else {
-                    Memo { misses: m.misses, ..Memo::of(rest, len) }
+                    Memo {
+                        misses: m.misses,
+                        ..Memo::of(rest, len)
+                    }
                 };
             }
             rest = rest.get(len..).unwrap_or(&[]);
@@ -487,12 +583,21 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
 /// Value `k` (0-based) of frame `f` (0-based) after the blanks at `i`, and
 /// the index just past it, when [`parse_short_token`] did not read it.
 #[inline(never)]
-fn read_value(c: &mut Cursor<'_>, mut i: usize, f: usize, k: usize, channels: usize) -> Result<(f64, usize), MotionError> {
+fn read_value(
+    c: &mut Cursor<'_>,
+    mut i: usize,
+    f: usize,
+    k: usize,
+    channels: usize,
+) -> Result<(f64, usize), MotionError> {
     let b = c.b;
     while i < b.len() && super::is_blank(b[i]) {
         i += 1;
     }
-    match parse_short_f64(b, i).filter(|&(_, end)| super::end_of_token(b, end)).or_else(|| parse_f64(b, i)) {
+    match parse_short_f64(b, i)
+        .filter(|&(_, end)| super::end_of_token(b, end))
+        .or_else(|| parse_f64(b, i))
+    {
         Some((v, end)) if super::end_of_token(b, end) && v.is_finite() => Ok((v, end)),
         _ => Err(value_error(c, i, f, k, channels)),
     }
@@ -507,7 +612,11 @@ fn value_error(c: &mut Cursor<'_>, i: usize, f: usize, k: usize, channels: usize
     c.pos = i;
     if c.at_eol() {
         return c.err(
-            if i >= c.b.len() { ErrorKind::Truncated } else { ErrorKind::ChannelCount },
+            if i >= c.b.len() {
+                ErrorKind::Truncated
+            } else {
+                ErrorKind::ChannelCount
+            },
             format!("frame {} has {k} values, expected {channels} (one per channel)", f + 1),
         );
     }
@@ -516,7 +625,15 @@ fn value_error(c: &mut Cursor<'_>, i: usize, f: usize, k: usize, channels: usize
         Some((v, e)) if e == tok.len() && !v.is_finite() => "is out of range",
         _ => "is not a number",
     };
-    c.err(ErrorKind::BadNumber, format!("frame {}, value {} of {channels}: \"{}\" {what}", f + 1, k + 1, show(tok)))
+    c.err(
+        ErrorKind::BadNumber,
+        format!(
+            "frame {}, value {} of {channels}: \"{}\" {what}",
+            f + 1,
+            k + 1,
+            show(tok)
+        ),
+    )
 }
 
 /// Eight bytes of `b` from `at`, little-endian (the caller checked the range).
@@ -550,20 +667,44 @@ struct Memo {
 }
 
 impl Memo {
-    const NONE: Memo = Memo { lo: 0, hi: 0, mask_lo: 0, mask_hi: 0, len: 0, misses: 0, skip_until: 0 };
+    const NONE: Memo = Memo {
+        lo: 0,
+        hi: 0,
+        mask_lo: 0,
+        mask_hi: 0,
+        len: 0,
+        misses: 0,
+        skip_until: 0,
+    };
 
     /// The token of `len` bytes at the start of `tail` and the byte after
     /// it (none when the token is too long or too close to the end).
     #[inline(always)]
     fn of(tail: &[u8], len: usize) -> Memo {
-        let Some(w) = tail.first_chunk::<16>() else { return Memo::NONE };
+        let Some(w) = tail.first_chunk::<16>() else {
+            return Memo::NONE;
+        };
         if len >= 16 {
             return Memo::NONE;
         }
         let k = 8 * (len as u32 + 1);
         let mask_lo = if k >= 64 { u64::MAX } else { (1u64 << k) - 1 };
-        let mask_hi = if k <= 64 { 0 } else if k >= 128 { u64::MAX } else { (1u64 << (k - 64)) - 1 };
-        Memo { lo: load8(w, 0) & mask_lo, hi: load8(w, 8) & mask_hi, mask_lo, mask_hi, len, misses: 0, skip_until: 0 }
+        let mask_hi = if k <= 64 {
+            0
+        } else if k >= 128 {
+            u64::MAX
+        } else {
+            (1u64 << (k - 64)) - 1
+        };
+        Memo {
+            lo: load8(w, 0) & mask_lo,
+            hi: load8(w, 8) & mask_hi,
+            mask_lo,
+            mask_hi,
+            len,
+            misses: 0,
+            skip_until: 0,
+        }
     }
 
     /// True when the bytes of `w` are this token and the same byte after it.
@@ -601,7 +742,11 @@ mod tests {
     /// A file of `rows` frames over TINY's hierarchy with the given rows.
     fn with_rows(rows: &[String]) -> String {
         let head = TINY.split("Frames:").next().unwrap_or("");
-        format!("{head}Frames: {}\nFrame Time: 0.0333333\n{}\n", rows.len(), rows.join("\n"))
+        format!(
+            "{head}Frames: {}\nFrame Time: 0.0333333\n{}\n",
+            rows.len(),
+            rows.join("\n")
+        )
     }
 
     #[test]
@@ -624,7 +769,10 @@ mod tests {
         let text = with_rows(&rows);
         let f = parse(text.as_bytes()).unwrap();
         for (t, row) in rows.iter().enumerate() {
-            let want: Vec<u64> = row.split_whitespace().map(|x| x.parse::<f64>().unwrap().to_bits()).collect();
+            let want: Vec<u64> = row
+                .split_whitespace()
+                .map(|x| x.parse::<f64>().unwrap().to_bits())
+                .collect();
             let got: Vec<u64> = f.frame(t).iter().map(|v| v.to_bits()).collect();
             assert_eq!(got, want, "row {t}");
         }
@@ -633,24 +781,37 @@ mod tests {
         bad[150] = bad[150].replacen("15.7357", "15.7357x", 1);
         let e = parse(with_rows(&bad).as_bytes()).unwrap_err();
         assert_eq!(e.kind, ErrorKind::BadNumber);
-        assert!(e.message.contains("frame 151, value 1 of 9: \"15.7357x\""), "{}", e.message);
+        assert!(
+            e.message.contains("frame 151, value 1 of 9: \"15.7357x\""),
+            "{}",
+            e.message
+        );
         // A 15-byte token (16 with its blank) followed by a longer one
         // that starts with the same bytes, and one of 14 (15 with its
         // blank, the longest remembered) followed by a longer one.
-        for (a, b) in [("-24.32890000000", "-24.328900000001"), ("4.980390000000", "4.9803900000001")] {
+        for (a, b) in [
+            ("-24.32890000000", "-24.328900000001"),
+            ("4.980390000000", "4.9803900000001"),
+        ] {
             let mut long = rows.clone();
             for (t, row) in long.iter_mut().enumerate().skip(60).take(20) {
                 *row = row.replacen("15.7357", if t % 2 == 0 { a } else { b }, 1);
             }
             let f = parse(with_rows(&long).as_bytes()).unwrap();
             for (t, row) in long.iter().enumerate() {
-                let want: Vec<u64> = row.split_whitespace().map(|x| x.parse::<f64>().unwrap().to_bits()).collect();
+                let want: Vec<u64> = row
+                    .split_whitespace()
+                    .map(|x| x.parse::<f64>().unwrap().to_bits())
+                    .collect();
                 let got: Vec<u64> = f.frame(t).iter().map(|v| v.to_bits()).collect();
                 assert_eq!(got, want, "row {t}");
             }
         }
         let mut short = rows.clone();
-        short[120] = short[120].rsplit_once(' ').map(|(a, _)| a.to_string()).unwrap_or_default();
+        short[120] = short[120]
+            .rsplit_once(' ')
+            .map(|(a, _)| a.to_string())
+            .unwrap_or_default();
         let e = parse(with_rows(&short).as_bytes()).unwrap_err();
         assert_eq!(e.kind, ErrorKind::ChannelCount);
     }
@@ -660,11 +821,19 @@ mod tests {
         // Control and high bytes right after a value make it "not a number".
         for byte in [0u8, 0x01, 0x1f, 0x7f, 0x80, 0x8a, 0xa0, 0xa1, 0xff] {
             let mut text = TINY.as_bytes().to_vec();
-            let at = text.windows(9).position(|w| w == b"0 0 0 90 ").map(|p| p + 8).unwrap_or(0);
+            let at = text
+                .windows(9)
+                .position(|w| w == b"0 0 0 90 ")
+                .map(|p| p + 8)
+                .unwrap_or(0);
             text.insert(at, byte);
             let e = parse(&text).unwrap_err();
             assert_eq!(e.kind, ErrorKind::BadNumber, "{byte:#x}: {e}");
-            assert!(e.message.contains("frame 2, value 4 of 9: \"90"), "{byte:#x}: {}", e.message);
+            assert!(
+                e.message.contains("frame 2, value 4 of 9: \"90"),
+                "{byte:#x}: {}",
+                e.message
+            );
         }
     }
 

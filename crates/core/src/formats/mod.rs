@@ -84,7 +84,13 @@ pub struct MotionError {
 impl MotionError {
     /// An error without a position.
     pub fn new(kind: ErrorKind, message: impl Into<String>) -> MotionError {
-        MotionError { kind, file: None, line: None, column: None, message: message.into() }
+        MotionError {
+            kind,
+            file: None,
+            line: None,
+            column: None,
+            message: message.into(),
+        }
     }
 
     /// An error at a line and column (0 means unknown).
@@ -252,9 +258,7 @@ fn load_path_inner(
 ) -> Result<(Clip, Option<RigMotion>), MotionError> {
     let shown = path.display().to_string();
     let read = |p: &Path| {
-        std::fs::read(p).map_err(|e| {
-            MotionError::new(ErrorKind::Io, format!("cannot read {}: {e}", p.display()))
-        })
+        std::fs::read(p).map_err(|e| MotionError::new(ErrorKind::Io, format!("cannot read {}: {e}", p.display())))
     };
     let mut opts = opts.clone();
     if opts.file_name.is_none() {
@@ -323,17 +327,21 @@ fn load_bvh_inner(bytes: &[u8], opts: &LoadOptions, want_rig: bool) -> Result<(C
             "bandai" | "iclone-cc-base" => Some("cm".to_string()),
             _ => None,
         };
-        finish(Prepared {
-            joints_found: rig.joint_names(),
-            rig,
-            program,
-            values: &file.values,
-            frames: file.frames,
-            frame_rate: rate,
-            format: "bvh",
-            units,
-            notes: Vec::new(),
-        }, opts, want_rig)
+        finish(
+            Prepared {
+                joints_found: rig.joint_names(),
+                rig,
+                program,
+                values: &file.values,
+                frames: file.frames,
+                frame_rate: rate,
+                format: "bvh",
+                units,
+                notes: Vec::new(),
+            },
+            opts,
+            want_rig,
+        )
     })();
     res.map_err(|e| match &opts.file_name {
         Some(n) => e.in_file(n.clone()),
@@ -406,7 +414,17 @@ struct Prepared<'a> {
 
 /// FK, mapping and up-axis conversion, shared by both formats.
 fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, Option<RigMotion>), MotionError> {
-    let Prepared { rig, program, values, frames, frame_rate, format, units, joints_found, mut notes } = p;
+    let Prepared {
+        rig,
+        program,
+        values,
+        frames,
+        frame_rate,
+        format,
+        units,
+        joints_found,
+        mut notes,
+    } = p;
     if frames == 0 {
         return Err(MotionError::new(ErrorKind::NoFrames, "the clip has no frames"));
     }
@@ -434,7 +452,9 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
     } else {
         // Each frame's positions go straight into its canonical frame.
         let req = mapping.required_points();
-        let plan = mapping.plan(&req).ok_or_else(|| internal("mapping refers to a point FK did not compute"))?;
+        let plan = mapping
+            .plan(&req)
+            .ok_or_else(|| internal("mapping refers to a point FK did not compute"))?;
         let mut out = Vec::with_capacity(frames);
         program
             .run_with(values, frames, &req, |row| {
@@ -447,7 +467,13 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
                 }
             })
             .map_err(fk_err)?;
-        (CanonicalMotion { frame_rate, frames: out }, Vec::new())
+        (
+            CanonicalMotion {
+                frame_rate,
+                frames: out,
+            },
+            Vec::new(),
+        )
     };
     drop(all);
     let up = votes.up();
@@ -470,13 +496,22 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
         ));
     }
     // Of the Y-up frames: recomputed when they were converted.
-    let hand = if up == UpAxis::Y { hand.score() } else { skeleton::handedness_score(&motion) };
+    let hand = if up == UpAxis::Y {
+        hand.score()
+    } else {
+        skeleton::handedness_score(&motion)
+    };
     if hand < -0.5 {
         notes.push(format!(
             "feet point against left × up (mean cosine {hand:.2}): the file may be mirrored (left-handed); left as is"
         ));
     }
-    let rig_motion = want_rig.then(|| RigMotion { rig, frame_rate, frames, positions });
+    let rig_motion = want_rig.then(|| RigMotion {
+        rig,
+        frame_rate,
+        frames,
+        positions,
+    });
     let info = ClipInfo {
         frames,
         frame_rate,
@@ -518,7 +553,12 @@ impl<'a> Cursor<'a> {
     pub fn new(b: &'a [u8]) -> Cursor<'a> {
         // Skip a UTF-8 byte-order mark.
         let pos = if b.starts_with(&[0xef, 0xbb, 0xbf]) { 3 } else { 0 };
-        Cursor { b, pos, line: 1, line_start: 0 }
+        Cursor {
+            b,
+            pos,
+            line: 1,
+            line_start: 0,
+        }
     }
 
     /// 1-based byte column of `pos`.
@@ -634,7 +674,10 @@ impl<'a> Cursor<'a> {
         match parse_f64(self.b, self.pos) {
             Some((v, end)) if end_of_token(self.b, end) => {
                 if !v.is_finite() {
-                    return Err(self.err(ErrorKind::BadNumber, format!("{what}: value {} is out of range", show(&self.b[self.pos..end]))));
+                    return Err(self.err(
+                        ErrorKind::BadNumber,
+                        format!("{what}: value {} is out of range", show(&self.b[self.pos..end])),
+                    ));
                 }
                 self.pos = end;
                 Ok(v)
@@ -643,9 +686,15 @@ impl<'a> Cursor<'a> {
                 let save = self.pos;
                 let tok = self.clone().token().to_vec();
                 let e = if tok.is_empty() {
-                    self.err(ErrorKind::Truncated, format!("expected {what}, found the end of the line"))
+                    self.err(
+                        ErrorKind::Truncated,
+                        format!("expected {what}, found the end of the line"),
+                    )
                 } else {
-                    self.err(ErrorKind::BadNumber, format!("expected {what}, found \"{}\"", show(&tok)))
+                    self.err(
+                        ErrorKind::BadNumber,
+                        format!("expected {what}, found \"{}\"", show(&tok)),
+                    )
                 };
                 self.pos = save;
                 Err(e)
@@ -663,7 +712,10 @@ impl<'a> Cursor<'a> {
             None => {
                 self.pos = save;
                 if tok.is_empty() {
-                    Err(self.err(ErrorKind::Truncated, format!("expected {what}, found the end of the line")))
+                    Err(self.err(
+                        ErrorKind::Truncated,
+                        format!("expected {what}, found the end of the line"),
+                    ))
                 } else {
                     Err(self.err(ErrorKind::Syntax, format!("expected {what}, found \"{}\"", show(tok))))
                 }
@@ -702,8 +754,8 @@ pub(crate) fn parse_uint(tok: &[u8]) -> Option<u64> {
 }
 
 const POW10: [f64; 23] = [
-    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
-    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20,
+    1e21, 1e22,
 ];
 
 /// Parses a decimal floating-point number (`-1.5`, `+2`, `.5`, `3.`,
@@ -796,7 +848,11 @@ pub fn parse_f64(b: &[u8], start: usize) -> Option<(f64, usize)> {
     let e = exp10 - frac as i64;
     if digits <= 19 && mant <= (1u64 << 53) && (-22..=22).contains(&e) {
         let m = mant as f64;
-        let v = if e >= 0 { m * POW10[e as usize] } else { m / POW10[(-e) as usize] };
+        let v = if e >= 0 {
+            m * POW10[e as usize]
+        } else {
+            m / POW10[(-e) as usize]
+        };
         return Some((if neg { -v } else { v }, i));
     }
     if digits <= 19 && mant == 0 {
@@ -825,8 +881,8 @@ fn load8(b: &[u8], at: usize) -> u64 {
 #[inline(always)]
 fn leading_digits(x: u64) -> usize {
     let t = x ^ 0x3030_3030_3030_3030; // digits become 0..=9
-    // High bit of a byte set when it is above 9 (a carry out of a byte can
-    // only disturb the bytes after the first such byte).
+                                       // High bit of a byte set when it is above 9 (a carry out of a byte can
+                                       // only disturb the bytes after the first such byte).
     let m = (t.wrapping_add(0x7676_7676_7676_7676) | t) & 0x8080_8080_8080_8080;
     (m.trailing_zeros() / 8) as usize
 }
@@ -836,8 +892,8 @@ fn leading_digits(x: u64) -> usize {
 #[inline(always)]
 fn non_digits(x: u64) -> u64 {
     let t = x ^ 0x3030_3030_3030_3030; // digits become 0..=9
-    // (t & 0x7f) + 0x76 reaches 0x80 exactly when t & 0x7f ≥ 10, without a
-    // carry into the next byte; t ≥ 0x80 has its high bit set anyway.
+                                       // (t & 0x7f) + 0x76 reaches 0x80 exactly when t & 0x7f ≥ 10, without a
+                                       // carry into the next byte; t ≥ 0x80 has its high bit set anyway.
     (((t & 0x7F7F_7F7F_7F7F_7F7F) + 0x7676_7676_7676_7676) | t) & 0x8080_8080_8080_8080
 }
 
@@ -1035,7 +1091,11 @@ fn short_number(tail: &[u8], w: &[u8; 32], s: usize) -> Option<(f64, usize)> {
         return None;
     }
     let m = mant as f64;
-    let v = if e > 0 { m * POW10[e as usize] } else { m / POW10[(-e) as usize] };
+    let v = if e > 0 {
+        m * POW10[e as usize]
+    } else {
+        m / POW10[(-e) as usize]
+    };
     Some((with_sign(v, neg), p))
 }
 
@@ -1072,10 +1132,29 @@ mod tests {
     #[test]
     fn float_parser_matches_std() {
         let cases = [
-            "0", "-0", "1", "-1.5", "+2", ".5", "3.", "1e-7", "6.02E23", "-5.51765e-07",
-            "0.000000", "105.214226", "1.87007e-05", "-176.511", "123456789012345678901234",
-            "0.1234567890123456789", "1e308", "1e-320", "9007199254740993", "4.9e-324",
-            "0.0333333", "00012.50", "1E+2",
+            "0",
+            "-0",
+            "1",
+            "-1.5",
+            "+2",
+            ".5",
+            "3.",
+            "1e-7",
+            "6.02E23",
+            "-5.51765e-07",
+            "0.000000",
+            "105.214226",
+            "1.87007e-05",
+            "-176.511",
+            "123456789012345678901234",
+            "0.1234567890123456789",
+            "1e308",
+            "1e-320",
+            "9007199254740993",
+            "4.9e-324",
+            "0.0333333",
+            "00012.50",
+            "1E+2",
         ];
         for c in cases {
             let (v, end) = parse_f64(c.as_bytes(), 0).unwrap();
@@ -1100,7 +1179,12 @@ mod tests {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             let x = f64::from_bits(s >> 2) % 1000.0;
             let x = if x.is_finite() { x } else { 1.0 };
-            for t in [format!("{x}"), format!("{x:.6}"), format!("{x:e}"), format!("{:.4e}", x * 1e-9)] {
+            for t in [
+                format!("{x}"),
+                format!("{x:.6}"),
+                format!("{x:e}"),
+                format!("{:.4e}", x * 1e-9),
+            ] {
                 let (v, _) = parse_f64(t.as_bytes(), 0).unwrap();
                 assert_eq!(v.to_bits(), t.parse::<f64>().unwrap().to_bits(), "{t}");
             }
@@ -1111,10 +1195,21 @@ mod tests {
     fn float_parser_same_with_bytes_after() {
         // Each number alone and followed by more text, in several alignments.
         let mut s: u64 = 0x9e37_79b9;
-        let mut cases: Vec<String> = ["0", "-0", "1234567890123456789", "12345678.87654321", "00000000.00000001", "99999999", "1e-7", "123456789012345678901234", "7.5e+300", "0.1"]
-            .iter()
-            .map(|c| c.to_string())
-            .collect();
+        let mut cases: Vec<String> = [
+            "0",
+            "-0",
+            "1234567890123456789",
+            "12345678.87654321",
+            "00000000.00000001",
+            "99999999",
+            "1e-7",
+            "123456789012345678901234",
+            "7.5e+300",
+            "0.1",
+        ]
+        .iter()
+        .map(|c| c.to_string())
+        .collect();
         for _ in 0..5000 {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             let x = f64::from_bits(s >> 2) % 1.0e6;
@@ -1126,12 +1221,20 @@ mod tests {
         for c in &cases {
             let alone = parse_f64(c.as_bytes(), 0);
             let want: f64 = c.parse().unwrap();
-            assert_eq!(alone.map(|(v, e)| (v.to_bits(), e)), Some((want.to_bits(), c.len())), "{c}");
+            assert_eq!(
+                alone.map(|(v, e)| (v.to_bits(), e)),
+                Some((want.to_bits(), c.len())),
+                "{c}"
+            );
             for pad in ["", " ", "a", "\t12 34 56 78 90 12"] {
                 for pre in ["", " ", "1 "] {
                     let t = format!("{pre}{c}{pad} 0.0000000 1 2 3");
                     let got = parse_f64(t.as_bytes(), pre.len());
-                    assert_eq!(got.map(|(v, e)| (v.to_bits(), e)), Some((want.to_bits(), pre.len() + c.len())), "{t:?}");
+                    assert_eq!(
+                        got.map(|(v, e)| (v.to_bits(), e)),
+                        Some((want.to_bits(), pre.len() + c.len())),
+                        "{t:?}"
+                    );
                 }
             }
         }
@@ -1143,14 +1246,67 @@ mod tests {
         // general parser's value and end; it answers for the usual forms.
         let mut s: u64 = 0x5151_7e3a;
         let mut cases: Vec<String> = [
-            "0", "-0", "1", "-1.5", "+2", ".5", "3.", "1e-7", "6.02E23", "-5.51765e-07", "0.000000",
-            "105.214226", "1.87007e-05", "-176.511", "1234567", "12345678", "0.1234567", "0.12345678",
-            "1e", "1e+", "1e1234", "-", ".", "e5", "1.5.3", "1.5x", "9.5e-22", "9.5e-23", "4e22",
-            "0.000322201", "-0.00012345678", "0.123456789012345", "1234567.12345678", "1.234567890123456",
-            "9999999.999999999999", "12345678.5", "0.1234567890123456", "-0.000322201e-3", ".12345678",
-            ".123456789", "-.5", "5.", "-0.", "0.00000000", "1234567.1", "12.123456e5", "12345678",
-            "-12345678", "1234567.8", "-1234567.8", "123.45678", "-.12345678", "12345678.", "1.2e",
-            "-1.2e+", "1-2", "1.-2", "00000000.0", "-0.0000000", "9.9999999", "99999999",
+            "0",
+            "-0",
+            "1",
+            "-1.5",
+            "+2",
+            ".5",
+            "3.",
+            "1e-7",
+            "6.02E23",
+            "-5.51765e-07",
+            "0.000000",
+            "105.214226",
+            "1.87007e-05",
+            "-176.511",
+            "1234567",
+            "12345678",
+            "0.1234567",
+            "0.12345678",
+            "1e",
+            "1e+",
+            "1e1234",
+            "-",
+            ".",
+            "e5",
+            "1.5.3",
+            "1.5x",
+            "9.5e-22",
+            "9.5e-23",
+            "4e22",
+            "0.000322201",
+            "-0.00012345678",
+            "0.123456789012345",
+            "1234567.12345678",
+            "1.234567890123456",
+            "9999999.999999999999",
+            "12345678.5",
+            "0.1234567890123456",
+            "-0.000322201e-3",
+            ".12345678",
+            ".123456789",
+            "-.5",
+            "5.",
+            "-0.",
+            "0.00000000",
+            "1234567.1",
+            "12.123456e5",
+            "12345678",
+            "-12345678",
+            "1234567.8",
+            "-1234567.8",
+            "123.45678",
+            "-.12345678",
+            "12345678.",
+            "1.2e",
+            "-1.2e+",
+            "1-2",
+            "1.-2",
+            "00000000.0",
+            "-0.0000000",
+            "9.9999999",
+            "99999999",
         ]
         .iter()
         .map(|c| c.to_string())
@@ -1180,9 +1336,24 @@ mod tests {
             let t = format!("{c} {}", " 0".repeat(20));
             let mantissa = c.trim_start_matches('-').split('e').next().unwrap_or("");
             let (int, frac) = mantissa.split_once('.').unwrap_or((mantissa, ""));
-            let exp_ok = c.split_once('e').map_or(Some(0), |(_, x)| if x.trim_start_matches('-').len() <= 3 { x.parse::<i64>().ok() } else { None })
+            let exp_ok = c
+                .split_once('e')
+                .map_or(Some(0), |(_, x)| {
+                    if x.trim_start_matches('-').len() <= 3 {
+                        x.parse::<i64>().ok()
+                    } else {
+                        None
+                    }
+                })
                 .is_some_and(|x| (-22..=22).contains(&(x - frac.len() as i64)));
-            if c.parse::<f64>().is_ok() && int.len() <= 7 && frac.len() <= 15 && int.len() + frac.len() <= 15 && exp_ok && !c.starts_with('+') && !c.contains('E') {
+            if c.parse::<f64>().is_ok()
+                && int.len() <= 7
+                && frac.len() <= 15
+                && int.len() + frac.len() <= 15
+                && exp_ok
+                && !c.starts_with('+')
+                && !c.contains('E')
+            {
                 assert!(parse_short_f64(t.as_bytes(), 0).is_some(), "{c}");
             }
         }
@@ -1223,7 +1394,9 @@ mod tests {
                 t.extend_from_slice(" 0".repeat(20).as_bytes());
                 let got = parse_short_token(&t, 0).map(|(v, e)| (v.to_bits(), e));
                 let start = usize::from(t[0] == b' ');
-                let want = parse_f64(&t, start).filter(|&(_, e)| end_of_token(&t, e)).map(|(v, e)| (v.to_bits(), e));
+                let want = parse_f64(&t, start)
+                    .filter(|&(_, e)| end_of_token(&t, e))
+                    .map(|(v, e)| (v.to_bits(), e));
                 if got.is_some() || end_of_token(&[byte], 0) {
                     assert_eq!(got, want, "{c:?} then byte {byte:#x}");
                 }
@@ -1249,6 +1422,9 @@ mod tests {
     fn error_display_names_the_position() {
         let e = MotionError::at(ErrorKind::Syntax, 3, 7, "expected OFFSET").in_file("a.bvh");
         assert_eq!(e.to_string(), "a.bvh:line 3, column 7: expected OFFSET");
-        assert_eq!(MotionError::new(ErrorKind::NoFrames, "no frames").to_string(), "no frames");
+        assert_eq!(
+            MotionError::new(ErrorKind::NoFrames, "no frames").to_string(),
+            "no frames"
+        );
     }
 }

@@ -81,7 +81,11 @@ pub fn load_dataset(folder: &str) -> Option<Vec<Entry>> {
         let skel = si.and_then(|i| r.get(i)).filter(|s| !s.is_empty()).map(|s| dir.join(s));
         let clip = load_path(&dir.join(&file), skel.as_deref(), &LoadOptions::default())
             .unwrap_or_else(|e| panic!("{folder}/{file}: {e}"));
-        out.push(Entry { file, label, motion: clip.motion });
+        out.push(Entry {
+            file,
+            label,
+            motion: clip.motion,
+        });
     }
     Some(out)
 }
@@ -162,5 +166,8 @@ pub fn upsample(m: &CanonicalMotion, k: usize) -> CanonicalMotion {
             }
         }
     }
-    CanonicalMotion { frame_rate: m.frame_rate * k as f64, frames }
+    CanonicalMotion {
+        frame_rate: m.frame_rate * k as f64,
+        frames,
+    }
 }

@@ -105,7 +105,11 @@ pub fn generic_bvh(s: &BvhStyle) -> String {
     let rot = rot.join(" ");
     let mut depth = 0usize;
     if s.wrapper {
-        let _ = write!(out, "ROOT RL_BoneRoot{eol}{{{eol}{}OFFSET 0 0 0{eol}{}CHANNELS 6 Xposition Yposition Zposition {rot}{eol}", s.indent, s.indent);
+        let _ = write!(
+            out,
+            "ROOT RL_BoneRoot{eol}{{{eol}{}OFFSET 0 0 0{eol}{}CHANNELS 6 Xposition Yposition Zposition {rot}{eol}",
+            s.indent, s.indent
+        );
         depth = 1;
     }
     // Emit the tree recursively in BODY order.
@@ -113,12 +117,25 @@ pub fn generic_bvh(s: &BvhStyle) -> String {
         let (name, parent, off) = BODY[idx];
         let ind = s.indent.repeat(depth);
         let eol = s.eol;
-        let o = format!("{} {} {}", num(off[0], s.scientific), num(off[1], s.scientific), num(off[2], s.scientific));
+        let o = format!(
+            "{} {} {}",
+            num(off[0], s.scientific),
+            num(off[1], s.scientific),
+            num(off[2], s.scientific)
+        );
         if name == "End" {
-            let _ = write!(out, "{ind}End Site{eol}{ind}{{{eol}{ind}{}OFFSET {o}{eol}{ind}}}{eol}", s.indent);
+            let _ = write!(
+                out,
+                "{ind}End Site{eol}{ind}{{{eol}{ind}{}OFFSET {o}{eol}{ind}}}{eol}",
+                s.indent
+            );
             return;
         }
-        let kw = if parent.is_none() && depth == 0 { "ROOT" } else { "JOINT" };
+        let kw = if parent.is_none() && depth == 0 {
+            "ROOT"
+        } else {
+            "JOINT"
+        };
         let _ = write!(out, "{ind}{kw} {name}{eol}{ind}{{{eol}{ind}{}OFFSET {o}{eol}", s.indent);
         if parent.is_none() {
             let ch = if s.positions_first {
@@ -142,7 +159,11 @@ pub fn generic_bvh(s: &BvhStyle) -> String {
         let _ = write!(out, "}}{eol}");
     }
     if s.second_root {
-        let _ = write!(out, "ROOT Prop{eol}{{{eol}{}OFFSET 0 0 0{eol}{}CHANNELS 3 Xposition Yposition Zposition{eol}}}{eol}", s.indent, s.indent);
+        let _ = write!(
+            out,
+            "ROOT Prop{eol}{{{eol}{}OFFSET 0 0 0{eol}{}CHANNELS 3 Xposition Yposition Zposition{eol}}}{eol}",
+            s.indent, s.indent
+        );
     }
     let _ = write!(out, "MOTION{eol}Frames: {}{eol}Frame Time: 0.0333333{eol}", s.frames);
     let joints: Vec<usize> = (0..BODY.len()).filter(|&k| BODY[k].0 != "End").collect();
@@ -238,7 +259,15 @@ pub struct AsfStyle {
 
 impl Default for AsfStyle {
     fn default() -> AsfStyle {
-        AsfStyle { radians: false, reverse_bones: false, shuffle: false, upper: false, latin1: false, frames: 40, eol: "\n" }
+        AsfStyle {
+            radians: false,
+            reverse_bones: false,
+            shuffle: false,
+            upper: false,
+            latin1: false,
+            frames: 40,
+            eol: "\n",
+        }
     }
 }
 
@@ -251,10 +280,18 @@ pub fn cmu_asf(s: &AsfStyle) -> String {
         ":version 1.10{eol}:name test{eol}:units{eol}  mass 1.0{eol}  length 0.45{eol}  angle {}{eol}:documentation{eol}  synthetic{eol}:root{eol}   order TX TY TZ RX RY RZ{eol}   axis XYZ{eol}   position 0 0 0{eol}   orientation 0 0 0{eol}:bonedata{eol}",
         if s.radians { "rad" } else { "deg" }
     );
-    let idx: Vec<usize> = if s.reverse_bones { (0..BONES.len()).rev().collect() } else { (0..BONES.len()).collect() };
+    let idx: Vec<usize> = if s.reverse_bones {
+        (0..BONES.len()).rev().collect()
+    } else {
+        (0..BONES.len()).collect()
+    };
     for (k, &i) in idx.iter().enumerate() {
         let (name, _, d, len, dof) = BONES[i];
-        let axis = if name.ends_with("humerus") { [0.0, 0.0, if name.starts_with('l') { -30.0 } else { 30.0 }] } else { [0.0; 3] };
+        let axis = if name.ends_with("humerus") {
+            [0.0, 0.0, if name.starts_with('l') { -30.0 } else { 30.0 }]
+        } else {
+            [0.0; 3]
+        };
         let _ = write!(
             out,
             "  begin{eol}     id {}{eol}     name {name}{eol}     direction {} {} {}{eol}     length {len}{eol}     axis {} {} {}  XYZ{eol}",
@@ -303,7 +340,13 @@ pub fn cmu_amc(s: &AsfStyle) -> Vec<u8> {
         out.extend_from_slice(b" Ma\xefs caf\xe9");
     }
     out.extend_from_slice(eol.as_bytes());
-    out.extend_from_slice(format!(":FULLY-SPECIFIED{eol}{}{eol}", if s.radians { ":RADIANS" } else { ":DEGREES" }).as_bytes());
+    out.extend_from_slice(
+        format!(
+            ":FULLY-SPECIFIED{eol}{}{eol}",
+            if s.radians { ":RADIANS" } else { ":DEGREES" }
+        )
+        .as_bytes(),
+    );
     let ang = |deg: f64| if s.radians { deg.to_radians() } else { deg };
     for t in 0..s.frames {
         out.extend_from_slice(format!("{}{eol}", t + 1).as_bytes());
@@ -324,7 +367,11 @@ pub fn cmu_amc(s: &AsfStyle) -> Vec<u8> {
             }
             let n = bone.4.split(' ').count();
             let vals: Vec<String> = (0..n).map(|k| format!("{}", ang(bone_angle(b, k, t)))).collect();
-            let name = if s.upper { bone.0.to_ascii_uppercase() } else { bone.0.to_string() };
+            let name = if s.upper {
+                bone.0.to_ascii_uppercase()
+            } else {
+                bone.0.to_string()
+            };
             lines.push(format!("{name} {}", vals.join(" ")));
         }
         if s.shuffle {
