@@ -66,7 +66,7 @@ SQL
     done
     if [ -n "$pgm" ] && mkdir -p "$WORK/synth" && chmod 755 "$WORK" "$WORK/synth" \
        && "$pgm" synth --out "$WORK/synth" --seed 11 --per-action 10 >/dev/null 2>&1; then
-      bvhdir="$WORK/synth"; chmod -R a+rX "$WORK/synth"; src=synth
+      bvhdir="$WORK/synth"; src=synth
     elif [ "$src" = synth ]; then echo "pgmotion synth is not available" >&2; return 1
     else src=sql; fi
   fi
@@ -79,10 +79,18 @@ SQL
       JOIN (SELECT a, floor(random() * 2^39)::bigint start FROM generate_series(0, 11) a) a ON a.a = g % 12" || return 1
   else
     echo "source: $src clips from $bvhdir (at most $max)"
-    psql -X -q -v ON_ERROR_STOP=1 -d "$db" -c "
-      INSERT INTO src (id, name, bvh)
-      SELECT row_number() OVER (ORDER BY f), f, pg_read_file('$bvhdir/' || f)
-      FROM (SELECT f FROM pg_ls_dir('$bvhdir') f WHERE f LIKE '%.bvh' ORDER BY f LIMIT $max) x" || return 1
+    # The client reads the files and sends their bytes (COPY FROM STDIN): the
+    # server process need not be able to read the checkout or ../shared.
+    python3 - "$bvhdir" "$max" >"$WORK/src.copy" <<'PY' || return 1
+import os, sys
+d, limit = sys.argv[1], int(sys.argv[2])
+esc = {ord("\\"): "\\\\", ord("\n"): "\\n", ord("\r"): "\\r", ord("\t"): "\\t"}
+names = sorted(f for f in os.listdir(d) if f.endswith(".bvh"))[:limit]
+for i, f in enumerate(names, 1):
+    text = open(os.path.join(d, f), encoding="utf-8").read()
+    sys.stdout.write(f"{i}\t{f.translate(esc)}\t{text.translate(esc)}\n")
+PY
+    psql -X -q -v ON_ERROR_STOP=1 -d "$db" -c "COPY src (id, name, bvh) FROM STDIN" <"$WORK/src.copy" || return 1
   fi
   psql -X -q -v ON_ERROR_STOP=1 -d "$db" -c "DELETE FROM src WHERE cardinality(poses) IS NULL OR cardinality(poses) = 0" -c "ANALYZE src" || return 1
   NSRC=$(psql -X -A -t -d "$db" -c "SELECT count(*) FROM src")

@@ -190,13 +190,45 @@ say "round 2: kill -9 of one inserting backend (crash restart by the postmaster)
 rm -f "$WORK"/acked.* "$WORK"/rolled.*
 start_workers 2
 sleep 3
-victim=""
-for i in $(seq 1 200); do
-  v=$(q "SELECT pid FROM pg_stat_activity WHERE datname = '$DB' AND state = 'active' AND query LIKE 'INSERT%' AND pid <> pg_backend_pid() LIMIT 1" 2>/dev/null)
-  if [ -n "$v" ] && kill -9 "$v" 2>/dev/null; then victim=$v; break; fi
-  sleep 0.02
+# The victim is a session of its own, certainly alive and busy when it is
+# killed: inside one transaction it inserts 3 clips (index entries written,
+# uncommitted), then runs an INSERT whose SELECT sleeps (pg_stat_activity
+# shows it active, waiting in PgSleep). It is killed only while it shows so
+# and its process is not a zombie (a backend that has just exited still
+# accepts a signal: nothing would crash), and the kill counts only when the
+# server log says that this PID was terminated by signal 9. Its clips were
+# never committed: they must not be in the table after recovery.
+alive_pid() { # alive_pid PID: the process exists and is not a zombie
+  local st; st=$(awk '{print $3}' "/proc/$1/stat" 2>/dev/null); [ -n "$st" ] && [ "$st" != Z ] && [ "$st" != X ]
+}
+victim=""; why=""
+for attempt in 1 2 3 4 5; do
+  app="crash-victim-$attempt"; base=$((29000000 + attempt * 10))
+  PGAPPNAME=$app psql -X -q -d "$DB" -c "BEGIN" \
+    -c "INSERT INTO clips (id, name, poses) SELECT $base + g, 'victim', stress_variant(1 + (g % $NSRC)::int) FROM generate_series(1, 3) g" \
+    -c "INSERT INTO clips (id, name, poses) SELECT $base + 9, 'victim', stress_variant(1) FROM pg_sleep(300)" \
+    -c "COMMIT" >/dev/null 2>&1 &
+  vjob=$!
+  for g in 1 2 3 9; do echo $((base + g)) >>"$WORK/rolled.victim"; done
+  v=""
+  for i in $(seq 1 300); do
+    v=$(q "SELECT pid FROM pg_stat_activity WHERE application_name = '$app' AND state = 'active'
+             AND wait_event = 'PgSleep' AND query LIKE 'INSERT%'" 2>/dev/null)
+    [ -n "$v" ] && break; sleep 0.05
+  done
+  if [ -z "$v" ]; then why="attempt $attempt: the victim session never showed as sleeping inside its INSERT"; kill "$vjob" 2>/dev/null; wait "$vjob" 2>/dev/null; continue; fi
+  if ! alive_pid "$v"; then why="attempt $attempt: backend $v was no longer alive before the kill"; wait "$vjob" 2>/dev/null; continue; fi
+  kill -9 "$v" 2>/dev/null || { why="attempt $attempt: kill -9 $v failed"; wait "$vjob" 2>/dev/null; continue; }
+  wait "$vjob" 2>/dev/null
+  for i in $(seq 1 200); do
+    grep -q "server process (PID $v) was terminated by signal 9" "$RUN/$NAME/server.log" && { victim=$v; break; }
+    sleep 0.1
+  done
+  [ -n "$victim" ] && break
+  why="attempt $attempt: the server log never said that backend $v was terminated by signal 9"
 done
-if [ -n "$victim" ]; then ok "round 2: kill -9 backend $victim during an INSERT"; else bad "round 2: found no inserting backend to kill"; fi
+if [ -n "$victim" ]; then ok "round 2: kill -9 backend $victim inside an INSERT transaction (confirmed by the server log, attempt $attempt)"
+else bad "round 2: could not kill a live inserting backend ($why)"; fi
 # wait for the crash restart, let the sessions insert a while longer
 for i in $(seq 1 60); do sleep 0.5; q "SELECT 1" >/dev/null 2>&1 && break; done
 sleep 3
@@ -238,12 +270,12 @@ vacuum_oracle_checks "round 3"
 say "round 4: kill -9 of the postmaster while VACUUM merges the pending list"
 # The wait for the index phase runs in the server, polling every 0.2 ms.
 q "CREATE OR REPLACE FUNCTION stress_wait_index_phase() RETURNS text LANGUAGE plpgsql AS \$\$
-DECLARE p text;
+DECLARE p text; vp int;
 BEGIN
   FOR i IN 1..50000 LOOP
     PERFORM pg_stat_clear_snapshot();
-    SELECT phase INTO p FROM pg_stat_progress_vacuum WHERE relid = 'clips'::regclass;
-    IF p IN ('vacuuming indexes', 'cleaning up indexes') THEN RETURN p; END IF;
+    SELECT phase, pid INTO p, vp FROM pg_stat_progress_vacuum WHERE relid = 'clips'::regclass;
+    IF p IN ('vacuuming indexes', 'cleaning up indexes') THEN RETURN vp || ' ' || p; END IF;
     PERFORM pg_sleep(0.0002);
   END LOOP;
   RETURN NULL;
@@ -257,11 +289,20 @@ for attempt in 1 2 3; do
   rows_before=$(q "SELECT count(*) FROM clips")
   psql -X -q -d "$DB" -c "VACUUM clips" >/dev/null 2>&1 & vpid=$!
   phase=$(q "SELECT stress_wait_index_phase()" 2>/dev/null)
-  [ -n "$phase" ] && { caught="$phase (attempt $attempt)"; break; }
+  if [ -n "$phase" ]; then
+    # Freeze the postmaster (no new child) and every child, then kill only
+    # if the VACUUM backend is still alive (not a zombie): the kill -9
+    # lands while it is inside its index phase, not after it returned.
+    vacpid=${phase%% *}; pm=$(head -1 "$RUN/$NAME/data/postmaster.pid")
+    kill -STOP "$pm"; children=$(pgrep -P "$pm" | tr '\n' ' ')
+    for c in $children; do kill -STOP "$c" 2>/dev/null; done
+    if alive_pid "$vacpid"; then caught="${phase#* } (backend $vacpid, attempt $attempt)"; break; fi
+    for c in $children; do kill -CONT "$c" 2>/dev/null; done
+    kill -CONT "$pm"
+  fi
   wait "$vpid"
 done
-pm=$(head -1 "$RUN/$NAME/data/postmaster.pid")
-kill -STOP "$pm"; children=$(pgrep -P "$pm" | tr '\n' ' ')
+[ -n "$caught" ] || { pm=$(head -1 "$RUN/$NAME/data/postmaster.pid"); kill -STOP "$pm"; children=$(pgrep -P "$pm" | tr '\n' ' '); }
 kill -9 "$pm"; for c in $children; do kill -9 "$c" 2>/dev/null; done
 wait "$vpid" 2>/dev/null
 n_before=$rows_before
