@@ -8,6 +8,7 @@ mod eval;
 mod features;
 mod load;
 mod render;
+mod serve;
 mod synth;
 
 use clap::{Parser, Subcommand};
@@ -35,6 +36,8 @@ enum Command {
     BenchSql(bench_sql::Args),
     /// Write the synthetic demo corpus (labelled BVH clips).
     Synth(synth::Args),
+    /// Serve the web page: search by example and watch the results move.
+    Serve(serve::Args),
 }
 
 fn main() {
@@ -47,6 +50,7 @@ fn main() {
         Command::Bench(a) => bench::run(a),
         Command::BenchSql(a) => bench_sql::run(a),
         Command::Synth(a) => synth::run(a),
+        Command::Serve(a) => serve::run(a),
     };
     if let Err(e) = result {
         eprintln!("pgmotion: {e}");

@@ -109,7 +109,7 @@ fn register_font() -> Result<(), String> {
 
 /// Loads a clip with its rig positions; an AMC's ASF is `skeleton`, else
 /// found next to it (see `pgmotion load`).
-fn load(path: &Path, skeleton: Option<&Path>) -> Result<(Clip, RigMotion), String> {
+pub(crate) fn load(path: &Path, skeleton: Option<&Path>) -> Result<(Clip, RigMotion), String> {
     let is_amc = path.extension().map(|e| e.eq_ignore_ascii_case("amc")).unwrap_or(false);
     let skel = match (skeleton, is_amc) {
         (Some(s), _) => Some(s.to_path_buf()),
@@ -216,7 +216,7 @@ const MID: RGBColor = RGBColor(40, 40, 40);
 const FAINT: RGBColor = RGBColor(205, 205, 205);
 
 /// Canonical bones: (from, to, side) with side −1 right, 0 mid, 1 left.
-const STICK: [(Joint, Joint, i8); 21] = [
+pub(crate) const STICK: [(Joint, Joint, i8); 21] = [
     (Joint::Root, Joint::Belly, 0),
     (Joint::Belly, Joint::Chest, 0),
     (Joint::Chest, Joint::Neck, 0),
