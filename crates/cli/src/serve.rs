@@ -43,7 +43,8 @@ use std::collections::{BTreeMap, HashMap};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::{IpAddr, SocketAddr, TcpListener, TcpStream};
 use std::path::Path;
-use std::sync::{mpsc, Arc, Mutex};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use pgmotion_core::canonical::{Joint, JOINT_COUNT};
@@ -77,9 +78,6 @@ pub struct Args {
     /// Largest accepted upload, in MiB.
     #[arg(long, default_value_t = 32)]
     pub max_upload_mb: usize,
-    /// Worker threads (each with its own database connection).
-    #[arg(long, default_value_t = 4)]
-    pub threads: usize,
 }
 
 const INDEX_HTML: &str = include_str!("../web/index.html");
@@ -93,6 +91,10 @@ const MAX_UPLOADS: usize = 32;
 const MAX_TOP: i64 = 50;
 /// Rows a library page may ask for.
 const MAX_PAGE: i64 = 500;
+/// Connections served at once (more get a 503).
+const MAX_CONNECTIONS: usize = 64;
+/// Idle database connections kept.
+const MAX_IDLE: usize = 8;
 
 /// Runs `pgmotion serve`.
 pub fn run(args: Args) -> Result<(), String> {
@@ -112,6 +114,8 @@ pub fn run(args: Args) -> Result<(), String> {
         loopback: args.bind.is_loopback(),
         max_upload: args.max_upload_mb.saturating_mul(1 << 20),
         uploads: Mutex::new(Uploads::default()),
+        idle: Mutex::new(Vec::new()),
+        active: AtomicUsize::new(0),
     });
     let host = match addr.ip() {
         IpAddr::V6(ip) => format!("[{ip}]"),
@@ -123,29 +127,25 @@ pub fn run(args: Args) -> Result<(), String> {
     );
     println!("open http://{host}:{}/", addr.port());
     std::io::stdout().flush().ok();
-    let (tx, rx) = mpsc::channel::<TcpStream>();
-    let rx = Arc::new(Mutex::new(rx));
-    for _ in 0..args.threads.max(1) {
-        let rx = Arc::clone(&rx);
+    // A thread per connection, at most MAX_CONNECTIONS at once; database
+    // connections are pooled (App::with_db).
+    for stream in listener.incoming().flatten() {
+        if app.active.fetch_add(1, Ordering::SeqCst) >= MAX_CONNECTIONS {
+            app.active.fetch_sub(1, Ordering::SeqCst);
+            let mut stream = stream;
+            write_response(
+                &mut stream,
+                &Response::error(&HttpError::status(503, "too many connections")),
+            )
+            .ok();
+            continue;
+        }
         let app = Arc::clone(&app);
         std::thread::spawn(move || {
-            let mut db: Option<postgres::Client> = None;
-            loop {
-                let stream = match rx.lock() {
-                    Ok(r) => match r.recv() {
-                        Ok(s) => s,
-                        Err(_) => return,
-                    },
-                    Err(_) => return,
-                };
-                app.serve_connection(stream, &mut db);
-            }
+            // A panic ends this connection only.
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| app.serve_connection(stream))).ok();
+            app.active.fetch_sub(1, Ordering::SeqCst);
         });
-    }
-    for stream in listener.incoming().flatten() {
-        if tx.send(stream).is_err() {
-            break;
-        }
     }
     Ok(())
 }
@@ -687,14 +687,18 @@ struct App {
     loopback: bool,
     max_upload: usize,
     uploads: Mutex<Uploads>,
+    /// Database connections not in use.
+    idle: Mutex<Vec<postgres::Client>>,
+    /// Connections being served.
+    active: AtomicUsize,
 }
 
 impl App {
-    fn serve_connection(&self, mut stream: TcpStream, db: &mut Option<postgres::Client>) {
+    fn serve_connection(&self, mut stream: TcpStream) {
         stream.set_read_timeout(Some(Duration::from_secs(30))).ok();
         stream.set_write_timeout(Some(Duration::from_secs(60))).ok();
         let resp = match read_request(&mut stream, self.max_upload) {
-            Ok(req) => match self.handle(&req, db) {
+            Ok(req) => match self.handle(&req) {
                 Ok(r) => r,
                 Err(e) => Response::error(&e),
             },
@@ -704,7 +708,7 @@ impl App {
         stream.shutdown(std::net::Shutdown::Both).ok();
     }
 
-    fn handle(&self, req: &Request, db: &mut Option<postgres::Client>) -> Result<Response, HttpError> {
+    fn handle(&self, req: &Request) -> Result<Response, HttpError> {
         if self.loopback {
             let host = req.headers.get("host").map(|s| s.as_str()).unwrap_or("");
             if !loopback_host(host) {
@@ -716,32 +720,38 @@ impl App {
             ("GET", "/app.js") => Ok(Response::text("text/javascript; charset=utf-8", APP_JS)),
             ("GET", "/view.js") => Ok(Response::text("text/javascript; charset=utf-8", VIEW_JS)),
             ("GET", "/style.css") => Ok(Response::text("text/css; charset=utf-8", STYLE_CSS)),
-            ("GET", "/api/info") => self.with_db(db, |c| self.info(c)),
-            ("GET", "/api/clips") => self.with_db(db, |c| self.clips(c, req)),
-            ("GET", "/api/motion") => self.motion(req, db),
-            ("GET", "/api/search") => self.with_db(db, |c| self.search(c, req)),
+            ("GET", "/api/info") => self.with_db(|c| self.info(c)),
+            ("GET", "/api/clips") => self.with_db(|c| self.clips(c, req)),
+            ("GET", "/api/motion") => self.motion(req),
+            ("GET", "/api/search") => self.with_db(|c| self.search(c, req)),
             ("POST", "/api/upload") => self.upload(req),
             (_, "/api/upload") => Err(HttpError::status(405, "upload with POST")),
             _ => Err(HttpError::status(404, format!("no such page {}", req.path))),
         }
     }
 
-    /// Runs `f` with this worker's connection, connecting (again) when needed.
-    fn with_db<T>(
-        &self,
-        db: &mut Option<postgres::Client>,
-        f: impl FnOnce(&mut postgres::Client) -> Result<T, HttpError>,
-    ) -> Result<T, HttpError> {
-        if db.as_ref().map(|c| c.is_closed()).unwrap_or(true) {
-            *db = Some(
-                postgres::Client::connect(&self.url, postgres::NoTls)
-                    .map_err(|e| HttpError::status(503, db_err("connecting to the database", e)))?,
-            );
+    /// Runs `f` with a pooled connection, connecting when none is idle.
+    fn with_db<T>(&self, f: impl FnOnce(&mut postgres::Client) -> Result<T, HttpError>) -> Result<T, HttpError> {
+        let idle = self
+            .idle
+            .lock()
+            .ok()
+            .and_then(|mut v| v.pop())
+            .filter(|c| !c.is_closed());
+        let mut c = match idle {
+            Some(c) => c,
+            None => postgres::Client::connect(&self.url, postgres::NoTls)
+                .map_err(|e| HttpError::status(503, db_err("connecting to the database", e)))?,
+        };
+        let r = f(&mut c);
+        if !c.is_closed() {
+            if let Ok(mut v) = self.idle.lock() {
+                if v.len() < MAX_IDLE {
+                    v.push(c);
+                }
+            }
         }
-        let c = db
-            .as_mut()
-            .ok_or_else(|| HttpError::status(503, "no database connection"))?;
-        f(c)
+        r
     }
 
     fn info(&self, c: &mut postgres::Client) -> Result<Response, HttpError> {
@@ -889,8 +899,8 @@ impl App {
         let meta = s.clip_json(&row, 0);
         let path: Option<String> = row.get(k);
         let bvh: Option<String> = row.get(k + 1);
-        let poses: Vec<i64> = row.get(k + 2);
-        let poses: Vec<u64> = poses.into_iter().map(|p| p as u64).collect();
+        let poses: Vec<Option<i64>> = row.get(k + 2);
+        let poses: Vec<u64> = poses.into_iter().map(|p| p.unwrap_or(0) as u64).collect();
         let name = meta["name"]
             .as_str()
             .map(|s| s.to_string())
@@ -906,7 +916,7 @@ impl App {
         Ok((Motion::from_clip(name, &clip, poses), meta))
     }
 
-    fn motion(&self, req: &Request, db: &mut Option<postgres::Client>) -> Result<Response, HttpError> {
+    fn motion(&self, req: &Request) -> Result<Response, HttpError> {
         if let Some(u) = req.param("upload") {
             let m = self.upload_motion(u)?;
             return Ok(Response::json(&m.to_json(json!({"upload": u}))));
@@ -914,7 +924,7 @@ impl App {
         let id = req
             .int("clip")?
             .ok_or_else(|| HttpError::bad("clip or upload is needed"))?;
-        let (m, meta) = self.with_db(db, |c| self.clip_motion(c, id))?;
+        let (m, meta) = self.with_db(|c| self.clip_motion(c, id))?;
         Ok(Response::json(&m.to_json(json!({ "clip": meta }))))
     }
 
@@ -962,18 +972,22 @@ impl App {
                 // pose[] subscripts are 1-based and inclusive.
                 params.push(from.map(|a| (a + 1).to_string()));
                 params.push(to.map(|b| (b + 1).to_string()));
-                let exists: bool = c
-                    .query_one(
+                let n: Option<i64> = c
+                    .query_opt(
                         &format!(
-                            "SELECT EXISTS (SELECT 1 FROM {} WHERE {} = $1::text::bigint)",
-                            s.table, s.key
+                            "SELECT cardinality({})::bigint FROM {} WHERE {} = $1::text::bigint",
+                            s.poses, s.table, s.key
                         ),
                         &[&Some(id.to_string())],
                     )
                     .map_err(|e| HttpError::status(500, db_err("reading the clip", e)))?
-                    .get(0);
-                if !exists {
-                    return Err(HttpError::status(404, format!("no clip {id} in {}", s.table)));
+                    .and_then(|r| r.get(0));
+                let n = n.ok_or_else(|| HttpError::status(404, format!("no clip {id} in {}", s.table)))?;
+                if from.unwrap_or(0) >= n {
+                    return Err(HttpError::bad(format!(
+                        "the first frame ({}) is past the end ({n} frames)",
+                        from.unwrap_or(0)
+                    )));
                 }
                 (
                     format!(
