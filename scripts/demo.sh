@@ -15,7 +15,11 @@
 #    runs example queries through motion_similar joined with the clips'
 #    labels (demo/top10.sql), prints the retrieval score of the whole run
 #    computed in SQL (demo/score.sql), and draws one query beside its results
-#    (${PGMOTION_RUN:-/tmp/pgmotion}/demo-query.png).
+#    (${PGMOTION_RUN:-/tmp/pgmotion}/demo-query.png);
+# 4. starts the web page in the background (`pgmotion serve`, on
+#    http://127.0.0.1:${PGMOTION_SERVE_PORT:-8080}/), prints its URL and how
+#    to stop it, and exits. PGMOTION_NO_SERVE=1 (a browser-free run) only
+#    prints the command.
 #
 # Safe to run again: it skips what is already installed, reuses the cluster
 # and recreates the demo tables. PGMOTION_SKIP_INSTALL=1 skips step 1's
@@ -118,3 +122,33 @@ echo
 echo "The demo cluster is still running. Connect with:"
 echo "  psql -h $PGHOST -p $PORT -U $PGUSER $DB"
 echo "Stop it with: bash scripts/pg-cluster.sh stop demo"
+
+SERVE_PORT=${PGMOTION_SERVE_PORT:-8080}
+SERVE_CMD="$PGMOTION serve --db \"$URL\" --table $TABLE --index $INDEX --port $SERVE_PORT"
+echo
+if [ "${PGMOTION_NO_SERVE:-0}" = 1 ]; then
+  echo "PGMOTION_NO_SERVE=1: the web page is not started. To search by example in a browser, run:"
+  echo "  $SERVE_CMD"
+else
+  # A server this script started before is stopped first (by its pid).
+  if [ -s "$RUN/serve.pid" ] && kill -0 "$(cat "$RUN/serve.pid")" 2>/dev/null \
+     && grep -q "pgmotion" "/proc/$(cat "$RUN/serve.pid")/cmdline" 2>/dev/null; then
+    kill "$(cat "$RUN/serve.pid")"; sleep 0.5
+  fi
+  echo "==> starting the web page: $SERVE_CMD"
+  nohup "$PGMOTION" serve --db "$URL" --table "$TABLE" --index "$INDEX" --port "$SERVE_PORT" \
+    >"$RUN/serve.log" 2>&1 </dev/null &
+  echo $! >"$RUN/serve.pid"
+  for _ in $(seq 1 50); do
+    grep -q '^open http' "$RUN/serve.log" 2>/dev/null && break
+    kill -0 "$(cat "$RUN/serve.pid")" 2>/dev/null || break
+    sleep 0.2
+  done
+  if grep -q '^open http' "$RUN/serve.log"; then
+    echo "   search by example and watch the results move: $(sed -n 's/^open //p' "$RUN/serve.log")"
+    echo "   (runs in the background; log $RUN/serve.log; stop it with: kill \$(cat $RUN/serve.pid))"
+  else
+    echo "   the web page did not start ($(tail -1 "$RUN/serve.log")); try PGMOTION_SERVE_PORT=8090 or run: $SERVE_CMD"
+    rm -f "$RUN/serve.pid"
+  fi
+fi

@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
 # Installs what pgmotion needs on a fresh Debian 12 machine: PostgreSQL 15
-# server dev files, libclang (bindgen), sudo, cargo-pgrx 0.18.1, and runs
-# `cargo pgrx init` against the system pg_config. Idempotent.
+# server dev files, libclang (bindgen), sudo, chromium (the web page's
+# browser tests, tests/web), cargo-pgrx 0.18.1, and runs `cargo pgrx init`
+# against the system pg_config. Idempotent.
 set -euo pipefail
 
 PGRX_VERSION=0.18.1
 PG_CONFIG=${PG_CONFIG:-/usr/bin/pg_config}
 
 need_apt=()
-for pkg in postgresql-15 postgresql-server-dev-15 libclang-dev sudo; do
+for pkg in postgresql-15 postgresql-server-dev-15 libclang-dev sudo chromium; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need_apt+=("$pkg")
 done
 if ((${#need_apt[@]})); then

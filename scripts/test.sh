@@ -38,6 +38,9 @@ bash tests/malformed/run.sh
 step "integration tests: pgmotion load against a live cluster"
 bash tests/load/run.sh
 
+step "the web page (pgmotion serve) in headless Chromium against a live cluster"
+bash tests/web/run.sh
+
 step "retrieval quality through SQL on the shared data (skipped without it)"
 bash tests/quality/run.sh
 

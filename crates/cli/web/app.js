@@ -277,7 +277,7 @@ async function uploadFiles(files) {
     setQuery({ kind: 'upload', id: u.upload, motion: m, name: u.name });
     await search();
   } catch (e) {
-    showError(`Cannot use ${name}: ${e.message}`);
+    showError(e.message.startsWith(name) ? `Cannot use ${e.message}` : `Cannot use ${name}: ${e.message}`);
     $('status').textContent = 'upload refused';
     setState('error');
   }

@@ -43,7 +43,7 @@ export class Figure {
     const cam = this.camera, h = this.height;
     const tx = P[base], tz = P[base + 2], ty = h * 0.5;
     const cy = Math.cos(cam.yaw), sy = Math.sin(cam.yaw), cp = Math.cos(cam.pitch), sp = Math.sin(cam.pitch);
-    const D = 3.4 * h, f = Math.min(H * 2.3, W * 3.2) * cam.zoom;
+    const D = 3.4 * h, f = Math.min(H * 2.9, W * 3.6) * cam.zoom;
     const proj = (x, y, z) => {
       x -= tx; y -= ty; z -= tz;
       const x1 = x * cy - z * sy, z1 = x * sy + z * cy;
@@ -113,7 +113,7 @@ export function fires(p, i) { return Math.floor(p / 2 ** i) % 2 === 1; }
 export function drawStrip(canvas, img, frame, labels, range) {
   const r = fit(canvas), g = canvas.getContext('2d'), W = canvas.width, H = canvas.height;
   g.clearRect(0, 0, W, H);
-  const lw = labels ? 150 * r : 0, rows = img.height, n = img.width;
+  const lw = labels ? 175 * r : 0, rows = img.height, n = img.width;
   g.imageSmoothingEnabled = false;
   g.drawImage(img, 0, 0, n, rows, lw, 0, W - lw, H);
   if (labels) {
@@ -127,6 +127,10 @@ export function drawStrip(canvas, img, frame, labels, range) {
     g.fillRect(lw, 0, x(range[0]) - lw, H);
     g.fillRect(x(range[1] + 1), 0, W - x(range[1] + 1), H);
   }
-  g.fillStyle = 'rgba(230,120,0,0.85)';
-  g.fillRect(x(frame), 0, Math.max(1.5 * r, (W - lw) / n), H);
+  // The current frame: its column shaded, a line through its middle.
+  const cw = (W - lw) / n;
+  g.fillStyle = 'rgba(230,120,0,0.3)';
+  g.fillRect(x(frame), 0, cw, H);
+  g.fillStyle = 'rgba(230,120,0,0.95)';
+  g.fillRect(x(frame) + cw / 2 - r, 0, 2 * r, H);
 }
