@@ -133,7 +133,8 @@ else
   # A server this script started before is stopped first (by its pid).
   if [ -s "$RUN/serve.pid" ] && kill -0 "$(cat "$RUN/serve.pid")" 2>/dev/null \
      && grep -q "pgmotion" "/proc/$(cat "$RUN/serve.pid")/cmdline" 2>/dev/null; then
-    kill "$(cat "$RUN/serve.pid")"; sleep 0.5
+    old=$(cat "$RUN/serve.pid"); kill "$old"
+    for _ in $(seq 1 25); do grep -qs pgmotion "/proc/$old/cmdline" || break; sleep 0.2; done
   fi
   echo "==> starting the web page: $SERVE_CMD"
   nohup "$PGMOTION" serve --db "$URL" --table "$TABLE" --index "$INDEX" --port "$SERVE_PORT" \
