@@ -154,6 +154,15 @@ try {
   check('shared link keeps the frame range', [await page2.inputValue('#q-from'), await page2.inputValue('#q-to')], ['5', '40']);
   await page2.close();
 
+  // The same link pasted into this tab (a hash change, no reload) switches back to it.
+  await page.fill('#q-from', ''); await page.fill('#q-to', '');
+  await page.click('#search');
+  await waitState('results');
+  await page.evaluate(() => { document.body.dataset.state = 'pasting'; });
+  await page.goto(trimmedUrl);
+  await waitState('results');
+  check('a pasted link in the same tab: trimmed results', (await results()).map(r => r[0]), expected('trimmed').map(r => r[0]));
+
   // Drop a BVH file (a real drop event with a DataTransfer).
   const dropFile = async (files) => {
     const payload = files.map(f => ({ name: basename(f), bytes: [...readFileSync(f)] }));

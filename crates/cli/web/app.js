@@ -58,7 +58,7 @@ async function loadClips() {
     const ul = $('clips'); ul.replaceChildren();
     for (const c of r.clips) {
       const meta = state.info.columns.map(k => c.meta[k]).filter(v => v != null).join(' · ');
-      const li = el('li', { 'data-id': c.id, 'data-label': c.label ?? '', title: `clip ${c.id}, ${c.frames} frames${meta ? ', ' + meta : ''}` },
+      const li = el('li', { 'data-id': c.id, 'data-label': c.label ?? '', title: `${c.name ?? ''} (clip ${c.id}, ${c.label ?? 'no label'}, ${c.frames} frames${meta ? ', ' + meta : ''})` },
         el('span', {}, c.name ?? `clip ${c.id}`), el('span', { class: 'lab' }, c.label ?? ''));
       if (state.query && state.query.kind === 'clip' && state.query.id === c.id) li.classList.add('current');
       li.addEventListener('click', () => pickClip(c.id));
@@ -344,6 +344,8 @@ async function start() {
     if (e.key === ' ' && e.target === document.body) { e.preventDefault(); setPlaying(!state.playing); }
   });
   window.addEventListener('resize', () => { if (!state.playing) render(); });
+  // A link pasted into this tab (our own replaceState fires no hashchange).
+  window.addEventListener('hashchange', () => { setPlaying(false); fromHash(); });
   for (const id of ['export-csv', 'export-json']) $(id).classList.add('off');
   setupDrop();
   await fromHash();
