@@ -123,7 +123,7 @@ function updateLinks() {
   for (const [k, v] of f) h.set(`f.${k}`, v);
   const url = `${location.pathname}#${h}`;
   history.replaceState(null, '', url);
-  $('share').href = url;
+  $('share').href = url; $('share').classList.remove('off');
 }
 
 async function search() {
@@ -346,7 +346,7 @@ async function start() {
   window.addEventListener('resize', () => { if (!state.playing) render(); });
   // A link pasted into this tab (our own replaceState fires no hashchange).
   window.addEventListener('hashchange', () => { setPlaying(false); fromHash(); });
-  for (const id of ['export-csv', 'export-json']) $(id).classList.add('off');
+  for (const id of ['export-csv', 'export-json', 'share']) $(id).classList.add('off');
   setupDrop();
   await fromHash();
   await loadClips();
