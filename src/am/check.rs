@@ -164,6 +164,17 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
             if pose_att <= 0 {
                 return Some(None);
             }
+            // The poses are compared only for a row some transaction can
+            // still see (committed, or inserted or deleted by one in
+            // progress): the TOAST chunks of a row whose insert aborted, or
+            // whose delete committed, may already be gone (the TOAST table
+            // is vacuumed on its own), and detoasting them would fail with
+            // "missing chunk number 0 for toast value".
+            let mut dirty: pg_sys::SnapshotData = std::mem::zeroed();
+            dirty.snapshot_type = pg_sys::SnapshotType::SNAPSHOT_DIRTY;
+            let Some(slot) = fetcher.fetch_slot(&tid_data(tid), &mut dirty) else {
+                return Some(None);
+            };
             let d = pg_sys::slot_getattr(slot, pose_att as i32, &mut isnull);
             if isnull {
                 fail(&name, format!("clip {key} points to a row without poses"));
