@@ -53,9 +53,17 @@ CREATE OPERATOR CLASS pose_hash_ops DEFAULT FOR TYPE pose USING hash AS
 CREATE AGGREGATE min(pose) (SFUNC = pose_smaller, STYPE = pose, SORTOP = <, COMBINEFUNC = pose_smaller, PARALLEL = SAFE);
 CREATE AGGREGATE max(pose) (SFUNC = pose_larger, STYPE = pose, SORTOP = >, COMBINEFUNC = pose_larger, PARALLEL = SAFE);
 
+-- Bit orders (README, "Bit order of every form and cast"): the bit(39) form
+-- has F1 leftmost, as the text form; the bigint is the packed value the
+-- type stores and sends in binary, with F_i in the bit of value 2^(i-1)
+-- (F1 least significant). So p::bigint <> p::bit(39)::bigint in general:
+-- PostgreSQL's own bit -> bigint cast reads the leftmost bit as the most
+-- significant. Changes here go into the next upgrade script too.
 CREATE CAST (pose AS bit) WITH FUNCTION pose_to_bit(pose);
 CREATE CAST (bit AS pose) WITH FUNCTION pose_from_bit(bit);
--- The packed integer: bit i-1 holds feature F_i (F1 is the least significant
--- bit, unlike the bit(39) form where F1 is leftmost).
 CREATE CAST (pose AS bigint) WITH FUNCTION pose_to_int8(pose);
 CREATE CAST (bigint AS pose) WITH FUNCTION pose_from_int8(bigint);
+COMMENT ON CAST (pose AS bit) IS 'bit(39), F1 leftmost (as the text form)';
+COMMENT ON CAST (bit AS pose) IS 'from bit(39), F1 leftmost; another length is an error';
+COMMENT ON CAST (pose AS bigint) IS 'the packed value: F_i is the bit of value 2^(i-1), F1 least significant (unlike pose::bit(39)::bigint)';
+COMMENT ON CAST (bigint AS pose) IS 'from the packed value: F_i is the bit of value 2^(i-1); 0 .. 2^39-1';

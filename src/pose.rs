@@ -1,6 +1,17 @@
 //! The SQL `pose` type: 8 bytes, passed by value, holding the 39 features of
 //! one frame (bit i-1 = F_i, as in [`pgmotion_core::Pose`]).
 //!
+//! Bit order of every form (F_k, k = 1 … 39; the README has the table):
+//! * text (`pose_in`/`pose_out`): character k from the left is F_k;
+//! * `bit(39)` casts: bit k from the left is F_k (so `p::bit(39)::text` is
+//!   the text form), and the btree order is this one (F1 most significant);
+//! * `bigint` casts: the stored value, F_k in the bit of value 2^(k-1) (F1
+//!   least significant), so `p::bigint` is not `p::bit(39)::bigint`
+//!   (PostgreSQL reads a bit string's leftmost bit as the most significant).
+//!   Kept so on purpose: it is the datum, the binary wire format below,
+//!   `pgmotion_core::Pose::bits()` and the CLI's and Python's `bits`;
+//! * binary send/receive: that `bigint`, 8 bytes big-endian.
+//!
 //! The type itself, its I/O functions and its operators are declared by hand
 //! in `sql/pose_type.sql` (run first) and `sql/pose_operators.sql` (run last),
 //! because pgrx's derived types are always varlena. This module supplies the
@@ -359,21 +370,25 @@ impl TryFrom<&BitString> for Pose {
     }
 }
 
+/// `pose::bit(39)`: F1 leftmost, as the text form.
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_to_bit(pose: Pose) -> BitString {
     BitString::from(pose)
 }
 
+/// `bit::pose`: from exactly 39 bits, F1 leftmost.
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_from_bit(bits: BitString) -> Pose {
     Pose::try_from(&bits).unwrap_or_else(|e| pose_error(e))
 }
 
+/// `pose::bigint`: the packed value, F_k in the bit of value 2^(k-1).
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_to_int8(pose: Pose) -> i64 {
     pose.0.bits() as i64
 }
 
+/// `bigint::pose`: from the packed value; outside 0 … 2^39 - 1 is an error.
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_from_int8(v: i64) -> Pose {
     match pgmotion_core::Pose::from_bits(v as u64) {
