@@ -72,7 +72,7 @@ fi
 
 echo
 echo "==> loading $WHAT into table $TABLE"
-"$PGMOTION" load --db "$URL" --table "$TABLE" "$SRC"
+"$PGMOTION" load --keep-going --db "$URL" --table "$TABLE" "$SRC"
 psql -X -d "$DB" -tAc "SELECT format('%s clips, %s frames, %s labels', count(*), sum(frame_count), count(DISTINCT label)) FROM $TABLE"
 
 echo

@@ -7,9 +7,10 @@
 #      checks row count, labels, frame counts, cardinality(poses), and that
 #      one clip's poses equal `pgmotion features` output; loads it again and
 #      checks that nothing was duplicated;
-#   2. bad files: a folder with a good and a broken clip loads the good one
-#      and reports the bad one (exit 0), fails with --strict, and a folder of
-#      only bad files fails;
+#   2. bad files: a folder with a good and a broken clip loads the good one,
+#      reports the bad one (escaping binary garbage) and exits non-zero;
+#      with --keep-going it exits 0; a folder of only bad files fails even
+#      with --keep-going;
 #   3. if ../shared/data/bandai-namco-1/labels.csv exists: loads it and
 #      checks the same things.
 # Exits non-zero on any failure; prints "N passed, N failed". The cluster
@@ -112,11 +113,18 @@ mkdir -p "$TMP/mixed/sub" "$TMP/allbad"
 cp "$TMP/synth/bow_000.bvh" "$TMP/mixed/good.bvh"
 head -c 3000 "$TMP/synth/run_001.bvh" >"$TMP/mixed/sub/truncated.bvh"
 printf 'HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n}\nMOTION\nFrames: 1\nFrame Time: 0.03\n0 0 0 0 nan 0\n' >"$TMP/allbad/nan.bvh"
-if "$PGM" load --quiet --db "$URL" --table mixed "$TMP/mixed" 2>"$TMP/mixed.err"; then ok "a bad file does not stop the load"; else bad "mixed folder exited non-zero: $(cat "$TMP/mixed.err")"; fi
+head -c 4096 /bin/ls >"$TMP/mixed/binary.bvh"
+if "$PGM" load --quiet --keep-going --db "$URL" --table mixed "$TMP/mixed" 2>"$TMP/mixed.err"; then ok "--keep-going: a bad file does not stop the load, exit 0"; else bad "--keep-going: mixed folder exited non-zero: $(cat "$TMP/mixed.err")"; fi
 check "mixed: the good clip is loaded" "$(q 'SELECT count(*) FROM mixed')" "1"
-grep -q "truncated.bvh" "$TMP/mixed.err" && ok "the bad file is reported" || bad "bad file not reported: $(cat "$TMP/mixed.err")"
-"$PGM" load --quiet --strict --db "$URL" --table mixed2 "$TMP/mixed" 2>/dev/null && bad "--strict with a bad file exits 0" || ok "--strict with a bad file exits non-zero"
-"$PGM" load --quiet --db "$URL" --table allbad "$TMP/allbad" 2>"$TMP/allbad.err" && bad "a folder of only bad files exits 0" || ok "a folder of only bad files exits non-zero"
+grep -q "truncated.bvh" "$TMP/mixed.err" && grep -q "binary.bvh" "$TMP/mixed.err" && ok "the bad files are reported" || bad "bad files not reported: $(cat "$TMP/mixed.err")"
+grep -q "loaded 1 clip (" "$TMP/mixed.err" && grep -q ", 2 bad files:" "$TMP/mixed.err" && ok "singular and plural in the summary" || bad "summary: $(head -1 "$TMP/mixed.err")"
+if ! python3 -c 'import sys; t = open(sys.argv[1], "rb").read().decode("utf-8"); sys.exit(any(ord(c) < 32 and c not in "\n\t" or 127 <= ord(c) < 160 for c in t))' "$TMP/mixed.err" 2>/dev/null; then bad "raw bytes in the report: $(grep -a binary.bvh "$TMP/mixed.err" | cat -v)"; else ok "no raw bytes in the report"; fi
+"$PGM" load --quiet --db "$URL" --table mixed2 "$TMP/mixed" 2>"$TMP/mixed2.err" && bad "a bad file without --keep-going exits 0" || ok "a bad file without --keep-going exits non-zero"
+grep -q "2 files could not be loaded" "$TMP/mixed2.err" && ok "the exit message counts the bad files" || bad "exit message: $(tail -1 "$TMP/mixed2.err")"
+check "mixed2: the good clip is still loaded" "$(q 'SELECT count(*) FROM mixed2')" "1"
+"$PGM" load --quiet --keep-going --db "$URL" --table allbad "$TMP/allbad" 2>"$TMP/allbad.err" && bad "a folder of only bad files exits 0" || ok "a folder of only bad files exits non-zero (even with --keep-going)"
+"$PGM" load --quiet --db "host=127.0.0.1 port=1 dbname=none user=nobody" --table x "$TMP/mixed" 2>"$TMP/conn.err" && bad "loading into a closed port exits 0" || ok "a closed port exits non-zero"
+grep -qi "refused" "$TMP/conn.err" && ok "the connection error names its cause" || bad "connection error: $(cat "$TMP/conn.err")"
 grep -q "nan.bvh" "$TMP/allbad.err" && ok "its bad file is reported" || bad "not reported: $(cat "$TMP/allbad.err")"
 "$PGM" load --dry-run --quiet "$TMP/synth" 2>"$TMP/dry.err" && grep -q "parsed $n_clips clips" "$TMP/dry.err" && ok "--dry-run parses without a database" || bad "--dry-run: $(cat "$TMP/dry.err")"
 

@@ -159,7 +159,7 @@ pub fn run(args: Args) -> Result<(), String> {
 
 /// Writes `text` to stdout; a closed pipe (`pgmotion features … | head`)
 /// ends the output quietly instead of panicking.
-fn emit(text: &str) -> Result<(), String> {
+pub fn emit(text: &str) -> Result<(), String> {
     use std::io::Write as _;
     let mut out = std::io::stdout().lock();
     match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {

@@ -29,9 +29,9 @@
 //!   and sent through `COPY … FROM STDIN` in batches of `--batch` clips, one
 //!   transaction each. A progress bar goes to stderr.
 //! * A bad file does not stop the load: every one is reported with its error
-//!   at the end. The exit status is non-zero when nothing could be loaded
-//!   (while there was something to load), or with `--strict` when any file
-//!   was bad.
+//!   at the end (binary garbage in a message is escaped, never printed raw).
+//!   The exit status is non-zero when any file was bad; with `--keep-going`
+//!   only when nothing could be loaded (while there was something to load).
 
 use std::collections::{HashMap, HashSet};
 use std::io::Write as _;
@@ -42,6 +42,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use pgmotion_core::features::FeatureExtractor;
 use pgmotion_core::formats::{load_path, LoadOptions};
 use pgmotion_core::pose::Pose;
+
+use crate::pg::{count, printable};
 
 /// Arguments of `pgmotion load`.
 #[derive(clap::Args, Debug)]
@@ -66,8 +68,13 @@ pub struct Args {
     /// Override every file's frame rate (frames per second).
     #[arg(long, value_name = "FPS")]
     pub frame_rate: Option<f64>,
-    /// Exit non-zero if any file was bad.
+    /// Exit 0 even when some files were bad (non-zero only when nothing
+    /// could be loaded).
     #[arg(long)]
+    pub keep_going: bool,
+    /// The default since 0.2.0 (exit non-zero if any file was bad); kept so
+    /// that old scripts still run.
+    #[arg(long, hide = true, conflicts_with = "keep_going")]
     pub strict: bool,
     /// Parse and compute poses only; no database.
     #[arg(long)]
@@ -172,39 +179,41 @@ pub fn run(args: Args) -> Result<(), String> {
     bar.finish();
     let verb = if args.dry_run { "parsed" } else { "loaded" };
     eprintln!(
-        "{verb} {loaded} clips ({frames} frames){}{}",
+        "{verb} {} ({}){}{}",
+        count(loaded, "clip", "clips"),
+        count(frames, "frame", "frames"),
         if skipped > 0 {
-            format!(", skipped {skipped} already in {}", args.table)
+            format!(
+                ", skipped {} already in {}",
+                count(skipped, "clip", "clips"),
+                args.table
+            )
         } else {
             String::new()
         },
         if bad.is_empty() {
             String::new()
         } else {
-            format!(", {} bad files:", bad.len())
+            format!(", {}:", count(bad.len(), "bad file", "bad files"))
         }
     );
     for (p, e) in &bad {
-        eprintln!("  {}: {e}", p.display());
+        eprintln!("  {}: {}", p.display(), printable(e));
     }
     if loaded == 0 && !todo.is_empty() {
         return Err("nothing was loaded".into());
     }
-    if args.strict && !bad.is_empty() {
-        return Err(format!("{} bad files (--strict)", bad.len()));
+    if !args.keep_going && !bad.is_empty() {
+        return Err(format!(
+            "{} could not be loaded (--keep-going exits 0 when some files load)",
+            count(bad.len(), "file", "files")
+        ));
     }
     Ok(())
 }
 
 fn db_err(what: &str, e: postgres::Error) -> String {
-    match e.as_db_error() {
-        Some(d) => format!(
-            "{what}: {}{}",
-            d.message(),
-            d.detail().map(|s| format!(" ({s})")).unwrap_or_default()
-        ),
-        None => format!("{what}: {e}"),
-    }
+    crate::pg::error(what, &e)
 }
 
 /// Quotes a possibly schema-qualified table name.
@@ -221,7 +230,7 @@ fn quote_table(name: &str) -> Result<String, String> {
 }
 
 fn connect(url: &str, table: &str) -> Result<postgres::Client, String> {
-    let mut c = postgres::Client::connect(url, postgres::NoTls).map_err(|e| db_err("connecting", e))?;
+    let mut c = crate::pg::connect(url)?;
     let has_pose: bool = c
         .query_one("SELECT to_regtype('pose') IS NOT NULL", &[])
         .map_err(|e| db_err("checking for the pose type", e))?

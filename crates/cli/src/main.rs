@@ -6,8 +6,11 @@ mod bench_ingest;
 mod bench_sql;
 mod eval;
 mod features;
+mod index;
 mod load;
+mod pg;
 mod render;
+mod search;
 mod synth;
 
 use clap::{Parser, Subcommand};
@@ -35,6 +38,10 @@ enum Command {
     BenchSql(bench_sql::Args),
     /// Write the synthetic demo corpus (labelled BVH clips).
     Synth(synth::Args),
+    /// Find the clips most similar to a file or a clip key (motion_similar).
+    Search(search::Args),
+    /// CREATE INDEX ... USING vocabtree, with a progress counter.
+    Index(index::Args),
 }
 
 fn main() {
@@ -47,9 +54,11 @@ fn main() {
         Command::Bench(a) => bench::run(a),
         Command::BenchSql(a) => bench_sql::run(a),
         Command::Synth(a) => synth::run(a),
+        Command::Search(a) => search::run(a),
+        Command::Index(a) => index::run(a),
     };
     if let Err(e) = result {
-        eprintln!("pgmotion: {e}");
+        eprintln!("pgmotion: {}", pg::printable(&e));
         std::process::exit(1);
     }
 }

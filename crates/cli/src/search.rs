@@ -1,0 +1,370 @@
+//! `pgmotion search`: the clips most similar to a query, from the shell.
+//!
+//! ```text
+//! pgmotion search --db URL query.bvh                       # by a file (poses computed here)
+//! pgmotion search --db URL --key 42 --columns name,label   # by a clip already in the table
+//! pgmotion search --db URL take.amc --skeleton subject.asf --format json --top 20
+//! ```
+//!
+//! * The query is a `.bvh` file, an `.amc` file (its ASF from `--skeleton`,
+//!   else found as `pgmotion features` finds it), or `--key`: the primary
+//!   key of a clip in the index's table.
+//! * `motion_similar` ranks the clips (`--index`, default: the database's
+//!   only vocabtree index); the first `--top` (10; 0 = all) are printed,
+//!   best first (ascending score, ties by clip id).
+//! * `--columns a,b` adds those columns (as text) of the row each clip id
+//!   names, in the index's table or `--table` (joined on its primary key, or
+//!   `--join-on`). Rows the user cannot see are left out.
+//! * `--format table` (default, aligned), `json` (an array of objects:
+//!   `rank`, `clip_id`, `score` and the columns, NULL as null) or `csv`
+//!   (a header row, RFC 4180 quoting).
+//! * `motion_similar` returns whole clips: there are no frame ranges to print.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use pgmotion_core::features::FeatureExtractor;
+use pgmotion_core::formats::{load_path, LoadOptions};
+
+use crate::pg;
+
+/// Output formats.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Table,
+    Json,
+    Csv,
+}
+
+/// Arguments of `pgmotion search`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The query clip: a .bvh or .amc file.
+    #[arg(required_unless_present = "key", conflicts_with = "key")]
+    pub file: Option<PathBuf>,
+    /// Query by the key of a clip in the index's table instead of a file.
+    #[arg(long)]
+    pub key: Option<i64>,
+    /// Connection string (`postgres://…` or `host=… dbname=…`).
+    #[arg(long)]
+    pub db: String,
+    /// The vocabtree index (default: the database's only one).
+    #[arg(long)]
+    pub index: Option<String>,
+    /// The table whose columns to show (default: the index's table).
+    #[arg(long)]
+    pub table: Option<String>,
+    /// The column of --table that holds clip ids (default: its primary key).
+    #[arg(long, value_name = "COLUMN")]
+    pub join_on: Option<String>,
+    /// Columns of the table to show beside each result, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    pub columns: Vec<String>,
+    /// Number of results (0 = every clip).
+    #[arg(long, default_value_t = 10)]
+    pub top: usize,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: Format,
+    /// ASF skeleton of an AMC query.
+    #[arg(long, value_name = "ASF")]
+    pub skeleton: Option<PathBuf>,
+}
+
+/// One result row: rank, clip id, score, then the requested columns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Hit {
+    pub rank: usize,
+    pub clip_id: i64,
+    pub score: f64,
+    pub columns: Vec<Option<String>>,
+}
+
+/// Runs `pgmotion search`.
+pub fn run(args: Args) -> Result<(), String> {
+    let query = match &args.file {
+        Some(f) => Some(query_poses(f, args.skeleton.as_deref())?),
+        None => None,
+    };
+    let mut db = pg::connect(&args.db)?;
+    let (index, index_table) = find_index(&mut db, args.index.as_deref())?;
+    let table = args.table.clone().unwrap_or(index_table);
+    let join_on = match (&args.join_on, args.columns.is_empty()) {
+        (_, true) => None,
+        (Some(c), false) => Some(quote_ident(c)),
+        (None, false) => Some(primary_key(&mut db, &table)?),
+    };
+    let cols: Vec<String> = args
+        .columns
+        .iter()
+        .map(|c| format!("t.{}::text", quote_ident(c.trim())))
+        .collect();
+    let mut sql = String::from("SELECT m.clip_id, m.score");
+    for c in &cols {
+        let _ = write!(sql, ", {c}");
+    }
+    let _ = write!(
+        sql,
+        " FROM motion_similar({}, $2::text::regclass) m",
+        if query.is_some() {
+            "$1::text::pose[]"
+        } else {
+            "$1::bigint"
+        }
+    );
+    if let Some(k) = &join_on {
+        let _ = write!(sql, " JOIN {} t ON t.{k} = m.clip_id", quote_table(&table)?);
+    }
+    sql.push_str(" ORDER BY m.score, m.clip_id");
+    if args.top > 0 {
+        let _ = write!(sql, " LIMIT {}", args.top);
+    }
+    let rows = match &query {
+        Some(text) => db.query(&sql, &[text, &index]),
+        None => db.query(&sql, &[&args.key.unwrap_or_default(), &index]),
+    }
+    .map_err(|e| pg::error("motion_similar", &e))?;
+    let hits: Vec<Hit> = rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| Hit {
+            rank: i + 1,
+            clip_id: r.get(0),
+            score: r.get(1),
+            columns: (0..cols.len()).map(|c| r.get::<_, Option<String>>(c + 2)).collect(),
+        })
+        .collect();
+    let names: Vec<&str> = args.columns.iter().map(|c| c.trim()).collect();
+    let out = match args.format {
+        Format::Table => table_text(&names, &hits),
+        Format::Json => json_text(&names, &hits)?,
+        Format::Csv => csv_text(&names, &hits),
+    };
+    crate::features::emit(&out)?;
+    if args.format == Format::Table {
+        eprintln!("{} from {index}", pg::count(hits.len(), "result", "results"));
+    }
+    Ok(())
+}
+
+/// The text form of the query file's poses (`{0101…,…}`).
+fn query_poses(file: &Path, skeleton: Option<&Path>) -> Result<String, String> {
+    let is_amc = file
+        .extension()
+        .map(|e| e.to_string_lossy().eq_ignore_ascii_case("amc"))
+        .unwrap_or(false);
+    let skel = match (skeleton, is_amc) {
+        (Some(s), _) => Some(s.to_path_buf()),
+        (None, true) => Some(crate::features::find_asf(file)?),
+        (None, false) => None,
+    };
+    let clip = load_path(file, skel.as_deref(), &LoadOptions::default())
+        .map_err(|e| format!("{}: {}", file.display(), pg::printable(&e.to_string())))?;
+    let poses = FeatureExtractor::new().poses(&clip.motion);
+    if poses.is_empty() {
+        return Err(format!("{}: the clip has no frames", file.display()));
+    }
+    Ok(crate::load::pose_array_text(&poses))
+}
+
+/// The index to search (`schema.name` as regclass text) and its table.
+fn find_index(db: &mut postgres::Client, index: Option<&str>) -> Result<(String, String), String> {
+    let rows = db
+        .query(
+            "SELECT i.indexrelid::regclass::text, i.indrelid::regclass::text FROM pg_index i \
+             JOIN pg_class c ON c.oid = i.indexrelid JOIN pg_am a ON a.oid = c.relam \
+             WHERE a.amname = 'vocabtree' AND ($1::text IS NULL OR i.indexrelid = to_regclass($1)) ORDER BY 1",
+            &[&index],
+        )
+        .map_err(|e| pg::error("looking for vocabtree indexes", &e))?;
+    match (rows.len(), index) {
+        (1, _) => Ok((rows[0].get(0), rows[0].get(1))),
+        (0, Some(i)) => Err(format!("no vocabtree index {i}")),
+        (0, None) => Err("no vocabtree index in the database (CREATE INDEX … USING vocabtree (poses))".into()),
+        _ => {
+            let names: Vec<String> = rows.iter().map(|r| r.get::<_, String>(0)).collect();
+            Err(format!(
+                "several vocabtree indexes ({}): choose one with --index",
+                names.join(", ")
+            ))
+        }
+    }
+}
+
+/// The single-column primary key of `table`, quoted.
+fn primary_key(db: &mut postgres::Client, table: &str) -> Result<String, String> {
+    let rows = db
+        .query(
+            "SELECT quote_ident(a.attname) FROM pg_index i \
+             JOIN pg_attribute a ON a.attrelid = i.indrelid AND a.attnum = ANY(i.indkey) \
+             WHERE i.indrelid = $1::text::regclass AND i.indisprimary",
+            &[&quote_table(table)?],
+        )
+        .map_err(|e| pg::error(&format!("reading the primary key of {table}"), &e))?;
+    match rows.len() {
+        1 => Ok(rows[0].get(0)),
+        _ => Err(format!(
+            "{table} has no single-column primary key: name the clip id column with --join-on"
+        )),
+    }
+}
+
+fn quote_ident(s: &str) -> String {
+    format!("\"{}\"", s.replace('"', "\"\""))
+}
+
+/// Quotes `name` or `schema.name` unless it is already quoted (as
+/// `regclass::text` prints names that need it).
+fn quote_table(name: &str) -> Result<String, String> {
+    if name.contains('"') {
+        return Ok(name.to_string());
+    }
+    let parts: Vec<&str> = name.split('.').collect();
+    if parts.len() > 2 || parts.iter().any(|p| p.is_empty()) {
+        return Err(format!("bad table name {name:?}"));
+    }
+    Ok(parts.iter().map(|p| quote_ident(p)).collect::<Vec<_>>().join("."))
+}
+
+fn score_text(s: f64) -> String {
+    format!("{s:.6}")
+}
+
+/// Aligned columns with a header and a rule.
+pub fn table_text(names: &[&str], hits: &[Hit]) -> String {
+    let mut header = vec!["rank".to_string(), "clip_id".into(), "score".into()];
+    header.extend(names.iter().map(|s| s.to_string()));
+    let mut cells: Vec<Vec<String>> = vec![header];
+    for h in hits {
+        let mut row = vec![h.rank.to_string(), h.clip_id.to_string(), score_text(h.score)];
+        row.extend(
+            h.columns
+                .iter()
+                .map(|c| pg::printable(c.as_deref().unwrap_or("")).replace('\n', " ")),
+        );
+        cells.push(row);
+    }
+    let widths: Vec<usize> = (0..cells[0].len())
+        .map(|c| cells.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
+        .collect();
+    let mut out = String::new();
+    for (i, row) in cells.iter().enumerate() {
+        let line: Vec<String> = row
+            .iter()
+            .enumerate()
+            .map(|(c, v)| {
+                if c < 3 {
+                    format!("{v:>w$}", w = widths[c])
+                } else {
+                    format!("{v:<w$}", w = widths[c])
+                }
+            })
+            .collect();
+        out.push_str(line.join("  ").trim_end());
+        out.push('\n');
+        if i == 0 {
+            let rule: Vec<String> = widths.iter().map(|w| "-".repeat(*w)).collect();
+            out.push_str(&rule.join("  "));
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// A JSON array of objects, one per result.
+pub fn json_text(names: &[&str], hits: &[Hit]) -> Result<String, String> {
+    let v: Vec<serde_json::Value> = hits
+        .iter()
+        .map(|h| {
+            let mut o = serde_json::Map::new();
+            o.insert("rank".into(), h.rank.into());
+            o.insert("clip_id".into(), h.clip_id.into());
+            o.insert("score".into(), h.score.into());
+            for (n, c) in names.iter().zip(&h.columns) {
+                o.insert(
+                    n.to_string(),
+                    c.clone().map(Into::into).unwrap_or(serde_json::Value::Null),
+                );
+            }
+            serde_json::Value::Object(o)
+        })
+        .collect();
+    Ok(serde_json::to_string_pretty(&v).map_err(|e| e.to_string())? + "\n")
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// CSV with a header row; NULL is an empty field.
+pub fn csv_text(names: &[&str], hits: &[Hit]) -> String {
+    let mut out = String::from("rank,clip_id,score");
+    for n in names {
+        out.push(',');
+        out.push_str(&csv_field(n));
+    }
+    out.push('\n');
+    for h in hits {
+        let _ = write!(out, "{},{},{}", h.rank, h.clip_id, h.score);
+        for c in &h.columns {
+            out.push(',');
+            out.push_str(&csv_field(c.as_deref().unwrap_or("")));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hits() -> Vec<Hit> {
+        vec![
+            Hit {
+                rank: 1,
+                clip_id: 7,
+                score: 0.0,
+                columns: vec![Some("walk, fast".into()), None],
+            },
+            Hit {
+                rank: 2,
+                clip_id: 12,
+                score: 0.25,
+                columns: vec![Some("say \"hi\"".into()), Some("x".into())],
+            },
+        ]
+    }
+
+    #[test]
+    fn formats() {
+        let names = ["name", "label"];
+        assert_eq!(
+            csv_text(&names, &hits()),
+            "rank,clip_id,score,name,label\n1,7,0,\"walk, fast\",\n2,12,0.25,\"say \"\"hi\"\"\",x\n"
+        );
+        let j: serde_json::Value = serde_json::from_str(&json_text(&names, &hits()).unwrap()).unwrap();
+        assert_eq!(j[0]["clip_id"], 7);
+        assert_eq!(j[0]["label"], serde_json::Value::Null);
+        assert_eq!(j[1]["name"], "say \"hi\"");
+        let t = table_text(&names, &hits());
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines[0], "rank  clip_id     score  name        label");
+        assert_eq!(lines[2], "   1        7  0.000000  walk, fast");
+        assert_eq!(lines.len(), 4);
+        assert_eq!(table_text(&[], &[]).lines().count(), 2);
+    }
+
+    #[test]
+    fn quoting() {
+        assert_eq!(quote_table("clips").unwrap(), "\"clips\"");
+        assert_eq!(quote_table("s.clips").unwrap(), "\"s\".\"clips\"");
+        assert_eq!(quote_table("\"My Clips\"").unwrap(), "\"My Clips\"");
+        assert!(quote_table("a.b.c").is_err());
+        assert_eq!(quote_ident("a\"b"), "\"a\"\"b\"");
+    }
+}
