@@ -1,0 +1,388 @@
+"""Python client for the pgmotion PostgreSQL extension (psycopg 3).
+
+* :class:`Pose`: one frame's 39 boolean features, as the SQL type ``pose``.
+* :func:`register`: adapters so that ``pose`` and ``pose[]`` travel as
+  :class:`Pose` and ``list[Pose]``, in text and binary form.
+* :func:`load_folder`: loads a folder of ``.bvh`` / ``.amc`` files into a
+  table (the table ``pgmotion load`` creates); the server computes the poses
+  from the file bytes sent as parameters.
+* :func:`poses_from_file`: the poses of one file, computed by the server.
+* :func:`search`: ``motion_similar`` by poses or by clip key, optionally
+  joined with columns of a metadata table.
+
+Bit order: feature F_i is ``Pose.bits`` bit ``i - 1`` (F1 is the least
+significant bit), as in the SQL cast ``pose::bigint`` and the binary wire
+format (an int8, big-endian). The text form is 39 characters ``0``/``1``
+with F1 first, as in ``pose::bit(39)``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
+
+import psycopg
+from psycopg import sql
+from psycopg.adapt import Dumper, Loader
+from psycopg.pq import Format
+from psycopg.types import TypeInfo
+
+__all__ = [
+    "FEATURE_COUNT",
+    "Pose",
+    "register",
+    "poses_from_file",
+    "load_folder",
+    "LoadReport",
+    "search",
+    "Match",
+]
+__version__ = "0.2.0"
+
+#: Number of features in a pose.
+FEATURE_COUNT = 39
+_MASK = (1 << FEATURE_COUNT) - 1
+
+
+class Pose:
+    """One frame's 39 boolean geometric features.
+
+    ``Pose(bits)`` takes the packed integer (bit ``i - 1`` = feature F_i);
+    :meth:`parse` takes the 39-character text form (F1 first).
+    Poses are immutable and hashable; ``p[n]`` is feature ``n`` (1 … 39).
+    """
+
+    __slots__ = ("_bits",)
+
+    def __init__(self, bits: int = 0) -> None:
+        if not isinstance(bits, int) or isinstance(bits, bool):
+            raise TypeError(f"Pose bits must be an int, not {type(bits).__name__}")
+        if bits < 0 or bits > _MASK:
+            raise ValueError(f"Pose bits out of range: {bits} (0 … 2^39 - 1)")
+        self._bits = bits
+
+    @classmethod
+    def parse(cls, text: str) -> "Pose":
+        """The pose of a text form: 39 characters ``0``/``1``, F1 first."""
+        t = text.strip()
+        if len(t) != FEATURE_COUNT:
+            raise ValueError(f"pose text must be {FEATURE_COUNT} characters of 0 and 1, got {len(t)}")
+        bits = 0
+        for i, ch in enumerate(t):
+            if ch == "1":
+                bits |= 1 << i
+            elif ch != "0":
+                raise ValueError(f"pose text: character {i + 1} is {ch!r}, expected 0 or 1")
+        return cls(bits)
+
+    @classmethod
+    def from_features(cls, numbers: Iterable[int]) -> "Pose":
+        """The pose with exactly these features (1-based numbers) set."""
+        bits = 0
+        for n in numbers:
+            if not 1 <= n <= FEATURE_COUNT:
+                raise ValueError(f"no feature number {n} (1 … {FEATURE_COUNT})")
+            bits |= 1 << (n - 1)
+        return cls(bits)
+
+    @property
+    def bits(self) -> int:
+        """The packed integer: bit ``i - 1`` holds F_i (as ``pose::bigint``)."""
+        return self._bits
+
+    def __getitem__(self, n: int) -> bool:
+        if not 1 <= n <= FEATURE_COUNT:
+            raise IndexError(f"no feature number {n} (1 … {FEATURE_COUNT})")
+        return bool(self._bits >> (n - 1) & 1)
+
+    def features(self) -> List[int]:
+        """The numbers (1-based) of the features set, ascending."""
+        return [n for n in range(1, FEATURE_COUNT + 1) if self[n]]
+
+    def count(self) -> int:
+        """Number of features set (SQL ``pose_count``)."""
+        return bin(self._bits).count("1")
+
+    def hamming(self, other: "Pose") -> int:
+        """Number of features in which two poses differ (SQL ``<~>``)."""
+        return bin(self._bits ^ other._bits).count("1")
+
+    def __str__(self) -> str:
+        return "".join("1" if self._bits >> i & 1 else "0" for i in range(FEATURE_COUNT))
+
+    def __repr__(self) -> str:
+        return f"Pose('{self}')"
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Pose) and other._bits == self._bits
+
+    def __hash__(self) -> int:
+        return hash(("pgmotion.Pose", self._bits))
+
+
+# ---------------------------------------------------------------------------
+# psycopg adapters
+
+
+class _PoseTextDumper(Dumper):
+    format = Format.TEXT
+
+    def dump(self, obj: Pose) -> bytes:
+        return str(obj).encode("ascii")
+
+
+class _PoseBinaryDumper(Dumper):
+    format = Format.BINARY
+
+    def dump(self, obj: Pose) -> bytes:
+        return obj.bits.to_bytes(8, "big")
+
+
+class _PoseTextLoader(Loader):
+    format = Format.TEXT
+
+    def load(self, data: Any) -> Pose:
+        return Pose.parse(bytes(data).decode("ascii"))
+
+
+class _PoseBinaryLoader(Loader):
+    format = Format.BINARY
+
+    def load(self, data: Any) -> Pose:
+        b = bytes(data)
+        if len(b) != 8:
+            raise psycopg.DataError(f"binary pose needs 8 bytes, got {len(b)}")
+        return Pose(int.from_bytes(b, "big"))
+
+
+def register(context: Union[psycopg.Connection, psycopg.Cursor]) -> TypeInfo:
+    """Registers ``pose`` and ``pose[]`` adapters on a connection or cursor.
+
+    After it, :class:`Pose` parameters are sent as ``pose`` (lists of them
+    as ``pose[]``), in text with ``%s``/``%t`` and binary with ``%b``, and
+    ``pose`` / ``pose[]`` results come back as :class:`Pose` / ``list[Pose]``
+    from text and binary cursors. The type is looked up through the
+    connection's ``search_path``; raises :class:`LookupError` when the
+    extension is not installed there.
+    """
+    conn = context if isinstance(context, psycopg.Connection) else context.connection
+    info = TypeInfo.fetch(conn, "pose")
+    if info is None:
+        raise LookupError("type pose not found: CREATE EXTENSION pgmotion (or fix search_path)")
+    info.register(context)
+    adapters = context.adapters
+    text_dumper = type("PoseTextDumper", (_PoseTextDumper,), {"oid": info.oid})
+    binary_dumper = type("PoseBinaryDumper", (_PoseBinaryDumper,), {"oid": info.oid})
+    adapters.register_dumper(Pose, binary_dumper)
+    adapters.register_dumper(Pose, text_dumper)  # the last one is what %s picks
+    adapters.register_loader(info.oid, _PoseTextLoader)
+    adapters.register_loader(info.oid, _PoseBinaryLoader)
+    return info
+
+
+# ---------------------------------------------------------------------------
+# Loading
+
+
+def _table_ident(table: str) -> sql.Composable:
+    parts = table.split(".")
+    if not 1 <= len(parts) <= 2 or any(not p for p in parts):
+        raise ValueError(f"bad table name {table!r} (name or schema.name)")
+    return sql.SQL(".").join(sql.Identifier(p) for p in parts)
+
+
+def _is(path: Path, ext: str) -> bool:
+    return path.suffix.lower() == "." + ext
+
+
+def _find_asf(amc: Path, asfs: Sequence[Path]) -> Optional[Path]:
+    """The ASF of an AMC: the longest file-stem prefix of the AMC's stem among
+    ``asfs`` (HDM05's ``HDM_bd_…`` → ``HDM_bd.asf``), else the only ``.asf``
+    beside it; as ``pgmotion load`` picks it."""
+    stem = amc.stem.lower()
+    best = max((a for a in asfs if a.stem and stem.startswith(a.stem.lower())), key=lambda a: len(a.stem), default=None)
+    if best is not None:
+        return best
+    beside = [a for a in asfs if a.parent == amc.parent]
+    return beside[0] if len(beside) == 1 else None
+
+
+def poses_from_file(conn: psycopg.Connection, path: Union[str, os.PathLike], skeleton: Optional[Union[str, os.PathLike]] = None) -> List[Pose]:
+    """The poses of one motion file, computed by the server from its bytes
+    (``motion_poses_from_bvh`` / ``motion_poses_from_amc``; the server never
+    reads the file itself). An ``.amc`` needs its ASF ``skeleton``.
+    Needs :func:`register` on ``conn``."""
+    p = Path(path)
+    if _is(p, "amc"):
+        if skeleton is None:
+            raise ValueError(f"{p}: an AMC file needs its ASF skeleton")
+        row = conn.execute(
+            "SELECT motion_poses_from_amc(%s::bytea, %s::bytea)", (Path(skeleton).read_bytes(), p.read_bytes())
+        ).fetchone()
+    else:
+        row = conn.execute("SELECT motion_poses_from_bvh(%s::bytea)", (p.read_bytes(),)).fetchone()
+    assert row is not None
+    return list(row[0])
+
+
+@dataclass
+class LoadReport:
+    """What :func:`load_folder` did."""
+
+    loaded: int = 0
+    frames: int = 0
+    skipped: int = 0
+    failed: List[Tuple[Path, str]] = field(default_factory=list)
+
+
+_CREATE_TABLE = """CREATE TABLE IF NOT EXISTS {t} (
+  id bigint GENERATED ALWAYS AS IDENTITY PRIMARY KEY,
+  name text,
+  label text,
+  source_path text UNIQUE,
+  frame_rate double precision,
+  frame_count integer,
+  poses pose[])"""
+
+
+def load_folder(
+    conn: psycopg.Connection,
+    folder: Union[str, os.PathLike],
+    table: str = "clips",
+    labels: Optional[Union[str, os.PathLike]] = None,
+) -> LoadReport:
+    """Loads every ``.bvh`` and ``.amc`` under ``folder`` (recursively) into
+    ``table``, creating it as ``pgmotion load`` does (``id, name, label,
+    source_path, frame_rate, frame_count, poses``).
+
+    Labels come from ``labels`` or ``folder/labels.csv`` when present
+    (``file,label`` with a header, paths relative to the CSV). Files whose
+    ``source_path`` (canonical absolute path) is already in the table are
+    skipped, so a second run adds nothing. Each file is one savepoint: a bad
+    file is reported in :attr:`LoadReport.failed` with the server's error
+    and the others are loaded. Commits at the end.
+    """
+    root = Path(folder)
+    if not root.is_dir():
+        raise NotADirectoryError(f"{root}: not a folder")
+    t = _table_ident(table)
+    known: Dict[str, str] = {}
+    csv_path = Path(labels) if labels is not None else root / "labels.csv"
+    if csv_path.is_file():
+        with open(csv_path, newline="", encoding="utf-8", errors="replace") as f:
+            for row in csv.DictReader(f):
+                name, label = (row.get("file") or "").strip(), (row.get("label") or "").strip()
+                if name and label:
+                    known[str((csv_path.parent / name).resolve())] = label
+    files = sorted(p for p in root.rglob("*") if p.is_file())
+    asfs = [p for p in files if _is(p, "asf")]
+    report = LoadReport()
+    conn.execute(sql.SQL(_CREATE_TABLE).format(t=t))
+    present = {r[0] for r in conn.execute(sql.SQL("SELECT source_path FROM {t}").format(t=t))}
+    insert = sql.SQL(
+        "INSERT INTO {t} (name, label, source_path, frame_rate, frame_count, poses) "
+        "SELECT %s, %s, %s, i.frame_rate, cardinality(p.poses), p.poses FROM {info} i, {poses} p RETURNING frame_count"
+    )
+    for path in files:
+        if not (_is(path, "bvh") or _is(path, "amc")):
+            continue
+        source = str(path.resolve())
+        if source in present:
+            report.skipped += 1
+            continue
+        try:
+            if _is(path, "amc"):
+                asf = _find_asf(path, asfs)
+                if asf is None:
+                    raise ValueError("no ASF skeleton found for this AMC file")
+                args: Tuple[Any, ...] = (asf.read_bytes(), path.read_bytes())
+                q = insert.format(
+                    t=t,
+                    info=sql.SQL("motion_clip_info(%s::bytea, %s::bytea)"),
+                    poses=sql.SQL("(SELECT motion_poses_from_amc(%s::bytea, %s::bytea) AS poses)"),
+                )
+                params = (path.stem, known.get(source), source) + args + args
+            else:
+                data = path.read_bytes()
+                q = insert.format(
+                    t=t,
+                    info=sql.SQL("motion_clip_info(%s::bytea)"),
+                    poses=sql.SQL("(SELECT motion_poses_from_bvh(%s::bytea) AS poses)"),
+                )
+                params = (path.stem, known.get(source), source, data, data)
+            with conn.transaction():
+                row = conn.execute(q, params).fetchone()
+            report.loaded += 1
+            report.frames += int(row[0]) if row and row[0] is not None else 0
+        except (psycopg.Error, OSError, ValueError) as e:
+            msg = e.diag.message_primary if isinstance(e, psycopg.Error) and e.diag.message_primary else str(e)
+            report.failed.append((path, msg))
+    conn.commit()
+    return report
+
+
+# ---------------------------------------------------------------------------
+# Search
+
+
+@dataclass
+class Match:
+    """One search result: the clip's key, its score (lower is more similar)
+    and the requested metadata columns."""
+
+    clip_id: int
+    score: float
+    columns: Dict[str, Any] = field(default_factory=dict)
+
+
+def search(
+    conn: psycopg.Connection,
+    poses: Optional[Sequence[Pose]] = None,
+    *,
+    key: Optional[int] = None,
+    index: Optional[str] = None,
+    table: Optional[str] = None,
+    key_column: str = "id",
+    columns: Sequence[str] = (),
+    limit: Optional[int] = 10,
+) -> List[Match]:
+    """Clips most similar to a query, best first (``motion_similar``).
+
+    Give either ``poses`` (the query clip's poses) or ``key`` (the key of a
+    clip in the index's table). ``index`` names the vocabtree index (default:
+    the database's only one). With ``table`` and ``columns``, each match
+    carries those columns of the row whose ``key_column`` equals its clip
+    id (an inner join: rows you cannot see are left out). ``limit=None``
+    returns every clip. Parameters are cast explicitly (``pose[]`` /
+    ``bigint``), so the overload is never ambiguous.
+    """
+    if (poses is None) == (key is None):
+        raise ValueError("search: give exactly one of poses and key")
+    if columns and table is None:
+        raise ValueError("search: columns need a table")
+    params: List[Any] = []
+    if poses is not None:
+        query = sql.SQL("%s::pose[]")
+        params.append(list(poses))
+    else:
+        query = sql.SQL("%s::bigint")
+        params.append(int(key))  # type: ignore[arg-type]
+    if index is not None:
+        call = sql.SQL("motion_similar({q}, %s::regclass)").format(q=query)
+        params.append(index)
+    else:
+        call = sql.SQL("motion_similar({q})").format(q=query)
+    cols = [sql.SQL("m.clip_id"), sql.SQL("m.score")]
+    cols += [sql.SQL("t.{}").format(sql.Identifier(c)) for c in columns]
+    stmt = sql.SQL("SELECT {cols} FROM {call} m").format(cols=sql.SQL(", ").join(cols), call=call)
+    if table is not None:
+        stmt += sql.SQL(" JOIN {t} t ON t.{k} = m.clip_id").format(t=_table_ident(table), k=sql.Identifier(key_column))
+    stmt += sql.SQL(" ORDER BY m.score, m.clip_id")
+    if limit is not None:
+        stmt += sql.SQL(" LIMIT %s")
+        params.append(int(limit))
+    rows = conn.execute(stmt, params).fetchall()
+    return [Match(int(r[0]), float(r[1]), dict(zip(columns, r[2:]))) for r in rows]

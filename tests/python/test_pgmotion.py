@@ -1,0 +1,194 @@
+"""Tests of the pgmotion Python package against a live cluster
+(tests/python/run.sh sets PGMOTION_TEST_DSN, PGMOTION_TEST_BARE_DSN and
+PGMOTION_TEST_CORPUS)."""
+
+import os
+import random
+import shutil
+from pathlib import Path
+
+import psycopg
+import pytest
+
+import pgmotion
+from pgmotion import Pose
+
+DSN = os.environ.get("PGMOTION_TEST_DSN")
+BARE_DSN = os.environ.get("PGMOTION_TEST_BARE_DSN")
+CORPUS = os.environ.get("PGMOTION_TEST_CORPUS")
+
+needs_db = pytest.mark.skipif(not DSN, reason="PGMOTION_TEST_DSN not set (run tests/python/run.sh)")
+
+
+@pytest.fixture
+def conn():
+    with psycopg.connect(DSN) as c:
+        pgmotion.register(c)
+        yield c
+
+
+# ---------------------------------------------------------------------------
+# Pose, without a database
+
+
+def test_pose_text_and_bits():
+    p = Pose.parse("1" + "0" * 37 + "1")
+    assert p.bits == 1 | 1 << 38
+    assert p[1] and p[39] and not p[2]
+    assert p.features() == [1, 39]
+    assert str(p) == "1" + "0" * 37 + "1"
+    assert Pose.from_features([1, 39]) == p
+    assert p.count() == 2 and p.hamming(Pose()) == 2
+    assert len({p, Pose(p.bits)}) == 1
+
+
+@pytest.mark.parametrize("bad", ["", "1" * 38, "1" * 40, "2" + "0" * 38])
+def test_pose_bad_text(bad):
+    with pytest.raises(ValueError):
+        Pose.parse(bad)
+
+
+def test_pose_bad_bits():
+    with pytest.raises(ValueError):
+        Pose(1 << 39)
+    with pytest.raises(ValueError):
+        Pose(-1)
+    with pytest.raises(TypeError):
+        Pose("101")  # type: ignore[arg-type]
+
+
+# ---------------------------------------------------------------------------
+# Adapters
+
+
+@needs_db
+def test_register_without_extension_is_a_lookup_error():
+    with psycopg.connect(BARE_DSN) as c:
+        with pytest.raises(LookupError, match="CREATE EXTENSION pgmotion"):
+            pgmotion.register(c)
+
+
+def random_poses(n, seed):
+    rng = random.Random(seed)
+    return [Pose(rng.getrandbits(39)) for _ in range(n)] + [Pose(0), Pose((1 << 39) - 1)]
+
+
+@needs_db
+def test_text_and_binary_agree_with_the_server(conn):
+    poses = random_poses(200, 1)
+    for p in poses:
+        # Our text and integer forms are the server's: text form and ::bigint.
+        text, bits, back_t, back_b = conn.execute(
+            "SELECT %s::pose::text, %s::pose::bigint, %s::text::pose, %s::bigint::pose",
+            (p, p, str(p), p.bits),
+        ).fetchone()
+        assert (text, bits, back_t, back_b) == (str(p), p.bits, p, p)
+        # Binary parameter in, binary result out.
+        got = conn.execute("SELECT %b::pose, %b::pose::text", (p, p), binary=True).fetchone()
+        assert got == (p, str(p))
+
+
+@needs_db
+def test_pose_arrays_text_and_binary(conn):
+    poses = random_poses(500, 2)
+    for fmt, binary in (("%t", False), ("%b", True), ("%s", False)):
+        row = conn.execute(
+            f"SELECT {fmt}::pose[], cardinality({fmt}::pose[]), pg_typeof({fmt})::text",
+            (poses, poses, poses),
+            binary=binary,
+        ).fetchone()
+        assert row == (poses, len(poses), "pose[]"), fmt
+    # An array with a NULL element comes back with None in it.
+    row = conn.execute("SELECT ARRAY[%s::pose, NULL]", (poses[0],), binary=True).fetchone()
+    assert row[0] == [poses[0], None]
+    # The server's functions see the same features we do.
+    p = poses[0]
+    assert conn.execute("SELECT pose_count(%s), %s <~> %s", (p, p, poses[1])).fetchone() == (
+        p.count(),
+        p.hamming(poses[1]),
+    )
+    for n in (1, 20, 39):
+        assert conn.execute("SELECT pose_feature(%s, %s)", (p, n)).fetchone()[0] == p[n]
+
+
+@needs_db
+def test_bad_binary_is_a_server_error(conn):
+    # Two bytes sent as a binary pose parameter (below the adapters).
+    oid = conn.execute("SELECT 'pose'::regtype::oid").fetchone()[0]
+    res = conn.pgconn.exec_params(b"SELECT $1", [b"\x00\x01"], [oid], [1])
+    assert res.error_field(psycopg.pq.DiagnosticField.SQLSTATE) == b"22P03"  # invalid_binary_representation
+    assert b"binary pose needs 8 bytes, got 2" in res.error_message
+    conn.rollback()
+    # And a Pose loader refuses a value that is not 8 bytes.
+    with pytest.raises(psycopg.DataError):
+        pgmotion._PoseBinaryLoader(oid).load(b"\x00" * 7)
+
+
+# ---------------------------------------------------------------------------
+# Loading and search
+
+
+@pytest.fixture
+def corpus(tmp_path):
+    if not CORPUS:
+        pytest.skip("PGMOTION_TEST_CORPUS not set (run tests/python/run.sh)")
+    dst = tmp_path / "corpus"
+    shutil.copytree(CORPUS, dst)
+    (dst / "broken.bvh").write_bytes(b"HIERARCHY\nROOT Hips\n{\n\x00\xff\xfe binary garbage")
+    return dst
+
+
+@needs_db
+def test_load_search_and_join(conn, corpus):
+    table = "py_clips"
+    conn.execute(f"DROP TABLE IF EXISTS {table}")
+    conn.commit()
+    report = pgmotion.load_folder(conn, corpus, table=table)
+    n_files = len(list(corpus.glob("*.bvh")))
+    assert report.loaded == n_files - 1
+    assert [p.name for p, _ in report.failed] == ["broken.bvh"]
+    assert report.failed[0][1]  # the server's message
+    rows, frames, labels = conn.execute(
+        f"SELECT count(*), sum(frame_count), count(DISTINCT label) FROM {table}"
+    ).fetchone()
+    assert rows == report.loaded and frames == report.frames
+    n_labels = len({line.split(",")[1] for line in (corpus / "labels.csv").read_text().splitlines()[1:] if line})
+    assert labels == n_labels
+    # Running again loads nothing new; the bad file is still bad.
+    again = pgmotion.load_folder(conn, corpus, table=table)
+    assert (again.loaded, again.skipped, len(again.failed)) == (0, report.loaded, 1)
+
+    # poses_from_file is what was stored.
+    name, stored, cardinality = conn.execute(
+        f"SELECT source_path, poses, frame_count FROM {table} ORDER BY id LIMIT 1"
+    ).fetchone()
+    poses = pgmotion.poses_from_file(conn, name)
+    assert poses == stored and len(poses) == cardinality and all(isinstance(p, Pose) for p in poses)
+
+    conn.execute(f"CREATE INDEX {table}_motion ON {table} USING vocabtree (poses)")
+    conn.commit()
+    key = conn.execute(f"SELECT min(id) FROM {table}").fetchone()[0]
+    by_key = pgmotion.search(conn, key=key, index=f"{table}_motion", limit=None)
+    by_poses = pgmotion.search(conn, poses, index=f"{table}_motion", limit=None)
+    by_sql = conn.execute(
+        "SELECT clip_id, score FROM motion_similar(%s::bigint, %s::regclass) ORDER BY score, clip_id",
+        (key, f"{table}_motion"),
+    ).fetchall()
+    assert [(m.clip_id, m.score) for m in by_key] == [(int(a), float(b)) for a, b in by_sql]
+    assert [(m.clip_id, m.score) for m in by_poses] == [(m.clip_id, m.score) for m in by_key]
+    assert len(by_key) == rows and by_key[0].clip_id == key
+
+    # The default index (the only one), a limit, and joined columns.
+    top = pgmotion.search(conn, key=key, table=table, columns=["name", "label"], limit=5)
+    assert [m.clip_id for m in top] == [m.clip_id for m in by_key[:5]]
+    for m in top:
+        assert (m.columns["name"], m.columns["label"]) == conn.execute(
+            f"SELECT name, label FROM {table} WHERE id = %s", (m.clip_id,)
+        ).fetchone()
+
+    with pytest.raises(ValueError):
+        pgmotion.search(conn)
+    with pytest.raises(ValueError):
+        pgmotion.search(conn, poses, key=key)
+    with pytest.raises(psycopg.errors.NoDataFound):
+        pgmotion.search(conn, key=-12345)
