@@ -44,6 +44,18 @@ bash tests/quality/run.sh
 step "CREATE INDEX progress reporting"
 bash tests/progress/run.sh
 
+step "upgrades from every frozen version, and who may install the extension"
+bash tests/upgrade/run.sh
+
+step "pgmotion search and pgmotion index against a live cluster"
+bash tests/search/run.sh
+
+step "the Python package against a live cluster (pytest)"
+bash tests/python/run.sh
+
+step "every SQL block of the README, in order, on a fresh database"
+bash tests/readme/run.sh
+
 if [ -f tests/stress.sh ]; then
   step "crash, replication, concurrency, dump/restore and privilege tests"
   bash tests/stress.sh
