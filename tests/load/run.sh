@@ -82,7 +82,7 @@ for f in walk_000 squat_003 wave_left_002; do
 done
 "$PGM" load --quiet --db "$URL" --table synth "$TMP/synth" 2>"$TMP/load2.err" && ok "reload runs" || bad "reload: $(cat "$TMP/load2.err")"
 check "synth: reload adds no rows" "$(q 'SELECT count(*) FROM synth')" "$n_clips"
-grep -q "skipped $n_clips already" "$TMP/load2.err" && ok "reload reports the skipped clips" || bad "reload report: $(cat "$TMP/load2.err")"
+grep -q "skipped $n_clips clips already in synth" "$TMP/load2.err" && ok "reload reports the skipped clips" || bad "reload report: $(cat "$TMP/load2.err")"
 
 # Render: one clip, and a query beside its results. With the vocabtree
 # access method installed this goes through the real motion_similar;

@@ -20,6 +20,7 @@ use std::io::IsTerminal as _;
 use std::time::{Duration, Instant};
 
 use crate::pg;
+use crate::pg::quote_ident;
 
 /// Arguments of `pgmotion index`.
 #[derive(clap::Args, Debug)]
@@ -42,10 +43,6 @@ pub struct Args {
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
-}
-
-fn quote_ident(s: &str) -> String {
-    format!("\"{}\"", s.replace('"', "\"\""))
 }
 
 /// The CREATE INDEX statement of these arguments.

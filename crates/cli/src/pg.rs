@@ -83,6 +83,11 @@ pub fn printable(message: &str) -> String {
     out
 }
 
+/// An SQL identifier, double-quoted.
+pub fn quote_ident(s: &str) -> String {
+    format!("\"{}\"", s.replace('"', "\"\""))
+}
+
 /// `1 clip`, `2 clips`, `0 clips`.
 pub fn count(n: usize, one: &str, many: &str) -> String {
     format!("{n} {}", if n == 1 { one } else { many })

@@ -27,6 +27,7 @@ use pgmotion_core::features::FeatureExtractor;
 use pgmotion_core::formats::{load_path, LoadOptions};
 
 use crate::pg;
+use crate::pg::quote_ident;
 
 /// Output formats.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -207,10 +208,6 @@ fn primary_key(db: &mut postgres::Client, table: &str) -> Result<String, String>
             "{table} has no single-column primary key: name the clip id column with --join-on"
         )),
     }
-}
-
-fn quote_ident(s: &str) -> String {
-    format!("\"{}\"", s.replace('"', "\"\""))
 }
 
 /// Quotes `name` or `schema.name` unless it is already quoted (as
