@@ -6,8 +6,11 @@ mod bench_ingest;
 mod bench_sql;
 mod eval;
 mod features;
+mod index;
 mod load;
+mod pg;
 mod render;
+mod search;
 mod serve;
 mod synth;
 
@@ -38,6 +41,10 @@ enum Command {
     Synth(synth::Args),
     /// Serve the web page: search by example and watch the results move.
     Serve(serve::Args),
+    /// Find the clips most similar to a file or a clip key (motion_similar).
+    Search(search::Args),
+    /// CREATE INDEX ... USING vocabtree, with a progress counter.
+    Index(index::Args),
 }
 
 fn main() {
@@ -51,9 +58,11 @@ fn main() {
         Command::BenchSql(a) => bench_sql::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Serve(a) => serve::run(a),
+        Command::Search(a) => search::run(a),
+        Command::Index(a) => index::run(a),
     };
     if let Err(e) = result {
-        eprintln!("pgmotion: {e}");
+        eprintln!("pgmotion: {}", pg::printable(&e));
         std::process::exit(1);
     }
 }
