@@ -123,8 +123,8 @@ impl Joint {
     }
 }
 
-/// A 3-D point or vector.
-pub type Vec3 = [f64; 3];
+/// A 3-D point or vector (defined in [`crate::geom`]).
+pub use crate::geom::Vec3;
 
 /// The world positions of the 22 canonical joints in one frame, indexed by
 /// [`Joint::index`].

@@ -31,14 +31,15 @@
 //! windows (prefix sums); per-clip buffers are reused through
 //! [`FeatureExtractor`].
 
-mod geom;
+mod primitives;
 mod smooth;
 mod spec;
 
 use crate::canonical::{CanonicalMotion, Frame, Joint, Vec3};
 use crate::pose::{Pose, FEATURE_COUNT};
 
-use geom::{angle_cos, cos_to_deg, norm, plane_normal, proj, sub, unit};
+use crate::geom::{norm, sub, unit};
+use primitives::{angle_cos, cos_to_deg, plane_normal, proj};
 use smooth::{smooth_group, Scratch};
 pub use smooth::{smoothed_velocity, window_frames};
 pub use spec::{BodyMeasures, FeatureSpec, Measure, Test, Thresholds, FEATURE_SPECS};

@@ -28,115 +28,7 @@
 
 use crate::canonical::Vec3;
 
-/// A 3×3 matrix, row-major: `m[row][col]`.
-pub type Mat3 = [[f64; 3]; 3];
-
-/// The identity matrix.
-pub const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-
-/// A coordinate axis.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Axis {
-    X,
-    Y,
-    Z,
-}
-
-impl Axis {
-    /// The axis for `x`, `y` or `z` (any case).
-    pub fn from_letter(c: u8) -> Option<Axis> {
-        match c.to_ascii_lowercase() {
-            b'x' => Some(Axis::X),
-            b'y' => Some(Axis::Y),
-            b'z' => Some(Axis::Z),
-            _ => None,
-        }
-    }
-
-    /// Index 0, 1 or 2.
-    pub const fn index(self) -> usize {
-        match self {
-            Axis::X => 0,
-            Axis::Y => 1,
-            Axis::Z => 2,
-        }
-    }
-}
-
-/// Product `a · b`.
-#[inline]
-pub fn mat_mul(a: &Mat3, b: &Mat3) -> Mat3 {
-    let mut m = [[0.0; 3]; 3];
-    for (r, row) in m.iter_mut().enumerate() {
-        for (c, v) in row.iter_mut().enumerate() {
-            *v = a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c];
-        }
-    }
-    m
-}
-
-/// Product `m · v`.
-#[inline]
-pub fn mat_vec(m: &Mat3, v: &Vec3) -> Vec3 {
-    [
-        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
-        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
-        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
-    ]
-}
-
-/// Transpose (the inverse of a rotation).
-#[inline]
-pub fn transpose(m: &Mat3) -> Mat3 {
-    [
-        [m[0][0], m[1][0], m[2][0]],
-        [m[0][1], m[1][1], m[2][1]],
-        [m[0][2], m[1][2], m[2][2]],
-    ]
-}
-
-/// Elementary rotation by `radians` about `axis` (right-handed).
-pub fn rotation(axis: Axis, radians: f64) -> Mat3 {
-    let mut m = IDENTITY;
-    post_rotate(&mut m, axis, radians.sin(), radians.cos());
-    m
-}
-
-/// `m ← m · E(axis, θ)` given `s = sin θ`, `c = cos θ`. Only two columns
-/// change, so this costs 12 multiplications instead of 27.
-#[inline(always)]
-pub fn post_rotate(m: &mut Mat3, axis: Axis, s: f64, c: f64) {
-    // Columns (i, j) mix: col_i' = c·col_i + s·col_j, col_j' = c·col_j − s·col_i,
-    // with (i, j) = (y, z) for X, (z, x) for Y, (x, y) for Z. One copy per
-    // axis with constant indices, so that the matrix can stay in registers
-    // (indices known only at run time put it on the stack, and reading it
-    // back in wider pieces than it was written stalls).
-    match axis {
-        Axis::X => mix_columns::<1, 2>(m, s, c),
-        Axis::Y => mix_columns::<2, 0>(m, s, c),
-        Axis::Z => mix_columns::<0, 1>(m, s, c),
-    }
-}
-
-#[inline(always)]
-fn mix_columns<const I: usize, const J: usize>(m: &mut Mat3, s: f64, c: f64) {
-    for row in m.iter_mut() {
-        let a = row[I];
-        let b = row[J];
-        row[I] = c * a + s * b;
-        row[J] = c * b - s * a;
-    }
-}
-
-/// Rotation by Euler angles (radians) applied in the given order: the
-/// matrix `E(axes[0], a[0]) · E(axes[1], a[1]) · …` (leftmost outermost).
-pub fn euler(axes: &[Axis], angles: &[f64]) -> Mat3 {
-    let mut m = IDENTITY;
-    for (ax, a) in axes.iter().zip(angles) {
-        post_rotate(&mut m, *ax, a.sin(), a.cos());
-    }
-    m
-}
+pub use crate::geom::{euler, mat_mul, mat_vec, post_rotate, rotation, transpose, Axis, Mat3, IDENTITY};
 
 /// Where a node's offset is expressed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -602,26 +494,6 @@ mod tests {
 
     fn close(a: Vec3, b: Vec3) -> bool {
         (0..3).all(|k| (a[k] - b[k]).abs() < 1e-9)
-    }
-
-    #[test]
-    fn elementary_rotations_are_right_handed() {
-        let h = std::f64::consts::FRAC_PI_2;
-        assert!(close(mat_vec(&rotation(Axis::X, h), &[0.0, 1.0, 0.0]), [0.0, 0.0, 1.0]));
-        assert!(close(mat_vec(&rotation(Axis::Y, h), &[0.0, 0.0, 1.0]), [1.0, 0.0, 0.0]));
-        assert!(close(mat_vec(&rotation(Axis::Z, h), &[1.0, 0.0, 0.0]), [0.0, 1.0, 0.0]));
-    }
-
-    #[test]
-    fn euler_is_leftmost_outermost() {
-        let (a, b) = (0.3, -1.1);
-        let m = euler(&[Axis::Z, Axis::X], &[a, b]);
-        let expect = mat_mul(&rotation(Axis::Z, a), &rotation(Axis::X, b));
-        for r in 0..3 {
-            for c in 0..3 {
-                assert!((m[r][c] - expect[r][c]).abs() < 1e-12);
-            }
-        }
     }
 
     #[test]

@@ -4,6 +4,7 @@
 //! * [`canonical`]: the 22 canonical joints the features are defined on, and
 //!   a clip's motion expressed on them (what the formats produce and the
 //!   features consume).
+//! * [`geom`]: the vector and rotation math every module uses.
 //! * [`formats`]: BVH and ASF/AMC readers; [`kinematics`]: forward
 //!   kinematics; [`skeleton`]: mapping a rig's joints onto the canonical ones.
 //! * [`features`]: the 39 features of `features.md`; [`segment`]: adaptive
@@ -18,6 +19,7 @@ pub mod canonical;
 pub mod eval;
 pub mod features;
 pub mod formats;
+pub mod geom;
 pub mod kinematics;
 pub mod metrics;
 pub mod pose;

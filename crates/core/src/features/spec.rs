@@ -4,7 +4,7 @@
 use crate::canonical::{Frame, Joint};
 use crate::pose::FEATURE_COUNT;
 
-use super::geom::dist;
+use crate::geom::dist;
 
 /// A body measure of `features.md` §0, taken on the clip's first frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

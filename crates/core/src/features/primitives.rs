@@ -1,48 +1,8 @@
-//! Small vector helpers and the primitives of `features.md` §2, with the
+//! The primitives of `features.md` §2 on top of [`crate::geom`], with the
 //! degenerate-geometry guard: a zero-length direction gives `None` (or NaN
 //! for angles), and NaN fails every threshold test.
 
-use crate::canonical::Vec3;
-
-#[inline(always)]
-pub(crate) fn sub(a: Vec3, b: Vec3) -> Vec3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-#[inline(always)]
-pub(crate) fn dot(a: Vec3, b: Vec3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline(always)]
-pub(crate) fn cross(a: Vec3, b: Vec3) -> Vec3 {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-#[inline(always)]
-pub(crate) fn norm(a: Vec3) -> f64 {
-    dot(a, a).sqrt()
-}
-
-#[inline(always)]
-pub(crate) fn dist(a: Vec3, b: Vec3) -> f64 {
-    norm(sub(a, b))
-}
-
-/// v/|v|, or `None` when |v| is 0 (or not finite).
-#[inline(always)]
-pub(crate) fn unit(v: Vec3) -> Option<Vec3> {
-    let n = norm(v);
-    if n > 0.0 && n.is_finite() {
-        Some([v[0] / n, v[1] / n, v[2] / n])
-    } else {
-        None
-    }
-}
+use crate::geom::{cross, dot, norm, sub, unit, Vec3};
 
 /// Normal of `plane(a, b, c)`: unit((a − c) × (b − c)).
 #[inline(always)]
