@@ -40,8 +40,8 @@ use pgmotion_core::eval::{evaluate, EvalClip, EvalConfig, Method};
 use pgmotion_core::features::FeatureExtractor;
 use pgmotion_core::formats::{load_bvh, load_path, LoadOptions};
 use pgmotion_core::metrics::query_metrics;
-use pgmotion_core::synth::{corpus, Action, SynthConfig};
 use pgmotion_core::Pose;
+use pgmotion_synth::{corpus, Action, SynthConfig};
 use plotters::prelude::*;
 use serde::Serialize;
 

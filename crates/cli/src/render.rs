@@ -482,7 +482,7 @@ mod tests {
     #[test]
     fn renders_a_synthetic_clip_to_png() {
         register_font().unwrap();
-        let c = pgmotion_core::synth::generate(4, pgmotion_core::synth::Action::JumpingJack, 0);
+        let c = pgmotion_synth::generate(4, pgmotion_synth::Action::JumpingJack, 0);
         let (clip, rig) = pgmotion_core::formats::load_bvh_with_rig(c.bvh.as_bytes(), &LoadOptions::default()).unwrap();
         let dir = std::env::temp_dir().join(format!("pgmotion-render-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();

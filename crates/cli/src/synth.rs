@@ -7,11 +7,11 @@
 //!
 //! Writes `DIR/<label>_<NNN>.bvh`, `DIR/labels.csv` (`file,label`) and
 //! `DIR/meta.csv` (the parameters each clip was drawn with). See
-//! `pgmotion_core::synth` for what varies between clips.
+//! `pgmotion_synth` for what varies between clips.
 
 use std::path::PathBuf;
 
-use pgmotion_core::synth::{write_corpus, Action, SynthConfig};
+use pgmotion_synth::{write_corpus, Action, SynthConfig};
 
 /// Arguments of `pgmotion synth`.
 #[derive(clap::Args, Debug)]

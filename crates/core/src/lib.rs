@@ -26,7 +26,6 @@ pub mod pose;
 pub mod scoring;
 pub mod segment;
 pub mod skeleton;
-pub mod synth;
 pub mod vocabtree;
 
 pub use pose::Pose;

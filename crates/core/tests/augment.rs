@@ -7,7 +7,7 @@
 use pgmotion_core::augment::{apply, Augment};
 use pgmotion_core::features::extract_poses;
 use pgmotion_core::formats::{load_bvh, LoadOptions};
-use pgmotion_core::synth::{generate, Action};
+use pgmotion_synth::{generate, Action};
 
 fn clip(i: usize) -> pgmotion_core::canonical::CanonicalMotion {
     let s = generate(3, Action::ALL[i % Action::ALL.len()], i);

@@ -10,7 +10,7 @@ use pgmotion_core::eval::{evaluate, EvalClip, EvalConfig, Method};
 use pgmotion_core::features::extract_poses;
 use pgmotion_core::formats::{load_bvh, Clip, LoadOptions};
 use pgmotion_core::pose::Pose;
-use pgmotion_core::synth::{corpus, generate, Action, SynthConfig};
+use pgmotion_synth::{corpus, generate, Action, SynthConfig};
 
 const SEED: u64 = 20240611;
 const PER_ACTION: usize = 8;
@@ -102,7 +102,7 @@ fn clips_vary() {
     let cs = corpus(&cfg);
     for a in Action::ALL {
         let p: Vec<_> = cs.iter().filter(|c| c.action == a).map(|c| c.params.clone()).collect();
-        let spread = |f: &dyn Fn(&pgmotion_core::synth::ClipParams) -> f64| {
+        let spread = |f: &dyn Fn(&pgmotion_synth::ClipParams) -> f64| {
             let v: Vec<f64> = p.iter().map(f).collect();
             v.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - v.iter().cloned().fold(f64::INFINITY, f64::min)
         };
@@ -352,7 +352,7 @@ fn retrieval_on_the_corpus_is_well_above_chance() {
     // The same clips with the labels shuffled (seeded Fisher–Yates).
     let mut labels: Vec<String> = clips.iter().map(|c| c.label.clone()).collect();
     let n = labels.len();
-    let mut rng = pgmotion_core::synth::Rng::new(3);
+    let mut rng = pgmotion_synth::Rng::new(3);
     for i in (1..n).rev() {
         labels.swap(i, rng.int(0, i));
     }

@@ -26,7 +26,7 @@
 //!
 //! Output is BVH text (Y up, character facing +Z at yaw 0, left at +X, cm),
 //! so a synthetic clip goes through exactly the parser, forward kinematics
-//! and skeleton mapping of real files ([`crate::formats::load_bvh`]). The
+//! and skeleton mapping of real files ([`pgmotion_core::formats::load_bvh`]). The
 //! rig uses the common names `Hips, Spine, Spine1, Neck, Head,
 //! LeftShoulder, LeftArm, LeftForeArm, LeftHand, LeftUpLeg, LeftLeg,
 //! LeftFoot, LeftToeBase` (and `Right…`), with End Sites for the head top,
@@ -44,6 +44,8 @@
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::Path;
+
+use pgmotion_core::geom::{add, mat_mul as mul, mat_vec as apply, Mat3, Vec3};
 
 /// The actions the synthesizer performs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -317,8 +319,8 @@ const PARENT: [usize; JOINTS] = [
     R_UPLEG + 2,
 ];
 
-type V3 = [f64; 3];
-type M3 = [[f64; 3]; 3];
+type V3 = Vec3;
+type M3 = Mat3;
 
 /// Bone offsets (cm) of one body, and the End Sites.
 #[derive(Debug, Clone)]
@@ -378,26 +380,6 @@ fn rz(a: f64) -> M3 {
     let (s, c) = a.to_radians().sin_cos();
     [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]
 }
-fn mul(a: &M3, b: &M3) -> M3 {
-    let mut m = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            m[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
-        }
-    }
-    m
-}
-fn apply(m: &M3, v: &V3) -> V3 {
-    [
-        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
-        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
-        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
-    ]
-}
-fn add(a: V3, b: V3) -> V3 {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
 /// Channel values of one frame: the root's (yaw, pitch, roll) in BVH
 /// order `Yrotation Xrotation Zrotation`, every other joint's (z, x, y) in
 /// order `Zrotation Xrotation Yrotation`, all in degrees.
