@@ -1,4 +1,4 @@
-//! The canonical joints of `features.md` §1 and a clip's motion on them.
+//! The canonical joints of `docs/features-spec.md` §1 and a clip's motion on them.
 //!
 //! Format readers (BVH, ASF/AMC) and skeleton mapping produce a
 //! [`CanonicalMotion`]; feature extraction consumes it. Positions are world
@@ -7,7 +7,7 @@
 //! whatever the file used: every feature threshold is relative to a body
 //! measure of the same clip.
 
-/// One of the 22 points of the joint set J (`features.md` §1).
+/// One of the 22 points of the joint set J (`docs/features-spec.md` §1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[repr(u8)]
 pub enum Joint {
@@ -71,7 +71,7 @@ impl Joint {
         self as usize
     }
 
-    /// The toolbox's name for the joint (`features.md` §1).
+    /// The toolbox's name for the joint (`docs/features-spec.md` §1).
     pub const fn name(self) -> &'static str {
         match self {
             Joint::Root => "root",
@@ -133,7 +133,7 @@ pub type Frame = [Vec3; JOINT_COUNT];
 /// A clip's motion on the canonical joints: what feature extraction needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CanonicalMotion {
-    /// Frames per second, already snapped as `features.md` §0 says.
+    /// Frames per second, already snapped as `docs/features-spec.md` §0 says.
     pub frame_rate: f64,
     /// One entry per frame, in time order. Never empty.
     pub frames: Vec<Frame>,

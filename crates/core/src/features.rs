@@ -1,4 +1,4 @@
-//! The 39 relational pose features F1–F39 of `features.md` (the HDM05 MoCap
+//! The 39 relational pose features F1–F39 of `docs/features-spec.md` (the HDM05 MoCap
 //! Toolbox's `AK_upper`, `AK_lower` and `AK_mix` features, toolbox
 //! thresholds), computed on a [`CanonicalMotion`].
 //!
@@ -80,7 +80,7 @@ pub fn trace_features(motion: &CanonicalMotion) -> FeatureTrace {
     FeatureExtractor::default().trace(motion)
 }
 
-/// The hysteresis of `features.md` §2 over one feature's strict and lenient
+/// The hysteresis of `docs/features-spec.md` §2 over one feature's strict and lenient
 /// test results: `state(t) = hold(t) ∧ (state(t−1) ∨ on(t))`, false before
 /// the first frame. Sequences of unequal length are cut to the shorter.
 pub fn hysteresis(on: &[bool], hold: &[bool]) -> Vec<bool> {
@@ -265,7 +265,7 @@ fn cosines_to_degrees(x: &mut [f64; FEATURE_COUNT]) {
     }
 }
 
-/// The 39 values x of one frame (`features.md` §3), given the frame's
+/// The 39 values x of one frame (`docs/features-spec.md` §3), given the frame's
 /// smoothed velocities, except that the angle features ([`ANGLE_FEATURES`])
 /// hold the angle's cosine.
 #[inline]

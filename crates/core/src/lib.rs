@@ -7,8 +7,9 @@
 //! * [`geom`]: the vector and rotation math every module uses.
 //! * [`formats`]: BVH and ASF/AMC readers; [`kinematics`]: forward
 //!   kinematics; [`skeleton`]: mapping a rig's joints onto the canonical ones.
-//! * [`features`]: the 39 features of `features.md`; [`segment`]: adaptive
-//!   segmentation (runs of identical poses).
+//! * [`features`]: the 39 features of `docs/features-spec.md`; [`segment`]:
+//!   adaptive segmentation (runs of identical poses); [`augment`]: motion
+//!   augmentations for the benchmarks.
 //! * [`ap`]: affinity propagation; [`vocabtree`]: the vocabulary tree;
 //!   [`scoring`]: IDF-weighted L1 scoring; [`metrics`] and [`eval`]:
 //!   retrieval evaluation.

@@ -1,6 +1,6 @@
 //! The pose: one frame's 39 boolean geometric features, packed in a `u64`.
 //!
-//! Bit `i - 1` holds feature F_i (the packing of `features.md` and of the
+//! Bit `i - 1` holds feature F_i (the packing of `docs/features-spec.md` and of the
 //! reference CSVs); bits 39..63 are always zero. The text form is 39
 //! characters of `0`/`1` with F1 **first** (leftmost), the same order as the
 //! bits of PostgreSQL's `bit(39)`.
@@ -13,7 +13,7 @@ pub const FEATURE_COUNT: usize = 39;
 /// The bits a pose may use.
 pub const POSE_MASK: u64 = (1u64 << FEATURE_COUNT) - 1;
 
-/// Names of F1 … F39, in order (`features.md` §3). In every right/left pair
+/// Names of F1 … F39, in order (`docs/features-spec.md` §3). In every right/left pair
 /// the right side comes first, as in the spec (F20 is the right knee).
 pub const FEATURE_NAMES: [&str; FEATURE_COUNT] = [
     "rhand_forward",           // F1

@@ -1,5 +1,5 @@
 //! Our poses against `poses-reference.csv`, the output of an independent
-//! implementation of `features.md`, in each of the three data folders.
+//! implementation of `docs/features-spec.md`, in each of the three data folders.
 //! Requirement: ≥ 99 % of frames identical and every feature ≥ 98 % in
 //! agreement, per dataset. Skips with a note when `../shared/data` is
 //! absent. Run with `--release` (about 100,000 frames are parsed).

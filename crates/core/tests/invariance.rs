@@ -256,7 +256,7 @@ fn symmetric_arms(e: &Entry) -> bool {
 }
 
 /// Mirroring. Two asymmetries of the toolbox's definitions keep it from
-/// being an exact swap on every clip, both stated in features.md:
+/// being an exact swap on every clip, both stated in docs/features-spec.md:
 /// * F1/F2 measure *both* wrists relative to the **left** hip (and scale by
 ///   hlL), so in the mirror image the hand is measured from the other hip:
 ///   the values differ by the forward velocity of the hip line (pelvis

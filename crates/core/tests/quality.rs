@@ -12,7 +12,7 @@
 //! measured at 0.69/0.61 and 0.30/0.26).
 //!
 //! Two sources of poses: the shared `poses-reference.csv` (an independent
-//! implementation of `features.md`: this isolates the retrieval engine),
+//! implementation of `docs/features-spec.md`: this isolates the retrieval engine),
 //! and the project's own parsers and features on the motion files.
 
 use pgmotion_core::eval::{evaluate, EvalClip, EvalConfig, EvalReport, Method};

@@ -107,7 +107,7 @@ fn firing_table(sets: &[Dataset]) -> String {
          Poses are computed at each file's own rate (Bandai 30 Hz, HDM05 120 Hz, iClone 60 Hz) with the \
          mapping of `crates/core/src/skeleton.rs`. Column headers give the class, its clips and frames.\n\
          Rig effects are part of the data: F9 (hands apart, 2.5 shoulder widths) fires far more on \
-         Bandai, whose shoulder joints sit close to the midline (features.md §4).\n",
+         Bandai, whose shoulder joints sit close to the midline (docs/features-spec.md §4).\n",
     );
     for d in sets {
         let _ = writeln!(out, "\n## {}\n", d.name);

@@ -157,7 +157,7 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
-// Feature numbers (features.md).
+// Feature numbers (docs/features-spec.md).
 const HAND_ABOVE_NECK_R: usize = 3;
 const HAND_ABOVE_NECK_L: usize = 4;
 const ELBOW_BENT_R: usize = 7;

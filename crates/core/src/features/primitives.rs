@@ -1,4 +1,4 @@
-//! The primitives of `features.md` §2 on top of [`crate::geom`], with the
+//! The primitives of `docs/features-spec.md` §2 on top of [`crate::geom`], with the
 //! degenerate-geometry guard: a zero-length direction gives `None` (or NaN
 //! for angles), and NaN fails every threshold test.
 

@@ -1,4 +1,4 @@
-//! The smoothed velocity `V_w` of `features.md` §2.
+//! The smoothed velocity `V_w` of `docs/features-spec.md` §2.
 //!
 //! 1. Forward differences d[t] = x[t+1] − x[t] for t < n, and d[n] = d[n−1]
 //!    (a 1-frame clip has d = 0).

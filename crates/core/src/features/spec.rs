@@ -1,4 +1,4 @@
-//! The threshold pairs of `features.md` §3 (the toolbox's `_robust` values)
+//! The threshold pairs of `docs/features-spec.md` §3 (the toolbox's `_robust` values)
 //! and the body measures they are relative to.
 
 use crate::canonical::{Frame, Joint};
@@ -6,7 +6,7 @@ use crate::pose::FEATURE_COUNT;
 
 use crate::geom::dist;
 
-/// A body measure of `features.md` §0, taken on the clip's first frame.
+/// A body measure of `docs/features-spec.md` §0, taken on the clip's first frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Measure {
     /// |rshoulder − relbow|, "hl".
@@ -111,7 +111,7 @@ const fn f(number: usize, on: Test, hold: Test, measure: Measure, per_second: bo
 use Measure::*;
 use Test::*;
 
-/// The 39 features' thresholds, F1 first (`features.md` §3, toolbox values).
+/// The 39 features' thresholds, F1 first (`docs/features-spec.md` §3, toolbox values).
 pub const FEATURE_SPECS: [FeatureSpec; FEATURE_COUNT] = [
     f(1, Gt(1.8), Gt(1.3), HlL, true),
     f(2, Gt(1.8), Gt(1.3), HlL, true),
@@ -154,7 +154,7 @@ pub const FEATURE_SPECS: [FeatureSpec; FEATURE_COUNT] = [
     f(39, Ge(2.3), Ge(2.0), HlR, true),
 ];
 
-/// The body measures of `features.md` §0, on one frame (the toolbox uses
+/// The body measures of `docs/features-spec.md` §0, on one frame (the toolbox uses
 /// the clip's first).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct BodyMeasures {

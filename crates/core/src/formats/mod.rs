@@ -13,7 +13,7 @@
 //! ([`MAX_POINTS`], [`MAX_FRAMES`], [`MAX_VALUES`]) so that a hostile file
 //! cannot make a backend allocate without bound.
 //!
-//! Frame rate (`features.md` §0, `reference-poses.md`): the caller's
+//! Frame rate (`docs/features-spec.md` §0, `reference-poses.md`): the caller's
 //! [`LoadOptions::frame_rate`] if given; BVH: 1/`Frame Time`, snapped to the
 //! nearest integer when within 0.1 %; AMC: `:SAMPLES-PER-SECOND` if the file
 //! says it, else an HDM05-style `_NNN.amc` file-name suffix, else 120 Hz.
