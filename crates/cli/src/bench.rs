@@ -72,7 +72,7 @@ fn load_clips(data: &Path) -> (Vec<Vec<Pose>>, String) {
     let mut used = Vec::new();
     for ds in ["hdm05-train", "bandai-namco-1", "cmu-iclone-subset"] {
         let p = data.join(ds).join("poses-reference.csv");
-        if let Ok(t) = crate::eval::read_poses_csv(&p) {
+        if let Ok(t) = pgmotion_core::dataset::read_poses_csv(&p) {
             let mut v: Vec<(String, Vec<Pose>)> = t.into_iter().collect();
             v.sort_by(|a, b| a.0.cmp(&b.0));
             clips.extend(v.into_iter().map(|x| x.1));

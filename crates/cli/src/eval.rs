@@ -15,10 +15,10 @@
 //! from 1, `pose` packed with bit i−1 = F_i). The second path separates
 //! feature errors from retrieval errors.
 
+use pgmotion_core::dataset::{read_labels, read_poses_csv, resolve};
 use pgmotion_core::eval::{evaluate, BuildFrom, EvalClip, EvalConfig, EvalReport, Method, Selection};
 use pgmotion_core::vocabtree::Sampling;
 use pgmotion_core::Pose;
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// Arguments of `pgmotion eval`.
@@ -82,97 +82,6 @@ pub struct Args {
     pub format: String,
 }
 
-/// One row of the labels CSV.
-#[derive(Clone, Debug)]
-pub struct LabelRow {
-    /// The file as written in the CSV.
-    pub file: String,
-    pub label: String,
-    pub skeleton: Option<String>,
-}
-
-/// Splits one CSV line (double quotes allowed around fields).
-pub fn split_csv(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '"' if quoted && chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            '"' => quoted = !quoted,
-            ',' if !quoted => out.push(std::mem::take(&mut cur)),
-            _ => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out
-}
-
-/// Reads a labels CSV.
-pub fn read_labels(path: &Path) -> Result<Vec<LabelRow>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let mut rows = Vec::new();
-    for (n, line) in text.lines().enumerate().skip(1) {
-        let line = line.trim_end_matches('\r');
-        if line.trim().is_empty() {
-            continue;
-        }
-        let f = split_csv(line);
-        if f.len() < 2 {
-            return Err(format!("{}:{}: expected file,label[,skeleton]", path.display(), n + 1));
-        }
-        rows.push(LabelRow {
-            file: f[0].clone(),
-            label: f[1].clone(),
-            skeleton: f.get(2).filter(|s| !s.is_empty()).cloned(),
-        });
-    }
-    Ok(rows)
-}
-
-/// Reads a poses CSV (`file,frame,pose,…` with a header) into each file's
-/// poses in frame order.
-pub fn read_poses_csv(path: &Path) -> Result<HashMap<String, Vec<Pose>>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let mut by_file: HashMap<String, Vec<(u64, Pose)>> = HashMap::new();
-    for (n, line) in text.lines().enumerate().skip(1) {
-        let line = line.trim_end_matches('\r');
-        if line.is_empty() {
-            continue;
-        }
-        let f = split_csv(line);
-        let bad = || format!("{}:{}: expected file,frame,pose", path.display(), n + 1);
-        if f.len() < 3 {
-            return Err(bad());
-        }
-        let frame: u64 = f[1].trim().parse().map_err(|_| bad())?;
-        let bits: u64 = f[2].trim().parse().map_err(|_| bad())?;
-        let pose = Pose::from_bits(bits).map_err(|e| format!("{}:{}: {e}", path.display(), n + 1))?;
-        by_file.entry(f[0].clone()).or_default().push((frame, pose));
-    }
-    Ok(by_file
-        .into_iter()
-        .map(|(k, mut v)| {
-            v.sort_by_key(|x| x.0);
-            (k, v.into_iter().map(|x| x.1).collect())
-        })
-        .collect())
-}
-
-/// A labels-CSV path resolved against the CSV's folder.
-fn resolve(base: &Path, p: &str) -> PathBuf {
-    let q = Path::new(p);
-    if q.is_absolute() {
-        q.to_path_buf()
-    } else {
-        base.join(q)
-    }
-}
-
 /// Computes a clip's poses from its motion file with the project's parsers
 /// and features: [`pgmotion_core::formats::load_path`] (an AMC needs its
 /// ASF, the labels CSV's `skeleton` column) then
@@ -193,6 +102,9 @@ pub fn load_clips(labels: &Path, poses_csv: Option<&Path>) -> Result<Vec<EvalCli
     };
     let mut clips = Vec::with_capacity(rows.len());
     for r in rows {
+        let label = r
+            .label
+            .ok_or_else(|| format!("{}:{}: expected file,label[,skeleton]", labels.display(), r.line))?;
         let poses = match &table {
             Some(t) => t
                 .get(&r.file)
@@ -205,7 +117,7 @@ pub fn load_clips(labels: &Path, poses_csv: Option<&Path>) -> Result<Vec<EvalCli
         };
         clips.push(EvalClip {
             key: r.file,
-            label: r.label,
+            label,
             poses,
         });
     }
@@ -290,16 +202,4 @@ pub fn run(args: Args) -> Result<(), String> {
         print!("{}", table(&report));
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn csv_fields() {
-        assert_eq!(split_csv("a,b,c"), vec!["a", "b", "c"]);
-        assert_eq!(split_csv("\"a,1\",b"), vec!["a,1", "b"]);
-        assert_eq!(split_csv("a,"), vec!["a", ""]);
-    }
 }

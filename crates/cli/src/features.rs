@@ -18,6 +18,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use pgmotion_core::dataset;
 use pgmotion_core::features::{trace_features, FeatureExtractor};
 use pgmotion_core::formats::{load_path, Clip, LoadOptions};
 use pgmotion_core::pose::{Pose, FEATURE_COUNT, FEATURE_NAMES};
@@ -197,24 +198,13 @@ pub fn find_asf(amc: &Path) -> Result<PathBuf, String> {
     let mut dir = abs.parent();
     for _ in 0..4 {
         let Some(d) = dir else { break };
-        let labels = d.join("labels.csv");
-        if let Ok(text) = std::fs::read_to_string(&labels) {
-            let rows = parse_csv(&text);
-            if let Some(header) = rows.first() {
-                let fi = header.iter().position(|h| h == "file");
-                let si = header.iter().position(|h| h == "skeleton");
-                if let (Some(fi), Some(si)) = (fi, si) {
-                    for r in &rows[1..] {
-                        let (Some(f), Some(s)) = (r.get(fi), r.get(si)) else {
-                            continue;
-                        };
-                        if s.is_empty() {
-                            continue;
-                        }
-                        if std::fs::canonicalize(d.join(f)).ok().as_deref() == Some(abs.as_path()) {
-                            return Ok(d.join(s));
-                        }
-                    }
+        if let Ok(rows) = dataset::read_labels(&d.join("labels.csv")) {
+            for r in rows {
+                let Some(s) = r.skeleton else {
+                    continue;
+                };
+                if std::fs::canonicalize(d.join(&r.file)).ok().as_deref() == Some(abs.as_path()) {
+                    return Ok(d.join(s));
                 }
             }
         }
@@ -251,35 +241,6 @@ pub fn find_asf(amc: &Path) -> Result<PathBuf, String> {
     ))
 }
 
-/// A minimal CSV reader: comma-separated, double-quoted fields may hold
-/// commas and doubled quotes.
-pub fn parse_csv(text: &str) -> Vec<Vec<String>> {
-    let mut rows = Vec::new();
-    for line in text.lines() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let mut row = Vec::new();
-        let mut cur = String::new();
-        let mut quoted = false;
-        let mut chars = line.chars().peekable();
-        while let Some(c) = chars.next() {
-            match (c, quoted) {
-                ('"', true) if chars.peek() == Some(&'"') => {
-                    cur.push('"');
-                    chars.next();
-                }
-                ('"', _) => quoted = !quoted,
-                (',', false) => row.push(std::mem::take(&mut cur)),
-                (c, _) => cur.push(c),
-            }
-        }
-        row.push(cur.trim_end_matches('\r').to_string());
-        rows.push(row);
-    }
-    rows
-}
-
 /// Per-feature counts over a set of frames.
 #[derive(Clone)]
 struct Counts {
@@ -309,23 +270,13 @@ impl Counts {
 
 /// The markdown report of one data folder.
 fn report(dir: &Path, args: &Args) -> Result<String, String> {
-    let labels_text = std::fs::read_to_string(dir.join("labels.csv"))
-        .map_err(|e| format!("{}: {e}", dir.join("labels.csv").display()))?;
-    let rows = parse_csv(&labels_text);
-    let header = rows.first().ok_or("empty labels.csv")?;
-    let col = |name: &str| header.iter().position(|h| h == name);
-    let (fi, li, si) = (
-        col("file").ok_or("labels.csv has no file column")?,
-        col("label"),
-        col("skeleton"),
-    );
+    let rows = dataset::read_labels(&dir.join("labels.csv"))?;
     // Reference poses by file.
     let mut reference: BTreeMap<String, Vec<u64>> = BTreeMap::new();
-    if let Ok(text) = std::fs::read_to_string(dir.join("poses-reference.csv")) {
-        for r in parse_csv(&text).into_iter().skip(1) {
-            if let (Some(f), Some(p)) = (r.first(), r.get(2).and_then(|p| p.parse::<u64>().ok())) {
-                reference.entry(f.clone()).or_default().push(p);
-            }
+    let reference_csv = dir.join("poses-reference.csv");
+    if reference_csv.is_file() {
+        for (f, poses) in dataset::read_poses_csv(&reference_csv)? {
+            reference.insert(f, poses.iter().map(|p| p.bits()).collect());
         }
     }
     let name = dir
@@ -340,10 +291,10 @@ fn report(dir: &Path, args: &Args) -> Result<String, String> {
     let mut extractor = FeatureExtractor::new();
     let mut failures = Vec::new();
     let mut rates = BTreeMap::new();
-    for r in &rows[1..] {
-        let Some(file) = r.get(fi) else { continue };
-        let label = li.and_then(|i| r.get(i)).cloned().unwrap_or_default();
-        let skel = si.and_then(|i| r.get(i)).filter(|s| !s.is_empty()).map(|s| dir.join(s));
+    for r in &rows {
+        let file = &r.file;
+        let label = r.label_or_empty().to_string();
+        let skel = r.skeleton.as_deref().map(|s| dir.join(s));
         let path = dir.join(file);
         let clip = match load(&path, skel.as_deref().or(args.skeleton.as_deref()), args.frame_rate) {
             Ok(c) => c,

@@ -39,6 +39,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use indicatif::{ProgressBar, ProgressStyle};
+use pgmotion_core::dataset;
 use pgmotion_core::features::FeatureExtractor;
 use pgmotion_core::formats::{load_path, LoadOptions};
 use pgmotion_core::pose::Pose;
@@ -368,46 +369,16 @@ fn canonical(p: &Path) -> String {
         .into_owned()
 }
 
-/// A minimal CSV reader: comma-separated, double quotes with `""` escapes
-/// (the line splitting `pgmotion eval` uses), blank lines skipped.
-pub fn parse_csv(text: &str) -> Vec<Vec<String>> {
-    text.lines()
-        .map(|line| line.trim_end_matches('\r'))
-        .filter(|line| !line.trim().is_empty())
-        .map(crate::eval::split_csv)
-        .collect()
-}
-
 /// (file, label, skeleton) entries of a labels CSV, paths resolved against its folder.
 fn read_labels(csv: &Path) -> Result<Vec<(PathBuf, Option<String>, Option<PathBuf>)>, String> {
-    let bytes = std::fs::read(csv).map_err(|e| format!("{}: {e}", csv.display()))?;
-    let text = String::from_utf8_lossy(&bytes);
-    let rows = parse_csv(&text);
-    let Some(header) = rows.first() else {
-        return Err(format!("{}: empty labels CSV", csv.display()));
-    };
-    let col = |n: &str| header.iter().position(|h| h.trim().eq_ignore_ascii_case(n));
-    let fc = col("file").ok_or_else(|| format!("{}: no `file` column in the header", csv.display()))?;
-    let lc = col("label");
-    let sc = col("skeleton");
     let base = csv.parent().unwrap_or(Path::new("."));
-    let mut out = Vec::new();
-    for r in rows.iter().skip(1) {
-        let Some(f) = r.get(fc).map(|s| s.trim()).filter(|s| !s.is_empty()) else {
-            continue;
-        };
-        let label = lc
-            .and_then(|i| r.get(i))
-            .map(|s| s.trim().to_string())
-            .filter(|s| !s.is_empty());
-        let skel = sc
-            .and_then(|i| r.get(i))
-            .map(|s| s.trim())
-            .filter(|s| !s.is_empty())
-            .map(|s| base.join(s));
-        out.push((base.join(f), label, skel));
-    }
-    Ok(out)
+    Ok(dataset::read_labels(csv)?
+        .into_iter()
+        .map(|r| {
+            let skel = r.skeleton.as_deref().map(|s| base.join(s));
+            (base.join(&r.file), r.label.filter(|l| !l.is_empty()), skel)
+        })
+        .collect())
 }
 
 fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
@@ -553,7 +524,7 @@ mod tests {
 
     #[test]
     fn csv_and_table_names() {
-        let r = parse_csv("file,label\n\"a,b.bvh\",x\r\nc.bvh,\"say \"\"hi\"\"\"\n\n");
+        let r = dataset::parse_csv("file,label\n\"a,b.bvh\",x\r\nc.bvh,\"say \"\"hi\"\"\"\n\n");
         assert_eq!(
             r,
             vec![vec!["file", "label"], vec!["a,b.bvh", "x"], vec!["c.bvh", "say \"hi\""]]

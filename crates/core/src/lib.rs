@@ -10,6 +10,8 @@
 //! * [`features`]: the 39 features of `docs/features-spec.md`; [`segment`]:
 //!   adaptive segmentation (runs of identical poses); [`augment`]: motion
 //!   augmentations for the benchmarks.
+//! * [`dataset`]: labelled data folders (`labels.csv`,
+//!   `poses-reference.csv`).
 //! * [`ap`]: affinity propagation; [`vocabtree`]: the vocabulary tree;
 //!   [`scoring`]: IDF-weighted L1 scoring; [`metrics`] and [`eval`]:
 //!   retrieval evaluation.
@@ -17,6 +19,7 @@
 pub mod ap;
 pub mod augment;
 pub mod canonical;
+pub mod dataset;
 pub mod eval;
 pub mod features;
 pub mod formats;

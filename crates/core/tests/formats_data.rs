@@ -4,7 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use pgmotion_core::canonical::Joint;
-use pgmotion_core::formats::{load_path, Clip, LoadOptions};
+use pgmotion_core::dataset::Dataset;
+use pgmotion_core::formats::Clip;
 
 fn data_dir() -> Option<PathBuf> {
     let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
@@ -16,35 +17,16 @@ fn data_dir() -> Option<PathBuf> {
     }
 }
 
-/// (file, label, skeleton) rows of a folder's labels.csv.
-fn labels(folder: &Path) -> Vec<(String, String, Option<String>)> {
-    let text = std::fs::read_to_string(folder.join("labels.csv")).expect("labels.csv");
-    text.lines()
-        .skip(1)
-        .filter(|l| !l.trim().is_empty())
-        .map(|l| {
-            let f: Vec<&str> = l.trim_end_matches('\r').split(',').collect();
-            (
-                f[0].to_string(),
-                f.get(1).unwrap_or(&"").to_string(),
-                f.get(2).map(|s| s.to_string()),
-            )
-        })
-        .collect()
-}
-
 fn load_folder(name: &str) -> Option<Vec<(String, Clip)>> {
     let dir = data_dir()?.join(name);
-    if !dir.is_dir() {
+    let Some(d) = Dataset::open(&dir) else {
         eprintln!("note: {} not found; skipping", dir.display());
         return None;
-    }
+    };
     let mut out = Vec::new();
-    for (file, _label, skel) in labels(&dir) {
-        let path = dir.join(&file);
-        let skel = skel.map(|s| dir.join(s));
-        let clip = load_path(&path, skel.as_deref(), &LoadOptions::default()).unwrap_or_else(|e| panic!("{file}: {e}"));
-        out.push((file, clip));
+    for r in d.labels().expect("labels.csv") {
+        let clip = d.load_clip(&r).unwrap_or_else(|e| panic!("{}: {e}", r.file));
+        out.push((r.file, clip));
     }
     Some(out)
 }

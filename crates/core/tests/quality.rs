@@ -15,12 +15,12 @@
 //! implementation of `docs/features-spec.md`: this isolates the retrieval engine),
 //! and the project's own parsers and features on the motion files.
 
+use pgmotion_core::dataset::Dataset;
 use pgmotion_core::eval::{evaluate, EvalClip, EvalConfig, EvalReport, Method};
 use pgmotion_core::scoring::{node_counts, reference_scores, FastScorer, MemIndex};
 use pgmotion_core::segment::units;
 use pgmotion_core::vocabtree::{Sampling, TreeParams, VocabTree};
 use pgmotion_core::Pose;
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 fn data_dir(ds: &str) -> PathBuf {
@@ -29,56 +29,33 @@ fn data_dir(ds: &str) -> PathBuf {
         .join(ds)
 }
 
-/// `(file, label, skeleton)` rows of a labels CSV (no quoted fields there).
-fn labels(ds: &str) -> Option<Vec<(String, String, Option<String>)>> {
-    let text = std::fs::read_to_string(data_dir(ds).join("labels.csv")).ok()?;
-    Some(
-        text.lines()
-            .skip(1)
-            .filter(|l| !l.trim().is_empty())
-            .map(|l| {
-                let f: Vec<&str> = l.trim_end_matches('\r').split(',').collect();
-                (
-                    f[0].to_string(),
-                    f[1].to_string(),
-                    f.get(2).filter(|s| !s.is_empty()).map(|s| s.to_string()),
-                )
-            })
-            .collect(),
-    )
+/// The data folder, or `None` (with a note) without it.
+fn dataset(ds: &str) -> Option<Dataset> {
+    let d = Dataset::open(&data_dir(ds));
+    if d.is_none() {
+        println!("note: {} not found; skipping", data_dir(ds).display());
+    }
+    d
 }
 
 /// The clips with the reference poses, or `None` (with a note) without data.
 fn reference_clips(ds: &str) -> Option<Vec<EvalClip>> {
-    let rows = labels(ds);
-    let text = std::fs::read_to_string(data_dir(ds).join("poses-reference.csv")).ok();
-    let (Some(rows), Some(text)) = (rows, text) else {
-        println!("note: {} not found; skipping", data_dir(ds).display());
+    let d = dataset(ds)?;
+    let Some(by_file) = d.reference_poses() else {
+        println!("note: {} has no poses-reference.csv; skipping", d.dir.display());
         return None;
     };
-    let mut by_file: HashMap<&str, Vec<(u64, Pose)>> = HashMap::new();
-    for line in text.lines().skip(1) {
-        let mut f = line.split(',');
-        let file = f.next().unwrap();
-        let frame: u64 = f.next().unwrap().parse().unwrap();
-        let bits: u64 = f.next().unwrap().parse().unwrap();
-        by_file
-            .entry(file)
-            .or_default()
-            .push((frame, Pose::from_bits(bits).unwrap()));
-    }
+    let mut by_file = by_file.expect("poses-reference.csv");
     Some(
-        rows.into_iter()
-            .map(|(file, label, _)| {
-                let mut v = by_file
-                    .remove(file.as_str())
-                    .unwrap_or_else(|| panic!("{file}: no reference poses"));
-                v.sort_by_key(|x| x.0);
-                EvalClip {
-                    key: file,
-                    label,
-                    poses: v.into_iter().map(|x| x.1).collect(),
-                }
+        d.labels()
+            .expect("labels.csv")
+            .into_iter()
+            .map(|r| EvalClip {
+                poses: by_file
+                    .remove(&r.file)
+                    .unwrap_or_else(|| panic!("{}: no reference poses", r.file)),
+                label: r.label_or_empty().to_string(),
+                key: r.file,
             })
             .collect(),
     )
@@ -86,24 +63,16 @@ fn reference_clips(ds: &str) -> Option<Vec<EvalClip>> {
 
 /// The clips with the project's own poses (parsed and computed here).
 fn own_clips(ds: &str) -> Option<Vec<EvalClip>> {
-    let Some(rows) = labels(ds) else {
-        println!("note: {} not found; skipping", data_dir(ds).display());
-        return None;
-    };
-    let dir = data_dir(ds);
+    let d = dataset(ds)?;
     Some(
-        rows.into_iter()
-            .map(|(file, label, skeleton)| {
-                let sk = skeleton.map(|s| dir.join(s));
-                let clip = pgmotion_core::formats::load_path(
-                    &dir.join(&file),
-                    sk.as_deref(),
-                    &pgmotion_core::formats::LoadOptions::default(),
-                )
-                .unwrap_or_else(|e| panic!("{file}: {e}"));
+        d.labels()
+            .expect("labels.csv")
+            .into_iter()
+            .map(|r| {
+                let clip = d.load_clip(&r).unwrap_or_else(|e| panic!("{}: {e}", r.file));
                 EvalClip {
-                    key: file,
-                    label,
+                    label: r.label_or_empty().to_string(),
+                    key: r.file,
                     poses: pgmotion_core::features::extract_poses(&clip.motion),
                 }
             })

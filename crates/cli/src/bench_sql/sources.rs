@@ -1,32 +1,24 @@
 //! Sources: the labelled clips of `--data` (or the synthetic corpus), parsed and their poses computed.
 
 use super::*;
+use pgmotion_core::dataset::{Dataset, SHARED_DATASETS};
 
 pub(super) fn load_sources(data: &Path, smoke: bool, threads: usize) -> Result<(Vec<Source>, String), String> {
-    let sets: &[&str] = if smoke {
-        &["bandai-namco-1"]
-    } else {
-        &["bandai-namco-1", "hdm05-train", "cmu-iclone-subset"]
-    };
+    let sets: &[&str] = if smoke { &SHARED_DATASETS[..1] } else { &SHARED_DATASETS };
     let mut items: Vec<(String, PathBuf, Option<PathBuf>, Option<String>)> = Vec::new();
     let mut used = Vec::new();
     for ds in sets {
-        let dir = data.join(ds);
-        let Ok(text) = std::fs::read_to_string(dir.join("labels.csv")) else {
+        let Some(d) = Dataset::open(&data.join(ds)) else {
             continue;
         };
-        let rows = crate::load::parse_csv(&text);
-        let mut n = 0;
-        for r in rows.iter().skip(1) {
-            if r.is_empty() || r[0].is_empty() {
-                continue;
-            }
-            let label = r.get(1).filter(|s| !s.is_empty()).cloned();
-            let skel = r.get(2).filter(|s| !s.is_empty()).map(|s| dir.join(s));
-            items.push((format!("{ds}/{}", r[0]), dir.join(&r[0]), skel, label));
-            n += 1;
+        let Ok(rows) = d.labels() else {
+            continue;
+        };
+        for r in &rows {
+            let label = r.label.clone().filter(|s| !s.is_empty());
+            items.push((format!("{ds}/{}", r.file), d.clip_path(r), d.skeleton_path(r), label));
         }
-        used.push(format!("{ds} ({n} clips)"));
+        used.push(format!("{ds} ({} clips)", rows.len()));
     }
     if items.is_empty() {
         let cfg = SynthConfig {

@@ -1,6 +1,6 @@
 //! Shared helpers of the `features_*` tests that use `../shared/data`:
-//! finding the data, reading labels.csv and poses-reference.csv, loading the
-//! clips, and transforming canonical motions.
+//! finding the data, loading the clips of its labels.csv (read by
+//! `pgmotion_core::dataset`, as is poses-reference.csv), and transforming canonical motions.
 
 #![allow(dead_code)]
 
@@ -8,10 +8,11 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use pgmotion_core::canonical::{CanonicalMotion, Frame, Joint, JOINT_COUNT};
-use pgmotion_core::formats::{load_path, LoadOptions};
+use pgmotion_core::dataset::Dataset;
 
 /// The three data folders.
-pub const DATASETS: [&str; 3] = ["bandai-namco-1", "hdm05-train", "cmu-iclone-subset"];
+#[allow(unused_imports)]
+pub use pgmotion_core::dataset::SHARED_DATASETS as DATASETS;
 
 /// `../shared/data` relative to the repository root, when present.
 pub fn data_dir() -> Option<PathBuf> {
@@ -22,35 +23,6 @@ pub fn data_dir() -> Option<PathBuf> {
         eprintln!("note: {} not found; skipping the real-data feature tests", d.display());
         None
     }
-}
-
-/// A minimal CSV reader (double-quoted fields may hold commas).
-pub fn parse_csv(text: &str) -> Vec<Vec<String>> {
-    let mut rows = Vec::new();
-    for line in text.lines() {
-        let line = line.trim_end_matches('\r');
-        if line.trim().is_empty() {
-            continue;
-        }
-        let mut row = Vec::new();
-        let mut cur = String::new();
-        let mut quoted = false;
-        let mut chars = line.chars().peekable();
-        while let Some(c) = chars.next() {
-            match (c, quoted) {
-                ('"', true) if chars.peek() == Some(&'"') => {
-                    cur.push('"');
-                    chars.next();
-                }
-                ('"', _) => quoted = !quoted,
-                (',', false) => row.push(std::mem::take(&mut cur)),
-                (c, _) => cur.push(c),
-            }
-        }
-        row.push(cur);
-        rows.push(row);
-    }
-    rows
 }
 
 /// One clip of a data folder.
@@ -65,25 +37,16 @@ pub struct Entry {
 /// disagreements).
 pub fn load_dataset(folder: &str) -> Option<Vec<Entry>> {
     let dir = data_dir()?.join(folder);
-    if !dir.is_dir() {
+    let Some(ds) = Dataset::open(&dir) else {
         eprintln!("note: {} not found; skipping", dir.display());
         return None;
-    }
-    let text = std::fs::read_to_string(dir.join("labels.csv")).expect("labels.csv");
-    let rows = parse_csv(&text);
-    let header = &rows[0];
-    let col = |n: &str| header.iter().position(|h| h == n);
-    let (fi, li, si) = (col("file").expect("file column"), col("label"), col("skeleton"));
+    };
     let mut out = Vec::new();
-    for r in &rows[1..] {
-        let file = r[fi].clone();
-        let label = li.and_then(|i| r.get(i)).cloned().unwrap_or_default();
-        let skel = si.and_then(|i| r.get(i)).filter(|s| !s.is_empty()).map(|s| dir.join(s));
-        let clip = load_path(&dir.join(&file), skel.as_deref(), &LoadOptions::default())
-            .unwrap_or_else(|e| panic!("{folder}/{file}: {e}"));
+    for r in ds.labels().expect("labels.csv") {
+        let clip = ds.load_clip(&r).unwrap_or_else(|e| panic!("{folder}/{}: {e}", r.file));
         out.push(Entry {
-            file,
-            label,
+            label: r.label_or_empty().to_string(),
+            file: r.file,
             motion: clip.motion,
         });
     }
@@ -92,17 +55,14 @@ pub fn load_dataset(folder: &str) -> Option<Vec<Entry>> {
 
 /// `poses-reference.csv` of a folder: packed poses per file, in frame order.
 pub fn reference(folder: &str) -> Option<HashMap<String, Vec<u64>>> {
-    let path = data_dir()?.join(folder).join("poses-reference.csv");
-    let text = std::fs::read_to_string(&path).ok()?;
-    let mut out: HashMap<String, Vec<u64>> = HashMap::new();
-    for (k, line) in text.lines().enumerate().skip(1) {
-        let f: Vec<&str> = line.trim_end_matches('\r').split(',').collect();
-        let frame: usize = f[1].parse().expect("frame");
-        let v = out.entry(f[0].to_string()).or_default();
-        assert_eq!(frame, v.len() + 1, "{}: line {} out of order", path.display(), k + 1);
-        v.push(f[2].parse().expect("pose"));
-    }
-    Some(out)
+    let ds = Dataset::open(&data_dir()?.join(folder))?;
+    let by_file = ds.reference_poses()?.expect("poses-reference.csv");
+    Some(
+        by_file
+            .into_iter()
+            .map(|(f, poses)| (f, poses.iter().map(|p| p.bits()).collect()))
+            .collect(),
+    )
 }
 
 /// Every joint of every frame mapped by `f`.
