@@ -89,7 +89,7 @@ fn load_clips(data: &Path) -> (Vec<Vec<Pose>>, String) {
             (0..200u64)
                 .map(|f| {
                     let h = splitmix(c * 1_000_003 + f);
-                    if h % 3 == 0 {
+                    if h.is_multiple_of(3) {
                         bits ^= 1 << ((h >> 8) % 24);
                     }
                     Pose::from_bits_truncate(bits)

@@ -394,8 +394,8 @@ fn report(dir: &Path, args: &Args) -> Result<String, String> {
         out.push_str("---:|");
     }
     out.push_str("---:|\n");
-    for i in 0..FEATURE_COUNT {
-        let _ = write!(out, "| F{} {} |", i + 1, FEATURE_NAMES[i]);
+    for (i, name) in FEATURE_NAMES.iter().enumerate() {
+        let _ = write!(out, "| F{} {} |", i + 1, name);
         for (_, (_, k)) in &classes {
             let _ = write!(out, " {} |", rate(k.on[i], k.frames));
         }

@@ -159,10 +159,7 @@ pub fn run(args: Args) -> Result<(), String> {
         let n_frames: usize = rows.iter().map(|r| r.poses.len()).sum();
         if let Some(c) = client.as_mut() {
             if !rows.is_empty() {
-                copy_batch(c, &table, &rows).map_err(|e| {
-                    bar.abandon();
-                    e
-                })?;
+                copy_batch(c, &table, &rows).inspect_err(|_| bar.abandon())?;
             }
         }
         loaded += rows.len();
@@ -369,8 +366,11 @@ fn canonical(p: &Path) -> String {
         .into_owned()
 }
 
-/// (file, label, skeleton) entries of a labels CSV, paths resolved against its folder.
-fn read_labels(csv: &Path) -> Result<Vec<(PathBuf, Option<String>, Option<PathBuf>)>, String> {
+/// A (file, label, skeleton) entry of a labels CSV.
+type LabelEntry = (PathBuf, Option<String>, Option<PathBuf>);
+
+/// The entries of a labels CSV, paths resolved against its folder.
+fn read_labels(csv: &Path) -> Result<Vec<LabelEntry>, String> {
     let base = csv.parent().unwrap_or(Path::new("."));
     Ok(dataset::read_labels(csv)?
         .into_iter()
@@ -404,7 +404,7 @@ fn find_asf(amc: &Path, asfs: &[PathBuf]) -> Option<PathBuf> {
             .file_stem()
             .map(|s| s.to_string_lossy().to_ascii_lowercase())
             .unwrap_or_default();
-        if !s.is_empty() && stem.starts_with(&s) && best.map_or(true, |(n, _)| s.len() > n) {
+        if !s.is_empty() && stem.starts_with(&s) && best.is_none_or(|(n, _)| s.len() > n) {
             best = Some((s.len(), a));
         }
     }

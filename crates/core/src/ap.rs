@@ -414,10 +414,8 @@ pub fn cluster_poses(points: &[(Pose, u64)], params: &ApParams) -> PoseClusterin
     let dist = |k: usize| -> usize {
         if k < lo {
             lo - k
-        } else if k > hi {
-            k - hi
         } else {
-            0
+            k.saturating_sub(hi)
         }
     };
     let mut m = (-median).max(1e-6);

@@ -177,6 +177,7 @@ impl FeatureExtractor {
 
     /// Computes the 39 values of every frame (angles as cosines, see
     /// [`frame_values`]) and hands them to `sink` in frame order.
+    #[allow(clippy::needless_range_loop)] // frame t indexes every joint trajectory and window
     fn run(&mut self, motion: &CanonicalMotion, mut sink: impl FnMut(usize, &mut [f64; FEATURE_COUNT])) {
         let frames = &motion.frames;
         let n = frames.len();

@@ -20,7 +20,7 @@ fn frames() -> Vec<(Pose, u64)> {
         let mut bits = splitmix(c as u64) & 0xFFFF;
         for f in 0..100usize {
             let h = splitmix((c * 100_003 + f) as u64);
-            if h % 4 == 0 {
+            if h.is_multiple_of(4) {
                 bits ^= 1 << ((h >> 8) % 16);
             }
             out.push((Pose::from_bits_truncate(bits), 1));

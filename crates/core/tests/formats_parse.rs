@@ -40,9 +40,9 @@ fn bvh_err(text: &str) -> MotionError {
 fn assert_msg(e: &MotionError, kind: ErrorKind, line: Option<usize>, parts: &[&str]) {
     let s = e.to_string();
     assert_eq!(e.kind, kind, "{s}");
-    if line.is_some() {
+    if let Some(l) = line {
         assert_eq!(e.line, line, "{s}");
-        assert!(s.contains(&format!("line {}", line.unwrap())), "{s}");
+        assert!(s.contains(&format!("line {l}")), "{s}");
     }
     for p in parts {
         assert!(s.contains(p), "\"{s}\" should contain \"{p}\"");

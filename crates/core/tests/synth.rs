@@ -364,7 +364,8 @@ fn retrieval_on_the_corpus_is_well_above_chance() {
     let chance = (PER_ACTION - 1) as f64 / (n - 1) as f64;
     let mut by_method = BTreeMap::new();
     // Every second frame keeps the test quick; the tree as `pgmotion eval` builds it.
-    for method in [Method::Tree] {
+    let method = Method::Tree;
+    {
         let mut cfg = EvalConfig {
             method,
             frame_step: 2,

@@ -21,8 +21,8 @@ fn synthetic_frames(clips: usize, len: usize) -> Vec<Vec<Pose>> {
             (0..len)
                 .map(|f| {
                     let h = splitmix((c * 100_003 + f) as u64);
-                    if h % 4 == 0 {
-                        bits ^= 1 << (h >> 8) % 16;
+                    if h.is_multiple_of(4) {
+                        bits ^= 1 << ((h >> 8) % 16);
                     }
                     Pose::from_bits_truncate(bits)
                 })

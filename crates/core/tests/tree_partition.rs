@@ -21,7 +21,7 @@ fn points() -> Vec<(Pose, u64)> {
         let mut bits = splitmix(c) & 0xF_FFFF;
         for f in 0..120u64 {
             let h = splitmix(c * 1_000_003 + f);
-            if h % 3 == 0 {
+            if h.is_multiple_of(3) {
                 bits ^= 1 << ((h >> 8) % 20);
             }
             out.push((Pose::from_bits_truncate(bits), 1 + (h >> 40) % 3));

@@ -137,6 +137,6 @@ fn own_clip_scores_zero_and_incremental_insert_matches_rebuild() {
         let a = FastScorer::new().rank(&inc, &q, &inc.live_clips());
         let b = FastScorer::new().rank(&fresh, &q, &fresh.live_clips());
         assert_eq!(a, b);
-        assert_eq!(a.iter().find(|x| x.0 == 0).unwrap().1.abs() < 1e-12, true);
+        assert!(a.iter().find(|x| x.0 == 0).unwrap().1.abs() < 1e-12);
     }
 }

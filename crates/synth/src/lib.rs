@@ -1117,7 +1117,7 @@ impl Plan {
 
 fn clip_seed(seed: u64, action: Action, index: usize) -> u64 {
     let a = Action::ALL.iter().position(|&x| x == action).unwrap_or(0) as u64;
-    let mut r = Rng::new(seed ^ 0x5EED_0F_5A17);
+    let mut r = Rng::new(seed ^ 0x005E_ED0F_5A17);
     let s1 = r.next_u64();
     let mut r = Rng::new(s1 ^ (a + 1).wrapping_mul(0xA24B_AED4_963E_E407));
     let s2 = r.next_u64();
@@ -1297,8 +1297,8 @@ fn write_joint(out: &mut String, body: &Body, j: usize, depth: usize) {
     } else {
         let _ = writeln!(out, "{ind}\tCHANNELS 3 Zrotation Xrotation Yrotation");
     }
-    for c in 0..JOINTS {
-        if PARENT[c] == j {
+    for (c, &parent) in PARENT.iter().enumerate() {
+        if parent == j {
             write_joint(out, body, c, depth + 1);
         }
     }

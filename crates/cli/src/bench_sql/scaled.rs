@@ -47,7 +47,7 @@ pub(super) fn generate(sources: &[Source], target: u64, threads: usize) -> Vec<G
             frames += g.poses.len() as u64;
             out.push(g);
         }
-        if out.len() % (chunk * 20) == 0 {
+        if out.len().is_multiple_of(chunk * 20) {
             log(&format!("generated {} clips, {frames} frames", out.len()));
         }
     }

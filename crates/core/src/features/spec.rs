@@ -304,6 +304,7 @@ impl Thresholds {
     /// angle's cosine instead of the angle: the same results, computing the
     /// angle only for a cosine within 1e-9 of a threshold's.
     #[inline]
+    #[allow(clippy::needless_range_loop)] // five arrays indexed by feature
     pub(crate) fn eval_angle_cosines(&self, x: &[f64; FEATURE_COUNT]) -> (u64, u64) {
         let mut on = 0u64;
         let mut hold = 0u64;
@@ -330,6 +331,7 @@ impl Thresholds {
     /// The strict and lenient test results of one frame's values, packed
     /// (bit i−1 = F_i).
     #[inline]
+    #[allow(clippy::needless_range_loop)] // five arrays indexed by feature
     pub fn eval(&self, x: &[f64; FEATURE_COUNT]) -> (u64, u64) {
         let mut on = 0u64;
         let mut hold = 0u64;

@@ -398,7 +398,7 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
                             x
                         };
                         let v = c.number("the length unit")?;
-                        if !(v > 0.0) {
+                        if v.is_nan() || v <= 0.0 {
                             return Err(vat.err(ErrorKind::BadNumber, format!("length unit {v} must be positive")));
                         }
                         length_unit = Some(v);

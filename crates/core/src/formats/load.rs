@@ -383,7 +383,7 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
             "feet point against left × up (mean cosine {hand:.2}): the file may be mirrored (left-handed); left as is"
         ));
     }
-    let rig_motion = want_rig.then(|| RigMotion {
+    let rig_motion = want_rig.then_some(RigMotion {
         rig,
         frame_rate,
         frames,

@@ -626,7 +626,7 @@ mod tests {
                     let ends = |e: usize| end_of_token(t.as_bytes(), e);
                     match parse_short_token(t.as_bytes(), 0) {
                         Some((v, end)) => {
-                            assert!(pre == "" || pre == " ", "{t:?}");
+                            assert!(pre.is_empty() || pre == " ", "{t:?}");
                             assert!(ends(end), "{t:?}");
                             let want = parse_f64(t.as_bytes(), pre.len()).map(|(w, e)| (w.to_bits(), e));
                             assert_eq!(Some((v.to_bits(), end)), want, "{t:?}");
@@ -637,7 +637,7 @@ mod tests {
                         // It answers whenever the eight-bytes-at-a-time
                         // parser does, short of the 16 bytes it looks at.
                         None => assert!(
-                            !(pre == "" || pre == " ") || !short.is_some_and(|(_, e)| ends(e) && e < 16),
+                            !(pre.is_empty() || pre == " ") || !short.is_some_and(|(_, e)| ends(e) && e < 16),
                             "{t:?}"
                         ),
                     }
