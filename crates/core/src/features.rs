@@ -1,4 +1,4 @@
-//! The 39 relational pose features F1–F39 of `features.md` (the HDM05 MoCap
+//! The 39 relational pose features F1–F39 of `docs/features-spec.md` (the HDM05 MoCap
 //! Toolbox's `AK_upper`, `AK_lower` and `AK_mix` features, toolbox
 //! thresholds), computed on a [`CanonicalMotion`].
 //!
@@ -31,14 +31,15 @@
 //! windows (prefix sums); per-clip buffers are reused through
 //! [`FeatureExtractor`].
 
-mod geom;
+mod primitives;
 mod smooth;
 mod spec;
 
 use crate::canonical::{CanonicalMotion, Frame, Joint, Vec3};
 use crate::pose::{Pose, FEATURE_COUNT};
 
-use geom::{angle_cos, cos_to_deg, norm, plane_normal, proj, sub, unit};
+use crate::geom::{norm, sub, unit};
+use primitives::{angle_cos, cos_to_deg, plane_normal, proj};
 use smooth::{smooth_group, Scratch};
 pub use smooth::{smoothed_velocity, window_frames};
 pub use spec::{BodyMeasures, FeatureSpec, Measure, Test, Thresholds, FEATURE_SPECS};
@@ -79,7 +80,7 @@ pub fn trace_features(motion: &CanonicalMotion) -> FeatureTrace {
     FeatureExtractor::default().trace(motion)
 }
 
-/// The hysteresis of `features.md` §2 over one feature's strict and lenient
+/// The hysteresis of `docs/features-spec.md` §2 over one feature's strict and lenient
 /// test results: `state(t) = hold(t) ∧ (state(t−1) ∨ on(t))`, false before
 /// the first frame. Sequences of unequal length are cut to the shorter.
 pub fn hysteresis(on: &[bool], hold: &[bool]) -> Vec<bool> {
@@ -176,6 +177,7 @@ impl FeatureExtractor {
 
     /// Computes the 39 values of every frame (angles as cosines, see
     /// [`frame_values`]) and hands them to `sink` in frame order.
+    #[allow(clippy::needless_range_loop)] // frame t indexes every joint trajectory and window
     fn run(&mut self, motion: &CanonicalMotion, mut sink: impl FnMut(usize, &mut [f64; FEATURE_COUNT])) {
         let frames = &motion.frames;
         let n = frames.len();
@@ -264,7 +266,7 @@ fn cosines_to_degrees(x: &mut [f64; FEATURE_COUNT]) {
     }
 }
 
-/// The 39 values x of one frame (`features.md` §3), given the frame's
+/// The 39 values x of one frame (`docs/features-spec.md` §3), given the frame's
 /// smoothed velocities, except that the angle features ([`ANGLE_FEATURES`])
 /// hold the angle's cosine.
 #[inline]

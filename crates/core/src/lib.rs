@@ -4,10 +4,14 @@
 //! * [`canonical`]: the 22 canonical joints the features are defined on, and
 //!   a clip's motion expressed on them (what the formats produce and the
 //!   features consume).
+//! * [`geom`]: the vector and rotation math every module uses.
 //! * [`formats`]: BVH and ASF/AMC readers; [`kinematics`]: forward
 //!   kinematics; [`skeleton`]: mapping a rig's joints onto the canonical ones.
-//! * [`features`]: the 39 features of `features.md`; [`segment`]: adaptive
-//!   segmentation (runs of identical poses).
+//! * [`features`]: the 39 features of `docs/features-spec.md`; [`segment`]:
+//!   adaptive segmentation (runs of identical poses); [`augment`]: motion
+//!   augmentations for the benchmarks.
+//! * [`dataset`]: labelled data folders (`labels.csv`,
+//!   `poses-reference.csv`).
 //! * [`ap`]: affinity propagation; [`vocabtree`]: the vocabulary tree;
 //!   [`scoring`]: IDF-weighted L1 scoring; [`metrics`] and [`eval`]:
 //!   retrieval evaluation.
@@ -15,16 +19,25 @@
 pub mod ap;
 pub mod augment;
 pub mod canonical;
+pub mod dataset;
 pub mod eval;
 pub mod features;
 pub mod formats;
+pub mod geom;
 pub mod kinematics;
 pub mod metrics;
 pub mod pose;
 pub mod scoring;
+// Lints left to the owners of these two files (issue 9: the am and rigs
+// helpers); remove the allows when their changes land.
+#[allow(clippy::manual_repeat_n)]
 pub mod segment;
+#[allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    clippy::unnecessary_map_or,
+    clippy::needless_range_loop
+)]
 pub mod skeleton;
-pub mod synth;
 pub mod vocabtree;
 
 pub use pose::Pose;

@@ -1,12 +1,12 @@
-//! The threshold pairs of `features.md` §3 (the toolbox's `_robust` values)
+//! The threshold pairs of `docs/features-spec.md` §3 (the toolbox's `_robust` values)
 //! and the body measures they are relative to.
 
 use crate::canonical::{Frame, Joint};
 use crate::pose::FEATURE_COUNT;
 
-use super::geom::dist;
+use crate::geom::dist;
 
-/// A body measure of `features.md` §0, taken on the clip's first frame.
+/// A body measure of `docs/features-spec.md` §0, taken on the clip's first frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Measure {
     /// |rshoulder − relbow|, "hl".
@@ -111,7 +111,7 @@ const fn f(number: usize, on: Test, hold: Test, measure: Measure, per_second: bo
 use Measure::*;
 use Test::*;
 
-/// The 39 features' thresholds, F1 first (`features.md` §3, toolbox values).
+/// The 39 features' thresholds, F1 first (`docs/features-spec.md` §3, toolbox values).
 pub const FEATURE_SPECS: [FeatureSpec; FEATURE_COUNT] = [
     f(1, Gt(1.8), Gt(1.3), HlL, true),
     f(2, Gt(1.8), Gt(1.3), HlL, true),
@@ -154,7 +154,7 @@ pub const FEATURE_SPECS: [FeatureSpec; FEATURE_COUNT] = [
     f(39, Ge(2.3), Ge(2.0), HlR, true),
 ];
 
-/// The body measures of `features.md` §0, on one frame (the toolbox uses
+/// The body measures of `docs/features-spec.md` §0, on one frame (the toolbox uses
 /// the clip's first).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct BodyMeasures {
@@ -304,6 +304,7 @@ impl Thresholds {
     /// angle's cosine instead of the angle: the same results, computing the
     /// angle only for a cosine within 1e-9 of a threshold's.
     #[inline]
+    #[allow(clippy::needless_range_loop)] // five arrays indexed by feature
     pub(crate) fn eval_angle_cosines(&self, x: &[f64; FEATURE_COUNT]) -> (u64, u64) {
         let mut on = 0u64;
         let mut hold = 0u64;
@@ -330,6 +331,7 @@ impl Thresholds {
     /// The strict and lenient test results of one frame's values, packed
     /// (bit i−1 = F_i).
     #[inline]
+    #[allow(clippy::needless_range_loop)] // five arrays indexed by feature
     pub fn eval(&self, x: &[f64; FEATURE_COUNT]) -> (u64, u64) {
         let mut on = 0u64;
         let mut hold = 0u64;
