@@ -1,163 +1,15 @@
-//! Rigs and their mapping onto the 22 canonical joints (`features.md` §4).
-//!
-//! A [`Rig`] is a format-independent description of a skeleton: its points
-//! (BVH joints and End Sites, or the ASF root and bone end points) with
-//! parents and rest offsets. [`resolve`] decides, for each canonical
-//! [`Joint`], where its position comes from (a [`Source`]), either
-//! automatically from the joint names of a known rig family or from a
-//! user-supplied [`SkeletonMapping`]; [`ResolvedMapping::build`] then turns
-//! per-frame rig positions into a [`CanonicalMotion`].
-//!
-//! # Automatic mapping
-//!
-//! Names are compared after stripping any namespace prefix up to the last
-//! `:` (`mixamorig:Hips`, `mixamorig1:Hips` → `Hips`), ignoring ASCII case.
-//! Each canonical joint has a list of candidate names, tried in order; the
-//! lists cover generic/Mixamo BVH (`Hips`, `LeftUpLeg`, `LeftArm`, …), the
-//! Bandai Namco rig (`UpperLeg_L`, `UpperArm_L`, …), the iClone
-//! `CC_Base_*` rig and CMU/HDM05 ASF bones. The decisions, following
-//! `features.md` §4 and the choices of `reference-poses.md`:
-//!
-//! * **root** is `Hips` (Bandai: *not* `joint_Root`, a constant reference
-//!   node), `CC_Base_Hip` (iClone; `RL_BoneRoot` is ignored), or the ASF root.
-//! * **hips, knees, ankles** are the thigh, shin and foot joints (`LeftUpLeg`,
-//!   `LeftLeg`, `LeftFoot`; `UpperLeg_L`, `LowerLeg_L`, `Foot_L`;
-//!   `CC_Base_L_Thigh`, `_Calf`, `_Foot`). ASF: the ends of `lhipjoint`,
-//!   `lfemur`, `ltibia`.
-//! * **toes**, in order of preference: a tip joint (`LeftToe_End`, or the End
-//!   Site under `CC_Base_L_MidToe1`, even though that End Site has zero
-//!   length); the End Site of the toe base if it has length; the toe base
-//!   itself (Bandai `Toes_L`, the ball of the foot). ASF: end of `ltoes`.
-//! * **chest** is the joint named `Chest`, `Spine2` or `CC_Base_Spine02`,
-//!   otherwise the parent of the neck. ASF: end of `upperback`.
-//! * **belly** is `Spine1` if it lies strictly between root and chest;
-//!   otherwise the middle joint of the chain strictly between them (for a
-//!   chain of k joints counted from the root, index k/2, i.e. the upper one
-//!   of two); otherwise the midpoint of root and chest. ASF: end of
-//!   `lowerback`.
-//! * **neck** is `Neck` (iClone `CC_Base_NeckTwist01`), **head** is `Head`.
-//!   ASF: ends of `thorax` and `upperneck`.
-//! * **headtop**: `HeadTop_End`; else the Head's End Site if it has length;
-//!   else synthesised. ASF: end of `head`.
-//! * **shoulders** are the upper-arm joints (`LeftArm`, `UpperArm_L`,
-//!   `CC_Base_L_Upperarm`; never the clavicle `LeftShoulder`/`Shoulder_L`),
-//!   **elbows** the forearm joints, **wrists** the hand joints. ASF: ends of
-//!   `lclavicle`, `lhumerus` and `lwrist` (not `lradius`; used only when an
-//!   ASF has no `lwrist` bone).
-//! * **fingers**: `LeftHandMiddle1` or `CC_Base_L_Mid1`; else the descendant
-//!   of the wrist whose distance from the wrist on frame 1 is nearest 0.4 hl
-//!   (points coinciding with the wrist, such as zero-length End Sites, do not
-//!   count); else synthesised. ASF: end of `lfingers`.
-//!
-//! # Synthesised points (`features.md` §4), with hl = |rshoulder − relbow| on frame 1
-//!
-//! * headtop = neck + 1.0·hl·unit(head − neck)
-//! * fingers = wrist + 0.4·hl·unit(wrist − elbow)
-//! * toe tip (only on request, see [`SkeletonMapping`]) = toe base +
-//!   0.3·hl·unit(toe base − ankle)
+//! Mapping a [`Rig`] onto the 22 canonical joints: the automatic rules,
+//! user mappings and the per-frame plan (see the module documentation of
+//! [`crate::skeleton`]).
 
 use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use super::rig::{base_name, Rig, RigKind};
+use super::{along, norm, sub};
 use crate::canonical::{CanonicalMotion, Frame, Joint, Vec3, JOINT_COUNT};
 use crate::formats::{ErrorKind, MotionError};
-
-/// The format a rig came from (it decides which naming rules apply).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum RigKind {
-    /// BVH: points are joint origins and End Sites.
-    Bvh,
-    /// ASF: points are the root and the bones' end points.
-    Asf,
-}
-
-/// One point of a rig.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct RigPoint {
-    /// The name in the file (BVH End Sites: `"<parent>/End Site"`).
-    pub name: String,
-    /// Parent point (smaller index).
-    pub parent: Option<usize>,
-    /// Rest offset from the parent (BVH OFFSET; ASF direction·length).
-    pub offset: Vec3,
-    /// True for a BVH End Site.
-    pub end_site: bool,
-}
-
-/// A skeleton: its points in topological order (parents first).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Rig {
-    /// Which format it came from.
-    pub kind: RigKind,
-    /// The points.
-    pub points: Vec<RigPoint>,
-}
-
-/// The name used for matching: the part after the last `:`.
-pub fn base_name(name: &str) -> &str {
-    // A byte scan (':' is ASCII, so the cut is a character boundary); names
-    // are short, and the mapping calls this for every point per lookup.
-    match name.bytes().rposition(|c| c == b':') {
-        Some(i) => name.get(i + 1..).unwrap_or(""),
-        None => name,
-    }
-}
-
-impl Rig {
-    /// Index of the first point whose [`base_name`] equals `name`, ignoring
-    /// ASCII case. End Sites only match their full `"<parent>/End Site"`.
-    pub fn find(&self, name: &str) -> Option<usize> {
-        let want = base_name(name);
-        self.points
-            .iter()
-            .position(|p| base_name(&p.name).eq_ignore_ascii_case(want))
-    }
-
-    /// Index of the point named exactly `name` (as in the file), else by
-    /// [`Rig::find`].
-    pub fn find_exact_or_base(&self, name: &str) -> Option<usize> {
-        self.points
-            .iter()
-            .position(|p| p.name == name)
-            .or_else(|| self.find(name))
-    }
-
-    /// Names of the non-End-Site points.
-    pub fn joint_names(&self) -> Vec<String> {
-        self.points
-            .iter()
-            .filter(|p| !p.end_site)
-            .map(|p| p.name.clone())
-            .collect()
-    }
-
-    /// True when `anc` is a proper ancestor of `p`.
-    pub fn is_ancestor(&self, anc: usize, p: usize) -> bool {
-        let mut cur = self.points.get(p).and_then(|q| q.parent);
-        let mut steps = 0;
-        while let Some(c) = cur {
-            if c == anc {
-                return true;
-            }
-            steps += 1;
-            if steps > self.points.len() {
-                return false;
-            }
-            cur = self.points.get(c).and_then(|q| q.parent);
-        }
-        false
-    }
-
-    /// The End Sites directly under point `p`.
-    pub fn end_sites_of(&self, p: usize) -> impl Iterator<Item = usize> + '_ {
-        self.points
-            .iter()
-            .enumerate()
-            .filter(move |(_, q)| q.end_site && q.parent == Some(p))
-            .map(|(i, _)| i)
-    }
-}
 
 /// A user-supplied mapping: canonical joint name (`features.md` §1, e.g.
 /// `"lshoulder"`) → rig joint name (as in the file, or without its
@@ -224,25 +76,6 @@ pub struct ResolvedMapping {
     pub mapped: Vec<(String, String)>,
     /// hl = |rshoulder − relbow| on frame 1, as used for synthesis.
     pub hl: f64,
-}
-
-fn sub(a: Vec3, b: Vec3) -> Vec3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn norm(a: Vec3) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
-
-/// `p + k·unit(d)`; `p` when `d` is zero.
-fn along(p: Vec3, d: Vec3, k: f64) -> Vec3 {
-    let n = norm(d);
-    if n > 0.0 && n.is_finite() {
-        let s = k / n;
-        [p[0] + s * d[0], p[1] + s * d[1], p[2] + s * d[2]]
-    } else {
-        p
-    }
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -881,155 +714,9 @@ impl FramePlan {
     }
 }
 
-/// A proper rotation that brings a clip's up axis to +Y, keeping
-/// handedness (so *forward = left × up* still holds).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct UpAxis {
-    /// `'X'`, `'Y'` or `'Z'`.
-    pub axis: char,
-    /// +1 or −1: the direction of that axis that points up.
-    pub sign: i8,
-}
-
-impl UpAxis {
-    /// Y up: nothing to do.
-    pub const Y: UpAxis = UpAxis { axis: 'Y', sign: 1 };
-
-    /// Maps a point of the file's coordinates to Y-up coordinates.
-    #[inline]
-    pub fn apply(self, p: Vec3) -> Vec3 {
-        let [x, y, z] = p;
-        match (self.axis, self.sign > 0) {
-            ('Y', true) => p,
-            ('Y', false) => [x, -y, -z], // 180° about X
-            ('Z', true) => [x, z, -y],   // −90° about X
-            ('Z', false) => [x, -z, y],  // +90° about X
-            ('X', true) => [-y, x, z],   // +90° about Z
-            ('X', false) => [y, -x, z],  // −90° about Z
-            _ => p,
-        }
-    }
-}
-
-/// Detects the up axis of a clip from the direction root → neck in each
-/// frame. A frame votes for a signed axis when that direction is within 45°
-/// of it. Y up is the default and wins whenever at least 5 % of the frames
-/// have the spine within 45° of +Y (someone stands upright at some point);
-/// otherwise ±Z or ±X wins if more than half of the frames vote for it.
-/// Averaging directions instead is fragile: HDM05 `depositFloorR` bends
-/// forward long enough to average to a horizontal spine, and
-/// `lieDownFloor` lies on the floor for most of the clip; both stay Y up
-/// here. A Y-up clip spent entirely lying along one horizontal axis would
-/// be misread; Y-up data never needs a negative Y (a clip upside down
-/// throughout is left alone).
-pub fn detect_up(motion: &CanonicalMotion) -> UpAxis {
-    let mut votes = UpVotes::default();
-    for fr in &motion.frames {
-        votes.add(fr);
-    }
-    votes.up()
-}
-
-/// [`detect_up`] frame by frame: [`UpVotes::add`] each frame in order, then
-/// [`UpVotes::up`].
-#[derive(Debug, Clone, Default)]
-pub struct UpVotes {
-    /// Votes for +X, −X, +Y, −Y, +Z, −Z.
-    votes: [usize; 6],
-    /// Frames with a spine direction.
-    n: usize,
-}
-
-impl UpVotes {
-    /// One frame's vote.
-    #[inline]
-    pub fn add(&mut self, fr: &Frame) {
-        let c45 = std::f64::consts::FRAC_1_SQRT_2;
-        let d = sub(fr[Joint::Neck.index()], fr[Joint::Root.index()]);
-        let l = norm(d);
-        if !(l > 0.0 && l.is_finite()) {
-            return;
-        }
-        self.n += 1;
-        for k in 0..3 {
-            let c = d[k] / l;
-            if c > c45 {
-                self.votes[2 * k] += 1;
-            } else if c < -c45 {
-                self.votes[2 * k + 1] += 1;
-            }
-        }
-    }
-
-    /// The up axis the frames so far vote for.
-    pub fn up(&self) -> UpAxis {
-        let (votes, n) = (&self.votes, self.n);
-        if n == 0 || votes[2] * 20 >= n {
-            return UpAxis::Y;
-        }
-        for (slot, axis, sign) in [(4, 'Z', 1), (5, 'Z', -1), (0, 'X', 1), (1, 'X', -1)] {
-            if votes[slot] * 2 > n {
-                return UpAxis { axis, sign };
-            }
-        }
-        UpAxis::Y
-    }
-}
-
-/// Checks *forward = left × up* on a Y-up clip: left = lhip − rhip, up =
-/// neck − root, and the feet (ankle → toes, both sides) should point along
-/// left × up. Returns the mean cosine between the two over all frames
-/// (positive for a right-handed clip, negative for a mirrored one, near 0
-/// when undecidable).
-pub fn handedness_score(motion: &CanonicalMotion) -> f64 {
-    let mut h = Handedness::default();
-    for fr in &motion.frames {
-        h.add(fr);
-    }
-    h.score()
-}
-
-/// [`handedness_score`] frame by frame: [`Handedness::add`] each frame in
-/// order, then [`Handedness::score`].
-#[derive(Debug, Clone, Default)]
-pub struct Handedness {
-    acc: f64,
-    n: usize,
-}
-
-impl Handedness {
-    /// One frame's feet.
-    #[inline]
-    pub fn add(&mut self, fr: &Frame) {
-        let left = sub(fr[Joint::LHip.index()], fr[Joint::RHip.index()]);
-        let up = sub(fr[Joint::Neck.index()], fr[Joint::Root.index()]);
-        let fwd = [
-            left[1] * up[2] - left[2] * up[1],
-            left[2] * up[0] - left[0] * up[2],
-            left[0] * up[1] - left[1] * up[0],
-        ];
-        for (a, t) in [(Joint::LAnkle, Joint::LToes), (Joint::RAnkle, Joint::RToes)] {
-            let foot = sub(fr[t.index()], fr[a.index()]);
-            let d = norm(fwd) * norm(foot);
-            if d > 0.0 && d.is_finite() {
-                self.acc += (fwd[0] * foot[0] + fwd[1] * foot[1] + fwd[2] * foot[2]) / d;
-                self.n += 1;
-            }
-        }
-    }
-
-    /// The mean cosine of the frames so far (0 without any).
-    pub fn score(&self) -> f64 {
-        if self.n == 0 {
-            0.0
-        } else {
-            self.acc / self.n as f64
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
+    use super::super::rig::RigPoint;
     use super::*;
 
     fn pt(name: &str, parent: Option<usize>, offset: Vec3) -> RigPoint {
@@ -1038,38 +725,6 @@ mod tests {
             parent,
             offset,
             end_site: false,
-        }
-    }
-
-    #[test]
-    fn base_name_strips_namespaces() {
-        assert_eq!(base_name("mixamorig:Hips"), "Hips");
-        assert_eq!(base_name("a:b:LeftArm"), "LeftArm");
-        assert_eq!(base_name("Hips"), "Hips");
-    }
-
-    #[test]
-    fn up_axis_rotations_are_proper() {
-        // Each mapping must send its up axis to +Y and keep X × Y = Z.
-        for (axis, sign, up) in [
-            ('Y', 1, [0.0, 1.0, 0.0]),
-            ('Y', -1, [0.0, -1.0, 0.0]),
-            ('Z', 1, [0.0, 0.0, 1.0]),
-            ('Z', -1, [0.0, 0.0, -1.0]),
-            ('X', 1, [1.0, 0.0, 0.0]),
-            ('X', -1, [-1.0, 0.0, 0.0]),
-        ] {
-            let u = UpAxis { axis, sign };
-            assert_eq!(u.apply(up), [0.0, 1.0, 0.0], "{axis}{sign}");
-            let x = u.apply([1.0, 0.0, 0.0]);
-            let y = u.apply([0.0, 1.0, 0.0]);
-            let z = u.apply([0.0, 0.0, 1.0]);
-            let c = [
-                x[1] * y[2] - x[2] * y[1],
-                x[2] * y[0] - x[0] * y[2],
-                x[0] * y[1] - x[1] * y[0],
-            ];
-            assert_eq!(c, z, "{axis}{sign} must be a proper rotation");
         }
     }
 

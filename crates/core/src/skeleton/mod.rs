@@ -1,0 +1,92 @@
+//! Rigs and their mapping onto the 22 canonical joints (`features.md` §4).
+//!
+//! * [`rig`]: the format-independent skeleton ([`Rig`]) and its lookups.
+//! * [`mapping`]: the automatic and user mappings onto canonical joints
+//!   ([`resolve`], [`ResolvedMapping`], [`FramePlan`]).
+//! * [`orientation`]: up axis and handedness ([`UpAxis`], [`UpVotes`],
+//!   [`Handedness`]).
+//!
+//! A [`Rig`] is a format-independent description of a skeleton: its points
+//! (BVH joints and End Sites, or the ASF root and bone end points) with
+//! parents and rest offsets. [`resolve`] decides, for each canonical
+//! [`Joint`], where its position comes from (a [`Source`]), either
+//! automatically from the joint names of a known rig family or from a
+//! user-supplied [`SkeletonMapping`]; [`ResolvedMapping::build`] then turns
+//! per-frame rig positions into a [`CanonicalMotion`].
+//!
+//! # Automatic mapping
+//!
+//! Names are compared after stripping any namespace prefix up to the last
+//! `:` (`mixamorig:Hips`, `mixamorig1:Hips` → `Hips`), ignoring ASCII case.
+//! Each canonical joint has a list of candidate names, tried in order; the
+//! lists cover generic/Mixamo BVH (`Hips`, `LeftUpLeg`, `LeftArm`, …), the
+//! Bandai Namco rig (`UpperLeg_L`, `UpperArm_L`, …), the iClone
+//! `CC_Base_*` rig and CMU/HDM05 ASF bones. The decisions, following
+//! `features.md` §4 and the choices of `reference-poses.md`:
+//!
+//! * **root** is `Hips` (Bandai: *not* `joint_Root`, a constant reference
+//!   node), `CC_Base_Hip` (iClone; `RL_BoneRoot` is ignored), or the ASF root.
+//! * **hips, knees, ankles** are the thigh, shin and foot joints (`LeftUpLeg`,
+//!   `LeftLeg`, `LeftFoot`; `UpperLeg_L`, `LowerLeg_L`, `Foot_L`;
+//!   `CC_Base_L_Thigh`, `_Calf`, `_Foot`). ASF: the ends of `lhipjoint`,
+//!   `lfemur`, `ltibia`.
+//! * **toes**, in order of preference: a tip joint (`LeftToe_End`, or the End
+//!   Site under `CC_Base_L_MidToe1`, even though that End Site has zero
+//!   length); the End Site of the toe base if it has length; the toe base
+//!   itself (Bandai `Toes_L`, the ball of the foot). ASF: end of `ltoes`.
+//! * **chest** is the joint named `Chest`, `Spine2` or `CC_Base_Spine02`,
+//!   otherwise the parent of the neck. ASF: end of `upperback`.
+//! * **belly** is `Spine1` if it lies strictly between root and chest;
+//!   otherwise the middle joint of the chain strictly between them (for a
+//!   chain of k joints counted from the root, index k/2, i.e. the upper one
+//!   of two); otherwise the midpoint of root and chest. ASF: end of
+//!   `lowerback`.
+//! * **neck** is `Neck` (iClone `CC_Base_NeckTwist01`), **head** is `Head`.
+//!   ASF: ends of `thorax` and `upperneck`.
+//! * **headtop**: `HeadTop_End`; else the Head's End Site if it has length;
+//!   else synthesised. ASF: end of `head`.
+//! * **shoulders** are the upper-arm joints (`LeftArm`, `UpperArm_L`,
+//!   `CC_Base_L_Upperarm`; never the clavicle `LeftShoulder`/`Shoulder_L`),
+//!   **elbows** the forearm joints, **wrists** the hand joints. ASF: ends of
+//!   `lclavicle`, `lhumerus` and `lwrist` (not `lradius`; used only when an
+//!   ASF has no `lwrist` bone).
+//! * **fingers**: `LeftHandMiddle1` or `CC_Base_L_Mid1`; else the descendant
+//!   of the wrist whose distance from the wrist on frame 1 is nearest 0.4 hl
+//!   (points coinciding with the wrist, such as zero-length End Sites, do not
+//!   count); else synthesised. ASF: end of `lfingers`.
+//!
+//! # Synthesised points (`features.md` §4), with hl = |rshoulder − relbow| on frame 1
+//!
+//! * headtop = neck + 1.0·hl·unit(head − neck)
+//! * fingers = wrist + 0.4·hl·unit(wrist − elbow)
+//! * toe tip (only on request, see [`SkeletonMapping`]) = toe base +
+//!   0.3·hl·unit(toe base − ankle)
+
+pub mod mapping;
+pub mod orientation;
+pub mod rig;
+
+pub use mapping::*;
+pub use orientation::*;
+pub use rig::*;
+
+use crate::canonical::Vec3;
+
+pub(crate) fn sub(a: Vec3, b: Vec3) -> Vec3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+pub(crate) fn norm(a: Vec3) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+/// `p + k·unit(d)`; `p` when `d` is zero.
+pub(crate) fn along(p: Vec3, d: Vec3, k: f64) -> Vec3 {
+    let n = norm(d);
+    if n > 0.0 && n.is_finite() {
+        let s = k / n;
+        [p[0] + s * d[0], p[1] + s * d[1], p[2] + s * d[2]]
+    } else {
+        p
+    }
+}
