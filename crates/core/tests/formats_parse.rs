@@ -513,17 +513,22 @@ fn amc_upper_case_extension_and_rate_from_name() {
 
 #[test]
 fn user_mapping() {
-    // Rename two joints so that the automatic rules fail, then map them.
+    // Rename two joints so that their names are unknown: the chain still
+    // finds them (the two joints above the hand), and the notes say so;
+    // then map them by hand.
     let text = generic_bvh(&BvhStyle::default())
         .replace("LeftArm", "L_UpArm")
         .replace("RightArm", "R_UpArm");
-    let e = load_bvh(text.as_bytes(), &opts()).unwrap_err();
-    assert_msg(
-        &e,
-        ErrorKind::Mapping,
-        None,
-        &["lshoulder", "rshoulder", "could not find"],
+    let auto = load_bvh(text.as_bytes(), &opts()).unwrap();
+    assert!(
+        auto.info
+            .notes
+            .iter()
+            .any(|n| n.starts_with("lshoulder, lelbow: the two joints above LeftHand")),
+        "{:?}",
+        auto.info.notes
     );
+    same_motion(&load_generic(&BvhStyle::default()), &auto, "chain");
     let m = SkeletonMapping::from_json(r#"{"lshoulder": "L_UpArm", "rshoulder": "R_UpArm"}"#).unwrap();
     let c = load_bvh(
         text.as_bytes(),

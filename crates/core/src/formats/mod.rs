@@ -434,6 +434,7 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
     let mut first = Vec::with_capacity(all.len());
     program.run(values, 1, &all, &mut first).map_err(fk_err)?;
     let mapping = skeleton::resolve(&rig, &first, opts.mapping.as_ref())?;
+    notes.extend(mapping.notes.iter().cloned());
     // The up-axis votes and, for a clip that turns out Y up, the
     // handedness score, as the frames are made.
     let mut votes = skeleton::UpVotes::default();

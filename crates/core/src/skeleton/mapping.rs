@@ -31,6 +31,13 @@ pub struct SkeletonMapping {
 }
 
 impl SkeletonMapping {
+    /// Reads the JSON form from a file (the CLI's `--mapping FILE.json`).
+    pub fn from_path(path: &std::path::Path) -> Result<SkeletonMapping, MotionError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| MotionError::new(ErrorKind::Io, format!("cannot read mapping {}: {e}", path.display())))?;
+        SkeletonMapping::from_json(&text).map_err(|e| e.in_file(path.display().to_string()))
+    }
+
     /// Parses the JSON form.
     pub fn from_json(text: &str) -> Result<SkeletonMapping, MotionError> {
         serde_json::from_str(text).map_err(|e| {
@@ -62,6 +69,11 @@ pub enum Source {
     Fingers,
     /// base + 0.3·hl·unit(base − ankle), same side as the joint.
     ToeTip(usize),
+    /// A toe tip for a rig without toes: ankle + [`FOOT_FACTOR`]·hl·unit(f),
+    /// where f is the body's forward direction (left × up, left = lhip −
+    /// rhip, up = neck − root) made perpendicular to the shin (knee →
+    /// ankle), same side as the joint.
+    FootTip,
 }
 
 /// A complete decision for all 22 canonical joints.
@@ -76,6 +88,11 @@ pub struct ResolvedMapping {
     pub mapped: Vec<(String, String)>,
     /// hl = |rshoulder − relbow| on frame 1, as used for synthesis.
     pub hl: f64,
+    /// Derivations: canonical joints not taken from a rig joint of the same
+    /// meaning (toes from an End Site, a synthesised point, the neck from
+    /// the head's parent, chest and belly from the spine chain, a limb
+    /// decided by its chain rather than by its names).
+    pub notes: Vec<String>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -139,9 +156,9 @@ fn expand_into(template: &str, side: Side, out: &mut String) {
     out.push_str(template.get(copied..).unwrap_or(""));
 }
 
-/// A rig with the [`base_name`] of every point worked out once, for the
-/// many lookups of the automatic mapping (about a hundred candidate names
-/// per rig). Its [`Names::find`] is [`Rig::find`].
+/// A rig with the [`auto_base`] name of every point worked out once, for
+/// the many lookups of the automatic mapping (about a hundred candidate
+/// names per rig). Its [`Names::find`] is [`Rig::find`] on those names.
 struct Names<'a> {
     rig: &'a Rig,
     bases: Vec<&'a str>,
@@ -149,14 +166,30 @@ struct Names<'a> {
     lens: Vec<usize>,
 }
 
+/// Prefixes of 3ds Max Biped rigs (Truebones and many game exports):
+/// `Bip01_L_Thigh` is matched as `L_Thigh`.
+const BIPED_PREFIXES: &[&str] = &["Bip01 ", "Bip001 ", "Bip01_", "Bip001_"];
+
+/// The name the automatic rules match: [`base_name`] without a Biped
+/// prefix.
+fn auto_base(name: &str) -> &str {
+    let b = base_name(name);
+    for p in BIPED_PREFIXES {
+        if b.len() > p.len() && b.get(..p.len()).is_some_and(|h| h.eq_ignore_ascii_case(p)) {
+            return b.get(p.len()..).unwrap_or(b);
+        }
+    }
+    b
+}
+
 impl<'a> Names<'a> {
     fn new(rig: &'a Rig) -> Names<'a> {
-        let bases: Vec<&str> = rig.points.iter().map(|p| base_name(&p.name)).collect();
+        let bases: Vec<&str> = rig.points.iter().map(|p| auto_base(&p.name)).collect();
         let lens = bases.iter().map(|b| b.len()).collect();
         Names { rig, bases, lens }
     }
 
-    /// [`Rig::find`].
+    /// The first point whose matching name is `name` (any case).
     fn find(&self, name: &str) -> Option<usize> {
         let want = base_name(name);
         self.lens
@@ -178,8 +211,18 @@ impl<'a> Names<'a> {
             self.find(&name)
         })
     }
+
+    /// True when the rig has a point matching `name`.
+    fn has(&self, name: &str) -> bool {
+        self.find(name).is_some()
+    }
 }
 
+// Candidate names per canonical joint, in preference order. The first
+// entries are those of the data sets the project started with (generic and
+// Mixamo BVH, Bandai Namco, iClone CC_Base); the later ones cover the other
+// families of the README's table. Adding an entry at the end of a list
+// cannot change the mapping of a rig that an earlier entry already matches.
 const HIP_NAMES: &[&str] = &[
     "{Side}UpLeg",
     "UpperLeg_{S}",
@@ -188,6 +231,11 @@ const HIP_NAMES: &[&str] = &[
     "{Side}Thigh",
     "{S}_Thigh",
     "{Side}Hip",
+    "{s}Thigh",   // CMU Daz-friendly
+    "thigh_{s}",  // Unreal
+    "{side}_hip", // SMPL/SMPL-X (smpl2bvh)
+    "{S}_Hip",    // SMPL joint names
+    "{s}hip",     // MakeHuman
 ];
 const KNEE_NAMES: &[&str] = &[
     "{Side}Leg",
@@ -197,9 +245,32 @@ const KNEE_NAMES: &[&str] = &[
     "{Side}Shin",
     "{S}_Calf",
     "{Side}Knee",
+    "{s}Shin",
+    "calf_{s}",
+    "{side}_knee",
+    "{S}_Knee",
+    "{s}knee",
 ];
-const ANKLE_NAMES: &[&str] = &["{Side}Foot", "Foot_{S}", "CC_Base_{S}_Foot", "{Side}Ankle", "{S}_Foot"];
-const TOE_TIP_NAMES: &[&str] = &["{Side}Toe_End", "{Side}ToeBase_End", "{Side}Toes_End"];
+const ANKLE_NAMES: &[&str] = &[
+    "{Side}Foot",
+    "Foot_{S}",
+    "CC_Base_{S}_Foot",
+    "{Side}Ankle",
+    "{S}_Ankle", // before {S}_Foot: SMPL's L_Foot is the toes
+    "{S}_Foot",
+    "{s}Foot",
+    "foot_{s}",
+    "{side}_ankle",
+    "{s}ankle",
+];
+const TOE_TIP_NAMES: &[&str] = &[
+    "{Side}Toe_End",
+    "{Side}ToeBase_End",
+    "{Side}Toes_End",
+    "{Side}ToeEnd", // Rokoko
+    "{Side}ToeTip",
+    "{S}_Toe0Nub", // Biped (after its Bip01_ prefix)
+];
 const TOE_TIP_PARENTS: &[&str] = &["CC_Base_{S}_MidToe1"];
 const TOE_BASE_NAMES: &[&str] = &[
     "{Side}ToeBase",
@@ -208,6 +279,11 @@ const TOE_BASE_NAMES: &[&str] = &[
     "{Side}Toe",
     "{Side}Toes",
     "{S}_ToeBase",
+    "ball_{s}",    // Unreal
+    "{side}_foot", // SMPL: the toes
+    "{S}_Foot",    // SMPL joint names (only below the ankle, see toes_source)
+    "{S}_Toe0",    // Biped
+    "{s}Toe",
 ];
 const SHOULDER_NAMES: &[&str] = &[
     "{Side}Arm",
@@ -215,6 +291,8 @@ const SHOULDER_NAMES: &[&str] = &[
     "CC_Base_{S}_Upperarm",
     "{Side}UpperArm",
     "{S}_Upperarm",
+    "{s}Shldr",
+    "upperarm_{s}",
 ];
 const ELBOW_NAMES: &[&str] = &[
     "{Side}ForeArm",
@@ -223,14 +301,37 @@ const ELBOW_NAMES: &[&str] = &[
     "{Side}LowerArm",
     "{Side}Elbow",
     "{S}_Forearm",
+    "{s}ForeArm",
+    "lowerarm_{s}",
+    "{side}_elbow",
+    "{S}_Elbow",
+    "{s}elbow",
 ];
-const WRIST_NAMES: &[&str] = &["{Side}Hand", "Hand_{S}", "CC_Base_{S}_Hand", "{Side}Wrist", "{S}_Hand"];
-const FINGER_NAMES: &[&str] = &["{Side}HandMiddle1", "CC_Base_{S}_Mid1"];
+const WRIST_NAMES: &[&str] = &[
+    "{Side}Hand",
+    "Hand_{S}",
+    "CC_Base_{S}_Hand",
+    "{Side}Wrist",
+    "{S}_Hand",
+    "{s}Hand",
+    "hand_{s}",
+    "{side}_wrist",
+    "{S}_Wrist",
+    "{s}wrist",
+];
+const FINGER_NAMES: &[&str] = &[
+    "{Side}HandMiddle1",
+    "CC_Base_{S}_Mid1",
+    "{s}Mid1",
+    "middle_01_{s}",
+    "{side}_middle1",
+    "{S}_Finger2",
+];
 const ROOT_NAMES: &[&str] = &["Hips", "CC_Base_Hip", "Hip", "Pelvis"];
-const NECK_NAMES: &[&str] = &["Neck", "CC_Base_NeckTwist01", "Neck1"];
+const NECK_NAMES: &[&str] = &["Neck", "CC_Base_NeckTwist01", "Neck1", "neck_01"];
 const HEAD_NAMES: &[&str] = &["Head", "CC_Base_Head"];
 const CHEST_NAMES: &[&str] = &["Chest", "Spine2", "CC_Base_Spine02"];
-const HEADTOP_NAMES: &[&str] = &["HeadTop_End", "Head_End", "HeadEnd"];
+const HEADTOP_NAMES: &[&str] = &["HeadTop_End", "Head_End", "HeadEnd", "HeadNub", "head_end"];
 
 /// ASF bone names per canonical joint (end points), in preference order.
 fn asf_templates(j: Joint) -> &'static [&'static str] {
@@ -257,13 +358,17 @@ pub fn detect_family(rig: &Rig) -> &'static str {
     family(&Names::new(rig))
 }
 
+/// The rig families the automatic rules know, by a few telling names. The
+/// first four are the labels of the project's original data sets and are
+/// tested first, so that their labels do not change.
 fn family(names: &Names<'_>) -> &'static str {
     let rig = names.rig;
     if rig.kind == RigKind::Asf {
         return "hdm05-asf";
     }
-    let has = |n: &str| names.find(n).is_some();
-    if rig.points.iter().any(|p| base_name(&p.name).starts_with("CC_Base_")) {
+    let has = |n: &str| names.has(n);
+    let raw_prefix = |p: &str| rig.points.iter().any(|q| base_name(&q.name).starts_with(p));
+    if raw_prefix("CC_Base_") {
         "iclone-cc-base"
     } else if has("UpperArm_L") && has("LowerLeg_L") && has("Hips") {
         "bandai"
@@ -272,9 +377,35 @@ fn family(names: &Names<'_>) -> &'static str {
         .iter()
         .any(|p| p.name.contains(':') && p.name.to_ascii_lowercase().starts_with("mixamo"))
         || has("HeadTop_End")
-        || has("LeftHandMiddle1")
+        || has("LeftHandMiddle1") && !has("LeftInHandMiddle")
     {
         "mixamo"
+    } else if rig.points.iter().any(|p| {
+        BIPED_PREFIXES
+            .iter()
+            .any(|b| p.name.get(..b.len()).is_some_and(|h| h.eq_ignore_ascii_case(b)))
+    }) {
+        "biped"
+    } else if has("lShldr") && has("lThigh") {
+        "cmu-daz"
+    } else if has("LeftInHandMiddle") || has("LeftInHandIndex") {
+        "axis-neuron"
+    } else if has("left_hip") && has("left_collar") || has("L_Hip") && has("L_Collar") {
+        "smpl"
+    } else if has("thigh_l") && has("upperarm_l") {
+        "unreal"
+    } else if has("LeftUpperLeg") && has("LeftUpperArm") {
+        "unity-humanoid"
+    } else if has("LeftThigh") && has("LeftShin") && has("Spine4") {
+        "rokoko"
+    } else if has("LeftCollar") && (has("LeftWrist") || has("LeftUpArm")) {
+        "biovision"
+    } else if has("metacarpal1.L") || has("lhip") && has("lshoulder") {
+        "makehuman"
+    } else if has("LHipJoint") && has("LowerBack") {
+        "cmu-cgspeed"
+    } else if has("LeftShin") && has("LeftLeg") && !has("LeftUpLeg") {
+        "text-to-motion"
     } else {
         "generic-bvh"
     }
@@ -283,16 +414,147 @@ fn family(names: &Names<'_>) -> &'static str {
 /// Frame-1 world positions of all rig points (for the distance rules).
 pub type RestPositions = [Vec3];
 
-/// The automatic choice for one joint (`None` when not found).
+/// The automatic decisions made for a whole limb or for the rig before the
+/// joints are resolved one by one.
+struct Plan {
+    /// (hip, knee, ankle) per side, L then R.
+    legs: [Option<[usize; 3]>; 2],
+    /// (shoulder, elbow, wrist) per side.
+    arms: [Option<[usize; 3]>; 2],
+    /// Points closer than this on frame 1 count as one place.
+    eps: f64,
+}
+
+fn side_index(side: Side) -> usize {
+    match side {
+        Side::L => 0,
+        Side::R => 1,
+    }
+}
+
+/// The nearest proper ancestor of `p` that is not at `p`'s place on frame 1
+/// (zero-length links such as CMU's `LHipJoint` or MakeHuman's `__` helper
+/// joints are passed over).
+fn distinct_parent(rig: &Rig, first: &RestPositions, p: usize, eps: f64) -> Option<usize> {
+    let at = first.get(p).copied()?;
+    let mut cur = rig.points.get(p)?.parent;
+    let mut steps = 0;
+    while let Some(c) = cur {
+        let q = first.get(c).copied()?;
+        if norm(sub(q, at)) > eps {
+            return Some(c);
+        }
+        steps += 1;
+        if steps > rig.points.len() {
+            return None;
+        }
+        cur = rig.points.get(c)?.parent;
+    }
+    None
+}
+
+/// One limb: the end joint by name, then the two joints above it. Names are
+/// kept when all three are found and form one chain (top above middle
+/// above end); otherwise the chain decides: the middle joint is the
+/// nearest joint above the end, the top joint the nearest above the
+/// middle. So a thigh named `LeftLeg` (text-to-motion output) or an upper
+/// arm named `LeftShoulder` (Biovision) is not taken for a knee or a
+/// clavicle.
+fn limb(
+    names: &Names<'_>,
+    first: &RestPositions,
+    side: Side,
+    lists: [&[&str]; 3],
+    eps: f64,
+    notes: &mut Vec<String>,
+    what: [Joint; 3],
+) -> Option<[usize; 3]> {
+    let rig = names.rig;
+    let end = names.first_sided(lists[2], side)?;
+    let top = names.first_sided(lists[0], side);
+    let mid = names.first_sided(lists[1], side);
+    if let (Some(t), Some(m)) = (top, mid) {
+        if rig.is_ancestor(t, m) && rig.is_ancestor(m, end) {
+            return Some([t, m, end]);
+        }
+    }
+    let m = distinct_parent(rig, first, end, eps)?;
+    let t = distinct_parent(rig, first, m, eps)?;
+    let name = |i: usize| rig.points.get(i).map(|p| p.name.as_str()).unwrap_or("");
+    notes.push(format!(
+        "{}, {}: the two joints above {} in the chain ({}, {}), not by their names",
+        what[0].name(),
+        what[1].name(),
+        name(end),
+        name(t),
+        name(m)
+    ));
+    Some([t, m, end])
+}
+
+impl Plan {
+    fn new(names: &Names<'_>, first: &RestPositions, notes: &mut Vec<String>) -> Plan {
+        // A scale for "the same place": a millionth of the rig's extent.
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in first {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let ext = norm(sub(hi, lo));
+        let eps = if ext.is_finite() && ext > 0.0 { ext * 1e-6 } else { 0.0 };
+        let mut legs = [None, None];
+        let mut arms = [None, None];
+        if names.rig.kind == RigKind::Bvh {
+            for side in [Side::L, Side::R] {
+                let (h, k, a, s, e, w) = if side == Side::L {
+                    use Joint::*;
+                    (LHip, LKnee, LAnkle, LShoulder, LElbow, LWrist)
+                } else {
+                    use Joint::*;
+                    (RHip, RKnee, RAnkle, RShoulder, RElbow, RWrist)
+                };
+                legs[side_index(side)] = limb(
+                    names,
+                    first,
+                    side,
+                    [HIP_NAMES, KNEE_NAMES, ANKLE_NAMES],
+                    eps,
+                    notes,
+                    [h, k, a],
+                );
+                arms[side_index(side)] = limb(
+                    names,
+                    first,
+                    side,
+                    [SHOULDER_NAMES, ELBOW_NAMES, WRIST_NAMES],
+                    eps,
+                    notes,
+                    [s, e, w],
+                );
+            }
+        }
+        Plan { legs, arms, eps }
+    }
+}
+
+/// The automatic choice for one joint (`None` when not found). Derivations
+/// (points not taken from a joint of the same meaning) are added to
+/// `notes`.
 fn auto_source(
     names: &Names<'_>,
     first: &RestPositions,
+    plan: &Plan,
     j: Joint,
     partial: &[Option<Source>; JOINT_COUNT],
+    notes: &mut Vec<String>,
 ) -> Option<Source> {
     let rig = names.rig;
     let side = side_of(j);
     let pt = |o: Option<usize>| o.map(Source::Point);
+    let name = |i: usize| rig.points.get(i).map(|p| p.name.clone()).unwrap_or_default();
     if rig.kind == RigKind::Asf {
         return match j {
             Joint::LFingers | Joint::RFingers => {
@@ -303,13 +565,37 @@ fn auto_source(
         };
     }
     let has_len = |i: usize| rig.points.get(i).map(|p| norm(p.offset) > 0.0).unwrap_or(false);
+    let point_of = |jj: Joint| match partial[jj.index()] {
+        Some(Source::Point(p)) => Some(p),
+        _ => None,
+    };
+    let leg = plan.legs[side_index(side)];
+    let arm = plan.arms[side_index(side)];
     match j {
-        Joint::Root => pt(names.first(ROOT_NAMES)),
-        Joint::LHip | Joint::RHip => pt(names.first_sided(HIP_NAMES, side)),
-        Joint::LKnee | Joint::RKnee => pt(names.first_sided(KNEE_NAMES, side)),
-        Joint::LAnkle | Joint::RAnkle => pt(names.first_sided(ANKLE_NAMES, side)),
+        Joint::Root => {
+            if let Some(r) = names.first(ROOT_NAMES) {
+                return Some(Source::Point(r));
+            }
+            // The joint both legs hang from.
+            let (l, r) = (plan.legs[0]?[0], plan.legs[1]?[0]);
+            let mut cur = rig.points.get(l)?.parent;
+            while let Some(c) = cur {
+                if rig.is_ancestor(c, r) {
+                    notes.push(format!("root: {}, the joint both legs hang from", name(c)));
+                    return Some(Source::Point(c));
+                }
+                cur = rig.points.get(c)?.parent;
+            }
+            None
+        }
+        Joint::LHip | Joint::RHip => pt(leg.map(|l| l[0]).or_else(|| names.first_sided(HIP_NAMES, side))),
+        Joint::LKnee | Joint::RKnee => pt(leg.map(|l| l[1]).or_else(|| names.first_sided(KNEE_NAMES, side))),
+        Joint::LAnkle | Joint::RAnkle => pt(leg.map(|l| l[2]).or_else(|| names.first_sided(ANKLE_NAMES, side))),
         Joint::LToes | Joint::RToes => {
-            if let Some(t) = names.first_sided(TOE_TIP_NAMES, side) {
+            let ankle = leg.map(|l| l[2]);
+            // Toe candidates found by name must lie below the ankle.
+            let below = |t: usize| ankle.map_or(true, |a| rig.is_ancestor(a, t));
+            if let Some(t) = names.first_sided(TOE_TIP_NAMES, side).filter(|&t| below(t)) {
                 return Some(Source::Point(t));
             }
             let mut parent = String::new();
@@ -321,33 +607,79 @@ fn auto_source(
                     }
                 }
             }
-            let base = names.first_sided(TOE_BASE_NAMES, side)?;
-            if let Some(e) = rig.end_sites_of(base).find(|&e| has_len(e)) {
+            let mut tmp = String::new();
+            let base = TOE_BASE_NAMES.iter().find_map(|t| {
+                expand_into(t, side, &mut tmp);
+                names.find(&tmp).filter(|&b| below(b))
+            });
+            if let Some(base) = base {
+                if let Some(e) = rig.end_sites_of(base).find(|&e| has_len(e)) {
+                    return Some(Source::Point(e));
+                }
+                return Some(Source::Point(base));
+            }
+            // No toe joint: the foot's End Site when it has length, else a
+            // point synthesised along the foot.
+            let a = ankle?;
+            if let Some(e) = rig.end_sites_of(a).find(|&e| has_len(e)) {
+                notes.push(format!(
+                    "{}: the End Site of {} (the rig has no toe joint)",
+                    j.name(),
+                    name(a)
+                ));
                 return Some(Source::Point(e));
             }
-            Some(Source::Point(base))
+            notes.push(format!(
+                "{}: synthesised {FOOT_FACTOR} hl ahead of {} (the rig has no toe joint and its foot ends in a \
+                 zero-length End Site)",
+                j.name(),
+                name(a)
+            ));
+            Some(Source::FootTip)
         }
-        Joint::Neck => pt(names.first(NECK_NAMES)),
+        Joint::Neck => {
+            if let Some(n) = names.first(NECK_NAMES) {
+                return Some(Source::Point(n));
+            }
+            let head = names.first(HEAD_NAMES)?;
+            let p = distinct_parent(rig, first, head, plan.eps)?;
+            notes.push(format!(
+                "neck: {}, the parent of {} (the rig has no neck joint)",
+                name(p),
+                name(head)
+            ));
+            Some(Source::Point(p))
+        }
         Joint::Head => pt(names.first(HEAD_NAMES)),
         Joint::Chest => {
+            let neck = point_of(Joint::Neck).or_else(|| names.first(NECK_NAMES));
+            let neck_parent = neck.and_then(|n| rig.points.get(n)?.parent);
             if let Some(c) = names.first(CHEST_NAMES) {
-                return Some(Source::Point(c));
+                // The name only counts when it is the joint the neck hangs
+                // from (features.md §4: chest = the parent of Neck): the
+                // Spine2 of a rig with Spine3 or Spine4 above it is not. On
+                // a rig without a neck joint the neck is the chest itself.
+                if neck_parent.map_or(true, |p| p == c) || neck == Some(c) {
+                    return Some(Source::Point(c));
+                }
             }
-            let neck = match partial[Joint::Neck.index()] {
-                Some(Source::Point(n)) => n,
-                _ => names.first(NECK_NAMES)?,
-            };
-            rig.points.get(neck)?.parent.map(Source::Point)
+            let p = neck_parent?;
+            if Some(p) == point_of(Joint::Root) {
+                // The neck (the head's parent) hangs from the root: the
+                // chest can only be the neck itself.
+                let n = neck?;
+                notes.push(format!(
+                    "chest: {}, the neck itself (nothing between it and the root)",
+                    name(n)
+                ));
+                return Some(Source::Point(n));
+            }
+            notes.push(format!("chest: {}, the parent of the neck", name(p)));
+            Some(Source::Point(p))
         }
         Joint::Belly => {
-            let root = match partial[Joint::Root.index()] {
-                Some(Source::Point(r)) => r,
-                _ => return None,
-            };
-            let chest = match partial[Joint::Chest.index()] {
-                Some(Source::Point(c)) => c,
-                _ => return None,
-            };
+            let root = point_of(Joint::Root)?;
+            let chest = point_of(Joint::Chest)?;
             if let Some(s1) = names.find("Spine1") {
                 if rig.is_ancestor(root, s1) && rig.is_ancestor(s1, chest) {
                     return Some(Source::Point(s1));
@@ -366,33 +698,53 @@ fn auto_source(
                 }
                 chain.reverse();
                 if let Some(&m) = chain.get(chain.len() / 2) {
+                    notes.push(format!(
+                        "belly: {}, the middle of the spine chain between {} and {}",
+                        name(m),
+                        name(root),
+                        name(chest)
+                    ));
                     return Some(Source::Point(m));
                 }
             }
+            notes.push(format!(
+                "belly: the midpoint of {} and {} (no spine joint between them)",
+                name(root),
+                name(chest)
+            ));
             Some(Source::Midpoint(root, chest))
         }
         Joint::HeadTop => {
             if let Some(t) = names.first(HEADTOP_NAMES) {
                 return Some(Source::Point(t));
             }
-            if let Some(Some(Source::Point(h))) = partial.get(Joint::Head.index()) {
-                if let Some(e) = rig.end_sites_of(*h).find(|&e| has_len(e)) {
+            if let Some(h) = point_of(Joint::Head) {
+                if let Some(e) = rig.end_sites_of(h).find(|&e| has_len(e)) {
                     return Some(Source::Point(e));
                 }
             }
+            notes.push("headtop: synthesised 1.0 hl from the neck along neck → head (features.md §4)".to_string());
             Some(Source::HeadTop)
         }
-        Joint::LShoulder | Joint::RShoulder => pt(names.first_sided(SHOULDER_NAMES, side)),
-        Joint::LElbow | Joint::RElbow => pt(names.first_sided(ELBOW_NAMES, side)),
-        Joint::LWrist | Joint::RWrist => pt(names.first_sided(WRIST_NAMES, side)),
+        Joint::LShoulder | Joint::RShoulder => {
+            pt(arm.map(|a| a[0]).or_else(|| names.first_sided(SHOULDER_NAMES, side)))
+        }
+        Joint::LElbow | Joint::RElbow => pt(arm.map(|a| a[1]).or_else(|| names.first_sided(ELBOW_NAMES, side))),
+        Joint::LWrist | Joint::RWrist => pt(arm.map(|a| a[2]).or_else(|| names.first_sided(WRIST_NAMES, side))),
         Joint::LFingers | Joint::RFingers => {
             if let Some(f) = names.first_sided(FINGER_NAMES, side) {
                 return Some(Source::Point(f));
             }
             let wrist_j = if side == Side::L { Joint::LWrist } else { Joint::RWrist };
-            let wrist = match partial[wrist_j.index()] {
-                Some(Source::Point(w)) => w,
-                _ => return Some(Source::Fingers),
+            let synth = |notes: &mut Vec<String>| {
+                notes.push(format!(
+                    "{}: synthesised 0.4 hl past the wrist along elbow → wrist (features.md §4)",
+                    j.name()
+                ));
+                Some(Source::Fingers)
+            };
+            let Some(wrist) = point_of(wrist_j) else {
+                return synth(notes);
             };
             let hl = hl_from(partial, first);
             let wp = first.get(wrist).copied()?;
@@ -410,7 +762,17 @@ fn auto_source(
                     best = Some((score, i));
                 }
             }
-            Some(best.map(|(_, i)| Source::Point(i)).unwrap_or(Source::Fingers))
+            match best {
+                Some((_, i)) => {
+                    notes.push(format!(
+                        "{}: {}, the point below the wrist nearest 0.4 hl from it",
+                        j.name(),
+                        name(i)
+                    ));
+                    Some(Source::Point(i))
+                }
+                None => synth(notes),
+            }
         }
     }
 }
@@ -425,6 +787,13 @@ fn hl_from(partial: &[Option<Source>; JOINT_COUNT], first: &RestPositions) -> f6
         _ => 0.0,
     }
 }
+
+/// ankle → synthesised toe tip, in hl, for rigs without a toe joint: a
+/// foot of about 60 % of the upper arm's length (some 18 cm for a 30 cm
+/// upper arm). Our rule, like the factors of `features.md` §4; it only
+/// applies when a rig has neither a toe joint nor a foot End Site with
+/// length.
+pub const FOOT_FACTOR: f64 = 0.6;
 
 /// The order in which joints are resolved: each rule only looks at joints
 /// resolved before it.
@@ -453,20 +822,28 @@ const RESOLVE_ORDER: [Joint; JOINT_COUNT] = [
     Joint::RFingers,
 ];
 
-/// Decides the source of every canonical joint.
-///
-/// `first` holds the frame-1 world positions of all rig points (used by the
-/// fingers distance rule). With `user`, its entries take precedence and the
-/// label is `"user"`; joints it leaves out follow the automatic rules.
-/// Fails with [`ErrorKind::Mapping`] naming every canonical joint that could
-/// not be found (and every user entry that names an unknown canonical joint
-/// or rig joint).
-pub fn resolve(
-    rig: &Rig,
-    first: &RestPositions,
-    user: Option<&SkeletonMapping>,
-) -> Result<ResolvedMapping, MotionError> {
+/// What the automatic rules and a user mapping found for a rig, complete or
+/// not: the basis of [`resolve`] and of the report on a rig that cannot be
+/// mapped ([`diagnose`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Attempt {
+    /// The source of each canonical joint that was found.
+    pub partial: [Option<Source>; JOINT_COUNT],
+    /// Canonical joints not found.
+    pub missing: Vec<&'static str>,
+    /// User entries that could not be used (unknown canonical or rig joint).
+    pub problems: Vec<String>,
+    /// Derivations made.
+    pub notes: Vec<String>,
+    /// The family label (or `"user"`).
+    pub label: &'static str,
+}
+
+/// Runs the rules of [`resolve`] without failing.
+pub fn attempt(rig: &Rig, first: &RestPositions, user: Option<&SkeletonMapping>) -> Attempt {
     let names = Names::new(rig);
+    let mut notes = Vec::new();
+    let plan = Plan::new(&names, first, &mut notes);
     let mut partial: [Option<Source>; JOINT_COUNT] = [None; JOINT_COUNT];
     let mut problems: Vec<String> = Vec::new();
     let mut user_joints: [Option<&str>; JOINT_COUNT] = [None; JOINT_COUNT];
@@ -511,19 +888,81 @@ pub fn resolve(
                     continue;
                 }
             },
-            None => auto_source(&names, first, j, &partial),
+            None => auto_source(&names, first, &plan, j, &partial, &mut notes),
         };
         match src {
             Some(s) => partial[j.index()] = Some(s),
             None => missing.push(j.name()),
         }
     }
+    let label = if user.is_some() { "user" } else { family(&names) };
+    Attempt {
+        partial,
+        missing,
+        problems,
+        notes,
+        label,
+    }
+}
+
+/// Decides the source of every canonical joint.
+///
+/// `first` holds the frame-1 world positions of all rig points (used by the
+/// distance rules). With `user`, its entries take precedence and the label
+/// is `"user"`; joints it leaves out follow the automatic rules. Fails with
+/// [`ErrorKind::Mapping`] naming every canonical joint that could not be
+/// found, what the rig has and what was found (and every user entry that
+/// names an unknown canonical joint or rig joint).
+pub fn resolve(
+    rig: &Rig,
+    first: &RestPositions,
+    user: Option<&SkeletonMapping>,
+) -> Result<ResolvedMapping, MotionError> {
+    let Attempt {
+        partial,
+        missing,
+        mut problems,
+        notes,
+        label,
+    } = attempt(rig, first, user);
+    let name_of = |i: usize| rig.points.get(i).map(|p| p.name.clone()).unwrap_or_default();
     if !missing.is_empty() {
+        let joints = rig.joint_names();
+        const SHOWN: usize = 12;
+        let mut shown: Vec<String> = joints
+            .iter()
+            .take(SHOWN)
+            .map(|n| n.escape_debug().to_string())
+            .collect();
+        if joints.len() > SHOWN {
+            shown.push(format!("… {} more", joints.len() - SHOWN));
+        }
+        let found: Vec<String> = Joint::ALL
+            .iter()
+            .filter_map(|j| match partial[j.index()] {
+                Some(Source::Point(i)) => Some(format!("{}={}", j.name(), name_of(i).escape_debug())),
+                _ => None,
+            })
+            .collect();
         problems.push(format!(
-            "could not find canonical joint{} {} in the rig ({})",
+            "could not find canonical joint{} {} in the rig ({}; {} joint{}: {}; found: {}){}",
             if missing.len() == 1 { "" } else { "s" },
             missing.join(", "),
-            family(&names)
+            label,
+            joints.len(),
+            if joints.len() == 1 { "" } else { "s" },
+            shown.join(", "),
+            if found.is_empty() {
+                "none".to_string()
+            } else {
+                found.join(", ")
+            },
+            if missing.len() >= JOINT_COUNT / 2 {
+                "; this does not look like a full body (a hand, a head or a test rig?): describe it with a \
+                 mapping if it is one"
+            } else {
+                "; give the missing ones in a mapping"
+            }
         ));
     }
     if !problems.is_empty() {
@@ -536,28 +975,23 @@ pub fn resolve(
         }
     }
     let hl = hl_from(&partial, first);
-    let name_of = |i: usize| rig.points.get(i).map(|p| p.name.clone()).unwrap_or_default();
     let mapped = Joint::ALL
         .iter()
         .map(|j| {
             let desc = match sources[j.index()] {
                 Source::Point(i) => name_of(i),
                 Source::Midpoint(a, b) => format!("midpoint({}, {})", name_of(a), name_of(b)),
-                Source::HeadTop | Source::Fingers | Source::ToeTip(_) => "synthesised".to_string(),
+                Source::HeadTop | Source::Fingers | Source::ToeTip(_) | Source::FootTip => "synthesised".to_string(),
             };
             (j.name().to_string(), desc)
         })
         .collect();
-    let label = if user.is_some() {
-        "user".to_string()
-    } else {
-        family(&names).to_string()
-    };
     Ok(ResolvedMapping {
-        label,
+        label: label.to_string(),
         sources,
         mapped,
         hl,
+        notes,
     })
 }
 
@@ -572,7 +1006,7 @@ impl ResolvedMapping {
                     v.push(a);
                     v.push(b);
                 }
-                Source::HeadTop | Source::Fingers => {}
+                Source::HeadTop | Source::Fingers | Source::FootTip => {}
             }
         }
         v.sort_unstable();
@@ -616,6 +1050,13 @@ impl ResolvedMapping {
                 Source::Point(i) => PlanStep::P(slot(i)?),
                 Source::Midpoint(a, b) => PlanStep::M(slot(a)?, slot(b)?),
                 Source::HeadTop => PlanStep::Top,
+                Source::FootTip => {
+                    if side_of(j) == Side::L {
+                        PlanStep::Foot(Joint::LAnkle, Joint::LKnee)
+                    } else {
+                        PlanStep::Foot(Joint::RAnkle, Joint::RKnee)
+                    }
+                }
                 Source::Fingers => {
                     if side_of(j) == Side::L {
                         PlanStep::Fing(Joint::LWrist, Joint::LElbow)
@@ -642,6 +1083,27 @@ impl ResolvedMapping {
     }
 }
 
+/// [`Source::FootTip`] for one frame.
+fn foot_tip(fr: &Frame, ankle: Vec3, knee: Vec3, hl: f64) -> Vec3 {
+    let left = sub(fr[Joint::LHip.index()], fr[Joint::RHip.index()]);
+    let up = sub(fr[Joint::Neck.index()], fr[Joint::Root.index()]);
+    let fwd = [
+        left[1] * up[2] - left[2] * up[1],
+        left[2] * up[0] - left[0] * up[2],
+        left[0] * up[1] - left[1] * up[0],
+    ];
+    let shin = sub(knee, ankle);
+    let n = norm(shin);
+    let f = if n > 0.0 && n.is_finite() {
+        let u = [shin[0] / n, shin[1] / n, shin[2] / n];
+        let d = fwd[0] * u[0] + fwd[1] * u[1] + fwd[2] * u[2];
+        [fwd[0] - d * u[0], fwd[1] - d * u[1], fwd[2] - d * u[2]]
+    } else {
+        fwd
+    };
+    along(ankle, f, FOOT_FACTOR * hl)
+}
+
 /// One canonical joint's rule in a [`FramePlan`].
 #[derive(Debug, Clone, Copy)]
 enum PlanStep {
@@ -650,6 +1112,7 @@ enum PlanStep {
     Top,
     Fing(Joint, Joint),
     Toe(usize, Joint),
+    Foot(Joint, Joint),
 }
 
 /// [`ResolvedMapping::plan`]: the rule of every canonical joint, with the
@@ -703,6 +1166,10 @@ impl FramePlan {
                     let ankle = fr[aj.index()];
                     fr[ji] = along(base, sub(base, ankle), 0.3 * hl);
                 }
+                PlanStep::Foot(aj, kj) => {
+                    let tip = foot_tip(fr, fr[aj.index()], fr[kj.index()], hl);
+                    fr[ji] = tip;
+                }
                 _ => {}
             }
         }
@@ -754,11 +1221,14 @@ mod tests {
         let mut partial = [None; JOINT_COUNT];
         partial[Joint::Root.index()] = Some(Source::Point(0));
         partial[Joint::Neck.index()] = Some(Source::Point(4));
-        let chest = auto_source(&Names::new(&rig), &first, Joint::Chest, &partial);
+        let names = Names::new(&rig);
+        let mut notes = Vec::new();
+        let plan = Plan::new(&names, &first, &mut notes);
+        let chest = auto_source(&names, &first, &plan, Joint::Chest, &partial, &mut notes);
         assert_eq!(chest, Some(Source::Point(3)));
         partial[Joint::Chest.index()] = chest;
         assert_eq!(
-            auto_source(&Names::new(&rig), &first, Joint::Belly, &partial),
+            auto_source(&names, &first, &plan, Joint::Belly, &partial, &mut notes),
             Some(Source::Point(2))
         );
     }

@@ -3,6 +3,7 @@
 //! * [`rig`]: the format-independent skeleton ([`Rig`]) and its lookups.
 //! * [`mapping`]: the automatic and user mappings onto canonical joints
 //!   ([`resolve`], [`ResolvedMapping`], [`FramePlan`]).
+//! * [`diagnose`]: what the rules find in a rig they cannot map.
 //! * [`orientation`]: up axis and handedness ([`UpAxis`], [`UpVotes`],
 //!   [`Handedness`]).
 //!
@@ -62,10 +63,12 @@
 //! * toe tip (only on request, see [`SkeletonMapping`]) = toe base +
 //!   0.3·hl·unit(toe base − ankle)
 
+pub mod diagnose;
 pub mod mapping;
 pub mod orientation;
 pub mod rig;
 
+pub use diagnose::*;
 pub use mapping::*;
 pub use orientation::*;
 pub use rig::*;
