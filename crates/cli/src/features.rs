@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 use pgmotion_core::features::{trace_features, FeatureExtractor};
 use pgmotion_core::formats::{load_path, Clip, LoadOptions};
 use pgmotion_core::pose::{Pose, FEATURE_COUNT, FEATURE_NAMES};
+use pgmotion_core::skeleton::SkeletonMapping;
 
 /// Output format of `pgmotion features`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -50,6 +51,10 @@ pub struct Args {
     /// Override the frame rate (frames per second).
     #[arg(long, value_name = "FPS")]
     pub frame_rate: Option<f64>,
+    /// A skeleton mapping (JSON: canonical joint → rig joint); joints it
+    /// leaves out follow the automatic rules.
+    #[arg(long, value_name = "FILE.json")]
+    pub mapping: Option<PathBuf>,
     /// Also print each feature's continuous value (text and JSON).
     #[arg(long)]
     pub values: bool,
@@ -78,7 +83,7 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let mut json = Vec::new();
     for f in &args.files {
-        let clip = load(f, args.skeleton.as_deref(), args.frame_rate)?;
+        let clip = load(f, args.skeleton.as_deref(), args.frame_rate, args.mapping.as_deref())?;
         let tr = trace_features(&clip.motion);
         let shown = f.display().to_string();
         match args.format {
@@ -169,7 +174,7 @@ fn emit(text: &str) -> Result<(), String> {
 }
 
 /// Loads one file, finding the ASF of an AMC when not given.
-fn load(path: &Path, skeleton: Option<&Path>, frame_rate: Option<f64>) -> Result<Clip, String> {
+fn load(path: &Path, skeleton: Option<&Path>, frame_rate: Option<f64>, mapping: Option<&Path>) -> Result<Clip, String> {
     let is_amc = path
         .extension()
         .map(|e| e.to_string_lossy().eq_ignore_ascii_case("amc"))
@@ -183,8 +188,13 @@ fn load(path: &Path, skeleton: Option<&Path>, frame_rate: Option<f64>) -> Result
         }
         (None, false) => None,
     };
+    let mapping = match mapping {
+        Some(p) => Some(SkeletonMapping::from_path(p).map_err(|e| e.to_string())?),
+        None => None,
+    };
     let opts = LoadOptions {
         frame_rate,
+        mapping,
         ..LoadOptions::default()
     };
     load_path(path, skel, &opts).map_err(|e| e.to_string())
@@ -345,7 +355,12 @@ fn report(dir: &Path, args: &Args) -> Result<String, String> {
         let label = li.and_then(|i| r.get(i)).cloned().unwrap_or_default();
         let skel = si.and_then(|i| r.get(i)).filter(|s| !s.is_empty()).map(|s| dir.join(s));
         let path = dir.join(file);
-        let clip = match load(&path, skel.as_deref().or(args.skeleton.as_deref()), args.frame_rate) {
+        let clip = match load(
+            &path,
+            skel.as_deref().or(args.skeleton.as_deref()),
+            args.frame_rate,
+            args.mapping.as_deref(),
+        ) {
             Ok(c) => c,
             Err(e) => {
                 failures.push(format!("{file}: {e}"));

@@ -42,6 +42,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use pgmotion_core::features::FeatureExtractor;
 use pgmotion_core::formats::{load_path, LoadOptions};
 use pgmotion_core::pose::Pose;
+use pgmotion_core::skeleton::SkeletonMapping;
 
 /// Arguments of `pgmotion load`.
 #[derive(clap::Args, Debug)]
@@ -66,6 +67,11 @@ pub struct Args {
     /// Override every file's frame rate (frames per second).
     #[arg(long, value_name = "FPS")]
     pub frame_rate: Option<f64>,
+    /// A skeleton mapping for every file (JSON: canonical joint → rig joint,
+    /// see the README's rigs section); joints it leaves out follow the
+    /// automatic rules.
+    #[arg(long, value_name = "FILE.json")]
+    pub mapping: Option<PathBuf>,
     /// Exit non-zero if any file was bad.
     #[arg(long)]
     pub strict: bool,
@@ -140,8 +146,13 @@ pub fn run(args: Args) -> Result<(), String> {
         .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
         .max(1);
     let batch = args.batch.max(1);
+    let mapping = match &args.mapping {
+        Some(p) => Some(SkeletonMapping::from_path(p).map_err(|e| e.to_string())?),
+        None => None,
+    };
     let opts = LoadOptions {
         frame_rate: args.frame_rate,
+        mapping,
         ..LoadOptions::default()
     };
     let mut bad: Vec<(PathBuf, String)> = Vec::new();

@@ -30,6 +30,7 @@ use std::path::{Path, PathBuf};
 use pgmotion_core::canonical::{Frame, Joint, Vec3};
 use pgmotion_core::features::FeatureExtractor;
 use pgmotion_core::formats::{load_path_with_rig, Clip, LoadOptions, RigMotion};
+use pgmotion_core::skeleton::SkeletonMapping;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
@@ -64,6 +65,10 @@ pub struct Args {
     /// ASF skeleton for an .amc clip.
     #[arg(long, value_name = "ASF")]
     pub skeleton: Option<PathBuf>,
+    /// A skeleton mapping for the clip (JSON: canonical joint → rig joint);
+    /// joints it leaves out follow the automatic rules.
+    #[arg(long, value_name = "FILE.json")]
+    pub mapping: Option<PathBuf>,
     /// Title (default: the file name).
     #[arg(long)]
     pub title: Option<String>,
@@ -76,7 +81,7 @@ pub fn run(args: Args) -> Result<(), String> {
         return run_query(&args, q);
     }
     let path = args.clip.as_ref().ok_or("a clip or --query is needed")?;
-    let (clip, rig) = load(path, args.skeleton.as_deref())?;
+    let (clip, rig) = load(path, args.skeleton.as_deref(), args.mapping.as_deref())?;
     let title = args.title.clone().unwrap_or_else(|| file_name(path));
     let caption = format!(
         "{} frames at {} Hz, {} rig ({} points)",
@@ -109,7 +114,7 @@ fn register_font() -> Result<(), String> {
 
 /// Loads a clip with its rig positions; an AMC's ASF is `skeleton`, else
 /// found next to it (see `pgmotion load`).
-fn load(path: &Path, skeleton: Option<&Path>) -> Result<(Clip, RigMotion), String> {
+fn load(path: &Path, skeleton: Option<&Path>, mapping: Option<&Path>) -> Result<(Clip, RigMotion), String> {
     let is_amc = path.extension().map(|e| e.eq_ignore_ascii_case("amc")).unwrap_or(false);
     let skel = match (skeleton, is_amc) {
         (Some(s), _) => Some(s.to_path_buf()),
@@ -119,7 +124,14 @@ fn load(path: &Path, skeleton: Option<&Path>) -> Result<(Clip, RigMotion), Strin
         ),
         _ => None,
     };
-    load_path_with_rig(path, skel.as_deref(), &LoadOptions::default()).map_err(|e| e.to_string())
+    let opts = LoadOptions {
+        mapping: match mapping {
+            Some(p) => Some(SkeletonMapping::from_path(p).map_err(|e| e.to_string())?),
+            None => None,
+        },
+        ..LoadOptions::default()
+    };
+    load_path_with_rig(path, skel.as_deref(), &opts).map_err(|e| e.to_string())
 }
 
 /// One clip's key frames, turned to face the viewer.
@@ -361,7 +373,7 @@ fn draw_figure<DB: DrawingBackend>(
 fn run_query(args: &Args, query: &Path) -> Result<(), String> {
     let url = args.db.as_deref().ok_or("--query needs --db")?;
     let k = args.frames.unwrap_or(6).max(1);
-    let (clip, rig) = load(query, args.skeleton.as_deref())?;
+    let (clip, rig) = load(query, args.skeleton.as_deref(), args.mapping.as_deref())?;
     let poses = FeatureExtractor::new().poses(&clip.motion);
     let text = crate::load::pose_array_text(&poses);
     let mut db = postgres::Client::connect(url, postgres::NoTls).map_err(|e| db_err("connecting", e))?;
@@ -412,7 +424,7 @@ fn run_query(args: &Args, query: &Path) -> Result<(), String> {
                 format!("clip_id {id}"),
                 Some("no source_path in the table".to_string()),
             ),
-            Some(p) => match load(Path::new(p), None) {
+            Some(p) => match load(Path::new(p), None, None) {
                 Ok((c, r)) => (Some(Strip::new(&c, &r, k)), format!("clip_id {id}, {p}"), None),
                 Err(e) => (None, format!("clip_id {id}, {p}"), Some(format!("cannot draw: {e}"))),
             },
