@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::rig::{base_name, Rig, RigKind};
-use super::{along, norm, sub};
+use super::{along, body_forward, norm, sub};
 use crate::canonical::{CanonicalMotion, Frame, Joint, Vec3, JOINT_COUNT};
 use crate::formats::{ErrorKind, MotionError};
 
@@ -1085,13 +1085,7 @@ impl ResolvedMapping {
 
 /// [`Source::FootTip`] for one frame.
 fn foot_tip(fr: &Frame, ankle: Vec3, knee: Vec3, hl: f64) -> Vec3 {
-    let left = sub(fr[Joint::LHip.index()], fr[Joint::RHip.index()]);
-    let up = sub(fr[Joint::Neck.index()], fr[Joint::Root.index()]);
-    let fwd = [
-        left[1] * up[2] - left[2] * up[1],
-        left[2] * up[0] - left[0] * up[2],
-        left[0] * up[1] - left[1] * up[0],
-    ];
+    let fwd = body_forward(fr);
     let shin = sub(knee, ankle);
     let n = norm(shin);
     let f = if n > 0.0 && n.is_finite() {

@@ -73,7 +73,7 @@ pub use mapping::*;
 pub use orientation::*;
 pub use rig::*;
 
-use crate::canonical::Vec3;
+use crate::canonical::{Frame, Joint, Vec3};
 
 pub(crate) fn sub(a: Vec3, b: Vec3) -> Vec3 {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
@@ -92,4 +92,16 @@ pub(crate) fn along(p: Vec3, d: Vec3, k: f64) -> Vec3 {
     } else {
         p
     }
+}
+
+/// The body's forward direction in a frame: left × up, with left = lhip −
+/// rhip and up = neck − root (not normalised).
+pub(crate) fn body_forward(fr: &Frame) -> Vec3 {
+    let left = sub(fr[Joint::LHip.index()], fr[Joint::RHip.index()]);
+    let up = sub(fr[Joint::Neck.index()], fr[Joint::Root.index()]);
+    [
+        left[1] * up[2] - left[2] * up[1],
+        left[2] * up[0] - left[0] * up[2],
+        left[0] * up[1] - left[1] * up[0],
+    ]
 }

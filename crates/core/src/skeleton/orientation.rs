@@ -1,6 +1,6 @@
 //! Orientation of a clip: its up axis and its handedness.
 
-use super::{norm, sub};
+use super::{body_forward, norm, sub};
 use crate::canonical::{CanonicalMotion, Frame, Joint, Vec3};
 
 /// A proper rotation that brings a clip's up axis to +Y, keeping
@@ -123,13 +123,7 @@ impl Handedness {
     /// One frame's feet.
     #[inline]
     pub fn add(&mut self, fr: &Frame) {
-        let left = sub(fr[Joint::LHip.index()], fr[Joint::RHip.index()]);
-        let up = sub(fr[Joint::Neck.index()], fr[Joint::Root.index()]);
-        let fwd = [
-            left[1] * up[2] - left[2] * up[1],
-            left[2] * up[0] - left[0] * up[2],
-            left[0] * up[1] - left[1] * up[0],
-        ];
+        let fwd = body_forward(fr);
         for (a, t) in [(Joint::LAnkle, Joint::LToes), (Joint::RAnkle, Joint::RToes)] {
             let foot = sub(fr[t.index()], fr[a.index()]);
             let d = norm(fwd) * norm(foot);
