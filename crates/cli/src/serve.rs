@@ -909,7 +909,7 @@ impl App {
             (Some(text), _) => load_bvh_with_rig(text.as_bytes(), &LoadOptions::default())
                 .map(|(c, _)| c)
                 .map_err(|e| e.to_string()),
-            (None, Some(p)) => crate::render::load(Path::new(p), None).map(|(c, _)| c),
+            (None, Some(p)) => crate::render::load(Path::new(p), None, None).map(|(c, _)| c),
             (None, None) => Err(format!("{} has no source_path or bvh for clip {id}", s.table)),
         }
         .map_err(|e| HttpError::status(500, format!("cannot read the motion of clip {id}: {e}")))?;
@@ -1176,7 +1176,7 @@ mod tests {
 
     #[test]
     fn upload_motion_faces_plus_z_on_the_ground() {
-        let c = pgmotion_core::synth::generate(2, pgmotion_core::synth::Action::Walk, 0);
+        let c = pgmotion_synth::generate(2, pgmotion_synth::Action::Walk, 0);
         let clip = parse_upload("walk.bvh", c.bvh.as_bytes(), None).unwrap();
         let m = Motion::from_clip("walk".into(), &clip, vec![0; clip.motion.len()]);
         assert_eq!(m.frames(), clip.motion.len());
