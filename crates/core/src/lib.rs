@@ -10,15 +10,18 @@
 //!   segmentation (runs of identical poses).
 //! * [`ap`]: affinity propagation; [`vocabtree`]: the vocabulary tree;
 //!   [`scoring`]: IDF-weighted L1 scoring; [`metrics`] and [`eval`]:
-//!   retrieval evaluation.
+//!   retrieval evaluation; [`locate`]: the best intervals of long clips
+//!   for a short query; [`excerpt`]: a BVH of a clip's frames start..end.
 
 pub mod ap;
 pub mod augment;
 pub mod canonical;
 pub mod eval;
+pub mod excerpt;
 pub mod features;
 pub mod formats;
 pub mod kinematics;
+pub mod locate;
 pub mod metrics;
 pub mod pose;
 pub mod scoring;
