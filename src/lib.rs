@@ -12,6 +12,7 @@
 ::pgrx::pg_module_magic!(name, version);
 
 pub mod am;
+pub mod excerpt;
 pub mod motion;
 pub mod pose;
 

@@ -27,7 +27,7 @@ use pgmotion_core::Pose;
 /// `clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, which counts the running slice
 /// to the nanosecond (`/proc/thread-self/schedstat`, used before, advances
 /// only at scheduler ticks on some kernels, 4 ms steps here).
-fn cpu_s() -> Option<f64> {
+pub(crate) fn cpu_s() -> Option<f64> {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: `ts` is a valid, writable timespec for the call.
     let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };

@@ -80,6 +80,12 @@ pub struct Args {
     /// Output: a table or one JSON object.
     #[arg(long, default_value = "table", value_parser = ["table", "json"])]
     pub format: String,
+    /// Evaluate locating clips inside takes assembled from them instead
+    /// (crates/cli/src/eval_locate.rs).
+    #[arg(long)]
+    pub locate: bool,
+    #[command(flatten)]
+    pub locate_opts: crate::eval_locate::Opts,
 }
 
 /// One row of the labels CSV.
@@ -281,6 +287,9 @@ pub fn table(r: &EvalReport) -> String {
 
 /// Runs `pgmotion eval`.
 pub fn run(args: Args) -> Result<(), String> {
+    if args.locate {
+        return crate::eval_locate::run(&args, &args.locate_opts);
+    }
     let cfg = args.config()?;
     let clips = load_clips(&args.labels, args.poses_csv.as_deref())?;
     let report = evaluate(&clips, &cfg);

@@ -5,10 +5,12 @@ mod bench;
 mod bench_ingest;
 mod bench_sql;
 mod eval;
+mod eval_locate;
 mod features;
 mod load;
 mod render;
 mod synth;
+mod takes;
 
 use clap::{Parser, Subcommand};
 
@@ -35,6 +37,8 @@ enum Command {
     BenchSql(bench_sql::Args),
     /// Write the synthetic demo corpus (labelled BVH clips).
     Synth(synth::Args),
+    /// Assemble labelled clips into long takes with their ground truth.
+    Takes(takes::Args),
 }
 
 fn main() {
@@ -47,6 +51,7 @@ fn main() {
         Command::Bench(a) => bench::run(a),
         Command::BenchSql(a) => bench_sql::run(a),
         Command::Synth(a) => synth::run(a),
+        Command::Takes(a) => takes::run(a),
     };
     if let Err(e) = result {
         eprintln!("pgmotion: {e}");

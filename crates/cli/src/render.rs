@@ -67,6 +67,25 @@ pub struct Args {
     /// Title (default: the file name).
     #[arg(long)]
     pub title: Option<String>,
+    /// Only frames START:END (1-based, inclusive, as pose[] subscripts),
+    /// e.g. an interval motion_locate returned.
+    #[arg(long, value_name = "START:END", conflicts_with = "query")]
+    pub range: Option<String>,
+}
+
+/// Parses `START:END` (1-based, inclusive) against a clip of `frames`
+/// frames into a 0-based inclusive range.
+fn parse_range(text: &str, frames: usize) -> Result<(usize, usize), String> {
+    let bad = || format!("--range {text:?}: expected START:END, frames from 1");
+    let (a, b) = text.split_once(':').ok_or_else(bad)?;
+    let a: usize = a.trim().parse().map_err(|_| bad())?;
+    let b: usize = b.trim().parse().map_err(|_| bad())?;
+    if a == 0 || a > b || b > frames {
+        return Err(format!(
+            "--range {a}:{b} is not within the clip's frames 1..{frames} (start ≤ end)"
+        ));
+    }
+    Ok((a - 1, b - 1))
 }
 
 /// Runs `pgmotion render`.
@@ -78,17 +97,25 @@ pub fn run(args: Args) -> Result<(), String> {
     let path = args.clip.as_ref().ok_or("a clip or --query is needed")?;
     let (clip, rig) = load(path, args.skeleton.as_deref())?;
     let title = args.title.clone().unwrap_or_else(|| file_name(path));
+    let range = match &args.range {
+        Some(r) => parse_range(r, clip.motion.len())?,
+        None => (0, clip.motion.len().saturating_sub(1)),
+    };
     let caption = format!(
-        "{} frames at {} Hz, {} rig ({} points)",
+        "{} frames at {} Hz, {} rig ({} points){}",
         clip.info.frames,
         clip.info.frame_rate,
         clip.info.mapping,
-        rig.rig.points.len()
+        rig.rig.points.len(),
+        match &args.range {
+            Some(_) => format!("; frames {}..{}", range.0 + 1, range.1 + 1),
+            None => String::new(),
+        }
     );
     let band = Band {
         title,
         caption,
-        figure: Some(Strip::new(&clip, &rig, args.frames.unwrap_or(8).max(1))),
+        figure: Some(Strip::within(&clip, &rig, args.frames.unwrap_or(8).max(1), range)),
         note: None,
     };
     draw(&args.out, &[band], Cell { w: 150, h: 220 })?;
@@ -136,8 +163,13 @@ struct Strip {
 
 impl Strip {
     fn new(clip: &Clip, rig: &RigMotion, k: usize) -> Strip {
+        Strip::within(clip, rig, k, (0, clip.motion.len().saturating_sub(1)))
+    }
+
+    /// Key frames spread over frames `lo ..= hi` (0-based) only.
+    fn within(clip: &Clip, rig: &RigMotion, k: usize, (lo, hi): (usize, usize)) -> Strip {
         let m = &clip.motion;
-        let n = m.len();
+        let n = hi + 1 - lo;
         // Facing of frame 1: forward = left × up, left = lhip − rhip.
         let l = sub(m.at(0, Joint::LHip), m.at(0, Joint::RHip));
         let fwd = [-l[2], 0.0, l[0]];
@@ -153,9 +185,9 @@ impl Strip {
             }
         }
         let picks: Vec<usize> = if k == 1 || n == 1 {
-            vec![0]
+            vec![lo]
         } else {
-            (0..k.min(n)).map(|i| i * (n - 1) / (k.min(n) - 1)).collect()
+            (0..k.min(n)).map(|i| lo + i * (n - 1) / (k.min(n) - 1)).collect()
         };
         let keys = picks
             .into_iter()
@@ -518,5 +550,23 @@ mod tests {
         assert_eq!(w as i32, (ROW_LABEL + 7 * 100 + 10).max(420));
         assert_eq!(h as i32, HEADER + 300 + HEADER + 24 + 10);
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn range_picks_key_frames_inside_it() {
+        let c = pgmotion_core::synth::generate(4, pgmotion_core::synth::Action::JumpingJack, 0);
+        let (clip, rig) = pgmotion_core::formats::load_bvh_with_rig(c.bvh.as_bytes(), &LoadOptions::default()).unwrap();
+        let n = clip.motion.len();
+        let r = parse_range("11:40", n).unwrap();
+        assert_eq!(r, (10, 39));
+        let strip = Strip::within(&clip, &rig, 4, r);
+        let keys: Vec<usize> = strip.keys.iter().map(|k| k.0).collect();
+        assert_eq!(keys, vec![10, 19, 29, 39]);
+        assert!(parse_range("0:5", n).is_err());
+        assert!(parse_range("6:5", n).is_err());
+        assert!(parse_range(&format!("1:{}", n + 1), n)
+            .unwrap_err()
+            .contains("not within"));
+        assert!(parse_range("abc", n).is_err());
     }
 }

@@ -510,14 +510,20 @@ fn window_order(a: &Window, b: &Window) -> Ordering {
 }
 
 /// Greedy NMS within one clip over windows sorted by [`window_order`]:
-/// keeps up to `k` windows sharing no unit with one kept before.
+/// keeps up to `k` windows sharing no unit with one kept before (the kept
+/// ones are held sorted by start, so each test is a binary search).
 fn nms_sorted(windows: &[Window], k: usize) -> Vec<Window> {
     let mut kept: Vec<Window> = Vec::new();
+    let mut by_start: Vec<(u32, u32)> = Vec::new();
     for w in windows {
         if kept.len() >= k {
             break;
         }
-        if kept.iter().all(|x| x.ub < w.ua || w.ub < x.ua) {
+        let i = by_start.partition_point(|x| x.0 <= w.ua);
+        let left_free = i == 0 || by_start[i - 1].1 < w.ua;
+        let right_free = i == by_start.len() || by_start[i].0 > w.ub;
+        if left_free && right_free {
+            by_start.insert(i, (w.ua, w.ub));
             kept.push(*w);
         }
     }
