@@ -397,19 +397,13 @@ impl<'a> Prepared<'a> {
     #[inline]
     fn score(&self, query: &Query, ua: usize, ub: usize) -> f64 {
         let d = self.pw[ub + 1] - self.pw[ua];
-        let mut s = 0.0;
-        if d > 0.0 && self.q > 0 {
+        let s = if d > 0.0 && self.q > 0 {
             let hi = &self.pc[(ub + 1) * self.q..(ub + 2) * self.q];
             let lo = &self.pc[ua * self.q..(ua + 1) * self.q];
-            for j in 0..self.q {
-                let m = hi[j] - lo[j];
-                if m > 0 {
-                    let dh = m as f64 * query.w[j] / d;
-                    let qh = query.qhat[j];
-                    s += if qh < dh { qh } else { dh };
-                }
-            }
-        }
+            sum_min(query, hi, lo, d)
+        } else {
+            0.0
+        };
         score_from_parts(query.nonzero, d > 0.0, s)
     }
 
@@ -432,18 +426,26 @@ impl<'a> Prepared<'a> {
         }
         let hi = &self.snap[(eb + 1) * self.q..(eb + 2) * self.q];
         let lo = &self.snap[sa * self.q..(sa + 1) * self.q];
-        let mut s = 0.0;
-        for j in 0..self.q {
-            let m = hi[j] - lo[j];
-            if m > 0 {
-                let dh = m as f64 * query.w[j] / dmin;
-                let qh = query.qhat[j];
-                s += if qh < dh { qh } else { dh };
-            }
-        }
+        let s = sum_min(query, hi, lo, dmin);
         // Rounding: the exact scores of these windows are at least this.
         score_from_parts(query.nonzero, true, s.min(1.0)) - 1e-9
     }
+}
+
+/// Σ_j min(q̂_j, (hi_j − lo_j) w_j / d): the similarity of counts
+/// `hi − lo` under the norm `d` (> 0).
+#[inline]
+fn sum_min(query: &Query, hi: &[u32], lo: &[u32], d: f64) -> f64 {
+    let mut s = 0.0;
+    for j in 0..hi.len() {
+        let m = hi[j] - lo[j];
+        if m > 0 {
+            let dh = m as f64 * query.w[j] / d;
+            let qh = query.qhat[j];
+            s += if qh < dh { qh } else { dh };
+        }
+    }
+    s
 }
 
 /// Per node reached: (Σ w over its path, the Q slots on its path), dense
