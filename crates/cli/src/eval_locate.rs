@@ -301,7 +301,7 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
             report.fast_windows += stats.windows as u64;
             let m = score_results(&res, &takes, (ti, pi), &p.label, r);
             fast.entry(p.label.clone()).or_default().push(m, ms);
-            if opts.oracle_every > 0 && qn % opts.oracle_every == 0 {
+            if opts.oracle_every > 0 && qn.is_multiple_of(opts.oracle_every) {
                 let t0 = cpu_ms();
                 let o = idx.oracle(q, k, &space).map_err(|e| e.to_string())?;
                 let ms = cpu_ms() - t0;

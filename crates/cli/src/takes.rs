@@ -121,13 +121,11 @@ pub fn assemble(clips: &[EvalClip], spec: &TakeSpec) -> Result<Vec<Take>, String
             let mut i = sizes.len();
             while left > 0 {
                 i = if i == 0 { sizes.len() - 1 } else { i - 1 };
-                if sizes.iter().all(|&x| x >= spec.max_clips) {
-                    sizes[i] += 1;
-                } else if sizes[i] < spec.max_clips {
-                    sizes[i] += 1;
-                } else {
+                // Past max_clips only when every take is full.
+                if sizes[i] >= spec.max_clips && sizes.iter().any(|&x| x < spec.max_clips) {
                     continue;
                 }
+                sizes[i] += 1;
                 left -= 1;
             }
             break;

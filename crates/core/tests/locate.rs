@@ -122,8 +122,8 @@ proptest! {
         let segs = pgmotion_core::segment::segment(&clips[c]);
         let (mut s2, mut e2) = (s, e);
         if segmented {
-            let first = segs.iter().rev().find(|x| x.start as usize + 1 <= s).unwrap();
-            let last = segs.iter().rev().find(|x| x.start as usize + 1 <= e).unwrap();
+            let first = segs.iter().rev().find(|x| (x.start as usize) < s).unwrap();
+            let last = segs.iter().rev().find(|x| (x.start as usize) < e).unwrap();
             s2 = first.start as usize + 1;
             e2 = (last.start + last.frames) as usize;
         }
