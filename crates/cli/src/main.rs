@@ -5,6 +5,7 @@ mod bench;
 mod bench_ingest;
 mod bench_sql;
 mod eval;
+mod eval_locate;
 mod features;
 mod index;
 mod load;
@@ -13,6 +14,7 @@ mod render;
 mod search;
 mod serve;
 mod synth;
+mod takes;
 
 use clap::{Parser, Subcommand};
 
@@ -45,6 +47,8 @@ enum Command {
     Search(search::Args),
     /// CREATE INDEX ... USING vocabtree, with a progress counter.
     Index(index::Args),
+    /// Assemble labelled clips into long takes with their ground truth.
+    Takes(takes::Args),
 }
 
 fn main() {
@@ -60,6 +64,7 @@ fn main() {
         Command::Serve(a) => serve::run(a),
         Command::Search(a) => search::run(a),
         Command::Index(a) => index::run(a),
+        Command::Takes(a) => takes::run(a),
     };
     if let Err(e) = result {
         eprintln!("pgmotion: {}", pg::printable(&e));

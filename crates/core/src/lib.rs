@@ -14,17 +14,20 @@
 //!   `poses-reference.csv`).
 //! * [`ap`]: affinity propagation; [`vocabtree`]: the vocabulary tree;
 //!   [`scoring`]: IDF-weighted L1 scoring; [`metrics`] and [`eval`]:
-//!   retrieval evaluation.
+//!   retrieval evaluation; [`locate`]: the best intervals of long clips
+//!   for a short query; [`excerpt`]: a BVH of a clip's frames start..end.
 
 pub mod ap;
 pub mod augment;
 pub mod canonical;
 pub mod dataset;
 pub mod eval;
+pub mod excerpt;
 pub mod features;
 pub mod formats;
 pub mod geom;
 pub mod kinematics;
+pub mod locate;
 pub mod metrics;
 pub mod pose;
 pub mod scoring;
