@@ -5,6 +5,7 @@
 //!               [--method tree|flat|nn] [--build all|first:N|per-label:N|random:N[:SEED]]
 //!               [--populate …] [--segmented] [--frame-step 4] [--min-label-clips 5]
 //!               [--include-self] [--build-from segments|frames] [--format table|json]
+//!               [--scoring thesis|enhanced [--weights A,B,C] [--tf raw|sqrt|log] …]
 //! ```
 //!
 //! The labels CSV has a header and rows `file,label[,skeleton]`; paths are
@@ -15,7 +16,7 @@
 //! from 1, `pose` packed with bit i−1 = F_i). The second path separates
 //! feature errors from retrieval errors.
 
-use pgmotion_core::eval::{evaluate, BuildFrom, EvalClip, EvalConfig, EvalReport, Method, Selection};
+use pgmotion_core::eval::{BuildFrom, EvalClip, EvalConfig, EvalReport, Method, Selection};
 use pgmotion_core::vocabtree::Sampling;
 use pgmotion_core::Pose;
 use std::collections::HashMap;
@@ -80,6 +81,9 @@ pub struct Args {
     /// Output: a table or one JSON object.
     #[arg(long, default_value = "table", value_parser = ["table", "json"])]
     pub format: String,
+    /// Scoring mode and the enhanced mode's parameters.
+    #[command(flatten)]
+    pub scoring: crate::eval_scoring::ScoringArgs,
 }
 
 /// One row of the labels CSV.
@@ -164,7 +168,7 @@ pub fn read_poses_csv(path: &Path) -> Result<HashMap<String, Vec<Pose>>, String>
 }
 
 /// A labels-CSV path resolved against the CSV's folder.
-fn resolve(base: &Path, p: &str) -> PathBuf {
+pub(crate) fn resolve(base: &Path, p: &str) -> PathBuf {
     let q = Path::new(p);
     if q.is_absolute() {
         q.to_path_buf()
@@ -283,7 +287,7 @@ pub fn table(r: &EvalReport) -> String {
 pub fn run(args: Args) -> Result<(), String> {
     let cfg = args.config()?;
     let clips = load_clips(&args.labels, args.poses_csv.as_deref())?;
-    let report = evaluate(&clips, &cfg);
+    let report = crate::eval_scoring::evaluate(&args.scoring, &args.labels, &clips, &cfg)?;
     if args.format == "json" {
         println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?);
     } else {

@@ -5,6 +5,7 @@ mod bench;
 mod bench_ingest;
 mod bench_sql;
 mod eval;
+mod eval_scoring;
 mod features;
 mod load;
 mod render;

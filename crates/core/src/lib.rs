@@ -10,16 +10,20 @@
 //!   segmentation (runs of identical poses).
 //! * [`ap`]: affinity propagation; [`vocabtree`]: the vocabulary tree;
 //!   [`scoring`]: IDF-weighted L1 scoring; [`metrics`] and [`eval`]:
-//!   retrieval evaluation.
+//!   retrieval evaluation; [`enhanced`], [`enhanced_eval`] and
+//!   [`motion_cues`]: the opt-in enhanced scoring and its per-frame cues.
 
 pub mod ap;
 pub mod augment;
 pub mod canonical;
+pub mod enhanced;
+pub mod enhanced_eval;
 pub mod eval;
 pub mod features;
 pub mod formats;
 pub mod kinematics;
 pub mod metrics;
+pub mod motion_cues;
 pub mod pose;
 pub mod scoring;
 pub mod segment;

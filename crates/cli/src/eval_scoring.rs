@@ -1,0 +1,179 @@
+//! `pgmotion eval --scoring thesis|enhanced`: the scoring mode of the
+//! evaluation and the enhanced mode's parameters ([`pgmotion_core::enhanced`]).
+//!
+//! `thesis` (the default) runs [`pgmotion_core::eval::evaluate`] unchanged.
+//! `enhanced` also needs each clip's travel/turning cues, computed from its
+//! motion file (also with `--poses-csv`: the poses then come from the CSV,
+//! the cues from the file), and runs
+//! [`pgmotion_core::enhanced_eval::evaluate_enhanced`].
+
+use crate::eval::{read_labels, resolve};
+use pgmotion_core::enhanced::{EnhancedParams, Tf, CHANNELS};
+use pgmotion_core::eval::{EvalClip, EvalConfig, EvalReport};
+use pgmotion_core::motion_cues::{frame_cues, CueParams};
+use std::path::Path;
+
+/// The scoring options of `pgmotion eval`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ScoringArgs {
+    /// Scoring: the founding thesis's IDF-L1 over tree nodes, or the
+    /// enhanced channels (nodes, n-grams of nodes, travel/turning cues,
+    /// phases).
+    #[arg(long, default_value = "thesis", value_parser = ["thesis", "enhanced"])]
+    pub scoring: String,
+    /// Enhanced: channel weights `nodes,ngrams,cues,phases` (0 turns one off).
+    #[arg(long)]
+    pub weights: Option<String>,
+    /// Enhanced: term-frequency transform (raw, sqrt, log).
+    #[arg(long)]
+    pub tf: Option<String>,
+    /// Enhanced: tree depth of the nodes whose sequence makes n-grams.
+    #[arg(long)]
+    pub ngram_depth: Option<u32>,
+    /// Enhanced: nodes per n-gram (2 or 3).
+    #[arg(long)]
+    pub ngram_order: Option<usize>,
+    /// Enhanced: tree depth of the node joined with a frame's cue (0: cue alone).
+    #[arg(long)]
+    pub cue_depth: Option<u32>,
+    /// Enhanced: tree depth of the node joined with a frame's phase.
+    #[arg(long)]
+    pub phase_depth: Option<u32>,
+    /// Enhanced: phases a clip is cut into (1..=8).
+    #[arg(long)]
+    pub phase_bins: Option<u32>,
+    /// Enhanced: weight β of the alignment (DTW) term (0: off).
+    #[arg(long)]
+    pub dtw_weight: Option<f64>,
+    /// Enhanced: poses a clip is resampled to for the alignment.
+    #[arg(long)]
+    pub dtw_len: Option<usize>,
+    /// Enhanced: cue window (seconds).
+    #[arg(long)]
+    pub cue_window: Option<f64>,
+    /// Enhanced: yaw rate (°/s) from which a frame turns.
+    #[arg(long)]
+    pub cue_turn: Option<f64>,
+    /// Enhanced: speed (leg lengths/s) below which a frame is still.
+    #[arg(long)]
+    pub cue_still: Option<f64>,
+    /// Enhanced: speed (leg lengths/s) from which a frame travels fast.
+    #[arg(long)]
+    pub cue_fast: Option<f64>,
+}
+
+impl ScoringArgs {
+    /// The enhanced parameters: the defaults with the options given.
+    pub fn params(&self) -> Result<EnhancedParams, String> {
+        let mut p = EnhancedParams::default();
+        if let Some(w) = &self.weights {
+            let v: Vec<f64> = w
+                .split(',')
+                .map(|x| x.trim().parse::<f64>().map_err(|_| format!("bad --weights {w:?}")))
+                .collect::<Result<_, _>>()?;
+            if v.len() != CHANNELS || v.iter().any(|x| !x.is_finite() || *x < 0.0) {
+                return Err(format!("--weights needs {CHANNELS} non-negative numbers, got {w:?}"));
+            }
+            p.weights.copy_from_slice(&v);
+        }
+        if let Some(t) = &self.tf {
+            p.tf = Tf::parse(t)?;
+        }
+        if let Some(d) = self.ngram_depth {
+            p.ngram_depth = d;
+        }
+        if let Some(o) = self.ngram_order {
+            if !(1..=3).contains(&o) {
+                return Err("--ngram-order must be 1, 2 or 3".into());
+            }
+            p.ngram_order = o;
+        }
+        if let Some(d) = self.cue_depth {
+            p.cue_depth = d;
+        }
+        if let Some(x) = self.dtw_weight {
+            if !x.is_finite() || x < 0.0 {
+                return Err("--dtw-weight must be a non-negative number".into());
+            }
+            p.dtw_weight = x;
+        }
+        if let Some(x) = self.dtw_len {
+            p.dtw_len = x.max(1);
+        }
+        if let Some(d) = self.phase_depth {
+            p.phase_depth = d;
+        }
+        if let Some(b) = self.phase_bins {
+            if !(1..=8).contains(&b) {
+                return Err("--phase-bins must be 1..=8".into());
+            }
+            p.phase_bins = b;
+        }
+        Ok(p)
+    }
+
+    /// The cue thresholds: the defaults with the options given.
+    pub fn cue_params(&self) -> CueParams {
+        let mut c = CueParams::default();
+        if let Some(x) = self.cue_window {
+            c.window_s = x;
+        }
+        if let Some(x) = self.cue_turn {
+            c.turn_deg_per_s = x;
+        }
+        if let Some(x) = self.cue_still {
+            c.still_speed = x;
+        }
+        if let Some(x) = self.cue_fast {
+            c.fast_speed = x;
+        }
+        c
+    }
+}
+
+/// Each clip's per-frame cue codes, from its motion file (the labels CSV's
+/// rows, in order). A clip whose cue count differs from its pose count is
+/// an error.
+pub fn load_cues(labels: &Path, clips: &[EvalClip], cp: &CueParams) -> Result<Vec<Vec<u8>>, String> {
+    let rows = read_labels(labels)?;
+    let base = labels.parent().unwrap_or(Path::new("."));
+    rows.iter()
+        .zip(clips)
+        .map(|(r, c)| {
+            let sk = r.skeleton.as_deref().map(|s| resolve(base, s));
+            let opts = pgmotion_core::formats::LoadOptions {
+                file_name: Some(r.file.clone()),
+                ..Default::default()
+            };
+            let clip = pgmotion_core::formats::load_path(&resolve(base, &r.file), sk.as_deref(), &opts)
+                .map_err(|e| format!("{}: {e}", r.file))?;
+            let cues = frame_cues(&clip.motion, cp);
+            if cues.len() != c.poses.len() {
+                return Err(format!(
+                    "{}: {} frames of cues for {} poses",
+                    r.file,
+                    cues.len(),
+                    c.poses.len()
+                ));
+            }
+            Ok(cues)
+        })
+        .collect()
+}
+
+/// The evaluation in the chosen scoring mode.
+pub fn evaluate(args: &ScoringArgs, labels: &Path, clips: &[EvalClip], cfg: &EvalConfig) -> Result<EvalReport, String> {
+    if args.scoring == "thesis" {
+        return Ok(pgmotion_core::eval::evaluate(clips, cfg));
+    }
+    if cfg.segmented {
+        return Err("--scoring enhanced counts frames: it does not take --segmented".into());
+    }
+    let p = args.params()?;
+    let cues = if p.weights[2] > 0.0 {
+        load_cues(labels, clips, &args.cue_params())?
+    } else {
+        vec![Vec::new(); clips.len()]
+    };
+    Ok(pgmotion_core::enhanced_eval::evaluate_enhanced(clips, &cues, cfg, &p))
+}
