@@ -287,11 +287,11 @@ pub fn table(r: &EvalReport) -> String {
 pub fn run(args: Args) -> Result<(), String> {
     let cfg = args.config()?;
     let clips = load_clips(&args.labels, args.poses_csv.as_deref())?;
-    let report = crate::eval_scoring::evaluate(&args.scoring, &args.labels, &clips, &cfg)?;
+    let (report, size) = crate::eval_scoring::evaluate(&args.scoring, &args.labels, &clips, &cfg)?;
     if args.format == "json" {
-        println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?);
+        println!("{}", crate::eval_scoring::json(&args.scoring, &report, &size)?);
     } else {
-        print!("{}", table(&report));
+        print!("{}{}", table(&report), crate::eval_scoring::table_note(&size));
     }
     Ok(())
 }

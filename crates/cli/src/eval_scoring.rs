@@ -9,6 +9,7 @@
 
 use crate::eval::{read_labels, resolve};
 use pgmotion_core::enhanced::{EnhancedParams, Tf, CHANNELS};
+use pgmotion_core::enhanced_eval::IndexSize;
 use pgmotion_core::eval::{EvalClip, EvalConfig, EvalReport};
 use pgmotion_core::motion_cues::{frame_cues, CueParams};
 use std::path::Path;
@@ -161,10 +162,16 @@ pub fn load_cues(labels: &Path, clips: &[EvalClip], cp: &CueParams) -> Result<Ve
         .collect()
 }
 
-/// The evaluation in the chosen scoring mode.
-pub fn evaluate(args: &ScoringArgs, labels: &Path, clips: &[EvalClip], cfg: &EvalConfig) -> Result<EvalReport, String> {
+/// The evaluation in the chosen scoring mode, with the enhanced index's
+/// size (`None` for the thesis mode).
+pub fn evaluate(
+    args: &ScoringArgs,
+    labels: &Path,
+    clips: &[EvalClip],
+    cfg: &EvalConfig,
+) -> Result<(EvalReport, Option<IndexSize>), String> {
     if args.scoring == "thesis" {
-        return Ok(pgmotion_core::eval::evaluate(clips, cfg));
+        return Ok((pgmotion_core::eval::evaluate(clips, cfg), None));
     }
     if cfg.segmented {
         return Err("--scoring enhanced counts frames: it does not take --segmented".into());
@@ -175,5 +182,36 @@ pub fn evaluate(args: &ScoringArgs, labels: &Path, clips: &[EvalClip], cfg: &Eva
     } else {
         vec![Vec::new(); clips.len()]
     };
-    Ok(pgmotion_core::enhanced_eval::evaluate_enhanced(clips, &cues, cfg, &p))
+    let (r, size) = pgmotion_core::enhanced_eval::evaluate_enhanced_with_stats(clips, &cues, cfg, &p);
+    Ok((r, Some(size)))
+}
+
+/// The report as JSON, with `enhanced` (parameters and index size) added
+/// in the enhanced mode.
+pub fn json(args: &ScoringArgs, r: &EvalReport, size: &Option<IndexSize>) -> Result<String, String> {
+    let mut v = serde_json::to_value(r).map_err(|e| e.to_string())?;
+    if let (Some(s), serde_json::Value::Object(m)) = (size, &mut v) {
+        m.insert(
+            "enhanced".into(),
+            serde_json::json!({"params": args.params()?, "cues": args.cue_params(), "index": s}),
+        );
+    }
+    serde_json::to_string_pretty(&v).map_err(|e| e.to_string())
+}
+
+/// The table's extra line in the enhanced mode.
+pub fn table_note(size: &Option<IndexSize>) -> String {
+    match size {
+        None => String::new(),
+        Some(s) => {
+            let parts: Vec<String> = (0..s.channels.len())
+                .map(|c| format!("{} {} words / {} postings", s.channels[c], s.words[c], s.postings[c]))
+                .collect();
+            format!(
+                "enhanced index: {}; {} alignment poses\n",
+                parts.join(", "),
+                s.sequence_poses
+            )
+        }
+    }
 }

@@ -138,13 +138,7 @@ impl EnhancedParams {
         EnhancedParams {
             weights: [1.0, 0.0, 0.0, 0.0],
             tf: Tf::Raw,
-            ngram_depth: 2,
-            ngram_order: 2,
-            cue_depth: 1,
-            phase_depth: 2,
-            phase_bins: 3,
-            dtw_weight: 0.0,
-            dtw_len: 64,
+            ..EnhancedParams::default()
         }
     }
 }
@@ -219,37 +213,56 @@ fn at_depth(path: &[u32], depth: u32) -> u32 {
 pub fn clip_words(tree: &VocabTree, poses: &[Pose], cues: &[u8], p: &EnhancedParams) -> ClipWords {
     assert!(cues.is_empty() || cues.len() == poses.len(), "one cue code per frame");
     assert!(tree.nodes.len() < 1 << 21, "n-gram keys pack node ids in 21 bits");
+    // Frames grouped by (pose, cue, phase) first: one hash update per frame,
+    // then one descent and the channel words per distinct group.
+    let bins = p.phase_bins.clamp(1, 8) as usize;
+    let mut groups: HashMap<(u64, u8, u8), u64> = HashMap::new();
+    for (t, &pose) in poses.iter().enumerate() {
+        let c = if cues.is_empty() || p.weights[2] == 0.0 {
+            0
+        } else {
+            cues[t]
+        };
+        debug_assert!(c < CUE_CODES);
+        let bin = if p.weights[3] == 0.0 {
+            0
+        } else {
+            (bins * t / poses.len()) as u8
+        };
+        *groups.entry((pose.bits(), c, bin)).or_insert(0) += 1;
+    }
     let mut paths: HashMap<u64, Vec<u32>> = HashMap::new();
     let mut counts: [HashMap<u64, u64>; CHANNELS] = Default::default();
-    let mut seq: Vec<u32> = Vec::new();
-    for (t, &pose) in poses.iter().enumerate() {
-        let path = paths.entry(pose.bits()).or_insert_with(|| tree.path(pose));
+    for (&(bits, c, bin), &n) in &groups {
+        let pose = Pose::from_bits_truncate(bits);
+        let path = paths.entry(bits).or_insert_with(|| tree.path(pose));
         if p.weights[0] != 0.0 {
-            for &n in path.iter() {
-                *counts[0].entry(n as u64).or_insert(0) += 1;
+            for &node in path.iter() {
+                *counts[0].entry(node as u64).or_insert(0) += n;
             }
         }
-        let g = at_depth(path, p.ngram_depth);
-        if seq.last() != Some(&g) {
-            seq.push(g);
-        }
         if p.weights[2] != 0.0 && !cues.is_empty() {
-            let c = cues[t];
-            debug_assert!(c < CUE_CODES);
             let key = ((at_depth(path, p.cue_depth) as u64) << 7) | c as u64;
-            *counts[2].entry(key).or_insert(0) += 1;
+            *counts[2].entry(key).or_insert(0) += n;
         }
         if p.weights[3] != 0.0 {
-            let bins = p.phase_bins.clamp(1, 8) as usize;
-            let bin = bins * t / poses.len();
             let key = ((at_depth(path, p.phase_depth) as u64) << 3) | bin as u64;
-            *counts[3].entry(key).or_insert(0) += 1;
+            *counts[3].entry(key).or_insert(0) += n;
         }
     }
-    if p.weights[1] != 0.0 && p.ngram_order >= 1 && seq.len() >= p.ngram_order {
-        for win in seq.windows(p.ngram_order) {
-            let key = win.iter().fold(0u64, |k, &n| (k << 21) | n as u64);
-            *counts[1].entry(key).or_insert(0) += 1;
+    if p.weights[1] != 0.0 && p.ngram_order >= 1 {
+        let mut seq: Vec<u32> = Vec::new();
+        for &pose in poses {
+            let g = at_depth(&paths[&pose.bits()], p.ngram_depth);
+            if seq.last() != Some(&g) {
+                seq.push(g);
+            }
+        }
+        if seq.len() >= p.ngram_order {
+            for win in seq.windows(p.ngram_order) {
+                let key = win.iter().fold(0u64, |k, &n| (k << 21) | n as u64);
+                *counts[1].entry(key).or_insert(0) += 1;
+            }
         }
     }
     let mut out = ClipWords::default();

@@ -4,8 +4,8 @@
 //! clip of a label with at least `min_label_clips` clips), leave-one-out or
 //! include-self, the same metrics and averages.
 
-use crate::enhanced::{clip_words, EnhancedIndex, EnhancedParams};
-use crate::eval::{BuildFrom, EvalClip, EvalConfig, EvalReport, Summary};
+use crate::enhanced::{clip_words, EnhancedIndex, EnhancedParams, CHANNEL_NAMES};
+use crate::eval::{summarise, BuildFrom, EvalClip, EvalConfig, EvalReport};
 use crate::metrics::query_metrics;
 use crate::pose::Pose;
 use crate::scoring::ClipId;
@@ -19,6 +19,26 @@ use std::time::Instant;
 /// not supported (the enhanced words count frames) and `cfg.method` is
 /// ignored (the vocabulary is the tree).
 pub fn evaluate_enhanced(clips: &[EvalClip], cues: &[Vec<u8>], cfg: &EvalConfig, p: &EnhancedParams) -> EvalReport {
+    evaluate_enhanced_with_stats(clips, cues, cfg, p).0
+}
+
+/// The size of an enhanced index: per channel, its distinct words and its
+/// postings (`(clip, f(m))` entries), and the poses kept for the alignment.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct IndexSize {
+    pub channels: Vec<String>,
+    pub words: Vec<usize>,
+    pub postings: Vec<usize>,
+    pub sequence_poses: usize,
+}
+
+/// [`evaluate_enhanced`], with the size of the index it built.
+pub fn evaluate_enhanced_with_stats(
+    clips: &[EvalClip],
+    cues: &[Vec<u8>],
+    cfg: &EvalConfig,
+    p: &EnhancedParams,
+) -> (EvalReport, IndexSize) {
     assert_eq!(clips.len(), cues.len(), "one cue sequence per clip");
     let labels: Vec<&str> = clips.iter().map(|c| c.label.as_str()).collect();
     let frames: Vec<Vec<Pose>> = clips.iter().map(|c| downsample(&c.poses, cfg.frame_step)).collect();
@@ -56,6 +76,16 @@ pub fn evaluate_enhanced(clips: &[EvalClip], cues: &[Vec<u8>], cfg: &EvalConfig,
         index.insert(clip_words(&tree, &frames[c], &cue_frames[c], p));
     }
     index.refresh();
+    let size = IndexSize {
+        channels: CHANNEL_NAMES.iter().map(|s| s.to_string()).collect(),
+        words: index.words().to_vec(),
+        postings: index.total_postings().to_vec(),
+        sequence_poses: index
+            .live_clips()
+            .iter()
+            .map(|&c| index.clip_words(c).map_or(0, |w| w.sequence.len()))
+            .sum(),
+    };
     let build_ms = t0.elapsed().as_secs_f64() * 1e3;
 
     let mut per_label: BTreeMap<String, Vec<(f64, f64, f64, f64)>> = BTreeMap::new();
@@ -89,32 +119,12 @@ pub fn evaluate_enhanced(clips: &[EvalClip], cues: &[Vec<u8>], cfg: &EvalConfig,
             None => skipped += 1,
         }
     }
-    let summarise = |v: &[(f64, f64, f64, f64)]| -> Summary {
-        let n = v.len().max(1) as f64;
-        Summary {
-            queries: v.len(),
-            rank_score: v.iter().map(|x| x.0).sum::<f64>() / n,
-            map: v.iter().map(|x| x.1).sum::<f64>() / n,
-            p_at_10: v.iter().map(|x| x.2).sum::<f64>() / n,
-            query_ms: v.iter().map(|x| x.3).sum::<f64>() / n,
-        }
-    };
-    let labels_out: BTreeMap<String, Summary> = per_label.iter().map(|(l, v)| (l.clone(), summarise(v))).collect();
-    let nl = labels_out.len().max(1) as f64;
-    let mean = |f: fn(&Summary) -> f64| labels_out.values().map(f).sum::<f64>() / nl;
-    let average = Summary {
-        queries: labels_out.values().map(|s| s.queries).sum(),
-        rank_score: mean(|s| s.rank_score),
-        map: mean(|s| s.map),
-        p_at_10: mean(|s| s.p_at_10),
-        query_ms: mean(|s| s.query_ms),
-    };
-    let all: Vec<(f64, f64, f64, f64)> = per_label.values().flatten().copied().collect();
-    EvalReport {
+    let (labels_out, average, query_average) = summarise(&per_label);
+    let report = EvalReport {
         config: cfg.clone(),
         labels: labels_out,
         average,
-        query_average: summarise(&all),
+        query_average,
         clips: clips.len(),
         build_clips: build.len(),
         populated_clips: populate.len(),
@@ -123,7 +133,8 @@ pub fn evaluate_enhanced(clips: &[EvalClip], cues: &[Vec<u8>], cfg: &EvalConfig,
         vocabulary_nodes: index.words().iter().sum(),
         tree_stats: Some(tree.stats.clone()),
         build_ms,
-    }
+    };
+    (report, size)
 }
 
 #[cfg(test)]

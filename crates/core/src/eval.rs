@@ -305,31 +305,12 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
             None => skipped += 1,
         }
     }
-    let summarise = |v: &[(f64, f64, f64, f64)]| -> Summary {
-        let n = v.len().max(1) as f64;
-        Summary {
-            queries: v.len(),
-            rank_score: v.iter().map(|x| x.0).sum::<f64>() / n,
-            map: v.iter().map(|x| x.1).sum::<f64>() / n,
-            p_at_10: v.iter().map(|x| x.2).sum::<f64>() / n,
-            query_ms: v.iter().map(|x| x.3).sum::<f64>() / n,
-        }
-    };
-    let labels_out: BTreeMap<String, Summary> = per_label.iter().map(|(l, v)| (l.clone(), summarise(v))).collect();
-    let nl = labels_out.len().max(1) as f64;
-    let average = Summary {
-        queries: labels_out.values().map(|s| s.queries).sum(),
-        rank_score: labels_out.values().map(|s| s.rank_score).sum::<f64>() / nl,
-        map: labels_out.values().map(|s| s.map).sum::<f64>() / nl,
-        p_at_10: labels_out.values().map(|s| s.p_at_10).sum::<f64>() / nl,
-        query_ms: labels_out.values().map(|s| s.query_ms).sum::<f64>() / nl,
-    };
-    let all: Vec<(f64, f64, f64, f64)> = per_label.values().flatten().copied().collect();
+    let (labels_out, average, query_average) = summarise(&per_label);
     EvalReport {
         config: cfg.clone(),
         labels: labels_out,
         average,
-        query_average: summarise(&all),
+        query_average,
         clips: clips.len(),
         build_clips: build.len(),
         populated_clips: populate.len(),
@@ -342,6 +323,34 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
         tree_stats,
         build_ms,
     }
+}
+
+/// Per-query metrics `(rank score, AP, P@10, ms)` grouped by label, summarised:
+/// the mean per label, the mean over labels, and the mean over queries.
+pub fn summarise(
+    per_label: &BTreeMap<String, Vec<(f64, f64, f64, f64)>>,
+) -> (BTreeMap<String, Summary>, Summary, Summary) {
+    let mean = |v: &[(f64, f64, f64, f64)]| -> Summary {
+        let n = v.len().max(1) as f64;
+        Summary {
+            queries: v.len(),
+            rank_score: v.iter().map(|x| x.0).sum::<f64>() / n,
+            map: v.iter().map(|x| x.1).sum::<f64>() / n,
+            p_at_10: v.iter().map(|x| x.2).sum::<f64>() / n,
+            query_ms: v.iter().map(|x| x.3).sum::<f64>() / n,
+        }
+    };
+    let labels_out: BTreeMap<String, Summary> = per_label.iter().map(|(l, v)| (l.clone(), mean(v))).collect();
+    let nl = labels_out.len().max(1) as f64;
+    let average = Summary {
+        queries: labels_out.values().map(|s| s.queries).sum(),
+        rank_score: labels_out.values().map(|s| s.rank_score).sum::<f64>() / nl,
+        map: labels_out.values().map(|s| s.map).sum::<f64>() / nl,
+        p_at_10: labels_out.values().map(|s| s.p_at_10).sum::<f64>() / nl,
+        query_ms: labels_out.values().map(|s| s.query_ms).sum::<f64>() / nl,
+    };
+    let all: Vec<(f64, f64, f64, f64)> = per_label.values().flatten().copied().collect();
+    (labels_out, average, mean(&all))
 }
 
 enum Engine {
