@@ -5,8 +5,7 @@
 //! include-self, the same metrics and averages.
 
 use crate::enhanced::{clip_words, EnhancedIndex, EnhancedParams, CHANNEL_NAMES};
-use crate::eval::{summarise, BuildFrom, EvalClip, EvalConfig, EvalReport};
-use crate::metrics::query_metrics;
+use crate::eval::{record_query, summarise, BuildFrom, EvalClip, EvalConfig, EvalReport};
 use crate::pose::Pose;
 use crate::scoring::ClipId;
 use crate::segment::{downsample, units};
@@ -108,16 +107,7 @@ pub fn evaluate_enhanced_with_stats(
             .iter()
             .map(|&c| labels[populate[c as usize]] == clip.label)
             .collect();
-        let r = relevant.iter().filter(|&&b| b).count();
-        match query_metrics(&relevant, r) {
-            Some(m) => per_label.entry(clip.label.clone()).or_default().push((
-                m.rank_score,
-                m.average_precision,
-                m.p_at_10,
-                ms,
-            )),
-            None => skipped += 1,
-        }
+        record_query(&mut per_label, &clip.label, &relevant, ms, &mut skipped);
     }
     let (labels_out, average, query_average) = summarise(&per_label);
     let report = EvalReport {

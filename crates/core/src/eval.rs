@@ -294,16 +294,7 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
             .iter()
             .map(|&c| labels[populate[c as usize]] == clip.label)
             .collect();
-        let r = relevant.iter().filter(|&&b| b).count();
-        match query_metrics(&relevant, r) {
-            Some(m) => per_label.entry(clip.label.clone()).or_default().push((
-                m.rank_score,
-                m.average_precision,
-                m.p_at_10,
-                ms,
-            )),
-            None => skipped += 1,
-        }
+        record_query(&mut per_label, &clip.label, &relevant, ms, &mut skipped);
     }
     let (labels_out, average, query_average) = summarise(&per_label);
     EvalReport {
@@ -322,6 +313,27 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
         vocabulary_nodes,
         tree_stats,
         build_ms,
+    }
+}
+
+/// Adds one query's metrics `(rank score, AP, P@10, ms)` under its label,
+/// from its ranking's relevance flags (a query with no relevant clip: skipped).
+pub fn record_query(
+    per_label: &mut BTreeMap<String, Vec<(f64, f64, f64, f64)>>,
+    label: &str,
+    relevant: &[bool],
+    ms: f64,
+    skipped: &mut usize,
+) {
+    let r = relevant.iter().filter(|&&b| b).count();
+    match query_metrics(relevant, r) {
+        Some(m) => {
+            per_label
+                .entry(label.to_string())
+                .or_default()
+                .push((m.rank_score, m.average_precision, m.p_at_10, ms))
+        }
+        None => *skipped += 1,
     }
 }
 
