@@ -5,6 +5,7 @@
 //!               [--method tree|flat|nn] [--build all|first:N|per-label:N|random:N[:SEED]]
 //!               [--populate …] [--segmented] [--frame-step 4] [--min-label-clips 5]
 //!               [--include-self] [--build-from segments|frames] [--format table|json]
+//!               [--scoring thesis|enhanced [--weights A,B,C] [--tf raw|sqrt|log] …]
 //! ```
 //!
 //! The labels CSV has a header and rows `file,label[,skeleton]`; paths are
@@ -16,7 +17,7 @@
 //! feature errors from retrieval errors.
 
 use pgmotion_core::dataset::{read_labels, read_poses_csv, resolve};
-use pgmotion_core::eval::{evaluate, BuildFrom, EvalClip, EvalConfig, EvalReport, Method, Selection};
+use pgmotion_core::eval::{BuildFrom, EvalClip, EvalConfig, EvalReport, Method, Selection};
 use pgmotion_core::vocabtree::Sampling;
 use pgmotion_core::Pose;
 use std::path::{Path, PathBuf};
@@ -86,6 +87,9 @@ pub struct Args {
     pub locate: bool,
     #[command(flatten)]
     pub locate_opts: crate::eval_locate::Opts,
+    /// Scoring mode and the enhanced mode's parameters.
+    #[command(flatten)]
+    pub scoring: crate::eval_scoring::ScoringArgs,
 }
 
 /// Computes a clip's poses from its motion file with the project's parsers
@@ -204,11 +208,11 @@ pub fn run(args: Args) -> Result<(), String> {
     }
     let cfg = args.config()?;
     let clips = load_clips(&args.labels, args.poses_csv.as_deref())?;
-    let report = evaluate(&clips, &cfg);
+    let (report, size) = crate::eval_scoring::evaluate(&args.scoring, &args.labels, &clips, &cfg)?;
     if args.format == "json" {
-        println!("{}", serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?);
+        println!("{}", crate::eval_scoring::json(&args.scoring, &report, &size)?);
     } else {
-        print!("{}", table(&report));
+        print!("{}{}", table(&report), crate::eval_scoring::table_note(&size));
     }
     Ok(())
 }

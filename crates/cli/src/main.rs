@@ -6,6 +6,7 @@ mod bench_ingest;
 mod bench_sql;
 mod eval;
 mod eval_locate;
+mod eval_scoring;
 mod features;
 mod index;
 mod load;

@@ -566,7 +566,7 @@ mod tests {
 
     #[test]
     fn range_picks_key_frames_inside_it() {
-        let c = pgmotion_core::synth::generate(4, pgmotion_core::synth::Action::JumpingJack, 0);
+        let c = pgmotion_synth::generate(4, pgmotion_synth::Action::JumpingJack, 0);
         let (clip, rig) = pgmotion_core::formats::load_bvh_with_rig(c.bvh.as_bytes(), &LoadOptions::default()).unwrap();
         let n = clip.motion.len();
         let r = parse_range("11:40", n).unwrap();

@@ -15,12 +15,16 @@
 //! * [`ap`]: affinity propagation; [`vocabtree`]: the vocabulary tree;
 //!   [`scoring`]: IDF-weighted L1 scoring; [`metrics`] and [`eval`]:
 //!   retrieval evaluation; [`locate`]: the best intervals of long clips
-//!   for a short query; [`excerpt`]: a BVH of a clip's frames start..end.
+//!   for a short query; [`excerpt`]: a BVH of a clip's frames start..end;
+//!   [`enhanced`], [`enhanced_eval`] and [`motion_cues`]: the opt-in
+//!   enhanced scoring and its per-frame cues.
 
 pub mod ap;
 pub mod augment;
 pub mod canonical;
 pub mod dataset;
+pub mod enhanced;
+pub mod enhanced_eval;
 pub mod eval;
 pub mod excerpt;
 pub mod features;
@@ -29,6 +33,7 @@ pub mod geom;
 pub mod kinematics;
 pub mod locate;
 pub mod metrics;
+pub mod motion_cues;
 pub mod pose;
 pub mod scoring;
 // Lints left to the owners of these two files (issue 9: the am and rigs

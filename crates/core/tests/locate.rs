@@ -306,7 +306,7 @@ fn excerpt_parses_back_to_its_frames() {
         let agree = mine.iter().zip(&full[s - 1..e]).filter(|(x, y)| x == y).count();
         eprintln!("excerpt {s}..{e}: {agree} of {} poses equal the source's", mine.len());
     };
-    let c = pgmotion_core::synth::generate(2, pgmotion_core::synth::Action::Walk, 0);
+    let c = pgmotion_synth::generate(2, pgmotion_synth::Action::Walk, 0);
     let n = bvh::parse(c.bvh.as_bytes()).unwrap().frames;
     check_bvh(c.bvh.as_bytes(), 1, n);
     check_bvh(c.bvh.as_bytes(), 10, n / 2);
