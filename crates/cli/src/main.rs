@@ -26,6 +26,8 @@ struct Cli {
     command: Command,
 }
 
+// Args structs are parsed once per run: their sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Print one pose per frame of each motion file.

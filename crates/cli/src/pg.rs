@@ -64,9 +64,8 @@ pub fn error(what: &str, e: &postgres::Error) -> String {
 pub fn printable(message: &str) -> String {
     const MAX: usize = 300;
     let mut out = String::with_capacity(message.len().min(MAX + 40));
-    let mut shown = 0usize;
     let total = message.chars().count();
-    for ch in message.chars() {
+    for (shown, ch) in message.chars().enumerate() {
         if shown >= MAX {
             out.push_str(&format!("… ({} more characters)", total - shown));
             break;
@@ -78,7 +77,6 @@ pub fn printable(message: &str) -> String {
             c if c.is_control() => out.push_str(&format!("\\u{{{:x}}}", c as u32)),
             c => out.push(c),
         }
-        shown += 1;
     }
     out
 }

@@ -359,12 +359,8 @@ impl EnhancedIndex {
         for (d, w) in self.clips.iter().enumerate() {
             let mut nrm = [0.0; CHANNELS];
             if let Some(w) = w {
-                for c in 0..CHANNELS {
-                    let ch = &self.channels[c];
-                    nrm[c] = w.channels[c]
-                        .iter()
-                        .map(|&(k, m)| m * idf(big_n, ch.node_clips(k)))
-                        .sum();
+                for ((n, ch), counts) in nrm.iter_mut().zip(&self.channels).zip(&w.channels) {
+                    *n = counts.iter().map(|&(k, m)| m * idf(big_n, ch.node_clips(k))).sum();
                 }
             }
             self.norms[d] = nrm;
