@@ -68,7 +68,7 @@ mod tests {
     /// range gives the source's own poses; text and bytea agree.
     #[pg_test]
     fn excerpt_parses_back_to_its_frames() {
-        let c = pgmotion_core::synth::generate(11, pgmotion_core::synth::Action::Walk, 0);
+        let c = pgmotion_synth::generate(11, pgmotion_synth::Action::Walk, 0);
         let clip = load_bvh(c.bvh.as_bytes(), &LoadOptions::default()).unwrap();
         let n = clip.motion.len() as i32;
         assert!(n > 60);
