@@ -12,3 +12,13 @@ COMMENT ON CAST (pose AS bit) IS 'bit(39), F1 leftmost (as the text form)';
 COMMENT ON CAST (bit AS pose) IS 'from bit(39), F1 leftmost; another length is an error';
 COMMENT ON CAST (pose AS bigint) IS 'the packed value: F_i is the bit of value 2^(i-1), F1 least significant (unlike pose::bit(39)::bigint)';
 COMMENT ON CAST (bigint AS pose) IS 'from the packed value: F_i is the bit of value 2^(i-1); 0 .. 2^39-1';
+
+-- motion_bvh_excerpt (src/excerpt.rs): frames start..end of a BVH as a BVH.
+CREATE FUNCTION "motion_bvh_excerpt"("bvh" bytea, "start_frame" INT, "end_frame" INT) RETURNS TEXT
+IMMUTABLE STRICT PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_bvh_excerpt_bytea_wrapper';
+CREATE FUNCTION "motion_bvh_excerpt"("bvh" TEXT, "start_frame" INT, "end_frame" INT) RETURNS TEXT
+IMMUTABLE STRICT PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_bvh_excerpt_text_wrapper';
