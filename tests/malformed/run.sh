@@ -75,7 +75,12 @@ status=0
 if [ $((oks + errs)) -ne "$n" ]; then echo "FAIL: $((n - oks - errs)) samples gave neither a result nor an error"; status=1; fi
 if [ -n "$unclear" ]; then echo "FAIL: errors without a BVH/ASF/AMC position:"; head -5 <<<"$unclear"; status=1; fi
 if ! grep -q '^alive$' <<<"$out"; then echo "FAIL: the session did not survive"; status=1; fi
-if grep -E 'terminated by signal|PANIC|server process .* was terminated' "/tmp/pgmotion/malformed/server.log" >/dev/null; then
+# The cluster's log is under PGMOTION_RUN (scripts/pg-cluster.sh); a log that
+# cannot be read is a failure, not a clean bill of health.
+log="${PGMOTION_RUN:-/tmp/pgmotion}/malformed/server.log"
+if [ ! -r "$log" ]; then
+  echo "FAIL: no server log at $log to check for crashes"; status=1
+elif grep -E 'terminated by signal|PANIC|server process .* was terminated' "$log" >/dev/null; then
   echo "FAIL: the server log shows a crash"; status=1
 fi
 grep '^psql:.*ERROR:  ' <<<"$out" | sed 's/^psql:[^E]*ERROR:  //' | sort | uniq -c | sort -rn | sed -n 1,8p
