@@ -13,7 +13,7 @@ corpus="${FUZZ_CORPUS:-/tmp/pgmotion-fuzz-corpus}"
 export RUSTC_BOOTSTRAP=1
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-/tmp/target-fuzz}"
 sanitizer="${FUZZ_SANITIZER:-address}"   # 'none' if ASan is unavailable
-for target in bvh asf_amc; do
+for target in bvh asf_amc index_items; do
   mkdir -p "$corpus/$target"
   echo "== fuzz $target for ${secs}s"
   cargo fuzz run -O -s "$sanitizer" "$target" "$corpus/$target" "seeds/$target" -- \

@@ -34,15 +34,18 @@
 
 use std::collections::{HashMap, HashSet};
 
+use pgmotion_core::index::{aggregate_units, group_clips, leaf_counts, ClipRef, HeapTid, Unit};
 use pgmotion_core::scoring::{ClipId, PostingSource};
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
 
-use super::build::{datum_poses, primary_key, snapshot_any, KeyFetcher};
-use super::scan::{
-    group_clips, open_target, page_entries, read_contents, read_generation, sql_names, tid_data, ClipRef,
-};
-use super::*;
+use super::generation::read_generation;
+use super::heap::{datum_poses, open_target, primary_key, rel_name, snapshot_any, sql_names, KeyFetcher};
+use super::meta::read_meta;
+use super::options;
+use super::page::{corrupt, nblocks, pages, PageKind, Share, INVALID_BLOCK};
+use super::pending::page_entries;
+use super::reader::read_contents;
 use crate::pose::raise;
 
 /// `amvalidate`: the operator class must be for `pose[]` and have no members.
@@ -86,7 +89,7 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
                 "the table's primary key is no longer the one the index was built with; REINDEX it",
             );
         }
-        let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(t.index, pg_sys::ForkNumber::MAIN_FORKNUM);
+        let nblocks = nblocks(t.index);
         let generation = if meta.generation > 0 {
             let g = read_generation(t.index, &meta).unwrap_or_else(|e| fail(&name, e));
             let tree = &g.tree;
@@ -110,13 +113,11 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         let chains: HashSet<u32> = generation.iter().flat_map(|g| g.blocks.iter().copied()).collect();
         let mut entries = Vec::new();
         let mut leftover_pages = 0;
-        for blk in 1..nblocks {
-            let b = LockedBuffer::read(t.index, blk, pg_sys::BUFFER_LOCK_SHARE);
+        for (blk, b) in pages::<Share>(t.index, false) {
             let page = b.page();
-            let flags = page_flags(page);
-            match flags {
-                TREE_FLAG | POSTING_FLAG | DIRECTORY_FLAG => {
-                    let g = (*opaque(page)).generation;
+            match page.kind() {
+                Some(kind) if kind.in_generation() => {
+                    let g = page.generation();
                     if g == meta.generation && !chains.contains(&blk) {
                         fail(
                             &name,
@@ -127,10 +128,10 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
                         leftover_pages += 1;
                     }
                 }
-                CLIP_FLAG => entries.extend(page_entries(&name, blk, page)),
-                DELETED_FLAG => {}
-                0 if pg_sys::PageIsNew(page) => leftover_pages += 1, // extended, never written (crash)
-                f => fail(&name, format!("block {blk} has page kind {f}")),
+                Some(PageKind::Pending) => entries.extend(page_entries(&name, blk, page)),
+                Some(PageKind::Deleted) => {}
+                None if page.is_new() => leftover_pages += 1, // extended, never written (crash)
+                _ => fail(&name, format!("block {blk} has page kind {}", page.raw_kind())),
             }
         }
         let pending = group_clips(entries.into_iter());
@@ -138,29 +139,22 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         let sampling = opts.sampling();
         // Clips against the heap.
         let heap_blocks = pg_sys::RelationGetNumberOfBlocksInFork(t.heap, pg_sys::ForkNumber::MAIN_FORKNUM);
-        let pose_att = *(*(*t.index).rd_index).indkey.values.as_ptr();
+        let pose_att = t.pose_attnum();
         let mut fetcher = KeyFetcher::new(t.heap, meta.pk_attnum, pk_type);
         let mut dead = 0usize;
-        let mut live_keys: HashMap<i64, (u32, u16)> = HashMap::new();
+        let mut live_keys: HashMap<i64, HeapTid> = HashMap::new();
         // The row's units, None when the tuple is gone; checks TID and key.
-        let mut row_units = |tid: (u32, u16), key: i64| -> Option<Option<Vec<Unit>>> {
-            if tid.0 >= heap_blocks || tid.1 == 0 {
-                fail(
-                    &name,
-                    format!("clip {key} points to ({},{}), outside the table", tid.0, tid.1),
-                );
+        let mut row_units = |tid: HeapTid, key: i64| -> Option<Option<Vec<Unit>>> {
+            if tid.block >= heap_blocks || tid.offset == 0 {
+                fail(&name, format!("clip {key} points to {tid}, outside the table"));
             }
-            let slot = fetcher.fetch_slot(&tid_data(tid), snapshot_any())?;
+            let slot = fetcher.fetch_slot(tid, snapshot_any())?;
+            match fetcher.slot_key(slot) {
+                Some(k) if k == key => {}
+                Some(k) => fail(&name, format!("clip {key} points to a row with key {k}")),
+                None => fail(&name, format!("clip {key} points to a row with key NULL")),
+            }
             let mut isnull = false;
-            let k = pg_sys::slot_getattr(slot, meta.pk_attnum as i32, &mut isnull);
-            let row_key = match pk_type {
-                pg_sys::INT2OID => k.value() as i16 as i64,
-                pg_sys::INT4OID => k.value() as i32 as i64,
-                _ => k.value() as i64,
-            };
-            if isnull || row_key != key {
-                fail(&name, format!("clip {key} points to a row with key {row_key}"));
-            }
             if pose_att <= 0 {
                 return Some(None);
             }
@@ -181,7 +175,7 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
             }
             Some(Some(aggregate_units(
                 &datum_poses(d, "motion_index_check"),
-                meta.segmentation != 0,
+                meta.segmented(),
                 &sampling,
             )))
         };
@@ -235,11 +229,11 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         // under the lock, sees what the SQL below sees.
         let snapshot = pg_sys::RegisterSnapshot(pg_sys::GetTransactionSnapshot());
         for c in &all {
-            if fetcher.key(&tid_data(c.tid), snapshot) == Some(c.key) {
+            if fetcher.key(c.tid, snapshot) == Some(c.key) {
                 if let Some(other) = live_keys.insert(c.key, c.tid) {
                     fail(
                         &name,
-                        format!("clip {} has two live entries, at {:?} and {:?}", c.key, other, c.tid),
+                        format!("clip {} has two live entries, at {other} and {}", c.key, c.tid),
                     );
                 }
             }

@@ -3,7 +3,7 @@
 //!
 //! A vocabtree index is not scanned by the executor: it has neither
 //! `amgettuple` nor `amgetbitmap`, so the planner never builds a path
-//! through it. Searches go through `motion_similar` (see [`super::scan`]).
+//! through it. Searches go through `motion_similar` (see [`super::search`]).
 
 use pgrx::pg_sys;
 use pgrx::PgSqlErrorCode;

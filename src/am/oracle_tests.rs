@@ -53,7 +53,7 @@ mod tests {
             .unwrap();
         let tree = unsafe {
             let rel = pg_sys::index_open(oid, pg_sys::AccessShareLock as i32);
-            let c = crate::am::scan::read_contents(rel);
+            let c = crate::am::reader::read_contents(rel);
             pg_sys::index_close(rel, pg_sys::AccessShareLock as i32);
             c.tree.clone()
         };

@@ -7,7 +7,7 @@
 //! the next generation (directory, posting lists, tree with N_i) to free
 //! pages. One WAL record switches the metapage to it. Then it waits for the
 //! searches that may still be reading the old generation (the reader
-//! interlock, see `scan::rank`), removes the merged and dead entries from
+//! interlock, see `search::rank`), removes the merged and dead entries from
 //! the pending pages (one record per page), frees the old generation's
 //! pages and the emptied pending pages, and waits once more when it removed
 //! dead entries, so that no search still holds one when the heap's second
@@ -24,48 +24,39 @@
 //! metapage does not name, pages never written), and reports the index's
 //! size.
 
-use std::collections::HashSet;
-
+use pgmotion_core::index::{build_points, build_tree, plan_merge, HeapTid};
 use pgrx::pg_sys;
 
-use super::build::{build_tree, write_generation, GenerationClip};
-use super::scan::{build_points, group_clips, page_entries, read_generation, ClipRec};
-use super::*;
+use super::generation::{is_generation_page, read_generation, start_generation, switch_to, write_generation};
+use super::heap::{item_pointer, rel_name};
+use super::meta::read_meta;
+use super::options;
+use super::page::{blocks, corrupt, free_pages, nblocks, pages, Locked, PageKind, Share, INVALID_BLOCK};
+use super::pending::{pending_clips, sweep_pending};
+use super::reader::wait_for_searches;
 
 type DeadCallback = (
     unsafe extern "C-unwind" fn(pg_sys::ItemPointer, *mut std::ffi::c_void) -> bool,
     *mut std::ffi::c_void,
 );
 
-unsafe fn is_dead(dead: Option<DeadCallback>, tid: (u32, u16)) -> bool {
+/// Whether the bulk-delete callback reports this heap TID dead (every 1024
+/// calls, a vacuum delay point).
+///
+/// # Safety
+/// The callback and its state must be those `ambulkdelete` was given.
+unsafe fn is_dead(dead: Option<DeadCallback>, calls: &mut u64, tid: HeapTid) -> bool {
+    if *calls % 1024 == 0 {
+        pg_sys::vacuum_delay_point();
+    }
+    *calls += 1;
     match dead {
         Some((f, state)) => {
-            let mut t = scan::tid_data(tid);
+            let mut t = item_pointer(tid);
             f(&mut t, state)
         }
         None => false,
     }
-}
-
-/// Waits for every search that started before (the reader interlock).
-unsafe fn wait_for_searches(index: pg_sys::Relation) {
-    pg_sys::LockPage(index, META_BLOCK, pg_sys::ExclusiveLock as i32);
-    pg_sys::UnlockPage(index, META_BLOCK, pg_sys::ExclusiveLock as i32);
-}
-
-/// Every pending page's entries.
-unsafe fn pending_clips(index: pg_sys::Relation) -> Vec<ClipRec> {
-    let name = rel_name(index);
-    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
-    let mut entries = Vec::new();
-    for blk in 1..nblocks {
-        pg_sys::vacuum_delay_point();
-        let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
-        if page_flags(b.page()) == CLIP_FLAG {
-            entries.extend(page_entries(&name, blk, b.page()));
-        }
-    }
-    group_clips(entries.into_iter())
 }
 
 /// What a merge did.
@@ -83,6 +74,9 @@ pub struct Merged {
 /// see the module documentation. Without a stored tree, builds one from
 /// the pending clips when `build` (cleanup), else only removes dead
 /// pending entries.
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation (VACUUM's).
 pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: bool) -> Merged {
     let name = rel_name(index);
     let meta = read_meta(index);
@@ -93,80 +87,38 @@ pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: 
     } else {
         None
     };
-    let pending = pending_clips(index);
+    let pending = pending_clips(index, true);
+    let mut calls = 0u64;
+    let mut plan = plan_merge(old.as_ref(), &pending, |t| is_dead(dead, &mut calls, t));
     let mut result = Merged::default();
-    // Which pending clips go into the new generation, which are dead.
-    let mut merged: HashSet<(u32, u16)> = HashSet::new();
-    let mut incoming: Vec<&ClipRec> = Vec::new();
-    let mut unfinished = 0u64;
-    for p in &pending {
-        if is_dead(dead, p.tid) {
-            // removed by the sweep below
-        } else if old.as_ref().is_some_and(|g| g.find(p.tid).is_some()) {
-            merged.insert(p.tid); // merged by a merge that did not finish
-        } else if p.parts == p.nparts {
-            incoming.push(p);
-        } else {
-            unfinished += 1;
-        }
-    }
-    let mut kept: Vec<GenerationClip> = Vec::new();
-    let mut old_dead = 0u64;
-    if let Some(g) = &old {
-        for (k, c) in g.clips.iter().enumerate() {
-            if k % 1024 == 0 {
-                pg_sys::vacuum_delay_point();
-            }
-            if is_dead(dead, c.tid) {
-                old_dead += 1;
-            } else {
-                kept.push(GenerationClip {
-                    tid: tid_number(c.tid.0, c.tid.1),
-                    key: c.key,
-                    leaves: g.leaves(k),
-                });
-            }
-        }
-    }
-    let tree: Option<(std::rc::Rc<pgmotion_core::vocabtree::VocabTree>, bool)> = match &old {
+    let tree = match &old {
         Some(g) => Some((g.tree.clone(), false)),
-        None if build && !incoming.is_empty() => {
-            let points = build_points(incoming.iter().map(|c| c.units.as_slice()), &opts);
-            (!points.is_empty()).then(|| (std::rc::Rc::new(build_tree(points, &opts)), true))
+        None if build && !plan.incoming.is_empty() => {
+            let points = build_points(
+                plan.incoming.iter().map(|&k| pending[k].units.as_slice()),
+                opts.build_clips.max(0) as usize,
+            );
+            (!points.is_empty()).then(|| (std::rc::Rc::new(build_tree(points, &opts.tree_params())), true))
         }
         None => None,
     };
     let mut switched = false;
     if let Some((tree, new_tree)) = &tree {
-        if old_dead > 0 || !incoming.is_empty() {
-            for p in &incoming {
-                kept.push(GenerationClip {
-                    tid: tid_number(p.tid.0, p.tid.1),
-                    key: p.key,
-                    leaves: leaf_counts(tree, &p.units),
-                });
-                merged.insert(p.tid);
-            }
-            kept.sort_unstable_by_key(|c| c.tid);
+        if plan.old_dead > 0 || !plan.incoming.is_empty() {
+            plan.add_incoming(tree, &pending);
             let number = start_generation(index);
-            let heads = write_generation(index, tree, number, &kept, Vec::new());
-            let mb = LockedBuffer::read(index, META_BLOCK, pg_sys::BUFFER_LOCK_EXCLUSIVE);
-            let mut m = meta_of(&name, mb.page());
-            heads.apply(&mut m, tree, *new_tree);
-            let mut w = PageWriter::start(index);
-            let p = w.register(mb, false);
-            write_meta(p, &m);
-            w.finish();
+            let heads = write_generation(index, tree, number, &plan.kept, Vec::new());
+            switch_to(index, &heads, tree, *new_tree);
             switched = true;
-            result.removed += old_dead;
+            result.removed += plan.old_dead;
         }
     }
     result.clips = if switched {
-        kept.len() as u64
+        plan.kept.len() as u64
     } else {
         old.as_ref().map_or(0, |g| g.clips.len() as u64)
     };
-    result.pending = unfinished + if switched { 0 } else { incoming.len() as u64 };
+    result.pending = plan.unfinished + if switched { 0 } else { plan.incoming.len() as u64 };
     if switched {
         // Searches that read the old generation would miss what is merged
         // from the pending pages: wait for them first. (Leftovers of a merge
@@ -174,7 +126,7 @@ pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: 
         wait_for_searches(index);
     }
     // Pending pages: remove merged and dead entries; free emptied pages.
-    let removed_pending = sweep_pending(index, &merged, dead);
+    let removed_pending = sweep_pending(index, &plan.merged, |t| is_dead(dead, &mut calls, t));
     result.removed += removed_pending;
     if let (true, Some(g)) = (switched, &old) {
         let number = g.number;
@@ -184,79 +136,6 @@ pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: 
         wait_for_searches(index);
     }
     result
-}
-
-/// Removes from every pending page the entries of merged clips and of dead
-/// ones, and frees a page left empty unless it is the insert target (in
-/// the same WAL record, under the page's lock, so that no insert can slip
-/// in between); returns the dead clips removed.
-unsafe fn sweep_pending(index: pg_sys::Relation, merged: &HashSet<(u32, u16)>, dead: Option<DeadCallback>) -> u64 {
-    let name = rel_name(index);
-    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
-    let mut removed = 0u64;
-    for blk in 1..nblocks {
-        pg_sys::vacuum_delay_point();
-        // The metapage first (lock order): the insert target cannot change
-        // while it is held.
-        let mb = LockedBuffer::read(index, META_BLOCK, pg_sys::BUFFER_LOCK_SHARE);
-        let target = meta_of(&name, mb.page()).insert_target;
-        let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_EXCLUSIVE);
-        let page = b.page();
-        if page_flags(page) != CLIP_FLAG {
-            continue;
-        }
-        let mut gone: Vec<pg_sys::OffsetNumber> = Vec::new();
-        let mut total = 0;
-        for (off, bytes) in scan::page_items(page) {
-            total += 1;
-            let Some(e) = ClipEntry::decode(bytes) else {
-                corrupt(&name, format!("block {blk}, item {off} is not a clip entry"));
-            };
-            let t = (e.block, e.offset);
-            if merged.contains(&t) {
-                gone.push(off);
-            } else if is_dead(dead, t) {
-                gone.push(off);
-                if e.part == 0 {
-                    removed += 1;
-                }
-            }
-        }
-        let empty = gone.len() == total && blk != target;
-        if !gone.is_empty() || empty {
-            let mut w = PageWriter::start(index);
-            let p = w.register(b, empty);
-            if empty {
-                init_page(p, DELETED_FLAG);
-            } else {
-                pg_sys::PageIndexMultiDelete(p, gone.as_mut_ptr(), gone.len() as i32);
-            }
-            w.finish();
-            if empty {
-                pg_sys::RecordFreeIndexPage(index, blk);
-            }
-        }
-        drop(mb);
-    }
-    removed
-}
-
-/// Reserves the next generation number (logged, so that pages of a merge
-/// a crash interrupts never share a number with a later generation's).
-unsafe fn start_generation(index: pg_sys::Relation) -> u32 {
-    let mb = LockedBuffer::read(index, META_BLOCK, pg_sys::BUFFER_LOCK_EXCLUSIVE);
-    let mut m = meta_of(&rel_name(index), mb.page());
-    m.last_generation = m.last_generation.max(m.generation) + 1;
-    let mut w = PageWriter::start(index);
-    let p = w.register(mb, false);
-    write_meta(p, &m);
-    w.finish();
-    m.last_generation
-}
-
-/// Whether a page is one of the given generation's.
-unsafe fn is_generation_page(page: pg_sys::Page, generation: u32) -> bool {
-    matches!(page_flags(page), TREE_FLAG | POSTING_FLAG | DIRECTORY_FLAG) && (*opaque(page)).generation == generation
 }
 
 fn new_stats(stats: *mut pg_sys::IndexBulkDeleteResult) -> *mut pg_sys::IndexBulkDeleteResult {
@@ -282,7 +161,7 @@ pub unsafe extern "C-unwind" fn ambulkdelete(
     let m = merge(index, Some((callback, callback_state)), false);
     (*stats).tuples_removed += m.removed as f64;
     (*stats).num_index_tuples = (m.clips + m.pending) as f64;
-    (*stats).num_pages = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
+    (*stats).num_pages = nblocks(index);
     stats
 }
 
@@ -301,7 +180,7 @@ pub unsafe extern "C-unwind" fn amvacuumcleanup(
     let free = free_leftovers(index);
     pg_sys::IndexFreeSpaceMapVacuum(index);
     (*stats).num_index_tuples = (m.clips + m.pending) as f64;
-    (*stats).num_pages = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
+    (*stats).num_pages = nblocks(index);
     (*stats).pages_free = free as u32;
     stats
 }
@@ -313,19 +192,16 @@ pub unsafe extern "C-unwind" fn amvacuumcleanup(
 /// no such page is in use. Returns the number of free pages.
 unsafe fn free_leftovers(index: pg_sys::Relation) -> usize {
     let current = read_meta(index).generation;
-    let leftover = |page: pg_sys::Page| -> bool {
-        match page_flags(page) {
-            TREE_FLAG | POSTING_FLAG | DIRECTORY_FLAG => (*opaque(page)).generation != current,
-            _ => pg_sys::PageIsNew(page),
+    let leftover = |page: super::page::PageRef| -> bool {
+        match page.kind() {
+            Some(k) if k.in_generation() => page.generation() != current,
+            _ => page.is_new(),
         }
     };
-    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
     let mut stale = Vec::new();
     let mut free = 0;
-    for blk in 1..nblocks {
-        pg_sys::vacuum_delay_point();
-        let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
-        if page_flags(b.page()) == DELETED_FLAG {
+    for (blk, b) in pages::<Share>(index, true) {
+        if b.page().kind() == Some(PageKind::Deleted) {
             pg_sys::RecordFreeIndexPage(index, blk);
             free += 1;
         } else if leftover(b.page()) {
@@ -342,6 +218,9 @@ unsafe fn free_leftovers(index: pg_sys::Relation) -> usize {
 /// its old pages, and truncates the free pages at the end of the index —
 /// when no other session has the index open (a conditional exclusive lock;
 /// otherwise the free pages stay for reuse).
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation (VACUUM's).
 unsafe fn compact(index: pg_sys::Relation) {
     let name = rel_name(index);
     let meta = read_meta(index);
@@ -350,35 +229,16 @@ unsafe fn compact(index: pg_sys::Relation) {
     }
     let g = read_generation(index, &meta).unwrap_or_else(|e| corrupt(&name, e));
     let lowest = g.blocks.iter().copied().min().unwrap_or(INVALID_BLOCK);
-    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
-    let mut free_below = Vec::new();
-    for blk in 1..lowest.min(nblocks) {
-        let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
-        if page_flags(b.page()) == DELETED_FLAG {
-            free_below.push(blk);
-        }
-    }
+    let free_below: Vec<u32> = blocks(index, false)
+        .take_while(|&blk| blk < lowest)
+        .filter(|&blk| Locked::<Share>::read(index, blk).page().kind() == Some(PageKind::Deleted))
+        .collect();
     if free_below.len() >= g.blocks.len() {
         // The same clips give the same pages, so they fit.
-        let clips: Vec<GenerationClip> = g
-            .clips
-            .iter()
-            .enumerate()
-            .map(|(k, c)| GenerationClip {
-                tid: tid_number(c.tid.0, c.tid.1),
-                key: c.key,
-                leaves: g.leaves(k),
-            })
-            .collect();
+        let clips: Vec<_> = (0..g.clips.len()).map(|k| g.clip(k)).collect();
         let number = start_generation(index);
         let heads = write_generation(index, &g.tree, number, &clips, free_below);
-        let mb = LockedBuffer::read(index, META_BLOCK, pg_sys::BUFFER_LOCK_EXCLUSIVE);
-        let mut m = meta_of(&name, mb.page());
-        heads.apply(&mut m, &g.tree, false);
-        let mut w = PageWriter::start(index);
-        let p = w.register(mb, false);
-        write_meta(p, &m);
-        w.finish();
+        switch_to(index, &heads, &g.tree, false);
         wait_for_searches(index);
         let old = g.number;
         free_pages(index, &g.blocks, |page| is_generation_page(page, old));
@@ -388,25 +248,25 @@ unsafe fn compact(index: pg_sys::Relation) {
 
 /// Truncates the free pages at the end of the index, if no other session
 /// has it open.
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation (VACUUM's).
 unsafe fn truncate_free_tail(index: pg_sys::Relation) {
-    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
-    let last_free = |blk: u32| {
-        let b = LockedBuffer::read(index, blk, pg_sys::BUFFER_LOCK_SHARE);
-        page_flags(b.page()) == DELETED_FLAG
-    };
-    if nblocks <= 1 || !last_free(nblocks - 1) {
+    let last_free = |blk: u32| Locked::<Share>::read(index, blk).page().kind() == Some(PageKind::Deleted);
+    let n = nblocks(index);
+    if n <= 1 || !last_free(n - 1) {
         return;
     }
     if !pg_sys::ConditionalLockRelation(index, pg_sys::AccessExclusiveLock as i32) {
         return;
     }
     // Under the lock no one else reads or writes the index.
-    let nblocks = pg_sys::RelationGetNumberOfBlocksInFork(index, pg_sys::ForkNumber::MAIN_FORKNUM);
-    let mut keep = nblocks;
+    let n = nblocks(index);
+    let mut keep = n;
     while keep > 1 && last_free(keep - 1) {
         keep -= 1;
     }
-    if keep < nblocks {
+    if keep < n {
         pg_sys::RelationTruncate(index, keep);
     }
     pg_sys::UnlockRelation(index, pg_sys::AccessExclusiveLock as i32);

@@ -30,6 +30,7 @@ pub mod excerpt;
 pub mod features;
 pub mod formats;
 pub mod geom;
+pub mod index;
 pub mod kinematics;
 pub mod locate;
 pub mod metrics;

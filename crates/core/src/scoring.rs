@@ -194,6 +194,45 @@ pub fn idf(num_clips: u64, node_clips: u64) -> f64 {
     }
 }
 
+/// ‖d‖₁ = Σ_i m_i w_i of each clip's node counts under the weights `w`
+/// (0 for a deleted clip, `None`).
+pub fn clip_norms<'a>(
+    w: &'a [f64],
+    clips: impl Iterator<Item = Option<&'a [(u32, u64)]>> + 'a,
+) -> impl Iterator<Item = f64> + 'a {
+    clips.map(move |c| c.unwrap_or(&[]).iter().map(|&(i, m)| m as f64 * w[i as usize]).sum())
+}
+
+/// s(q, d) = ‖q/‖q‖₁ − d/‖d‖₁‖₁ of one pair of node counts ([`node_counts`])
+/// under the statistics N and N_i, by the definition: the sparse form of
+/// [`reference_scores`] for one clip (the oracle of an index's search).
+pub fn pair_score(num_clips: u64, node_clips: impl Fn(u32) -> u64, query: &[(u32, u64)], clip: &[(u32, u64)]) -> f64 {
+    let weigh = |v: &[(u32, u64)]| -> (HashMap<u32, f64>, f64) {
+        let mut m = HashMap::new();
+        let mut norm = 0.0;
+        for &(i, k) in v {
+            let w = idf(num_clips, node_clips(i));
+            m.insert(i, k as f64 * w);
+            norm += k as f64 * w;
+        }
+        (m, norm)
+    };
+    let (qv, qn) = weigh(query);
+    let (dv, dn) = weigh(clip);
+    let nodes: std::collections::BTreeSet<u32> = qv.keys().chain(dv.keys()).copied().collect();
+    let share = |v: &HashMap<u32, f64>, n: f64, i: u32| {
+        if n > 0.0 {
+            v.get(&i).copied().unwrap_or(0.0) / n
+        } else {
+            0.0
+        }
+    };
+    nodes
+        .into_iter()
+        .map(|i| (share(&qv, qn, i) - share(&dv, dn, i)).abs())
+        .sum()
+}
+
 /// The score from its parts: ‖q̂‖₁ + ‖d̂‖₁ − 2·Σ min.
 #[inline]
 pub fn score_from_parts(query_nonzero: bool, clip_nonzero: bool, sum_min: f64) -> f64 {
@@ -434,12 +473,8 @@ impl MemIndex {
     pub fn refresh(&mut self) {
         let big_n = self.num_clips;
         let w: Vec<f64> = self.postings.iter().map(|p| idf(big_n, p.len() as u64)).collect();
-        for (d, c) in self.clips.iter().enumerate() {
-            self.norms[d] = match c {
-                Some(counts) => counts.iter().map(|&(i, m)| m as f64 * w[i as usize]).sum(),
-                None => 0.0,
-            };
-        }
+        let norms: Vec<f64> = clip_norms(&w, self.clips.iter().map(|c| c.as_deref())).collect();
+        self.norms = norms;
         self.dirty = false;
     }
 
@@ -548,6 +583,34 @@ pub fn reference_scores<V: Vocabulary + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pair_score_is_the_reference_score() {
+        let db: Vec<Option<Vec<(Pose, u32)>>> = (0..40u64)
+            .map(|k| {
+                (k % 9 != 4).then(|| {
+                    (0..12u64)
+                        .map(|f| (p((k * 7 + f * f) % 23 + 1), (f % 3 + 1) as u32))
+                        .collect()
+                })
+            })
+            .collect();
+        let vocab = FlatVocabulary::new((1..=23).map(p));
+        let mut mem = MemIndex::new(vocab.num_nodes());
+        let ids: Vec<Option<ClipId>> = db
+            .iter()
+            .map(|c| c.as_ref().map(|u| mem.insert_units(&vocab, u)))
+            .collect();
+        let query: Vec<(Pose, u32)> = vec![(p(3), 2), (p(5), 1), (p(40), 4)];
+        let reference = reference_scores(&vocab, &db, &query);
+        let q = node_counts(&vocab, &query);
+        for (k, c) in db.iter().enumerate() {
+            let Some(units) = c else { continue };
+            let s = pair_score(mem.num_clips(), |i| mem.node_clips(i), &q, &node_counts(&vocab, units));
+            assert!((s - reference[k]).abs() < 1e-12, "clip {k}: {s} vs {}", reference[k]);
+            assert!(ids[k].is_some());
+        }
+    }
 
     fn p(b: u64) -> Pose {
         Pose::from_bits(b).unwrap()

@@ -315,16 +315,17 @@ impl VocabTree {
     /// (cleared first): what a frame that reached this leaf passes through.
     pub fn leaf_path_into(&self, node: u32, out: &mut Vec<u32>) {
         out.clear();
-        let mut i = node;
-        loop {
-            out.push(i);
-            let p = self.nodes[i as usize].parent;
-            if p == NO_PARENT {
-                break;
-            }
-            i = p;
-        }
+        out.extend(self.ancestors(node));
         out.reverse();
+    }
+
+    /// `node`, its parent, and so on up to the root: the one leaf-to-root
+    /// walk.
+    pub fn ancestors(&self, node: u32) -> impl Iterator<Item = u32> + '_ {
+        std::iter::successors(Some(node), move |&i| {
+            let p = self.nodes[i as usize].parent;
+            (p != NO_PARENT).then_some(p)
+        })
     }
 
     /// Indices of the leaves, ascending.

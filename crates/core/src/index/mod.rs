@@ -1,0 +1,32 @@
+//! The `vocabtree` index's pure logic, without PostgreSQL (as VectorChord
+//! keeps its algorithms in Postgres-free crates): the codecs of what its
+//! pages hold and the computations over them. The access method
+//! (`src/am` of the extension) reads and writes pages and calls these.
+//!
+//! * [`varint`]: LEB128 varints and zigzag signs.
+//! * [`tid`]: [`HeapTid`], a heap tuple identifier.
+//! * [`segment`]: posting and directory segments.
+//! * [`entry`]: pending clip entries ([`ClipEntry`], [`Unit`]), their
+//!   parts and their grouping into clips.
+//! * [`tree`]: the tree pages' bytes, leaf and node counts.
+//! * [`generation`]: a generation's lists and N_i, decoding and checking
+//!   one, build points, the combined posting source, merge planning.
+//!
+//! Every decoder returns `None` or `Err` on malformed bytes, never panics
+//! (property tests here, and the `index_items` fuzz target).
+
+pub mod entry;
+pub mod generation;
+pub mod segment;
+pub mod tid;
+pub mod tree;
+pub mod varint;
+
+pub use entry::{aggregate_units, group_clips, split_entry, ClipEntry, PendingClip, TooManyParts, Unit, PART_BYTES};
+pub use generation::{
+    build_points, build_tree, plan_generation, plan_merge, ClipRef, Generation, GenerationClip, GenerationDecoder,
+    GenerationPlan, MergePlan, Postings, NO_BLOCK,
+};
+pub use segment::{cut_segments, decode_segment, encode_segment, SegmentEncoder, DIRECTORY_TAG, SEGMENT_HEADER};
+pub use tid::HeapTid;
+pub use tree::{decode_tree, encode_tree, leaf_counts, node_counts_of_leaves, NodeStats, NODE_BYTES};

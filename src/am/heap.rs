@@ -1,0 +1,328 @@
+//! The table side of an index: its primary key, fetching rows by TID and
+//! reading their key, SQL names, row-level security, and opening an index
+//! with its table for a search or a check.
+
+use std::collections::HashSet;
+
+use pgmotion_core::index::HeapTid;
+use pgmotion_core::Pose;
+use pgrx::prelude::*;
+use pgrx::PgSqlErrorCode;
+
+use super::meta::read_meta;
+use crate::pose::raise;
+
+/// The relation's name.
+///
+/// # Safety
+/// `rel` must be an open relation.
+pub unsafe fn rel_name(rel: pg_sys::Relation) -> String {
+    std::ffi::CStr::from_ptr((*(*rel).rd_rel).relname.data.as_ptr())
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// The ItemPointer of a TID.
+pub fn item_pointer(t: HeapTid) -> pg_sys::ItemPointerData {
+    let mut p = pg_sys::ItemPointerData::default();
+    p.ip_blkid.bi_hi = (t.block >> 16) as u16;
+    p.ip_blkid.bi_lo = t.block as u16;
+    p.ip_posid = t.offset;
+    p
+}
+
+/// The TID of an ItemPointer.
+pub fn heap_tid(p: &pg_sys::ItemPointerData) -> HeapTid {
+    HeapTid::new(((p.ip_blkid.bi_hi as u32) << 16) | p.ip_blkid.bi_lo as u32, p.ip_posid)
+}
+
+/// The heap's single-column integer primary key: (attribute number, type).
+///
+/// # Safety
+/// `heap` must be an open table.
+pub unsafe fn primary_key(heap: pg_sys::Relation) -> (i16, pg_sys::Oid) {
+    let table = rel_name(heap);
+    let pk = pg_sys::RelationGetPrimaryKeyIndex(heap);
+    let fail = || -> ! {
+        raise(
+            PgSqlErrorCode::ERRCODE_INVALID_TABLE_DEFINITION,
+            format!(
+                "vocabtree needs table \"{table}\" to have a single-column integer primary key (the clip id motion_similar returns)"
+            ),
+        )
+    };
+    if pk == pg_sys::InvalidOid {
+        fail();
+    }
+    let idx = pg_sys::index_open(pk, pg_sys::AccessShareLock as i32);
+    let form = (*idx).rd_index;
+    let nkeys = (*form).indnkeyatts;
+    let attnum = *(*form).indkey.values.as_ptr();
+    pg_sys::index_close(idx, pg_sys::AccessShareLock as i32);
+    if nkeys != 1 || attnum <= 0 {
+        fail();
+    }
+    let tupdesc = (*heap).rd_att;
+    let att = (*tupdesc).attrs.as_slice((*tupdesc).natts as usize)[attnum as usize - 1];
+    if ![pg_sys::INT2OID, pg_sys::INT4OID, pg_sys::INT8OID].contains(&att.atttypid) {
+        fail();
+    }
+    (attnum, att.atttypid)
+}
+
+/// The key of a primary-key datum of type `typ` (int2, int4 or int8): the
+/// one decoding of keys.
+pub fn key_of_datum(d: pg_sys::Datum, typ: pg_sys::Oid) -> i64 {
+    match typ {
+        pg_sys::INT2OID => d.value() as i16 as i64,
+        pg_sys::INT4OID => d.value() as i32 as i64,
+        _ => d.value() as i64,
+    }
+}
+
+/// Fetches heap tuples by TID (following HOT chains) and reads their key.
+pub struct KeyFetcher {
+    fetch: *mut pg_sys::IndexFetchTableData,
+    slot: *mut pg_sys::TupleTableSlot,
+    attnum: i16,
+    typ: pg_sys::Oid,
+}
+
+impl KeyFetcher {
+    /// # Safety
+    /// `heap` must be an open table that outlives the fetcher, `attnum` and
+    /// `typ` its primary key's.
+    pub unsafe fn new(heap: pg_sys::Relation, attnum: i16, typ: pg_sys::Oid) -> KeyFetcher {
+        KeyFetcher {
+            fetch: pg_sys::table_index_fetch_begin(heap),
+            slot: pg_sys::table_slot_create(heap, std::ptr::null_mut()),
+            attnum,
+            typ,
+        }
+    }
+
+    /// The key of the tuple at `tid` visible to `snapshot`, if any.
+    ///
+    /// # Safety
+    /// `snapshot` must be a valid snapshot.
+    pub unsafe fn key(&mut self, tid: HeapTid, snapshot: pg_sys::Snapshot) -> Option<i64> {
+        let slot = self.fetch_slot(tid, snapshot)?;
+        self.slot_key(slot)
+    }
+
+    /// The key in a slot this fetcher filled, `None` when NULL.
+    ///
+    /// # Safety
+    /// `slot` must be this fetcher's slot, holding a tuple.
+    pub unsafe fn slot_key(&self, slot: *mut pg_sys::TupleTableSlot) -> Option<i64> {
+        let mut isnull = false;
+        let d = pg_sys::slot_getattr(slot, self.attnum as i32, &mut isnull);
+        (!isnull).then(|| key_of_datum(d, self.typ))
+    }
+
+    /// Fetches the tuple at `tid` visible to `snapshot` into the slot.
+    ///
+    /// # Safety
+    /// `snapshot` must be a valid snapshot.
+    pub unsafe fn fetch_slot(
+        &mut self,
+        tid: HeapTid,
+        snapshot: pg_sys::Snapshot,
+    ) -> Option<*mut pg_sys::TupleTableSlot> {
+        let mut t = item_pointer(tid);
+        let mut call_again = false;
+        let mut all_dead = false;
+        let found =
+            pg_sys::table_index_fetch_tuple(self.fetch, &mut t, snapshot, self.slot, &mut call_again, &mut all_dead);
+        found.then_some(self.slot)
+    }
+}
+
+impl Drop for KeyFetcher {
+    fn drop(&mut self) {
+        // SAFETY: both were made by `new`.
+        unsafe {
+            pg_sys::table_index_fetch_end(self.fetch);
+            pg_sys::ExecDropSingleTupleTableSlot(self.slot);
+        }
+    }
+}
+
+/// SnapshotAny.
+pub fn snapshot_any() -> pg_sys::Snapshot {
+    &raw mut pg_sys::SnapshotAnyData
+}
+
+/// The poses of a `pose[]` datum; NULL elements are an error.
+///
+/// # Safety
+/// `d` must be a non-NULL `pose[]` datum.
+pub unsafe fn datum_poses(d: pg_sys::Datum, what: &str) -> Vec<Pose> {
+    use pgrx::FromDatum;
+    let a = pgrx::Array::<crate::pose::Pose>::from_datum(d, false);
+    match a {
+        Some(a) => crate::pose::array_poses(&a, what),
+        None => Vec::new(),
+    }
+}
+
+/// The table's qualified name and a column's quoted name, for SQL.
+///
+/// # Safety
+/// `heap` must be an open table with a column `att`.
+pub unsafe fn sql_names(heap: pg_sys::Relation, att: i16) -> (String, String) {
+    let nsp = pg_sys::get_namespace_name((*(*heap).rd_rel).relnamespace);
+    let qual = pg_sys::quote_qualified_identifier(nsp, (*(*heap).rd_rel).relname.data.as_ptr());
+    let tupdesc = (*heap).rd_att;
+    let a = (*tupdesc).attrs.as_slice((*tupdesc).natts as usize)[att as usize - 1];
+    let col = pg_sys::quote_identifier(a.attname.data.as_ptr());
+    (
+        std::ffi::CStr::from_ptr(qual).to_string_lossy().into_owned(),
+        std::ffi::CStr::from_ptr(col).to_string_lossy().into_owned(),
+    )
+}
+
+// ---------------------------------------------------------------------------
+// Resolving the index and the table
+
+/// An open index and its table (closed on drop; locks stay to the end of
+/// the transaction).
+pub struct Target {
+    pub index: pg_sys::Relation,
+    pub heap: pg_sys::Relation,
+}
+
+impl Drop for Target {
+    fn drop(&mut self) {
+        // SAFETY: both were opened by `open_target`.
+        unsafe {
+            pg_sys::relation_close(self.heap, pg_sys::NoLock as i32);
+            pg_sys::relation_close(self.index, pg_sys::NoLock as i32);
+        }
+    }
+}
+
+impl Target {
+    /// The indexed pose column (0 for an expression).
+    pub fn pose_attnum(&self) -> i16 {
+        // SAFETY: an open index.
+        unsafe { *(*(*self.index).rd_index).indkey.values.as_ptr() }
+    }
+}
+
+fn vocabtree_am() -> pg_sys::Oid {
+    unsafe { pg_sys::get_index_am_oid(c"vocabtree".as_ptr(), false) }
+}
+
+/// The one vocabtree index of the database, or a clear error.
+fn default_index(caller: &str) -> pg_sys::Oid {
+    let found: Vec<(pg_sys::Oid, String)> = Spi::connect(|c| {
+        c.select(
+            "SELECT c.oid, c.oid::regclass::text FROM pg_class c JOIN pg_am a ON a.oid = c.relam
+             JOIN pg_index i ON i.indexrelid = c.oid
+             WHERE a.amname = 'vocabtree' AND c.relkind = 'i' AND i.indisvalid AND i.indisready AND i.indislive
+             ORDER BY 2",
+            None,
+            &[],
+        )?
+        .map(|r| {
+            Ok((
+                r.get::<pg_sys::Oid>(1)?.unwrap(),
+                r.get::<String>(2)?.unwrap_or_default(),
+            ))
+        })
+        .collect::<Result<Vec<_>, pgrx::spi::Error>>()
+    })
+    .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
+    match found.len() {
+        1 => found[0].0,
+        0 => raise(
+            PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT,
+            format!("{caller}: there is no vocabtree index in this database; create one with CREATE INDEX ... USING vocabtree (poses)"),
+        ),
+        _ => raise(
+            PgSqlErrorCode::ERRCODE_AMBIGUOUS_PARAMETER,
+            format!(
+                "{caller}: there are {} vocabtree indexes ({}); name the one to search as the last argument",
+                found.len(),
+                found.iter().map(|f| f.1.as_str()).collect::<Vec<_>>().join(", ")
+            ),
+        ),
+    }
+}
+
+/// Opens a vocabtree index and its table, checking the caller may read it.
+pub fn open_target(index: Option<pg_sys::Oid>, caller: &str) -> Target {
+    let oid = index.unwrap_or_else(|| default_index(caller));
+    unsafe {
+        let rel = pg_sys::try_relation_open(oid, pg_sys::AccessShareLock as i32);
+        if rel.is_null() {
+            raise(
+                PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT,
+                format!("{caller}: relation {oid:?} does not exist"),
+            );
+        }
+        let name = rel_name(rel);
+        if (*(*rel).rd_rel).relkind != pg_sys::RELKIND_INDEX as std::ffi::c_char
+            || (*(*rel).rd_rel).relam != vocabtree_am()
+        {
+            pg_sys::relation_close(rel, pg_sys::AccessShareLock as i32);
+            raise(
+                PgSqlErrorCode::ERRCODE_WRONG_OBJECT_TYPE,
+                format!("{caller}: \"{name}\" is not a vocabtree index"),
+            );
+        }
+        let heap_oid = pg_sys::IndexGetRelation(oid, false);
+        let heap = pg_sys::relation_open(heap_oid, pg_sys::AccessShareLock as i32);
+        let t = Target { index: rel, heap };
+        check_select(&t, caller);
+        t
+    }
+}
+
+/// The caller needs SELECT on the table, or on its key and pose columns.
+///
+/// # Safety
+/// `t` must be open.
+unsafe fn check_select(t: &Target, caller: &str) {
+    let heap_oid = (*t.heap).rd_id;
+    let user = pg_sys::GetUserId();
+    if pg_sys::pg_class_aclcheck(heap_oid, user, pg_sys::ACL_SELECT as pg_sys::AclMode)
+        == pg_sys::AclResult::ACLCHECK_OK
+    {
+        return;
+    }
+    let meta = read_meta(t.index);
+    let pose_att = t.pose_attnum();
+    let ok = |att: i16| {
+        att > 0
+            && pg_sys::pg_attribute_aclcheck(heap_oid, att, user, pg_sys::ACL_SELECT as pg_sys::AclMode)
+                == pg_sys::AclResult::ACLCHECK_OK
+    };
+    if !(ok(meta.pk_attnum) && ok(pose_att)) {
+        raise(
+            PgSqlErrorCode::ERRCODE_INSUFFICIENT_PRIVILEGE,
+            format!("{caller}: permission denied for table {}", rel_name(t.heap)),
+        );
+    }
+}
+
+/// With row-level security on for the caller, the keys it may see.
+///
+/// # Safety
+/// `t` must be open.
+pub unsafe fn rls_keys(t: &Target, pk_attnum: i16) -> Option<HashSet<i64>> {
+    if pg_sys::check_enable_rls((*t.heap).rd_id, pg_sys::InvalidOid, false)
+        != pg_sys::CheckEnableRlsResult::RLS_ENABLED as i32
+    {
+        return None;
+    }
+    let (table, pk) = sql_names(t.heap, pk_attnum);
+    let keys: HashSet<i64> = Spi::connect(|c| {
+        c.select(&format!("SELECT {pk}::bigint FROM {table}"), None, &[])?
+            .map(|r| r.get::<i64>(1).map(|v| v.unwrap_or(i64::MIN)))
+            .collect::<Result<HashSet<i64>, pgrx::spi::Error>>()
+    })
+    .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
+    Some(keys)
+}

@@ -1,0 +1,281 @@
+//! Reading a vocabtree index into memory, with each backend's cache, and
+//! the reader interlock between searches and `VACUUM`.
+//!
+//! The index is read page by page (share locks, one page at a time; see
+//! the protocol in the module `am`'s documentation): the generation's tree
+//! (with N_i), its directory and every leaf's posting list, giving each
+//! clip's (leaf, m) counts and, summed up the tree, its `(node, m_i)` list;
+//! then the pending entries, whose units descend the tree. Together they
+//! are one posting source (the core's `index::Postings`): N and N_i of the
+//! generation plus the pending clips, and every clip's ‖d‖₁ under them.
+//!
+//! w_i = ln(N/N_i) changes with every insert, so every clip's norm changes
+//! too: an exact score needs every clip's counts, which is why a search
+//! reads all posting lists rather than only those of the query's leaves
+//! (the backend's cache makes that a one-off per generation).
+//!
+//! Each backend caches what it decoded, per index: the generation (by its
+//! number: a generation never changes) and each pending page's entries (by
+//! the page's LSN), and the posting source as a whole while nothing changed.
+//! Every search re-reads the metapage and every pending page's LSN, so a
+//! committed insert is always seen.
+
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::rc::Rc;
+
+use pgmotion_core::index::{build_points, build_tree, group_clips, ClipEntry, ClipRef, Generation, Postings};
+use pgmotion_core::scoring::{node_counts, MemIndex};
+use pgmotion_core::vocabtree::VocabTree;
+use pgmotion_core::Pose;
+use pgrx::pg_sys;
+use pgrx::PgSqlErrorCode;
+
+use super::generation::read_generation;
+use super::heap::rel_name;
+use super::meta::{read_meta, MetaData};
+use super::options;
+use super::page::{corrupt, nblocks, pages, PageKind, Share, META_BLOCK};
+use super::pending::page_entries;
+use crate::pose::raise;
+
+/// An index as read into memory.
+pub struct Contents {
+    pub tree: Rc<VocabTree>,
+    /// The tree was built in memory (the index has none stored yet).
+    pub provisional: bool,
+    pub generation: Option<Rc<Generation>>,
+    /// Every clip; clip id k of `postings` is `clips[k]`.
+    pub clips: Vec<ClipRef>,
+    pub postings: Postings,
+    pub segmentation: bool,
+    pub meta: MetaData,
+    pub pages: usize,
+}
+
+impl Contents {
+    /// The (node, count) list of a clip's poses (n_i of a query, m_i of a
+    /// clip).
+    pub fn query_counts(&self, query: &[Pose]) -> Vec<(u32, u64)> {
+        node_counts(&*self.tree, &pgmotion_core::segment::units(query, self.segmentation))
+    }
+}
+
+#[derive(Default)]
+struct Cache {
+    relnode: u32,
+    generation: Option<Rc<Generation>>,
+    pages: HashMap<u32, (u64, Rc<Vec<ClipEntry>>)>,
+    signature: Vec<(u32, u64)>,
+    contents: Option<Rc<Contents>>,
+}
+
+thread_local! {
+    static CACHE: RefCell<HashMap<u32, Cache>> = RefCell::new(HashMap::new());
+}
+
+/// The generation changed while it was read: read the metapage again.
+struct Changed;
+
+/// The generation the metapage names: from the cache, else read.
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation.
+unsafe fn generation_of(
+    index: pg_sys::Relation,
+    meta: &MetaData,
+    cached: Option<&Rc<Generation>>,
+) -> Result<Option<Rc<Generation>>, Changed> {
+    if meta.generation == 0 {
+        return Ok(None);
+    }
+    if let Some(g) = cached.filter(|g| g.number == meta.generation) {
+        return Ok(Some(g.clone()));
+    }
+    match read_generation(index, meta) {
+        Ok(g) => Ok(Some(Rc::new(g))),
+        Err(_) if read_meta(index).generation != meta.generation => Err(Changed),
+        Err(e) => corrupt(&rel_name(index), e),
+    }
+}
+
+/// The index's contents, from the backend's cache where nothing changed.
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation.
+pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
+    let name = rel_name(index);
+    let oid = (*index).rd_id.to_u32();
+    let relnode = (*index).rd_node.relNode.to_u32();
+    let cacheable = (*(*index).rd_rel).relpersistence == pg_sys::RELPERSISTENCE_PERMANENT as std::ffi::c_char;
+    CACHE.with(|cache| {
+        let mut cache = cache.borrow_mut();
+        let c = cache.entry(oid).or_default();
+        if !cacheable || c.relnode != relnode {
+            *c = Cache {
+                relnode,
+                ..Cache::default()
+            };
+        }
+        // Metapage, generation, pending pages, metapage again: start over
+        // when the generation changed meanwhile.
+        let mut attempt = 0;
+        let (meta, generation, pages, signature, nblocks) = loop {
+            attempt += 1;
+            if attempt > 100 {
+                raise(
+                    PgSqlErrorCode::ERRCODE_OBJECT_NOT_IN_PREREQUISITE_STATE,
+                    format!("vocabtree index \"{name}\" changed under every attempt to read it; try again"),
+                );
+            }
+            let meta = read_meta(index);
+            let Ok(generation) = generation_of(index, &meta, c.generation.as_ref()) else {
+                continue;
+            };
+            let nblocks = nblocks(index);
+            // Pending pages: reuse decoded entries of pages whose LSN is unchanged.
+            let mut signature = Vec::new();
+            let mut pending: HashMap<u32, (u64, Rc<Vec<ClipEntry>>)> = HashMap::new();
+            for (blk, b) in pages::<Share>(index, false) {
+                let page = b.page();
+                if page.kind() != Some(PageKind::Pending) {
+                    continue;
+                }
+                let lsn = if cacheable { page.lsn() } else { 0 };
+                let entries = match c.pages.get(&blk) {
+                    Some((l, e)) if cacheable && *l == lsn && lsn != 0 => e.clone(),
+                    _ => Rc::new(page_entries(&name, blk, page)),
+                };
+                signature.push((blk, lsn));
+                pending.insert(blk, (lsn, entries));
+            }
+            if read_meta(index).generation != meta.generation {
+                continue;
+            }
+            break (meta, generation, pending, signature, nblocks);
+        };
+        let same_generation = match (&generation, &c.generation) {
+            (Some(a), Some(b)) => Rc::ptr_eq(a, b),
+            (None, None) => true,
+            _ => false,
+        };
+        if cacheable && same_generation && signature == c.signature && !signature.iter().any(|s| s.1 == 0) {
+            if let Some(contents) = &c.contents {
+                return contents.clone();
+            }
+        }
+        let mut order: Vec<u32> = pages.keys().copied().collect();
+        order.sort_unstable();
+        let pending = group_clips(order.iter().flat_map(|b| pages[b].1.iter().cloned()));
+        let opts = options::of(index);
+        let (tree, provisional) = match &generation {
+            Some(g) => (g.tree.clone(), false),
+            None => (
+                Rc::new(build_tree(
+                    build_points(
+                        pending.iter().map(|c| c.units.as_slice()),
+                        opts.build_clips.max(0) as usize,
+                    ),
+                    &opts.tree_params(),
+                )),
+                true,
+            ),
+        };
+        let mut clips: Vec<ClipRef> = generation.as_ref().map_or_else(Vec::new, |g| g.clips.clone());
+        let mut delta = MemIndex::new(tree.nodes.len());
+        for p in pending {
+            // Pending entries of clips already in the generation (merged by
+            // a VACUUM that has not removed them yet) count once.
+            if generation.as_ref().is_some_and(|g| g.find(p.tid).is_some()) {
+                continue;
+            }
+            delta.insert_units(&*tree, &p.core_units());
+            clips.push(ClipRef { tid: p.tid, key: p.key });
+        }
+        let postings = Postings::new(generation.clone(), delta, tree.nodes.len());
+        let contents = Rc::new(Contents {
+            tree,
+            provisional,
+            generation: generation.clone(),
+            clips,
+            postings,
+            segmentation: meta.segmented(),
+            meta,
+            pages: nblocks as usize,
+        });
+        if cacheable {
+            c.generation = generation;
+            c.pages = pages;
+            c.signature = signature;
+            c.contents = Some(contents.clone());
+        }
+        contents
+    })
+}
+
+// ---------------------------------------------------------------------------
+// The reader interlock
+
+/// A search's share lock on the metapage's page lock (see
+/// `search::rank`), released on drop or by [`Interlock::release`].
+pub struct Interlock {
+    tag: Option<pg_sys::LOCKTAG>,
+}
+
+impl Interlock {
+    /// Takes the interlock (not on a standby, where there is none).
+    ///
+    /// # Safety
+    /// `index` must be an open vocabtree index relation.
+    pub unsafe fn take(index: pg_sys::Relation) -> Interlock {
+        let tag = (!pg_sys::RecoveryInProgress()).then(|| {
+            pg_sys::LockPage(index, META_BLOCK, pg_sys::ShareLock as i32);
+            // The tag LockPage used (SET_LOCKTAG_PAGE).
+            let id = (*index).rd_lockInfo.lockRelId;
+            pg_sys::LOCKTAG {
+                locktag_field1: id.dbId.to_u32(),
+                locktag_field2: id.relId.to_u32(),
+                locktag_field3: META_BLOCK,
+                locktag_field4: 0,
+                locktag_type: pg_sys::LockTagType::LOCKTAG_PAGE as u8,
+                locktag_lockmethodid: pg_sys::DEFAULT_LOCKMETHOD as u8,
+            }
+        });
+        Interlock { tag }
+    }
+
+    /// Whether it is held (false on a standby, or once released).
+    pub fn held(&self) -> bool {
+        self.tag.is_some()
+    }
+
+    /// Releases it. By tag, without the relcache, since this may run when
+    /// the set-returning function's memory is freed; not during transaction
+    /// abort, which releases every lock itself.
+    pub fn release(&mut self) {
+        if let Some(tag) = self.tag.take() {
+            // SAFETY: the lock was taken with this tag.
+            unsafe {
+                if pg_sys::IsTransactionState() {
+                    pg_sys::LockRelease(&tag, pg_sys::ShareLock as i32, false);
+                }
+            }
+        }
+    }
+}
+
+impl Drop for Interlock {
+    fn drop(&mut self) {
+        self.release();
+    }
+}
+
+/// Waits for every search that started before (`VACUUM`'s side of the
+/// interlock).
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation.
+pub unsafe fn wait_for_searches(index: pg_sys::Relation) {
+    pg_sys::LockPage(index, META_BLOCK, pg_sys::ExclusiveLock as i32);
+    pg_sys::UnlockPage(index, META_BLOCK, pg_sys::ExclusiveLock as i32);
+}
