@@ -190,13 +190,13 @@ mod tests {
     /// An index of format version 2 (before the page id moved to the end
     /// of the special space) is refused with an ERROR naming REINDEX, by a
     /// search, an insert and VACUUM's merge; REINDEX makes it usable again.
-    #[pg_test(error = "vocabtree index "old_fmt_idx" has format version 2, this pgmotion reads 3: REINDEX it")]
+    #[pg_test(error = "vocabtree index \"old_fmt_idx\" has format version 2, this pgmotion reads 3: REINDEX it")]
     fn old_format_search_asks_for_reindex() {
         old_format_index();
         Spi::run("SELECT * FROM motion_similar(1::bigint, 'old_fmt_idx'::regclass)").unwrap();
     }
 
-    #[pg_test(error = "vocabtree index "old_fmt_idx" has format version 2, this pgmotion reads 3: REINDEX it")]
+    #[pg_test(error = "vocabtree index \"old_fmt_idx\" has format version 2, this pgmotion reads 3: REINDEX it")]
     fn old_format_insert_asks_for_reindex() {
         old_format_index();
         Spi::run("INSERT INTO old_fmt VALUES (1000, ARRAY[1::bigint::bit(39)::pose])").unwrap();

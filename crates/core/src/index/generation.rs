@@ -517,18 +517,21 @@ mod tests {
         )
     }
 
+    fn descend(tree: &VocabTree, c: &[(HeapTid, i64, Vec<Unit>)]) -> Vec<GenerationClip> {
+        c.iter()
+            .map(|(t, k, u)| GenerationClip {
+                tid: *t,
+                key: *k,
+                leaves: leaf_counts(tree, u),
+            })
+            .collect()
+    }
+
     #[test]
     fn written_generation_reads_back_with_the_core_counts() {
         let c = clips(120, 1);
         let tree = tree_of(&c);
-        let gen: Vec<GenerationClip> = c
-            .iter()
-            .map(|(t, k, u)| GenerationClip {
-                tid: *t,
-                key: *k,
-                leaves: leaf_counts(&tree, u),
-            })
-            .collect();
+        let gen = descend(&tree, &c);
         let g = write_and_read(&tree, &gen, 300).unwrap();
         assert_eq!(g.clips.len(), 120);
         let mut core = MemIndex::new(tree.nodes.len());
@@ -546,29 +549,17 @@ mod tests {
         let plan = plan_generation(&tree, &gen);
         let mut stats = plan.stats;
         stats[0].clips += 1;
-        let d = GenerationDecoder::new(5, &encode_tree(&tree, &stats), tree.nodes.len() as u32, 120).unwrap();
-        assert!(d.end_directory_then_finish().is_err());
-    }
-
-    impl GenerationDecoder {
-        fn end_directory_then_finish(mut self) -> Result<Generation, String> {
-            self.end_directory()?;
-            self.finish(vec![])
-        }
+        let mut d = GenerationDecoder::new(5, &encode_tree(&tree, &stats), tree.nodes.len() as u32, 0).unwrap();
+        d.end_directory().unwrap();
+        let e = d.finish(vec![]).err().unwrap();
+        assert!(e.starts_with("node 0: N_i is 121 on the tree pages but 0"), "{e}");
     }
 
     #[test]
     fn merge_plan_sorts_clips() {
         let c = clips(30, 2);
         let tree = tree_of(&c);
-        let gen: Vec<GenerationClip> = c[..20]
-            .iter()
-            .map(|(t, k, u)| GenerationClip {
-                tid: *t,
-                key: *k,
-                leaves: leaf_counts(&tree, u),
-            })
-            .collect();
+        let gen = descend(&tree, &c[..20]);
         let g = write_and_read(&tree, &gen, 500).unwrap();
         // Pending: clips 15..30 (15..20 already merged), 25 incomplete; dead: 3 and 22.
         let pending: Vec<PendingClip> = c[15..]
@@ -601,10 +592,7 @@ mod tests {
         fn generations_round_trip(n in 1usize..80, seed: u64, cap in 120usize..2000) {
             let c = clips(n, seed);
             let tree = tree_of(&c);
-            let gen: Vec<GenerationClip> = c
-                .iter()
-                .map(|(t, k, u)| GenerationClip { tid: *t, key: *k, leaves: leaf_counts(&tree, u) })
-                .collect();
+            let gen = descend(&tree, &c);
             let g = write_and_read(&tree, &gen, cap).unwrap();
             for k in 0..n {
                 prop_assert_eq!(g.clip(k), gen[k].clone());
