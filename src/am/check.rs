@@ -166,7 +166,7 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
             // "missing chunk number 0 for toast value".
             let mut dirty: pg_sys::SnapshotData = std::mem::zeroed();
             dirty.snapshot_type = pg_sys::SnapshotType::SNAPSHOT_DIRTY;
-            let Some(slot) = fetcher.fetch_slot(&tid_data(tid), &mut dirty) else {
+            let Some(slot) = fetcher.fetch_slot(tid, &mut dirty) else {
                 return Some(None);
             };
             let d = pg_sys::slot_getattr(slot, pose_att as i32, &mut isnull);
