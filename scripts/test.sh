@@ -16,8 +16,7 @@ bash scripts/install-deps.sh
 step "format and lints"
 cargo fmt --check
 cargo clippy -p pgmotion-core -p pgmotion-cli -p pgmotion-synth --all-targets -- -D warnings
-# The extension crate as well once src/ is clippy-clean (the am helper's work; enable it then):
-# cargo clippy -p pgmotion --features pg15 --all-targets -- -D warnings
+cargo clippy -p pgmotion --features "pg15 pg_test" --all-targets -- -D warnings
 
 step "pure-Rust tests (core and CLI)"
 cargo test --release -p pgmotion-core -p pgmotion-cli

@@ -171,6 +171,8 @@ fn facts(clip: Clip) -> ClipFacts {
 /// What reading a BVH file (raw bytes) found: frames, frame rate, rig
 /// joints, the mapping onto the canonical joints, up axis, units. The text
 /// forms are SQL wrappers (below).
+// pgrx reads the result columns from this signature, so no type alias.
+#[allow(clippy::type_complexity)]
 #[pg_extern(immutable, parallel_safe, strict, name = "motion_clip_info")]
 fn motion_clip_info_bvh_bytea(
     bvh: &[u8],
@@ -192,6 +194,8 @@ fn motion_clip_info_bvh_bytea(
 }
 
 /// The same for an ASF skeleton and AMC motion, as raw bytes.
+// pgrx reads the result columns from this signature, so no type alias.
+#[allow(clippy::type_complexity)]
 #[pg_extern(immutable, parallel_safe, strict, name = "motion_clip_info")]
 fn motion_clip_info_amc_bytea(
     asf: &[u8],

@@ -224,7 +224,6 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
                 );
             }
         }
-        drop(row_units);
         // Visible rows: each has exactly one entry. A snapshot taken now,
         // under the lock, sees what the SQL below sees.
         let snapshot = pg_sys::RegisterSnapshot(pg_sys::GetTransactionSnapshot());

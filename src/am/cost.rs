@@ -9,6 +9,7 @@ use pgrx::pg_sys;
 const DISABLE_COST: f64 = 1.0e10;
 
 #[pgrx::pg_guard]
+#[allow(clippy::too_many_arguments)] // PostgreSQL's amcostestimate signature
 pub unsafe extern "C-unwind" fn amcostestimate(
     _root: *mut pg_sys::PlannerInfo,
     _path: *mut pg_sys::IndexPath,

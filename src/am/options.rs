@@ -83,6 +83,10 @@ const NAMES: [&CStr; 8] = [
 ];
 
 /// Registers the options (from `_PG_init`).
+///
+/// # Safety
+/// Call once per process, from `_PG_init` (it writes the reloption kind
+/// this module keeps in a static).
 pub unsafe fn register() {
     let d = VocabtreeOptions::default();
     KIND = pg_sys::add_reloption_kind();
@@ -216,6 +220,9 @@ fn elt(name: &CStr, t: pg_sys::relopt_type::Type, offset: i32) -> pg_sys::relopt
 }
 
 /// The options of an index relation (defaults where none were given).
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation.
 pub unsafe fn of(index: pg_sys::Relation) -> VocabtreeOptions {
     let p = (*index).rd_options as *const VocabtreeOptions;
     if p.is_null() {

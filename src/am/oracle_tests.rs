@@ -6,7 +6,7 @@
 #[cfg(any(test, feature = "pg_test"))]
 #[pgrx::pg_schema]
 mod tests {
-    use pgmotion_core::formats::{load_path, LoadOptions};
+    use pgmotion_core::dataset::Dataset;
     use pgmotion_core::scoring::reference_scores;
     use pgmotion_core::segment::units;
     use pgmotion_core::Pose;
@@ -17,18 +17,19 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data")
     }
 
-    /// (file, poses) of a dataset's clips listed in its labels.csv.
+    /// The poses of a dataset's clips, in the order of its labels.csv.
     fn dataset(name: &str) -> Option<Vec<Vec<Pose>>> {
-        let dir = data_dir().join(name);
-        let labels = std::fs::read_to_string(dir.join("labels.csv")).ok()?;
-        let mut clips = Vec::new();
-        for line in labels.lines().skip(1) {
-            let cols: Vec<&str> = line.split(',').collect();
-            let skel = cols.get(2).filter(|s| !s.is_empty()).map(|s| dir.join(s));
-            let clip = load_path(&dir.join(cols[0]), skel.as_deref(), &LoadOptions::default())
-                .unwrap_or_else(|e| panic!("{name}/{}: {e}", cols[0]));
-            clips.push(pgmotion_core::features::extract_poses(&clip.motion));
-        }
+        let set = Dataset::open(&data_dir().join(name))?;
+        let rows = set.labels().unwrap_or_else(|e| panic!("{name}: {e}"));
+        let clips = rows
+            .iter()
+            .map(|row| {
+                let clip = set
+                    .load_clip(row)
+                    .unwrap_or_else(|e| panic!("{name}/{}: {e}", row.file));
+                pgmotion_core::features::extract_poses(&clip.motion)
+            })
+            .collect();
         Some(clips)
     }
 

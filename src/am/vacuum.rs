@@ -46,7 +46,7 @@ type DeadCallback = (
 /// # Safety
 /// The callback and its state must be those `ambulkdelete` was given.
 unsafe fn is_dead(dead: Option<DeadCallback>, calls: &mut u64, tid: HeapTid) -> bool {
-    if *calls % 1024 == 0 {
+    if (*calls).is_multiple_of(1024) {
         pg_sys::vacuum_delay_point();
     }
     *calls += 1;

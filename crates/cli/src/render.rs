@@ -30,6 +30,7 @@ use std::path::{Path, PathBuf};
 use pgmotion_core::canonical::{Frame, Joint, Vec3};
 use pgmotion_core::features::FeatureExtractor;
 use pgmotion_core::formats::{load_path_with_rig, Clip, LoadOptions, RigMotion};
+use pgmotion_core::geom::{norm, sub};
 use pgmotion_core::skeleton::SkeletonMapping;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -230,13 +231,6 @@ impl Strip {
             height: (top - ground).max(1e-9),
         }
     }
-}
-
-fn sub(a: Vec3, b: Vec3) -> Vec3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn norm(a: Vec3) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
 }
 
 /// What one band of the picture shows.

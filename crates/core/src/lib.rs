@@ -37,15 +37,7 @@ pub mod metrics;
 pub mod motion_cues;
 pub mod pose;
 pub mod scoring;
-// Lints left to the owners of these two files (issue 9: the am and rigs
-// helpers); remove the allows when their changes land.
-#[allow(clippy::manual_repeat_n)]
 pub mod segment;
-#[allow(
-    clippy::neg_cmp_op_on_partial_ord,
-    clippy::unnecessary_map_or,
-    clippy::needless_range_loop
-)]
 pub mod skeleton;
 pub mod vocabtree;
 

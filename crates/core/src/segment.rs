@@ -52,7 +52,7 @@ pub fn segment(poses: &[Pose]) -> Vec<Segment> {
 pub fn expand(segments: &[Segment]) -> Vec<Pose> {
     let mut out = Vec::with_capacity(segments.iter().map(|s| s.frames as usize).sum());
     for s in segments {
-        out.extend(std::iter::repeat(s.pose).take(s.frames as usize));
+        out.extend(std::iter::repeat_n(s.pose, s.frames as usize));
     }
     out
 }

@@ -594,8 +594,9 @@ mod tests {
             let tree = tree_of(&c);
             let gen = descend(&tree, &c);
             let g = write_and_read(&tree, &gen, cap).unwrap();
-            for k in 0..n {
-                prop_assert_eq!(g.clip(k), gen[k].clone());
+            prop_assert_eq!(gen.len(), n);
+            for (k, want) in gen.iter().enumerate() {
+                prop_assert_eq!(g.clip(k), want.clone());
             }
         }
 

@@ -43,7 +43,7 @@ pub fn encode_tree(tree: &VocabTree, stats: &[NodeStats]) -> Vec<u8> {
 
 /// The tree from the bytes of its pages, checked for well-formedness.
 pub fn decode_tree(bytes: &[u8]) -> Result<(VocabTree, Vec<NodeStats>), String> {
-    if bytes.is_empty() || bytes.len() % NODE_BYTES != 0 {
+    if bytes.is_empty() || !bytes.len().is_multiple_of(NODE_BYTES) {
         return Err(format!(
             "tree has {} bytes, not a positive multiple of {NODE_BYTES}",
             bytes.len()

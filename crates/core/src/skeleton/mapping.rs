@@ -594,7 +594,7 @@ fn auto_source(
         Joint::LToes | Joint::RToes => {
             let ankle = leg.map(|l| l[2]);
             // Toe candidates found by name must lie below the ankle.
-            let below = |t: usize| ankle.map_or(true, |a| rig.is_ancestor(a, t));
+            let below = |t: usize| ankle.is_none_or(|a| rig.is_ancestor(a, t));
             if let Some(t) = names.first_sided(TOE_TIP_NAMES, side).filter(|&t| below(t)) {
                 return Some(Source::Point(t));
             }
@@ -659,7 +659,7 @@ fn auto_source(
                 // from (features.md §4: chest = the parent of Neck): the
                 // Spine2 of a rig with Spine3 or Spine4 above it is not. On
                 // a rig without a neck joint the neck is the chest itself.
-                if neck_parent.map_or(true, |p| p == c) || neck == Some(c) {
+                if neck_parent.is_none_or(|p| p == c) || neck == Some(c) {
                     return Some(Source::Point(c));
                 }
             }
@@ -754,11 +754,11 @@ fn auto_source(
                     continue;
                 }
                 let d = norm(sub(*p, wp));
-                if !(d > 1e-6 * hl.max(f64::MIN_POSITIVE)) || !d.is_finite() {
+                if d.is_nan() || d <= 1e-6 * hl.max(f64::MIN_POSITIVE) || !d.is_finite() {
                     continue;
                 }
                 let score = (d - 0.4 * hl).abs();
-                if best.map_or(true, |(b, _)| score < b) {
+                if best.is_none_or(|(b, _)| score < b) {
                     best = Some((score, i));
                 }
             }

@@ -75,13 +75,7 @@ pub use rig::*;
 
 use crate::canonical::{Frame, Joint, Vec3};
 
-pub(crate) fn sub(a: Vec3, b: Vec3) -> Vec3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-pub(crate) fn norm(a: Vec3) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
+pub(crate) use crate::geom::{norm, sub};
 
 /// `p + k·unit(d)`; `p` when `d` is zero.
 pub(crate) fn along(p: Vec3, d: Vec3, k: f64) -> Vec3 {

@@ -73,8 +73,8 @@ impl UpVotes {
             return;
         }
         self.n += 1;
-        for k in 0..3 {
-            let c = d[k] / l;
+        for (k, &dk) in d.iter().enumerate() {
+            let c = dk / l;
             if c > c45 {
                 self.votes[2 * k] += 1;
             } else if c < -c45 {
