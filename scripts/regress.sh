@@ -12,6 +12,7 @@ CORPUS=/tmp/pgmotion/regress-corpus
 mkdir -p /tmp/pgmotion; chmod 1777 /tmp/pgmotion 2>/dev/null || true
 rm -rf "$CORPUS"
 cargo run -q --release -p pgmotion-cli -- synth --out "$CORPUS" --seed 7 --per-action 3 >/dev/null
+cp -r tests/rigs "$CORPUS/rigs"   # the rig corpus, for tests/regress/sql/rigs.sql
 chmod -R a+rX "$CORPUS"
 bash scripts/pg-cluster.sh start regress "$PORT"
 eval "$(bash scripts/pg-cluster.sh env regress "$PORT")"

@@ -22,3 +22,103 @@ CREATE FUNCTION "motion_bvh_excerpt"("bvh" TEXT, "start_frame" INT, "end_frame" 
 IMMUTABLE STRICT PARALLEL SAFE
 LANGUAGE c
 AS 'MODULE_PATHNAME', 'motion_bvh_excerpt_text_wrapper';
+
+-- Skeleton mappings (src/mapping.rs): motion_clip_info takes a mapping and
+-- reports on rigs it cannot map (two more columns: missing, suggested);
+-- named mappings in the table motion_mapping.
+DROP FUNCTION motion_clip_info(text, text);
+DROP FUNCTION motion_clip_info(text);
+DROP FUNCTION motion_clip_info(bytea, bytea);
+DROP FUNCTION motion_clip_info(bytea);
+
+CREATE FUNCTION "motion_clip_info"(
+	"asf" bytea,
+	"amc" bytea,
+	"mapping" jsonb DEFAULT NULL
+) RETURNS TABLE (
+	"format" TEXT,
+	"frames" INT,
+	"frame_rate" double precision,
+	"joints_found" TEXT[],
+	"mapping" TEXT,
+	"mapped" jsonb,
+	"up_axis" TEXT,
+	"units" TEXT,
+	"notes" TEXT[],
+	"missing" TEXT[],
+	"suggested" jsonb
+)
+IMMUTABLE PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_clip_info_amc_bytea_wrapper';
+
+CREATE FUNCTION "motion_clip_info"(
+	"bvh" bytea,
+	"mapping" jsonb DEFAULT NULL
+) RETURNS TABLE (
+	"format" TEXT,
+	"frames" INT,
+	"frame_rate" double precision,
+	"joints_found" TEXT[],
+	"mapping" TEXT,
+	"mapped" jsonb,
+	"up_axis" TEXT,
+	"units" TEXT,
+	"notes" TEXT[],
+	"missing" TEXT[],
+	"suggested" jsonb
+)
+IMMUTABLE PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_clip_info_bvh_bytea_wrapper';
+
+CREATE FUNCTION motion_clip_info(bvh text, mapping jsonb DEFAULT NULL) RETURNS TABLE (
+    format text, frames integer, frame_rate double precision, joints_found text[], mapping text,
+    mapped jsonb, up_axis text, units text, notes text[], missing text[], suggested jsonb)
+    LANGUAGE sql IMMUTABLE PARALLEL SAFE
+    SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT * FROM @extschema@.motion_clip_info(pg_catalog.convert_to(bvh, 'UTF8'), mapping) $$;
+CREATE FUNCTION motion_clip_info(asf text, amc text, mapping jsonb DEFAULT NULL) RETURNS TABLE (
+    format text, frames integer, frame_rate double precision, joints_found text[], mapping text,
+    mapped jsonb, up_axis text, units text, notes text[], missing text[], suggested jsonb)
+    LANGUAGE sql IMMUTABLE PARALLEL SAFE
+    SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT * FROM @extschema@.motion_clip_info(pg_catalog.convert_to(asf, 'UTF8'),
+                                                     pg_catalog.convert_to(amc, 'UTF8'), mapping) $$;
+
+CREATE FUNCTION "motion_mapping_check"(
+	"mapping" jsonb
+) RETURNS bool
+IMMUTABLE STRICT PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_mapping_check_wrapper';
+
+CREATE TABLE motion_mapping (
+    name text PRIMARY KEY,
+    mapping jsonb NOT NULL CHECK (@extschema@.motion_mapping_check(mapping)),
+    description text
+);
+COMMENT ON TABLE motion_mapping IS
+  'Named skeleton mappings (canonical joint -> rig joint name), for motion_mapping(name), the trigger option mapping=NAME and pgmotion load --mapping NAME';
+SELECT pg_catalog.pg_extension_config_dump('motion_mapping', '');
+GRANT SELECT ON motion_mapping TO PUBLIC;
+CREATE FUNCTION motion_mapping(name text) RETURNS jsonb
+    LANGUAGE plpgsql STABLE STRICT PARALLEL SAFE
+    SET search_path = pg_catalog, pg_temp
+    AS $$
+DECLARE m jsonb;
+BEGIN
+    SELECT t.mapping INTO m FROM @extschema@.motion_mapping t WHERE t.name = motion_mapping.name;
+    IF m IS NULL THEN
+        RAISE EXCEPTION 'no stored mapping named "%"', motion_mapping.name
+            USING ERRCODE = 'undefined_object',
+                  HINT = 'INSERT INTO motion_mapping (name, mapping) VALUES (...) describes a rig once';
+    END IF;
+    RETURN m;
+END $$;
+COMMENT ON FUNCTION motion_mapping(text) IS
+  'The stored mapping of that name (table motion_mapping); an ERROR if there is none';
+
+-- The trigger's options (src/trigger.rs).
+COMMENT ON FUNCTION motion_extract_poses() IS
+  'BEFORE INSERT OR UPDATE row trigger: motion_extract_poses(bvh_column, poses_column [, option ...]) or motion_extract_poses(asf_column, amc_column, poses_column [, option ...]) fills the pose[] column from the clip; options mapping=NAME|{json}, mapping_column=COLUMN, frames=COLUMN, frame_rate=COLUMN, duration=COLUMN';

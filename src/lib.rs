@@ -4,8 +4,9 @@
 //! Postgres-free `pgmotion-core` crate (`crates/core`).
 //!
 //! * [`pose`]: the `pose` type, its operators, casts and operator classes.
-//! * [`motion`]: clips (BVH, ASF+AMC) to `pose[]`, clip facts, segmentation,
-//!   and the `motion_extract_poses` trigger.
+//! * [`motion`]: clips (BVH, ASF+AMC) to `pose[]`, segmentation.
+//! * [`mapping`]: stored skeleton mappings and `motion_clip_info`.
+//! * [`trigger`]: the `motion_extract_poses` trigger.
 //! * [`am`]: the `vocabtree` index access method and the search functions
 //!   `motion_similar`, `motion_score`, `motion_index_check`.
 
@@ -13,8 +14,10 @@
 
 pub mod am;
 pub mod excerpt;
+pub mod mapping;
 pub mod motion;
 pub mod pose;
+pub mod trigger;
 
 /// Registers the vocabtree reloptions when the library is loaded.
 #[pgrx::pg_guard]
