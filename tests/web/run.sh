@@ -12,8 +12,9 @@
 #   2. drives the page in headless Chromium (Debian's chromium, Playwright's
 #      playwright-core as pinned in tests/web/package-lock.json; test.mjs):
 #      load, filter, query by a clip with results in psql's order and
-#      labels, play/pause/scrub/orbit, a trimmed query, a shared link, a
-#      dropped BVH, a dropped ASF+AMC pair, a bad file and a lone AMC with
+#      labels, play/pause/scrub/orbit, frames numbered from 1, a result
+#      and the trimmed query exported as BVH (against motion_bvh_excerpt),
+#      a trimmed query, a shared link keeping its range, a dropped BVH, a dropped ASF+AMC pair, a bad file and a lone AMC with
 #      clear messages.
 # The expected results come from psql (motion_similar joined with the
 # labels). Screenshots go to $PGMOTION_RUN/web/ (default /tmp/pgmotion/web).
@@ -79,7 +80,7 @@ DROP_BVH=$TMP/drop/hop_000.bvh
 head -c 600 "$DROP_BVH" >"$TMP/broken.bvh"
 cp fuzz/seeds/asf_amc/skeleton.asf fuzz/seeds/asf_amc/motion.amc "$TMP/"
 
-# Expected results, from psql. Query clip: the first squat; trimmed: frames 5..40 of it.
+# Expected results, from psql. Query clip: the first squat; trimmed: frames 6..41 of it (1-based).
 QID=$(q -c "SELECT id FROM clips WHERE label = 'squat' ORDER BY name LIMIT 1")
 expect() { # [PSQL_META_COMMANDS]: $QUERY is the query argument → JSON [[id, label, score], …] of the top 6
   q <<SQL
@@ -91,6 +92,11 @@ SQL
 }
 QUERY="$QID::bigint" expect >"$TMP/by-clip.json" || bad "psql: expected results by clip"
 QUERY="(SELECT poses[6:41] FROM clips WHERE id = $QID)" expect >"$TMP/trimmed.json" || bad "psql: expected trimmed results"
+QPATH=$(q -c "SELECT source_path FROM clips WHERE id = $QID")
+q >"$TMP/trimmed-excerpt.json" <<SQL || bad "psql: motion_bvh_excerpt of the query"
+\\set f \`cat $QPATH\`
+SELECT to_json(motion_bvh_excerpt(:'f', 6, 41));
+SQL
 QUERY="motion_poses_from_bvh(:'f')" expect "\\set f \`cat $DROP_BVH\`" >"$TMP/dropped.json" || bad "psql: expected results of the dropped BVH"
 QUERY="motion_poses_from_amc(:'asf', :'amc')" expect "\\set asf \`cat $TMP/skeleton.asf\`
 \\set amc \`cat $TMP/motion.amc\`" >"$TMP/dropped-amc.json" || bad "psql: expected results of the dropped ASF+AMC"
@@ -131,6 +137,11 @@ check "CSV export equals psql (ids, labels)" \
   "$(tail -n +2 "$TMP/export.csv" | cut -d, -f2,4 | tr '\n' ' ')" \
   "$(node -e 'for (const [i, l] of JSON.parse(require("fs").readFileSync(process.argv[1]))) console.log(`${i},${l}`)' "$TMP/by-clip.json" | tr '\n' ' ')"
 check "CSV header" "$(head -1 "$TMP/export.csv")" "rank,clip_id,name,label,score,take"
+check "frame 0 is refused: frames are numbered from 1" "$(code "$BASE/api/search?clip=$QID&from=0&to=5")" "400"
+grep -q "start at 1" "$TMP/body" && ok "the 1-based numbering is explained" || bad "from=0 body: $(cat "$TMP/body")"
+check "an excerpt past the end is a 400" "$(code "$BASE/api/excerpt?clip=$QID&from=1&to=999999")" "400"
+check "an excerpt of an unknown clip is a 404" "$(code "$BASE/api/excerpt?clip=999999")" "404"
+check "an excerpt of frames 6-41 is 36 frames" "$(curl -s "$BASE/api/excerpt?clip=$QID&from=6&to=41" | sed -n 's/^Frames:[[:space:]]*//p')" "36"
 
 # 2. The page in headless Chromium.
 mkdir -p "$ART"

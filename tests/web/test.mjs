@@ -90,7 +90,7 @@ try {
   await page.click(`#clips li[data-id="${qid}"]`);
   if (await waitState('results')) ok('query by clip gives results');
   sameResults('by clip', await results(), expected('by-clip'));
-  check('query viewer shows the first frame', await frameOf('.viewer.query'), 0);
+  check('query viewer shows the first frame, numbered 1', await frameOf('.viewer.query'), 1);
   const ink = await inked('.viewer.query canvas.fig');
   ink > 500 ? ok(`the query figure is drawn (${ink} pixels)`) : bad(`the query figure has only ${ink} pixels`);
   await shot('02-results.png');
@@ -112,10 +112,10 @@ try {
   check('pause holds the frame', await frameOf('.viewer.query'), p1);
   check('body says paused', await page.$eval('body', b => b.dataset.playing), '0');
   await page.$eval('#scrub', s => { s.value = '0'; s.dispatchEvent(new Event('input')); });
-  check('scrub to the start shows frame 0', await frameOf('.viewer.query'), 0);
+  check('scrub to the start shows frame 1', await frameOf('.viewer.query'), 1);
   await page.$eval('#scrub', s => { s.value = '1000'; s.dispatchEvent(new Event('input')); });
   const qFrames = await page.evaluate(async q => (await (await fetch(`/api/motion?clip=${q}`)).json()).frames, qid);
-  check('scrub to the end shows the last frame', await frameOf('.viewer.query'), qFrames - 1);
+  check('scrub to the end shows the last frame (numbered as many as there are frames)', await frameOf('.viewer.query'), qFrames);
   await page.selectOption('#speed', '2');
   const o1 = await pixels('.viewer.query canvas.fig');
   const box = await page.$eval('.viewer.query canvas.fig', c => { const r = c.getBoundingClientRect(); return [r.x + r.width / 2, r.y + r.height / 2]; });
@@ -125,6 +125,7 @@ try {
   strip > 1000 ? ok('the feature strip is drawn') : bad(`feature strip: ${strip} pixels`);
   const firing = await page.textContent('#firing');
   /^frame \d+: /.test(firing) ? ok(`current features listed ("${firing.slice(0, 60)}…")`) : bad(`#firing: ${firing}`);
+  check('the feature list numbers the last frame as SQL does', firing.startsWith(`frame ${qFrames}: `), true);
 
   // Export links and the shared URL.
   const csvHref = await page.getAttribute('#export-csv', 'href');
@@ -135,15 +136,31 @@ try {
   const shared = page.url();
   check('the URL names the query', new URL(shared).hash.includes(`clip=${qid}`), true);
 
-  // Trimmed query.
-  await page.fill('#q-from', '5');
-  await page.fill('#q-to', '40');
+  // A result as a BVH file: the whole clip, parsed by the server's parser
+  // into the same poses as the table holds.
+  const r1 = (await results())[0][0];
+  const bvhHref = await page.getAttribute(`.viewer[data-clip-id="${r1}"] a.bvh`, 'href');
+  const whole = await page.evaluate(async h => { const r = await fetch(h); return [r.status, r.headers.get('content-disposition'), await r.text()]; }, bvhHref);
+  const r1Frames = await page.evaluate(async id => (await (await fetch(`/api/motion?clip=${id}`)).json()).frames, r1);
+  check('a result exports as a BVH download', [whole[0], /attachment; filename=".*_frames_1-\d+\.bvh"/.test(whole[1] ?? '')], [200, true]);
+  check('the result BVH has all its frames', [whole[2].startsWith('HIERARCHY'), Number((/Frames:\s*(\d+)/.exec(whole[2]) ?? [])[1])], [true, r1Frames]);
+
+  // Trimmed query (frames numbered from 1, as pose[] subscripts).
+  await page.fill('#q-from', '6');
+  await page.fill('#q-to', '41');
   await page.click('#search');
   await waitState('results');
-  await page.waitForFunction(() => location.hash.includes('from=5'), null, { timeout: 5000 }).catch(() => {});
-  sameResults('trimmed to frames 5-40', await results(), expected('trimmed'));
-  check('trimmed query starts at frame 5', await frameOf('.viewer.query'), 5);
+  await page.waitForFunction(() => location.hash.includes('from=6'), null, { timeout: 5000 }).catch(() => {});
+  sameResults('trimmed to frames 6-41', await results(), expected('trimmed'));
+  check('trimmed query starts at frame 6', await frameOf('.viewer.query'), 6);
+  check('the query card numbers the range from 1', (await page.textContent('.viewer.query .sub')).startsWith('frames 6–41 of'), true);
   const trimmedUrl = page.url();
+  check('the URL keeps the range', [new URL(trimmedUrl).hash.includes('from=6'), new URL(trimmedUrl).hash.includes('to=41')], [true, true]);
+  // The trimmed query as a BVH excerpt: 36 frames, exactly SQL's
+  // motion_bvh_excerpt(file, 6, 41).
+  const ex = await page.evaluate(async h => (await fetch(h)).text(), await page.getAttribute('#export-bvh', 'href'));
+  check('BVH excerpt of the trimmed query: 36 frames', Number((/Frames:\s*(\d+)/.exec(ex) ?? [])[1]), 36);
+  check('BVH excerpt equals motion_bvh_excerpt(file, 6, 41)', ex.trimEnd() === expected('trimmed-excerpt').trimEnd(), true);
 
   // A shared link, opened in a fresh page, reproduces the query.
   const page2 = await context.newPage();
@@ -151,7 +168,7 @@ try {
   await page2.waitForFunction(() => document.body.dataset.state === 'results', null, { timeout: 30000 }).catch(() => {});
   const r2 = await page2.$$eval('.viewer[data-role=result]', els => els.map(e => Number(e.dataset.clipId)));
   check('shared link reproduces the trimmed results', r2, expected('trimmed').map(r => r[0]));
-  check('shared link keeps the frame range', [await page2.inputValue('#q-from'), await page2.inputValue('#q-to')], ['5', '40']);
+  check('shared link keeps the frame range', [await page2.inputValue('#q-from'), await page2.inputValue('#q-to')], ['6', '41']);
   await page2.close();
 
   // The same link pasted into this tab (a hash change, no reload) switches back to it.

@@ -36,8 +36,10 @@
 //!
 //! HTTP API (JSON unless said): `GET /api/info`; `GET /api/clips?name=&label=&m.<column>=&limit=&offset=`;
 //! `GET /api/motion?clip=ID|upload=ID`; `GET /api/search?clip=ID|upload=ID&from=&to=&top=[&format=csv|json]`
-//! (`from`, `to`: first and last frame, 0-based, inclusive); `POST /api/upload?name=FILE[&asf=N]` with the
-//! file's bytes as the body (for ASF+AMC, the ASF's `N` bytes then the AMC's).
+//! (`from`, `to`: first and last frame, 1-based and inclusive like `pose[]` subscripts);
+//! `GET /api/excerpt?clip=ID[&from=&to=]` (frames `from..=to` of a library clip's BVH as a BVH file,
+//! `motion_bvh_excerpt`'s cut); `POST /api/upload?name=FILE[&asf=N]` with the file's bytes as the body
+//! (for ASF+AMC, the ASF's `N` bytes then the AMC's).
 
 use std::collections::{BTreeMap, HashMap};
 use std::io::{BufRead, BufReader, Read, Write};
@@ -724,6 +726,7 @@ impl App {
             ("GET", "/api/clips") => self.with_db(|c| self.clips(c, req)),
             ("GET", "/api/motion") => self.motion(req),
             ("GET", "/api/search") => self.with_db(|c| self.search(c, req)),
+            ("GET", "/api/excerpt") => self.with_db(|c| self.excerpt(c, req)),
             ("POST", "/api/upload") => self.upload(req),
             (_, "/api/upload") => Err(HttpError::status(405, "upload with POST")),
             _ => Err(HttpError::status(404, format!("no such page {}", req.path))),
@@ -938,21 +941,21 @@ impl App {
                 return Err(HttpError::bad(format!("the first frame ({a}) is after the last ({b})")));
             }
         }
-        if from.map(|a| a < 0).unwrap_or(false) || to.map(|b| b < 0).unwrap_or(false) {
-            return Err(HttpError::bad("frame numbers start at 0"));
+        if from.map(|a| a < 1).unwrap_or(false) || to.map(|b| b < 1).unwrap_or(false) {
+            return Err(HttpError::bad("frame numbers start at 1 (as pose[] subscripts)"));
         }
         let mut params: Vec<Option<String>> = vec![Some(s.index.clone()), Some(top.to_string())];
         let (source, query_desc) = if let Some(u) = req.param("upload") {
             let m = self.upload_motion(u)?;
             let n = m.poses.len() as i64;
-            let a = from.unwrap_or(0);
-            let b = to.unwrap_or(n - 1).min(n - 1);
-            if a >= n {
+            let a = from.unwrap_or(1);
+            let b = to.unwrap_or(n).min(n);
+            if a > n {
                 return Err(HttpError::bad(format!(
                     "the first frame ({a}) is past the end ({n} frames)"
                 )));
             }
-            let poses: Vec<Pose> = m.poses[a as usize..=b as usize]
+            let poses: Vec<Pose> = m.poses[a as usize - 1..b as usize]
                 .iter()
                 .filter_map(|&p| Pose::from_bits(p).ok())
                 .collect();
@@ -969,9 +972,9 @@ impl App {
             if from.is_none() && to.is_none() {
                 ("$3::text::bigint".to_string(), json!({"clip": id}))
             } else {
-                // pose[] subscripts are 1-based and inclusive.
-                params.push(from.map(|a| (a + 1).to_string()));
-                params.push(to.map(|b| (b + 1).to_string()));
+                // Like pose[] subscripts: 1-based and inclusive.
+                params.push(from.map(|a| a.to_string()));
+                params.push(to.map(|b| b.to_string()));
                 let n: Option<i64> = c
                     .query_opt(
                         &format!(
@@ -983,10 +986,10 @@ impl App {
                     .map_err(|e| HttpError::status(500, db_err("reading the clip", e)))?
                     .and_then(|r| r.get(0));
                 let n = n.ok_or_else(|| HttpError::status(404, format!("no clip {id} in {}", s.table)))?;
-                if from.unwrap_or(0) >= n {
+                if from.unwrap_or(1) > n {
                     return Err(HttpError::bad(format!(
                         "the first frame ({}) is past the end ({n} frames)",
-                        from.unwrap_or(0)
+                        from.unwrap_or(1)
                     )));
                 }
                 (
@@ -1063,6 +1066,75 @@ impl App {
             }
             Some(f) => Err(HttpError::bad(format!("format must be json or csv, not {f:?}"))),
         }
+    }
+
+    /// Frames `from..=to` (1-based, inclusive; default the whole clip) of a
+    /// library clip's BVH (its `bvh` column, else the file at `source_path`)
+    /// as a BVH file to download.
+    fn excerpt(&self, c: &mut postgres::Client, req: &Request) -> Result<Response, HttpError> {
+        let s = &self.schema;
+        let id = req.int("clip")?.ok_or_else(|| HttpError::bad("clip is needed"))?;
+        let src = |o: &Option<String>| {
+            o.as_ref()
+                .map(|q| format!("t.{q}"))
+                .unwrap_or_else(|| "NULL::text".into())
+        };
+        let sql = format!(
+            "SELECT {}, {}, {}::text, cardinality(t.{})::bigint FROM {} t WHERE t.{} = $1::text::bigint",
+            src(&s.source_path),
+            src(&s.bvh),
+            s.name
+                .as_ref()
+                .map(|q| format!("t.{q}"))
+                .unwrap_or_else(|| "NULL".into()),
+            s.poses,
+            s.table,
+            s.key
+        );
+        let row = c
+            .query_opt(&sql, &[&id.to_string()])
+            .map_err(|e| HttpError::status(500, db_err("reading the clip", e)))?
+            .ok_or_else(|| HttpError::status(404, format!("no clip {id} in {}", s.table)))?;
+        let (path, text, name, frames): (Option<String>, Option<String>, Option<String>, Option<i64>) =
+            (row.get(0), row.get(1), row.get(2), row.get(3));
+        let bytes = match (text, &path) {
+            (Some(t), _) => t.into_bytes(),
+            (None, Some(p)) if p.to_ascii_lowercase().ends_with(".bvh") => {
+                std::fs::read(p).map_err(|e| HttpError::status(500, format!("cannot read {p} (clip {id}): {e}")))?
+            }
+            (None, Some(p)) => {
+                return Err(HttpError::bad(format!(
+                    "clip {id} is not a BVH file ({p}): only BVH clips can be exported as an excerpt"
+                )))
+            }
+            (None, None) => {
+                return Err(HttpError::bad(format!(
+                    "{} has no source_path or bvh for clip {id}",
+                    s.table
+                )))
+            }
+        };
+        let n = frames.unwrap_or(0);
+        let a = req.int("from")?.unwrap_or(1);
+        let b = req.int("to")?.unwrap_or(n);
+        let out = pgmotion_core::excerpt::bvh_excerpt(&bytes, a, b).map_err(|e| HttpError::bad(e.to_string()))?;
+        let stem: String = name
+            .unwrap_or_else(|| format!("clip_{id}"))
+            .chars()
+            .map(|ch| {
+                if ch.is_ascii_alphanumeric() || ch == '-' || ch == '_' {
+                    ch
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        Ok(Response {
+            status: 200,
+            content_type: "text/plain; charset=utf-8",
+            body: out,
+            download: Some(format!("{stem}_frames_{a}-{b}.bvh")),
+        })
     }
 
     fn upload(&self, req: &Request) -> Result<Response, HttpError> {

@@ -1,5 +1,7 @@
 // pgmotion serve: the page. Plain ES module; the server computes joint
-// positions and poses, the page only draws and plays them.
+// positions and poses, the page only draws and plays them. Frames are
+// numbered from 1 on the page, in links and in the API, as pose[]
+// subscripts are in SQL; the drawing code indexes them from 0.
 import { Camera, Figure, stripImage, drawStrip, fires } from './view.js';
 
 const $ = id => document.getElementById(id);
@@ -83,10 +85,10 @@ async function pickClip(id, range, autoSearch = true) {
 function setQuery(q, range) {
   state.query = q;
   const n = q.motion.frames;
-  $('q-from').max = $('q-to').max = n - 1;
+  $('q-from').max = $('q-to').max = n;
   $('q-from').value = range && range[0] != null ? range[0] : '';
   $('q-to').value = range && range[1] != null ? range[1] : '';
-  $('q-from').placeholder = '0'; $('q-to').placeholder = String(n - 1);
+  $('q-from').placeholder = '1'; $('q-to').placeholder = String(n);
   const what = q.kind === 'upload' ? 'dropped file' : `clip ${q.id}`;
   $('query-name').textContent = `Query: ${q.name} (${what}${q.label ? ', ' + q.label : ''}; ${n} frames at ${q.motion.frame_rate} Hz, ${q.motion.info.mapping} rig)`;
   $('search').disabled = false;
@@ -94,11 +96,13 @@ function setQuery(q, range) {
   $('features').hidden = false;
 }
 
+// [first, last] as typed (1-based, null when empty), then the frames to
+// play, 0-based.
 function queryRange() {
   const n = state.query.motion.frames;
   const a = $('q-from').value === '' ? null : Number($('q-from').value);
   const b = $('q-to').value === '' ? null : Number($('q-to').value);
-  return [a, b, a ?? 0, Math.min(b ?? n - 1, n - 1)];
+  return [a, b, Math.max(0, (a ?? 1) - 1), Math.min(b ?? n, n) - 1];
 }
 
 function searchParams(extra = {}) {
@@ -112,12 +116,25 @@ function searchParams(extra = {}) {
   return p;
 }
 
+// A link to frames [a, b] (1-based; null: to the start or end) of a
+// library clip as a BVH file.
+function excerptHref(id, a, b) {
+  const p = new URLSearchParams({ clip: String(id) });
+  if (a != null) p.set('from', a);
+  if (b != null) p.set('to', b);
+  return `/api/excerpt?${p}`;
+}
+
 function updateLinks() {
   const p = searchParams();
   for (const [id, fmt] of [['export-csv', 'csv'], ['export-json', 'json']]) {
     const q = new URLSearchParams(p); q.set('format', fmt);
     $(id).href = `/api/search?${q}`; $(id).classList.remove('off');
   }
+  // The query's frames as a BVH: only a library clip has its file here.
+  const q = state.query, [a, b] = queryRange();
+  if (q.kind === 'clip') { $('export-bvh').href = excerptHref(q.id, a, b); $('export-bvh').classList.remove('off'); }
+  else { $('export-bvh').href = '#'; $('export-bvh').classList.add('off'); }
   const h = new URLSearchParams(p);
   const f = filterParams();
   for (const [k, v] of f) h.set(`f.${k}`, v);
@@ -130,6 +147,7 @@ async function search() {
   if (!state.query) return;
   const [a, b, first, last] = queryRange();
   if (a != null && b != null && a > b) { showError(`The first frame (${a}) is after the last (${b}).`); return; }
+  if ((a != null && a < 1) || (b != null && b < 1)) { showError('Frames are numbered from 1.'); return; }
   setState('searching');
   showError('');
   $('status').textContent = 'searching…';
@@ -153,9 +171,10 @@ function fmtScore(s) { return Math.abs(s) < 5e-5 ? '0.0000' : s.toFixed(4); }
 function buildViews(results, motions, range) {
   const box = $('viewers'); box.replaceChildren();
   state.views = [];
-  const add = (motion, cls, title, sub, attrs, rng) => {
+  const add = (motion, cls, title, sub, attrs, rng, bvh) => {
     const fig = el('canvas', { class: 'fig' }), mini = el('canvas', { class: 'mini' });
     const card = el('div', { class: `viewer ${cls}`, ...attrs }, el('h3', { title }, title), el('div', { class: 'sub', title: sub }, sub));
+    if (bvh) card.append(el('a', { class: 'bvh', href: bvh, title: 'this clip as a BVH file' }, 'BVH'));
     box.append(card);
     if (motion.error) { card.append(el('div', { class: 'msg' }, motion.error)); return; }
     card.append(fig, mini);
@@ -165,13 +184,14 @@ function buildViews(results, motions, range) {
     orbit(fig);
   };
   const q = state.query;
-  add(q.motion, 'query', `Query: ${q.name}`, `frames ${range[0]}–${range[1]} of ${q.motion.frames}${q.label ? ' · ' + q.label : ''}`,
+  add(q.motion, 'query', `Query: ${q.name}`, `frames ${range[0] + 1}–${range[1] + 1} of ${q.motion.frames}${q.label ? ' · ' + q.label : ''}`,
     { 'data-role': 'query' }, range);
   results.forEach((res, i) => {
     const meta = state.info.columns.map(k => res.meta[k] != null ? `${k}: ${res.meta[k]}` : null).filter(Boolean).join(' · ');
     add(motions[i], '', `#${res.rank} ${res.name ?? 'clip ' + res.id}`,
       `${res.label ?? 'no label'} · score ${fmtScore(res.score)}${meta ? ' · ' + meta : ''}`,
-      { 'data-role': 'result', 'data-rank': res.rank, 'data-clip-id': res.id, 'data-label': res.label ?? '', 'data-score': res.score }, null);
+      { 'data-role': 'result', 'data-rank': res.rank, 'data-clip-id': res.id, 'data-label': res.label ?? '', 'data-score': res.score }, null,
+      excerptHref(res.id, null, null));
   });
   state.t = 0;
   $('play').disabled = $('scrub').disabled = state.views.length === 0;
@@ -187,7 +207,7 @@ function render() {
   for (const v of state.views) {
     const f = v.figure.frameAt(state.t);
     v.figure.draw(f);
-    v.el.dataset.frame = f;
+    v.el.dataset.frame = f + 1;
     drawStrip(v.mini, v.img, f, null, v.range);
   }
   const qv = state.views[0];
@@ -198,10 +218,10 @@ function render() {
     drawStrip(strip, state.queryImg, f, state.info.features, qv.range);
     const p = state.query.motion.poses[f] ?? 0;
     const on = state.info.features.filter((_, i) => fires(p, i));
-    $('firing').replaceChildren(`frame ${f}: `, ...(on.length ? on.map(n => el('span', {}, n)) : ['no feature holds']));
+    $('firing').replaceChildren(`frame ${f + 1}: `, ...(on.length ? on.map(n => el('span', {}, n)) : ['no feature holds']));
   }
   $('scrub').value = Math.round((state.t / T) * 1000);
-  $('time').textContent = `${state.t.toFixed(2)} s / ${T.toFixed(2)} s${qv ? ` · query frame ${qv.figure.frame}` : ''}`;
+  $('time').textContent = `${state.t.toFixed(2)} s / ${T.toFixed(2)} s${qv ? ` · query frame ${qv.figure.frame + 1}` : ''}`;
 }
 
 function tick(now) {
@@ -346,7 +366,7 @@ async function start() {
   window.addEventListener('resize', () => { if (!state.playing) render(); });
   // A link pasted into this tab (our own replaceState fires no hashchange).
   window.addEventListener('hashchange', () => { setPlaying(false); fromHash(); });
-  for (const id of ['export-csv', 'export-json', 'share']) $(id).classList.add('off');
+  for (const id of ['export-csv', 'export-json', 'export-bvh', 'share']) $(id).classList.add('off');
   setupDrop();
   await fromHash();
   await loadClips();
