@@ -663,7 +663,15 @@ fn auto_source(
                     return Some(Source::Point(c));
                 }
             }
-            let p = neck_parent?;
+            // The joint the neck hangs from, passing over joints that lie on
+            // the neck (cgspeed's CMU conversions put Neck at Spine1 with a
+            // zero offset: the chest is then Spine, one segment lower, not a
+            // point on the neck, which would make cl = |neck - chest| zero).
+            let direct = neck_parent?;
+            let p = match neck {
+                Some(n) => distinct_parent(rig, first, n, plan.eps).unwrap_or(direct),
+                None => direct,
+            };
             if Some(p) == point_of(Joint::Root) {
                 // The neck (the head's parent) hangs from the root: the
                 // chest can only be the neck itself.
@@ -674,7 +682,15 @@ fn auto_source(
                 ));
                 return Some(Source::Point(n));
             }
-            notes.push(format!("chest: {}, the parent of the neck", name(p)));
+            if p == direct {
+                notes.push(format!("chest: {}, the parent of the neck", name(p)));
+            } else {
+                notes.push(format!(
+                    "chest: {}, the nearest joint below the neck not on it ({} lies on the neck)",
+                    name(p),
+                    name(direct)
+                ));
+            }
             Some(Source::Point(p))
         }
         Joint::Belly => {
@@ -697,6 +713,14 @@ fn auto_source(
                     cur = rig.points.get(c).and_then(|p| p.parent);
                 }
                 chain.reverse();
+                // Joints lying on the root or the chest (zero-length links,
+                // such as cgspeed's LowerBack on Hips) are not between them.
+                let at = |i: usize| first.get(i).copied();
+                let apart = |a: usize, b: usize| match (at(a), at(b)) {
+                    (Some(x), Some(y)) => norm(sub(x, y)) > plan.eps,
+                    _ => true,
+                };
+                chain.retain(|&c| apart(c, root) && apart(c, chest));
                 if let Some(&m) = chain.get(chain.len() / 2) {
                     notes.push(format!(
                         "belly: {}, the middle of the spine chain between {} and {}",

@@ -36,11 +36,14 @@
 //!   length); the End Site of the toe base if it has length; the toe base
 //!   itself (Bandai `Toes_L`, the ball of the foot). ASF: end of `ltoes`.
 //! * **chest** is the joint named `Chest`, `Spine2` or `CC_Base_Spine02`,
-//!   otherwise the parent of the neck. ASF: end of `upperback`.
+//!   otherwise the parent of the neck, passing over joints that lie on the
+//!   neck (cgspeed's CMU conversions put `Neck` on `Spine1`: their chest
+//!   is `Spine`). ASF: end of `upperback`.
 //! * **belly** is `Spine1` if it lies strictly between root and chest;
 //!   otherwise the middle joint of the chain strictly between them (for a
 //!   chain of k joints counted from the root, index k/2, i.e. the upper one
-//!   of two); otherwise the midpoint of root and chest. ASF: end of
+//!   of two; joints lying on the root or the chest do not count); otherwise
+//!   the midpoint of root and chest. ASF: end of
 //!   `lowerback`.
 //! * **neck** is `Neck` (iClone `CC_Base_NeckTwist01`), **head** is `Head`.
 //!   ASF: ends of `thorax` and `upperneck`.
