@@ -68,7 +68,7 @@ CREATE TABLE motion_mapping (
     description text
 );
 COMMENT ON TABLE motion_mapping IS
-  'Named skeleton mappings (canonical joint -> rig joint name), for motion_mapping(name), the trigger option mapping=NAME and pgmotion load --mapping NAME';
+  'Named skeleton mappings (canonical joint -> rig joint name), for motion_mapping(name) and the trigger options mapping=NAME and mapping_column';
 SELECT pg_catalog.pg_extension_config_dump('motion_mapping', '');
 GRANT SELECT ON motion_mapping TO PUBLIC;
 CREATE FUNCTION motion_mapping(name text) RETURNS jsonb
