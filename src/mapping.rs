@@ -201,6 +201,8 @@ fn facts(clip: Clip) -> ClipFacts {
 /// in `mapped`, a `suggested` partial mapping to complete, and `up_axis`
 /// NULL. Malformed files are an ERROR; a NULL file gives no row. The text
 /// forms are SQL wrappers.
+// pgrx reads the result columns from the signature: no type alias here.
+#[allow(clippy::type_complexity)]
 #[pg_extern(immutable, parallel_safe, name = "motion_clip_info")]
 fn motion_clip_info_bvh_bytea(
     bvh: Option<&[u8]>,
@@ -256,6 +258,8 @@ fn motion_clip_info_bvh_bytea(
 
 /// The same for an ASF skeleton and AMC motion, as raw bytes (an ASF rig
 /// that cannot be mapped is an ERROR).
+// pgrx reads the result columns from the signature: no type alias here.
+#[allow(clippy::type_complexity)]
 #[pg_extern(immutable, parallel_safe, name = "motion_clip_info")]
 fn motion_clip_info_amc_bytea(
     asf: Option<&[u8]>,

@@ -876,8 +876,11 @@ impl App {
         })
     }
 
-    /// A library clip's motion: positions from its file (or `bvh` column), poses from the table.
-    fn clip_motion(&self, c: &mut postgres::Client, id: i64) -> Result<(Motion, Value), HttpError> {
+    /// A library clip's row: [`Schema::clip_columns`], then its
+    /// `source_path` and `bvh` (NULL when the table has none), then `extra`
+    /// (a select list starting with a comma, or empty); a 404 if there is
+    /// no such clip.
+    fn clip_row(&self, c: &mut postgres::Client, id: i64, extra: &str) -> Result<postgres::Row, HttpError> {
         let s = &self.schema;
         let src = |o: &Option<String>| {
             o.as_ref()
@@ -885,19 +888,29 @@ impl App {
                 .unwrap_or_else(|| "NULL::text".into())
         };
         let sql = format!(
-            "SELECT {}, {}, {}, ARRAY(SELECT p::bigint FROM unnest(t.{}) WITH ORDINALITY u(p, o) ORDER BY o) \
-             FROM {} t WHERE t.{} = $1::text::bigint",
+            "SELECT {}, {}, {}{extra} FROM {} t WHERE t.{} = $1::text::bigint",
             s.clip_columns("t"),
             src(&s.source_path),
             src(&s.bvh),
-            s.poses,
             s.table,
             s.key
         );
-        let row = c
-            .query_opt(&sql, &[&id.to_string()])
+        c.query_opt(&sql, &[&id.to_string()])
             .map_err(|e| HttpError::status(500, db_err("reading the clip", e)))?
-            .ok_or_else(|| HttpError::status(404, format!("no clip {id} in {}", s.table)))?;
+            .ok_or_else(|| HttpError::status(404, format!("no clip {id} in {}", s.table)))
+    }
+
+    /// A library clip's motion: positions from its file (or `bvh` column), poses from the table.
+    fn clip_motion(&self, c: &mut postgres::Client, id: i64) -> Result<(Motion, Value), HttpError> {
+        let s = &self.schema;
+        let row = self.clip_row(
+            c,
+            id,
+            &format!(
+                ", ARRAY(SELECT p::bigint FROM unnest(t.{}) WITH ORDINALITY u(p, o) ORDER BY o)",
+                s.poses
+            ),
+        )?;
         let k = 5 + s.meta.len();
         let meta = s.clip_json(&row, 0);
         let path: Option<String> = row.get(k);
@@ -1074,29 +1087,12 @@ impl App {
     fn excerpt(&self, c: &mut postgres::Client, req: &Request) -> Result<Response, HttpError> {
         let s = &self.schema;
         let id = req.int("clip")?.ok_or_else(|| HttpError::bad("clip is needed"))?;
-        let src = |o: &Option<String>| {
-            o.as_ref()
-                .map(|q| format!("t.{q}"))
-                .unwrap_or_else(|| "NULL::text".into())
-        };
-        let sql = format!(
-            "SELECT {}, {}, {}::text, cardinality(t.{})::bigint FROM {} t WHERE t.{} = $1::text::bigint",
-            src(&s.source_path),
-            src(&s.bvh),
-            s.name
-                .as_ref()
-                .map(|q| format!("t.{q}"))
-                .unwrap_or_else(|| "NULL".into()),
-            s.poses,
-            s.table,
-            s.key
-        );
-        let row = c
-            .query_opt(&sql, &[&id.to_string()])
-            .map_err(|e| HttpError::status(500, db_err("reading the clip", e)))?
-            .ok_or_else(|| HttpError::status(404, format!("no clip {id} in {}", s.table)))?;
-        let (path, text, name, frames): (Option<String>, Option<String>, Option<String>, Option<i64>) =
-            (row.get(0), row.get(1), row.get(2), row.get(3));
+        let row = self.clip_row(c, id, "")?;
+        let k = 5 + s.meta.len();
+        let meta = s.clip_json(&row, 0);
+        let (path, text): (Option<String>, Option<String>) = (row.get(k), row.get(k + 1));
+        let name = meta["name"].as_str().map(|n| n.to_string());
+        let frames = meta["frames"].as_i64();
         let bytes = match (text, &path) {
             (Some(t), _) => t.into_bytes(),
             (None, Some(p)) if p.to_ascii_lowercase().ends_with(".bvh") => {
