@@ -52,9 +52,39 @@ SELECT cardinality(poses) AS poses, n, note FROM takes;
 -- ... and direct edits of the trigger's columns are undone from the old row, without a parse
 UPDATE takes SET n = 99, fps = 1;
 SELECT cardinality(poses) AS poses, n, fps FROM takes;
+-- the stored mapping is read only when a row is parsed: without it, an
+-- UPDATE of other columns still succeeds (no parse), setting the poses to
+-- NULL asks for one (and fails, naming the mapping)
+UPDATE motion_mapping SET name = 'upper_body_renamed' WHERE name = 'upper_body';
+UPDATE takes SET note = 'seen again';
+SELECT cardinality(poses) AS poses, n, note FROM takes;
+UPDATE takes SET poses = NULL;
+UPDATE motion_mapping SET name = 'upper_body' WHERE name = 'upper_body_renamed';
+UPDATE takes SET poses = NULL;
+SELECT cardinality(poses) AS poses, n FROM takes;
 -- a changed source is parsed
+ALTER TABLE takes DISABLE TRIGGER takes_poses;
+UPDATE takes SET poses = poses[1:1], n = 1;
+ALTER TABLE takes ENABLE TRIGGER takes_poses;
 UPDATE takes SET bvh = (SELECT raw FROM rigfiles WHERE file = 'partial_upper_body.bvh') || '\x0a'::bytea;
 SELECT cardinality(poses) AS poses, n FROM takes;
+-- a row that has no poses yet is parsed by an UPDATE that leaves the
+-- source as it is (backfill after adding the trigger)
+ALTER TABLE takes DISABLE TRIGGER takes_poses;
+INSERT INTO takes (id, bvh) SELECT 2, raw FROM rigfiles WHERE file = 'partial_upper_body.bvh';
+ALTER TABLE takes ENABLE TRIGGER takes_poses;
+UPDATE takes SET bvh = bvh WHERE id = 2;
+SELECT id, cardinality(poses) AS poses, n, fps FROM takes ORDER BY id;
+-- a JSON mapping as the trigger argument, bigint and real fact columns
+CREATE TABLE takes_json (id int PRIMARY KEY, bvh text, poses pose[], n bigint, fps real);
+CREATE TRIGGER takes_json_poses BEFORE INSERT OR UPDATE ON takes_json FOR EACH ROW
+  EXECUTE FUNCTION motion_extract_poses('bvh', 'poses', 'frame_rate=fps', 'frames=n',
+    'mapping={"lhip": "Spine", "rhip": "Spine", "lknee": "Spine1", "rknee": "Spine1", "lankle": "Spine2", "rankle": "Spine2", "ltoes": "Neck", "rtoes": "Neck"}');
+INSERT INTO takes_json (id, bvh) SELECT 1, convert_from(raw, 'UTF8') FROM rigfiles WHERE file = 'partial_upper_body.bvh';
+SELECT cardinality(poses) AS poses, n, fps, pg_typeof(n) AS n_type FROM takes_json;
+-- the poses equal those of motion_poses_from_bvh with the same mapping
+SELECT t.poses = motion_poses_from_bvh(r.raw, mapping => motion_mapping('upper_body')) AS same_poses
+FROM takes_json t, rigfiles r WHERE r.file = 'partial_upper_body.bvh';
 
 -- the row's own mapping: a column holding a stored mapping's name or JSON
 CREATE TABLE takes2 (id int PRIMARY KEY, bvh bytea, rig text, poses pose[], dur interval);
@@ -69,8 +99,24 @@ UPDATE takes2 SET rig = '{"lhip": "Spine", "rhip": "Spine", "lknee": "Spine1", "
   "rankle": "Neck", "ltoes": "Head", "rtoes": "Head"}' WHERE id = 2;
 SELECT id, cardinality(poses) AS poses FROM takes2 WHERE id = 2;
 
+-- motion_clip_info: the text form, a NULL file, a malformed file
+SELECT mapping, frames FROM rigfiles, motion_clip_info(convert_from(raw, 'UTF8')) WHERE file = 't2m_leftshin.bvh';
+SELECT count(*) FROM motion_clip_info(NULL::bytea);
+SELECT * FROM motion_clip_info('HIERARCHY'::bytea);
+SELECT mapping, missing, notes[1] FROM rigfiles, motion_clip_info(raw, mapping => '{"nosuch": "Hips"}')
+WHERE file = 't2m_leftshin.bvh';
+
 -- misconfigured options
 CREATE TABLE t3 (id int PRIMARY KEY, bvh text, poses pose[], n text);
+CREATE TRIGGER t3d BEFORE INSERT ON t3 FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses', 'frames=nosuch');
+INSERT INTO t3 (id, bvh) VALUES (1, 'x');
+DROP TRIGGER t3d ON t3;
+CREATE TRIGGER t3e BEFORE INSERT ON t3 FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses', 'mapping={"lhip": 1}');
+INSERT INTO t3 (id, bvh) VALUES (1, 'x');
+DROP TRIGGER t3e ON t3;
+CREATE TRIGGER t3f BEFORE INSERT ON t3 FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('poses', 'frames=id');
+INSERT INTO t3 (id, bvh) VALUES (1, 'x');
+DROP TRIGGER t3f ON t3;
 CREATE TRIGGER t3a BEFORE INSERT ON t3 FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses', 'frames=n');
 INSERT INTO t3 (id, bvh) VALUES (1, 'x');
 DROP TRIGGER t3a ON t3;
@@ -79,5 +125,5 @@ INSERT INTO t3 (id, bvh) VALUES (1, 'x');
 DROP TRIGGER t3b ON t3;
 CREATE TRIGGER t3c BEFORE INSERT ON t3 FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses', 'mapping=nosuch');
 INSERT INTO t3 (id, bvh) VALUES (1, 'x');
-DROP TABLE t3, takes, takes2;
+DROP TABLE t3, takes, takes2, takes_json;
 DELETE FROM motion_mapping;
