@@ -214,7 +214,10 @@ pub fn extension_type_oid(name: &CStr) -> pg_sys::Oid {
             None => pg_sys::TypenameGetTypid(name.as_ptr()),
         };
         if oid == pg_sys::InvalidOid {
-            error!("type {} of extension pgmotion not found", name.to_string_lossy());
+            raise(
+                PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT,
+                format!("type {} of extension pgmotion not found", name.to_string_lossy()),
+            );
         }
         oid
     }
@@ -247,7 +250,12 @@ fn pose_out(pose: Pose) -> pgrx::ffi::CString {
 #[pg_extern(sql = false, immutable, strict, parallel_safe)]
 fn pose_recv(internal: pgrx::datum::Internal) -> Pose {
     let buf = unsafe { internal.get::<pg_sys::StringInfoData>() };
-    let Some(buf) = buf else { error!("pose_recv: no buffer") };
+    let Some(buf) = buf else {
+        raise(
+            PgSqlErrorCode::ERRCODE_INVALID_BINARY_REPRESENTATION,
+            "pose_recv: no buffer",
+        )
+    };
     let remaining = buf.len - buf.cursor;
     if remaining < 8 {
         raise(
@@ -295,12 +303,18 @@ impl FromDatum for BitString {
         let base = v as *const u8;
         let hdr = pg_sys::VARHDRSZ + 4;
         if total < hdr {
-            error!("malformed bit string");
+            raise(
+                PgSqlErrorCode::ERRCODE_INVALID_BINARY_REPRESENTATION,
+                "malformed bit string",
+            );
         }
         let len = i32::from_ne_bytes(*(base.add(pg_sys::VARHDRSZ) as *const [u8; 4]));
         let nbytes = total - hdr;
         if len < 0 || (len as usize).div_ceil(8) > nbytes {
-            error!("malformed bit string");
+            raise(
+                PgSqlErrorCode::ERRCODE_INVALID_BINARY_REPRESENTATION,
+                "malformed bit string",
+            );
         }
         let bytes = std::slice::from_raw_parts(base.add(hdr), (len as usize).div_ceil(8)).to_vec();
         Some(BitString {
