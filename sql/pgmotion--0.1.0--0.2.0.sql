@@ -22,3 +22,20 @@ CREATE FUNCTION "motion_bvh_excerpt"("bvh" TEXT, "start_frame" INT, "end_frame" 
 IMMUTABLE STRICT PARALLEL SAFE
 LANGUAGE c
 AS 'MODULE_PATHNAME', 'motion_bvh_excerpt_text_wrapper';
+
+-- motion_locate (src/am/locate.rs): the best intervals of the index's clips.
+CREATE FUNCTION "motion_locate"(
+	"query" pose[],
+	"index" regclass DEFAULT NULL,
+	"k" INT DEFAULT 10,
+	"min_length" double precision DEFAULT 0.5,
+	"max_length" double precision DEFAULT 2.0
+) RETURNS TABLE (
+	"clip_id" bigint,
+	"start_frame" INT,
+	"end_frame" INT,
+	"score" double precision
+)
+STABLE PARALLEL RESTRICTED
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_locate_wrapper';

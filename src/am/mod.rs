@@ -130,6 +130,7 @@ pub mod generation;
 pub mod handler;
 pub mod heap;
 pub mod insert;
+pub mod locate;
 pub mod meta;
 pub mod options;
 mod oracle_tests;
