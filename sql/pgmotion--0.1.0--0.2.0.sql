@@ -122,3 +122,19 @@ COMMENT ON FUNCTION motion_mapping(text) IS
 -- The trigger's options (src/trigger.rs).
 COMMENT ON FUNCTION motion_extract_poses() IS
   'BEFORE INSERT OR UPDATE row trigger: motion_extract_poses(bvh_column, poses_column [, option ...]) or motion_extract_poses(asf_column, amc_column, poses_column [, option ...]) fills the pose[] column from the clip; options mapping=NAME|{json}, mapping_column=COLUMN, frames=COLUMN, frame_rate=COLUMN, duration=COLUMN';
+-- motion_locate (src/am/locate.rs): the best intervals of the index's clips.
+CREATE FUNCTION "motion_locate"(
+	"query" pose[],
+	"index" regclass DEFAULT NULL,
+	"k" INT DEFAULT 10,
+	"min_length" double precision DEFAULT 0.5,
+	"max_length" double precision DEFAULT 2.0
+) RETURNS TABLE (
+	"clip_id" bigint,
+	"start_frame" INT,
+	"end_frame" INT,
+	"score" double precision
+)
+STABLE PARALLEL RESTRICTED
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_locate_wrapper';
