@@ -9,6 +9,8 @@
 * :func:`poses_from_file`: the poses of one file, computed by the server.
 * :func:`search`: ``motion_similar`` by poses or by clip key, optionally
   joined with columns of a metadata table.
+* :func:`locate`: ``motion_locate``, the best intervals (frames) of the
+  index's clips for a short query, optionally joined the same way.
 
 Bit order: feature F_i is ``Pose.bits`` bit ``i - 1`` (F1 is the least
 significant bit), as in the SQL cast ``pose::bigint`` and the binary wire
@@ -386,3 +388,52 @@ def search(
         params.append(int(limit))
     rows = conn.execute(stmt, params).fetchall()
     return [Match(int(r[0]), float(r[1]), dict(zip(columns, r[2:]))) for r in rows]
+
+
+@dataclass
+class Located:
+    """One interval found by :func:`locate`: frames 1-based and inclusive,
+    as ``pose[]`` subscripts (``poses[start_frame:end_frame]``)."""
+
+    clip_id: int
+    start_frame: int
+    end_frame: int
+    score: float
+    columns: Dict[str, Any] = field(default_factory=dict)
+
+
+def locate(
+    conn: psycopg.Connection,
+    poses: Sequence[Pose],
+    *,
+    index: Optional[str] = None,
+    k: int = 10,
+    min_length: float = 0.5,
+    max_length: float = 2.0,
+    table: Optional[str] = None,
+    key_column: str = "id",
+    columns: Sequence[str] = (),
+) -> List[Located]:
+    """The best ``k`` intervals of the index's clips for a short query, best
+    first (``motion_locate``): each interval is ``min_length`` to
+    ``max_length`` times the query's frames long, and intervals of one clip
+    never share a frame. ``table``/``columns`` join each result with that
+    table's row whose ``key_column`` equals its clip id, as :func:`search`.
+    """
+    if columns and table is None:
+        raise ValueError("locate: columns need a table")
+    params: List[Any] = [list(poses)]
+    if index is not None:
+        call = sql.SQL("motion_locate(%s::pose[], %s::regclass, k => %s, min_length => %s, max_length => %s)")
+        params.append(index)
+    else:
+        call = sql.SQL("motion_locate(%s::pose[], k => %s, min_length => %s, max_length => %s)")
+    params += [int(k), float(min_length), float(max_length)]
+    cols = [sql.SQL("m.clip_id"), sql.SQL("m.start_frame"), sql.SQL("m.end_frame"), sql.SQL("m.score")]
+    cols += [sql.SQL("t.{}").format(sql.Identifier(c)) for c in columns]
+    stmt = sql.SQL("SELECT {cols} FROM {call} WITH ORDINALITY m").format(cols=sql.SQL(", ").join(cols), call=call)
+    if table is not None:
+        stmt += sql.SQL(" JOIN {t} t ON t.{k} = m.clip_id").format(t=_table_ident(table), k=sql.Identifier(key_column))
+    stmt += sql.SQL(" ORDER BY m.ordinality")
+    rows = conn.execute(stmt, params).fetchall()
+    return [Located(int(r[0]), int(r[1]), int(r[2]), float(r[3]), dict(zip(columns, r[4:]))) for r in rows]

@@ -192,3 +192,21 @@ def test_load_search_and_join(conn, corpus):
         pgmotion.search(conn, poses, key=key)
     with pytest.raises(psycopg.errors.NoDataFound):
         pgmotion.search(conn, key=-12345)
+
+    # locate: an excerpt of a stored clip is found at its place (score 0),
+    # as SQL's motion_locate gives it, with joined columns.
+    clip_poses = conn.execute(f"SELECT poses FROM {table} WHERE id = %s", (key,)).fetchone()[0]
+    a = len(clip_poses) // 4
+    excerpt = clip_poses[a : a + 30]
+    found = pgmotion.locate(conn, excerpt, index=f"{table}_motion", k=1000, table=table, columns=["name"])
+    by_sql = conn.execute(
+        "SELECT clip_id, start_frame, end_frame, score FROM motion_locate(%s::pose[], %s::regclass, k => 1000)",
+        (excerpt, f"{table}_motion"),
+    ).fetchall()
+    assert [(m.clip_id, m.start_frame, m.end_frame, m.score) for m in found] == [tuple(r) for r in by_sql]
+    assert found[0].score == 0.0
+    assert any(m.clip_id == key and m.start_frame <= a + 30 and m.end_frame >= a + 1 and m.score == 0.0 for m in found)
+    assert all(30 // 2 <= m.end_frame - m.start_frame + 1 <= 60 for m in found)
+    assert all(m.columns["name"] for m in found)
+    with pytest.raises(psycopg.errors.InvalidParameterValue):
+        pgmotion.locate(conn, excerpt, index=f"{table}_motion", k=0)
