@@ -87,9 +87,39 @@
 //! to its nearest kept pose (Hamming; ties to the earliest kept pose in that
 //! order), so the weighted distribution is kept up to that quantisation.
 //! [`PoseClustering::subsampled`] reports it.
+//!
+//! # Interruption
+//!
+//! A clustering of `max_points` poses is quadratic in memory and time per
+//! iteration. Every long loop (each AP iteration, each row of the
+//! similarity matrix, the assignment of subsampled poses, each node of a
+//! tree build) calls [`check_interrupts`], which runs the hook the caller
+//! set with [`set_interrupt_hook`] on this thread (none by default). A
+//! PostgreSQL backend sets one that runs `CHECK_FOR_INTERRUPTS`: a cancel
+//! or a statement timeout unwinds out of the computation as an ERROR.
 
 use crate::pose::Pose;
 use serde::{Deserialize, Serialize};
+use std::cell::Cell;
+
+thread_local! {
+    static INTERRUPT_HOOK: Cell<Option<fn()>> = const { Cell::new(None) };
+}
+
+/// Sets (or, with `None`, clears) the function this thread's long
+/// computations call between steps; it may panic to abort them (see the
+/// module documentation). Returns the previous hook.
+pub fn set_interrupt_hook(hook: Option<fn()>) -> Option<fn()> {
+    INTERRUPT_HOOK.with(|h| h.replace(hook))
+}
+
+/// Runs this thread's interrupt hook, if any.
+#[inline]
+pub fn check_interrupts() {
+    if let Some(f) = INTERRUPT_HOOK.with(|h| h.get()) {
+        f();
+    }
+}
 
 /// Parameters of affinity propagation and of the preference search.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -164,6 +194,7 @@ pub fn affinity_propagation(s: &[f32], n: usize, damping: f64, max_iter: usize, 
     let mut converged = false;
     while it < max_iter {
         it += 1;
+        check_interrupts();
         // Responsibilities (written as plain passes so that they vectorise).
         for i in 0..n {
             let srow = &s[i * n..(i + 1) * n];
@@ -327,6 +358,13 @@ pub fn nearest(centres: &[Pose], p: Pose) -> usize {
     best
 }
 
+/// Bytes [`cluster_poses`] allocates at its peak for `n` points given to
+/// AP: five `n × n` f32 matrices (the off-diagonal copy for the median,
+/// the jittered base, the working similarities, R and A).
+pub fn clustering_bytes(n: usize) -> u64 {
+    20 * (n as u64) * (n as u64)
+}
+
 /// Clusters weighted poses (`(pose, multiplicity)`, duplicates allowed) by
 /// weighted affinity propagation with the preference search of the module
 /// documentation. Deterministic: the same multiset gives the same result,
@@ -351,7 +389,10 @@ pub fn cluster_poses(points: &[(Pose, u64)], params: &ApParams) -> PoseClusterin
     let n = distinct.min(params.max_points.max(2));
     let kept: Vec<Pose> = all[..n].iter().map(|p| p.0).collect();
     let mut w: Vec<f64> = all[..n].iter().map(|p| p.1 as f64).collect();
-    for &(p, m) in &all[n..] {
+    for (j, &(p, m)) in all[n..].iter().enumerate() {
+        if j % 256 == 0 {
+            check_interrupts();
+        }
         w[nearest(&kept, p)] += m as f64;
     }
     let mean = w.iter().sum::<f64>() / n as f64;
@@ -361,6 +402,7 @@ pub fn cluster_poses(points: &[(Pose, u64)], params: &ApParams) -> PoseClusterin
     // off-diagonal entries is the starting preference.
     let mut base = vec![0f32; n * n];
     for i in 0..n {
+        check_interrupts();
         for k in 0..n {
             if i != k {
                 base[i * n + k] = -wn[i] * kept[i].hamming(kept[k]) as f32;
@@ -380,6 +422,7 @@ pub fn cluster_poses(points: &[(Pose, u64)], params: &ApParams) -> PoseClusterin
     let median = off[mid] as f64;
     drop(off);
     for i in 0..n {
+        check_interrupts();
         for k in 0..n {
             base[i * n + k] *= jitter(params.seed, i, k);
         }
@@ -586,6 +629,43 @@ mod tests {
         let c = cluster_poses(&pts, &ApParams::default());
         assert_eq!(c.exemplars, vec![p(1), p(2), p(4)]);
         assert_eq!(c.runs, 0);
+    }
+
+    /// Peak bytes of [`cluster_poses`] on `n` points: the off-diagonal
+    /// copy, the jittered base, the working similarities and R and A.
+    #[test]
+    fn clustering_memory_estimate_covers_the_matrices() {
+        assert_eq!(clustering_bytes(1000), 20_000_000);
+        assert_eq!(clustering_bytes(0), 0);
+    }
+
+    #[test]
+    fn an_interrupt_hook_stops_a_clustering() {
+        // Runs on a thread of its own: the hook is per thread.
+        std::thread::spawn(|| {
+            thread_local!(static CALLS: Cell<u32> = const { Cell::new(0) });
+            fn hook() {
+                CALLS.with(|c| c.set(c.get() + 1));
+                if CALLS.with(|c| c.get()) > 50 {
+                    panic!("interrupted");
+                }
+            }
+            let pts: Vec<(Pose, u64)> = (0..400u64)
+                .map(|i| (Pose::from_bits_truncate(splitmix64(i)), 1))
+                .collect();
+            assert!(set_interrupt_hook(Some(hook)).is_none());
+            let r = std::panic::catch_unwind(|| cluster_poses(&pts, &ApParams::default()));
+            assert!(r.is_err(), "the hook's panic ends the clustering");
+            assert!(CALLS.with(|c| c.get()) > 50);
+            // Without the hook the same clustering runs to the end.
+            set_interrupt_hook(None);
+            CALLS.with(|c| c.set(0));
+            let c = cluster_poses(&pts, &ApParams::default());
+            assert!(!c.exemplars.is_empty());
+            assert_eq!(CALLS.with(|c| c.get()), 0);
+        })
+        .join()
+        .unwrap();
     }
 
     #[test]

@@ -36,7 +36,7 @@
 //! **lowest index**, i.e. the smallest exemplar packed value. Its **path**
 //! is the list of nodes from the root (included) to the leaf it reaches.
 
-use crate::ap::{cluster_poses, distinct_weighted, ApParams};
+use crate::ap::{check_interrupts, cluster_poses, distinct_weighted, ApParams};
 use crate::pose::Pose;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -181,6 +181,34 @@ pub fn sample_build_segments(poses: &[Pose], sampling: &Sampling) -> Vec<Pose> {
 impl VocabTree {
     /// Builds the tree from weighted build poses (duplicates allowed).
     pub fn build(points: &[(Pose, u64)], params: &TreeParams) -> VocabTree {
+        VocabTree::build_observed(points, params, &mut |_, _| {})
+    }
+
+    /// [`VocabTree::build`] from packed poses and their weights (any
+    /// order), reporting progress as [`VocabTree::build_observed`] does.
+    pub fn build_weighted(
+        points: impl IntoIterator<Item = (u64, u64)>,
+        params: &TreeParams,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> VocabTree {
+        let mut pts: Vec<(Pose, u64)> = points
+            .into_iter()
+            .map(|(b, w)| (Pose::from_bits_truncate(b), w))
+            .collect();
+        pts.sort_unstable_by_key(|p| p.0.bits());
+        VocabTree::build_observed(&pts, params, progress)
+    }
+
+    /// [`VocabTree::build`], calling `progress(done, total)` after each
+    /// node: `total` is the build frames (with multiplicity), `done` those
+    /// that have reached their leaf (so it ends at `total`). The
+    /// computation also calls the thread's interrupt hook
+    /// ([`crate::ap::check_interrupts`]) at every node.
+    pub fn build_observed(
+        points: &[(Pose, u64)],
+        params: &TreeParams,
+        progress: &mut dyn FnMut(u64, u64),
+    ) -> VocabTree {
         let all = distinct_weighted(points);
         let mut stats = BuildStats {
             frames: all.iter().map(|p| p.1).sum(),
@@ -198,10 +226,15 @@ impl VocabTree {
         let mut nodes = vec![root];
         let mut queue: VecDeque<(u32, Vec<(Pose, u64)>)> = VecDeque::new();
         queue.push_back((0, all));
+        let total = stats.frames;
+        let mut done = 0u64;
         while let Some((id, pts)) = queue.pop_front() {
+            check_interrupts();
             let node = nodes[id as usize];
             let frames: u64 = pts.iter().map(|p| p.1).sum();
             if frames < params.min_node_frames || pts.len() <= 1 || node.depth >= params.max_depth {
+                done += frames;
+                progress(done, total);
                 continue;
             }
             let c = cluster_poses(&pts, &params.ap);
@@ -216,8 +249,11 @@ impl VocabTree {
                 stats.off_target_nodes += 1;
             }
             if k <= 1 {
+                done += frames;
+                progress(done, total);
                 continue;
             }
+            progress(done, total);
             let first = nodes.len() as u32;
             let mut parts: Vec<Vec<(Pose, u64)>> = vec![Vec::new(); k];
             for &(p, w) in &pts {
@@ -388,6 +424,27 @@ fn nearest_child(exemplars: &[Pose], p: Pose) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn progress_ends_at_the_build_frames() {
+        let pts: Vec<(u64, u64)> = (0..500u64)
+            .map(|i| (crate::ap::splitmix64(i) & ((1 << 39) - 1), 1 + i % 3))
+            .collect();
+        let total: u64 = pts.iter().map(|p| p.1).sum();
+        let mut seen: Vec<(u64, u64)> = Vec::new();
+        let t = VocabTree::build_weighted(pts.iter().copied(), &TreeParams::default(), &mut |d, n| {
+            seen.push((d, n))
+        });
+        assert!(seen.len() >= t.stats.clustered_nodes, "a report per node");
+        assert!(seen.iter().all(|&(_, n)| n == total));
+        assert!(seen.windows(2).all(|w| w[0].0 <= w[1].0), "done never decreases");
+        assert!(seen.iter().any(|&(d, _)| d > 0 && d < total), "reports before the end");
+        assert_eq!(seen.last().copied(), Some((total, total)));
+        // The same tree as the plain build.
+        let mut sorted: Vec<(Pose, u64)> = pts.iter().map(|&(b, w)| (Pose::from_bits_truncate(b), w)).collect();
+        sorted.sort_unstable_by_key(|p| p.0.bits());
+        assert_eq!(t, VocabTree::build(&sorted, &TreeParams::default()));
+    }
 
     #[test]
     fn sampling_rule() {

@@ -10,7 +10,6 @@ use std::rc::Rc;
 use super::segment::{decode_segment, DIRECTORY_TAG};
 use super::tree::{decode_tree, leaf_counts, node_counts_of_leaves, NodeStats};
 use super::{HeapTid, PendingClip, Unit};
-use crate::pose::Pose;
 use crate::scoring::{clip_norms, idf, ClipId, MemIndex, PostingSource};
 use crate::vocabtree::{TreeParams, VocabTree};
 
@@ -279,12 +278,7 @@ pub fn build_points<'a>(clips: impl Iterator<Item = &'a [Unit]>, limit: usize) -
 
 /// The tree from weighted build points.
 pub fn build_tree(points: HashMap<u64, u64>, params: &TreeParams) -> VocabTree {
-    let mut pts: Vec<(Pose, u64)> = points
-        .into_iter()
-        .map(|(b, w)| (Pose::from_bits_truncate(b), w))
-        .collect();
-    pts.sort_unstable_by_key(|p| p.0.bits());
-    VocabTree::build(&pts, params)
+    VocabTree::build_weighted(points, params, &mut |_, _| {})
 }
 
 /// A generation's posting lists and the pending clips' as one posting
@@ -431,6 +425,7 @@ mod tests {
     use crate::index::segment::encode_segment;
     use crate::index::tree::encode_tree;
     use crate::index::{aggregate_units, Unit};
+    use crate::pose::Pose;
     use crate::vocabtree::Sampling;
     use proptest::prelude::*;
 
