@@ -7,19 +7,37 @@
 //!
 //! Progress (`pg_stat_progress_create_index`): the heap scan reports blocks
 //! as every index build does, in sub-phase *sampling*; then *clustering*
-//! (affinity propagation), then *populating* (writing the pages), with
+//! (affinity propagation), with `tuples_total` the build frames (build
+//! samples counted with multiplicity) and `tuples_done` those that have
+//! reached their leaf so far; then *populating* (writing the pages), with
 //! `tuples_done` of `tuples_total` entries.
+//!
+//! Interrupts: `_PG_init` sets the core's interrupt hook to
+//! `CHECK_FOR_INTERRUPTS` ([`install_interrupt_hook`]), which every long
+//! loop of the clustering calls, and the loops here call it per clip: a
+//! cancel, `statement_timeout` or `pg_terminate_backend` stops a build.
+//! Memory: the clustering's matrices are accounted against
+//! `maintenance_work_mem` ([`clustering_fits`]); a build that would need
+//! more is refused with an ERROR naming the setting and `max_points`.
+//!
+//! The build records a dependency of the index on the table's primary-key
+//! column (the clip id it stores): `ALTER TABLE ... DROP COLUMN` of that
+//! column is refused unless `CASCADE` (which drops the index too).
+//!
+//! An index created on a table without poses has no tree; the insert that
+//! takes it past `autobuild_pages` pages builds and stores one
+//! ([`build_tree_when_ready`]) as `VACUUM` would.
 
 use std::ffi::c_void;
 
-use pgmotion_core::index::{aggregate_units, build_points, build_tree, leaf_counts, split_entry, GenerationClip, Unit};
-use pgmotion_core::vocabtree::Sampling;
+use pgmotion_core::index::{aggregate_units, build_points, leaf_counts, split_entry, GenerationClip, Unit};
+use pgmotion_core::vocabtree::{Sampling, VocabTree};
 use pgrx::pg_sys;
 use pgrx::PgSqlErrorCode;
 
 use super::generation::{switch_to, write_generation};
 use super::heap::{datum_poses, heap_tid, primary_key, rel_name, snapshot_any, KeyFetcher};
-use super::meta::{init_meta, MetaData};
+use super::meta::{init_meta, read_meta, MetaData};
 use super::page::{nblocks, Exclusive, Locked, META_BLOCK};
 use super::pending::append_entry;
 use super::{options, too_many_parts};
@@ -45,11 +63,95 @@ fn progress(param: u32, value: i64) {
     unsafe { pg_sys::pgstat_progress_update_param(param as i32, value) }
 }
 
+/// Sets the core's interrupt hook (`pgmotion_core::ap::check_interrupts`)
+/// to `CHECK_FOR_INTERRUPTS`, from `_PG_init`: clustering, wherever it
+/// runs (CREATE INDEX, VACUUM, a search's provisional tree), stops with an
+/// ERROR on a cancel, a timeout or a terminate.
+pub fn install_interrupt_hook() {
+    fn hook() {
+        pgrx::check_for_interrupts!();
+    }
+    pgmotion_core::ap::set_interrupt_hook(Some(hook));
+}
+
+/// Whether clustering `distinct` distinct build poses (at most
+/// `max_points` at once) fits into `maintenance_work_mem`; the bytes it
+/// needs.
+pub fn clustering_fits(distinct: usize, max_points: i32) -> (bool, u64) {
+    let n = distinct.min(max_points.max(2) as usize);
+    let need = pgmotion_core::ap::clustering_bytes(n);
+    // SAFETY: a GUC variable, read in the backend's thread.
+    let limit = unsafe { pg_sys::maintenance_work_mem } as u64 * 1024;
+    (need <= limit, need)
+}
+
+/// The ERROR of a clustering that does not fit into `maintenance_work_mem`.
+fn clustering_too_large(name: &str, distinct: usize, max_points: i32, need: u64) -> ! {
+    let mwm = unsafe { pg_sys::maintenance_work_mem } as u64;
+    raise(
+        PgSqlErrorCode::ERRCODE_PROGRAM_LIMIT_EXCEEDED,
+        format!(
+            "vocabtree index \"{name}\": clustering {} distinct poses at once (max_points = {max_points}) needs about {} MB, more than maintenance_work_mem ({} MB); raise maintenance_work_mem or lower max_points",
+            distinct.min(max_points.max(2) as usize),
+            need.div_ceil(1 << 20),
+            mwm / 1024
+        ),
+    )
+}
+
+/// The clear ERROR of an index whose table's primary key is no longer the
+/// column (and type) it was built with: its clip ids would be another
+/// column's. Writes and searches check it.
+///
+/// # Safety
+/// `index` and `heap` must be open, the index a vocabtree index of `heap`.
+pub unsafe fn check_primary_key(index: pg_sys::Relation, heap: pg_sys::Relation, meta: &MetaData) {
+    let (attnum, typ) = primary_key(heap);
+    if attnum != meta.pk_attnum || typ.to_u32() != meta.pk_type {
+        raise(
+            PgSqlErrorCode::ERRCODE_INVALID_TABLE_DEFINITION,
+            format!(
+                "vocabtree index \"{}\" was built with another primary key of table \"{}\" than it has now; REINDEX it",
+                rel_name(index),
+                rel_name(heap)
+            ),
+        );
+    }
+}
+
+/// Records that the index depends on the table's primary-key column, once
+/// (REINDEX, TRUNCATE and VACUUM FULL build again).
+///
+/// # Safety
+/// `heap` and `index` must be open, the index's catalog row visible.
+unsafe fn record_key_dependency(heap: pg_sys::Relation, index: pg_sys::Relation, pk_attnum: i16) {
+    let class = pg_sys::RelationRelationId;
+    pg_sys::deleteDependencyRecordsForSpecific(
+        class,
+        (*index).rd_id,
+        pg_sys::DependencyType::DEPENDENCY_NORMAL as std::ffi::c_char,
+        class,
+        (*heap).rd_id,
+    );
+    let myself = pg_sys::ObjectAddress {
+        classId: class,
+        objectId: (*index).rd_id,
+        objectSubId: 0,
+    };
+    let key = pg_sys::ObjectAddress {
+        classId: class,
+        objectId: (*heap).rd_id,
+        objectSubId: pk_attnum as i32,
+    };
+    pg_sys::recordDependencyOn(&myself, &key, pg_sys::DependencyType::DEPENDENCY_NORMAL);
+}
+
 /// What the heap scan collects.
 struct BuildState {
     fetcher: KeyFetcher,
     segmentation: bool,
     sampling: Sampling,
+    snapshot: pg_sys::Snapshot,
     clips: Vec<(pgmotion_core::index::HeapTid, i64, Vec<Unit>)>,
 }
 
@@ -59,7 +161,7 @@ unsafe extern "C-unwind" fn build_callback(
     tid: pg_sys::ItemPointer,
     values: *mut pg_sys::Datum,
     isnull: *mut bool,
-    _alive: bool,
+    alive: bool,
     state: *mut c_void,
 ) {
     let st = &mut *(state as *mut BuildState);
@@ -68,8 +170,17 @@ unsafe extern "C-unwind" fn build_callback(
     }
     let poses = datum_poses(*values, "vocabtree");
     let tid = heap_tid(&*tid);
-    let key = match st.fetcher.key(tid, snapshot_any()) {
+    // The key of the version the caller's snapshot sees, else of any
+    // version: the TID of a HOT chain is its root's, and only after a
+    // change of primary key can the key differ along a chain (an earlier
+    // version may even have none; such a dead version is skipped).
+    let key = st
+        .fetcher
+        .key(tid, st.snapshot)
+        .or_else(|| st.fetcher.key(tid, snapshot_any()));
+    let key = match key {
         Some(k) => k,
+        None if !alive => return,
         None => raise(
             PgSqlErrorCode::ERRCODE_INTERNAL_ERROR,
             "vocabtree: could not read the key of a row being indexed",
@@ -77,6 +188,7 @@ unsafe extern "C-unwind" fn build_callback(
     };
     let units = aggregate_units(&poses, st.segmentation, &st.sampling);
     st.clips.push((tid, key, units));
+    pgrx::check_for_interrupts!();
 }
 
 #[pgrx::pg_guard]
@@ -93,12 +205,14 @@ pub unsafe extern "C-unwind" fn ambuild(
         );
     }
     let (pk_attnum, pk_type) = primary_key(heap);
+    record_key_dependency(heap, index, pk_attnum);
     let opts = options::of(index);
     progress(pg_sys::PROGRESS_CREATEIDX_SUBPHASE, PHASE_SAMPLING);
     let mut st = BuildState {
         fetcher: KeyFetcher::new(heap, pk_attnum, pk_type),
         segmentation: opts.segmentation,
         sampling: opts.sampling(),
+        snapshot: pg_sys::RegisterSnapshot(pg_sys::GetTransactionSnapshot()),
         clips: Vec::new(),
     };
     let reltuples = pg_sys::table_index_build_scan(
@@ -111,12 +225,22 @@ pub unsafe extern "C-unwind" fn ambuild(
         &mut st as *mut BuildState as *mut c_void,
         std::ptr::null_mut(),
     );
+    pg_sys::UnregisterSnapshot(st.snapshot);
     progress(pg_sys::PROGRESS_CREATEIDX_SUBPHASE, PHASE_CLUSTERING);
     let points = build_points(
         st.clips.iter().map(|c| c.2.as_slice()),
         opts.build_clips.max(0) as usize,
     );
-    let tree = (!points.is_empty()).then(|| build_tree(points, &opts.tree_params()));
+    let (fits, need) = clustering_fits(points.len(), opts.max_points);
+    if !fits {
+        clustering_too_large(&name, points.len(), opts.max_points, need);
+    }
+    let tree = (!points.is_empty()).then(|| {
+        VocabTree::build_weighted(points, &opts.tree_params(), &mut |done, total| {
+            progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_TOTAL, total as i64);
+            progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_DONE, done as i64);
+        })
+    });
     progress(pg_sys::PROGRESS_CREATEIDX_SUBPHASE, PHASE_POPULATING);
     progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_TOTAL, st.clips.len() as i64);
     let rows = st.clips.len();
@@ -139,6 +263,7 @@ pub unsafe extern "C-unwind" fn ambuild(
                     if k % 1024 == 0 {
                         progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_DONE, k as i64);
                     }
+                    pgrx::check_for_interrupts!();
                     GenerationClip {
                         tid,
                         key,
@@ -168,10 +293,15 @@ pub unsafe extern "C-unwind" fn ambuild(
     r
 }
 
-/// `ambuildempty`: the init fork of an unlogged index: just a metapage.
+/// `ambuildempty`: the init fork of an unlogged index: just a metapage,
+/// WAL-logged as a full page (as GIN's `ginbuildempty` does): the generic
+/// WAL record `init_meta` writes is skipped for an unlogged relation, and
+/// crash recovery copies the init fork over the main fork, so without the
+/// record the index would have no metapage after a crash.
 #[pgrx::pg_guard]
 pub unsafe extern "C-unwind" fn ambuildempty(index: pg_sys::Relation) {
     let b = Locked::<Exclusive>::extend(index, pg_sys::ForkNumber::INIT_FORKNUM);
+    let blk = b.block();
     let (pk_attnum, pk_type) = {
         let heap = pg_sys::relation_open(pg_sys::IndexGetRelation((*index).rd_id, false), pg_sys::NoLock as i32);
         let r = primary_key(heap);
@@ -180,4 +310,48 @@ pub unsafe extern "C-unwind" fn ambuildempty(index: pg_sys::Relation) {
     };
     let opts = options::of(index);
     init_meta(index, b, &MetaData::new(pk_attnum, pk_type, opts.segmentation));
+    let buf = pg_sys::ReadBufferExtended(
+        index,
+        pg_sys::ForkNumber::INIT_FORKNUM,
+        blk,
+        pg_sys::ReadBufferMode::RBM_NORMAL,
+        std::ptr::null_mut(),
+    );
+    pg_sys::LockBuffer(buf, pg_sys::BUFFER_LOCK_EXCLUSIVE as i32);
+    pg_sys::CritSectionCount += 1;
+    pg_sys::MarkBufferDirty(buf);
+    pg_sys::log_newpage_buffer(buf, true);
+    pg_sys::CritSectionCount -= 1;
+    pg_sys::UnlockReleaseBuffer(buf);
+}
+
+/// For an index without a tree (created on a table without poses): once
+/// the pending list takes it past `autobuild_pages` pages, builds the tree
+/// from the pending clips and stores it as `VACUUM` does (its merge), so
+/// that searches stop building a provisional tree in every session. Called
+/// by `aminsert` after each insert; costs one look at the relation's size
+/// until then. Runs only when it gets the table's SHARE UPDATE EXCLUSIVE
+/// lock at once (the lock `VACUUM` holds: never beside a VACUUM or another
+/// such build, while other inserts go on), and only when the clustering
+/// fits into `maintenance_work_mem`; otherwise the next insert (or
+/// `VACUUM`) tries again.
+///
+/// # Safety
+/// `index` and `heap` must be open, the index a vocabtree index of `heap`.
+pub unsafe fn build_tree_when_ready(index: pg_sys::Relation, heap: pg_sys::Relation, meta: &MetaData) {
+    let opts = options::of(index);
+    if meta.generation != 0 || opts.autobuild_pages <= 0 || nblocks(index) <= opts.autobuild_pages as u32 {
+        return;
+    }
+    if pg_sys::RecoveryInProgress() || !clustering_fits(usize::MAX, opts.max_points).0 {
+        return;
+    }
+    let lock = pg_sys::ShareUpdateExclusiveLock as pg_sys::LOCKMODE;
+    if !pg_sys::ConditionalLockRelationOid((*heap).rd_id, lock) {
+        return;
+    }
+    if read_meta(index).generation == 0 {
+        super::vacuum::merge(index, None, true);
+    }
+    pg_sys::UnlockRelationOid((*heap).rd_id, lock);
 }

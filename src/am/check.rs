@@ -23,11 +23,18 @@
 //! * the statistics agree: N is the number of clips, N_i of each node the
 //!   number of clips with m_i > 0, and each inner node's m_i is the sum of
 //!   its children's;
-//! * every row the caller's snapshot sees with non-NULL poses has a clip.
+//! * every row the caller's snapshot sees with non-NULL poses (and, for a
+//!   partial index, satisfying its predicate) has a clip.
+//!
+//! It reports on every clip of the index, so only the table's owner (or a
+//! superuser) may run it, and only when row-level security hides no row
+//! from that role (the owner under `FORCE ROW LEVEL SECURITY` is refused):
+//! anyone else gets a permission ERROR.
 //!
 //! Like `bt_index_parent_check`, it holds a ShareLock on the table while it
 //! runs, so that writers (and VACUUM) wait and the pages, the statistics and
-//! the rows it compares are one state; readers are not blocked. On a
+//! the rows it compares are one state; readers are not blocked. (Only the
+//! owner can take it this way, who could lock the table anyway.) On a
 //! standby (where recovery allows no ShareLock) it runs without it: check
 //! there when replay has caught up. It returns a
 //! one-line summary.
@@ -40,7 +47,7 @@ use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
 
 use super::generation::read_generation;
-use super::heap::{datum_poses, open_target, primary_key, rel_name, snapshot_any, sql_names, KeyFetcher};
+use super::heap::{datum_poses, open_target, rel_name, snapshot_any, sql_names, KeyFetcher};
 use super::meta::read_meta;
 use super::options;
 use super::page::{corrupt, nblocks, pages, PageKind, Share, INVALID_BLOCK};
@@ -66,6 +73,45 @@ pub unsafe extern "C-unwind" fn amvalidate(opclass: pg_sys::Oid) -> bool {
     true
 }
 
+/// The caller must own the table and see all of its rows (see the module
+/// documentation).
+///
+/// # Safety
+/// `heap` must be open.
+unsafe fn check_privileges(heap: pg_sys::Relation) {
+    let table = rel_name(heap);
+    if !pg_sys::pg_class_ownercheck((*heap).rd_id, pg_sys::GetUserId()) {
+        raise(
+            PgSqlErrorCode::ERRCODE_INSUFFICIENT_PRIVILEGE,
+            format!("motion_index_check: must be owner of table {table}"),
+        );
+    }
+    if pg_sys::check_enable_rls((*heap).rd_id, pg_sys::InvalidOid, false)
+        == pg_sys::CheckEnableRlsResult::RLS_ENABLED as i32
+    {
+        raise(
+            PgSqlErrorCode::ERRCODE_INSUFFICIENT_PRIVILEGE,
+            format!(
+                "motion_index_check: row-level security applies to table {table} for this role; run it as a role that sees every row (a superuser, a role with BYPASSRLS, or the owner without FORCE ROW LEVEL SECURITY)"
+            ),
+        );
+    }
+}
+
+/// A partial index's predicate as ` AND (...)` for a query on its table
+/// (empty for a full index).
+///
+/// # Safety
+/// `index` must be open.
+unsafe fn index_predicate(index: pg_sys::Relation) -> String {
+    let pred: Option<String> = Spi::get_one_with_args(
+        "SELECT pg_catalog.pg_get_expr(indpred, indrelid) FROM pg_catalog.pg_index WHERE indexrelid = $1",
+        &[(*index).rd_id.into()],
+    )
+    .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
+    pred.map_or_else(String::new, |p| format!(" AND ({p})"))
+}
+
 fn fail(name: &str, what: impl std::fmt::Display) -> ! {
     corrupt(name, what)
 }
@@ -75,6 +121,7 @@ fn fail(name: &str, what: impl std::fmt::Display) -> ! {
 fn motion_index_check(index: pgrx::PgRelation) -> String {
     let t = open_target(Some(index.oid()), "motion_index_check");
     unsafe {
+        check_privileges(t.heap);
         // A standby takes no ShareLock (recovery allows only AccessShareLock);
         // its only writer is WAL replay.
         if !pg_sys::RecoveryInProgress() {
@@ -82,13 +129,8 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         }
         let name = rel_name(t.index);
         let meta = read_meta(t.index);
-        let (pk_attnum, pk_type) = primary_key(t.heap);
-        if pk_attnum != meta.pk_attnum || pk_type.to_u32() != meta.pk_type {
-            fail(
-                &name,
-                "the table's primary key is no longer the one the index was built with; REINDEX it",
-            );
-        }
+        // (open_target checked that the primary key is the index's.)
+        let pk_type = meta.pk_type();
         let nblocks = nblocks(t.index);
         let generation = if meta.generation > 0 {
             let g = read_generation(t.index, &meta).unwrap_or_else(|e| fail(&name, e));
@@ -148,8 +190,20 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
             if tid.block >= heap_blocks || tid.offset == 0 {
                 fail(&name, format!("clip {key} points to {tid}, outside the table"));
             }
-            let slot = fetcher.fetch_slot(tid, snapshot_any())?;
-            match fetcher.slot_key(slot) {
+            let any = fetcher.fetch_slot(tid, snapshot_any())?;
+            let any_key = fetcher.slot_key(any);
+            // The poses are compared only for a row some transaction can
+            // still see (committed, or inserted or deleted by one in
+            // progress): the TOAST chunks of a row whose insert aborted, or
+            // whose delete committed, may already be gone (the TOAST table
+            // is vacuumed on its own), and detoasting them would fail with
+            // "missing chunk number 0 for toast value". The key too is that
+            // version's when there is one: a HOT chain's TID is its root's,
+            // whose key may differ after a change of primary key.
+            let mut dirty: pg_sys::SnapshotData = std::mem::zeroed();
+            dirty.snapshot_type = pg_sys::SnapshotType::SNAPSHOT_DIRTY;
+            let live = fetcher.fetch_slot(tid, &mut dirty);
+            match live.map_or(any_key, |s| fetcher.slot_key(s)) {
                 Some(k) if k == key => {}
                 Some(k) => fail(&name, format!("clip {key} points to a row with key {k}")),
                 None => fail(&name, format!("clip {key} points to a row with key NULL")),
@@ -158,15 +212,7 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
             if pose_att <= 0 {
                 return Some(None);
             }
-            // The poses are compared only for a row some transaction can
-            // still see (committed, or inserted or deleted by one in
-            // progress): the TOAST chunks of a row whose insert aborted, or
-            // whose delete committed, may already be gone (the TOAST table
-            // is vacuumed on its own), and detoasting them would fail with
-            // "missing chunk number 0 for toast value".
-            let mut dirty: pg_sys::SnapshotData = std::mem::zeroed();
-            dirty.snapshot_type = pg_sys::SnapshotType::SNAPSHOT_DIRTY;
-            let Some(slot) = fetcher.fetch_slot(tid, &mut dirty) else {
+            let Some(slot) = live else {
                 return Some(None);
             };
             let d = pg_sys::slot_getattr(slot, pose_att as i32, &mut isnull);
@@ -244,9 +290,10 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         // The rows are read under the same snapshot (the caller's statement
         // snapshot may predate the lock).
         pg_sys::PushActiveSnapshot(snapshot);
+        let predicate = index_predicate(t.index);
         let visible: Vec<i64> = Spi::connect(|s| {
             s.select(
-                &format!("SELECT {pk}::bigint FROM {table} WHERE {col} IS NOT NULL"),
+                &format!("SELECT {pk}::bigint FROM {table} WHERE {col} IS NOT NULL{predicate}"),
                 None,
                 &[],
             )?

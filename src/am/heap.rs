@@ -276,6 +276,7 @@ pub fn open_target(index: Option<pg_sys::Oid>, caller: &str) -> Target {
         let heap = pg_sys::relation_open(heap_oid, pg_sys::AccessShareLock as i32);
         let t = Target { index: rel, heap };
         check_select(&t, caller);
+        super::build::check_primary_key(t.index, t.heap, &read_meta(t.index));
         t
     }
 }

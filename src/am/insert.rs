@@ -28,6 +28,7 @@ pub unsafe extern "C-unwind" fn aminsert(
     }
     let poses = datum_poses(*values, "vocabtree");
     let meta = read_meta(index);
+    super::build::check_primary_key(index, heap, &meta);
     let tid = heap_tid(&*heap_tid_ptr);
     let key = {
         let mut f = KeyFetcher::new(heap, meta.pk_attnum, meta.pk_type());
@@ -43,5 +44,6 @@ pub unsafe extern "C-unwind" fn aminsert(
     for e in split_entry(tid, key, units).unwrap_or_else(|_| too_many_parts()) {
         append_entry(index, &e.encode());
     }
+    super::build::build_tree_when_ready(index, heap, &meta);
     false
 }

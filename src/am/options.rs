@@ -11,6 +11,12 @@
 //! | `sample_min` | 20 | … but at least this many per clip (denser for short clips) |
 //! | `build_clips` | 0 | how many clips (in table order) build the tree; 0 = all |
 //! | `segmentation` | off | count runs of identical poses once (adaptive segmentation) |
+//! | `autobuild_pages` | 16 | an index without a tree builds and stores one at the insert that takes it past this many pages; 0 = only `VACUUM` builds it |
+//!
+//! `max_points` is at most 5000: affinity propagation holds five
+//! `max_points²` matrices of f32 (20 bytes × max_points², 500 MB at 5000),
+//! and `CREATE INDEX` refuses a build whose clustering would need more than
+//! `maintenance_work_mem` (see `build::clustering_fits`).
 
 use pgmotion_core::vocabtree::{Sampling, TreeParams};
 use pgrx::pg_sys;
@@ -29,6 +35,7 @@ pub struct VocabtreeOptions {
     pub sample_min: i32,
     pub build_clips: i32,
     pub segmentation: bool,
+    pub autobuild_pages: i32,
 }
 
 impl Default for VocabtreeOptions {
@@ -45,6 +52,7 @@ impl Default for VocabtreeOptions {
             sample_min: s.min_per_clip as i32,
             build_clips: 0,
             segmentation: false,
+            autobuild_pages: AUTOBUILD_PAGES,
         }
     }
 }
@@ -69,9 +77,16 @@ impl VocabtreeOptions {
     }
 }
 
+/// Default of `autobuild_pages`: 16 pages (128 kB) of pending entries,
+/// a few hundred clips.
+const AUTOBUILD_PAGES: i32 = 16;
+
+/// Largest `max_points` (see the module documentation).
+pub const MAX_POINTS_LIMIT: i32 = 5000;
+
 static mut KIND: pg_sys::relopt_kind::Type = 0;
 
-const NAMES: [&CStr; 8] = [
+const NAMES: [&CStr; 9] = [
     c"min_children",
     c"max_children",
     c"leaf_size",
@@ -80,6 +95,7 @@ const NAMES: [&CStr; 8] = [
     c"sample_min",
     c"build_clips",
     c"segmentation",
+    c"autobuild_pages",
 ];
 
 /// Registers the options (from `_PG_init`).
@@ -87,7 +103,7 @@ pub unsafe fn register() {
     let d = VocabtreeOptions::default();
     KIND = pg_sys::add_reloption_kind();
     let lock = pg_sys::AccessExclusiveLock as pg_sys::LOCKMODE;
-    let ints: [(&CStr, &CStr, i32, i32, i32); 7] = [
+    let ints: [(&CStr, &CStr, i32, i32, i32); 8] = [
         (NAMES[0], c"fewest clusters per tree node", d.min_children, 2, 1000),
         (NAMES[1], c"most clusters per tree node", d.max_children, 2, 1000),
         (
@@ -102,7 +118,7 @@ pub unsafe fn register() {
             c"most distinct poses affinity propagation clusters at once",
             d.max_points,
             10,
-            20000,
+            MAX_POINTS_LIMIT,
         ),
         (
             NAMES[4],
@@ -125,6 +141,13 @@ pub unsafe fn register() {
             0,
             i32::MAX,
         ),
+        (
+            NAMES[8],
+            c"an index without a tree builds one once it has this many pages, 0 for VACUUM only",
+            d.autobuild_pages,
+            0,
+            i32::MAX,
+        ),
     ];
     for (name, desc, def, min, max) in ints {
         pg_sys::add_int_reloption(KIND, name.as_ptr(), desc.as_ptr(), def, min, max, lock);
@@ -142,7 +165,7 @@ pub unsafe fn register() {
 #[pgrx::pg_guard]
 pub unsafe extern "C-unwind" fn amoptions(reloptions: pg_sys::Datum, validate: bool) -> *mut pg_sys::bytea {
     let off = |f: usize| f as i32;
-    let tab: [pg_sys::relopt_parse_elt; 8] = [
+    let tab: [pg_sys::relopt_parse_elt; 9] = [
         elt(
             NAMES[0],
             pg_sys::relopt_type::RELOPT_TYPE_INT,
@@ -182,6 +205,11 @@ pub unsafe extern "C-unwind" fn amoptions(reloptions: pg_sys::Datum, validate: b
             NAMES[7],
             pg_sys::relopt_type::RELOPT_TYPE_BOOL,
             off(std::mem::offset_of!(VocabtreeOptions, segmentation)),
+        ),
+        elt(
+            NAMES[8],
+            pg_sys::relopt_type::RELOPT_TYPE_INT,
+            off(std::mem::offset_of!(VocabtreeOptions, autobuild_pages)),
         ),
     ];
     let r = pg_sys::build_reloptions(
