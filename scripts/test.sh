@@ -53,6 +53,9 @@ bash tests/quality/run.sh
 step "CREATE INDEX progress reporting"
 bash tests/progress/run.sh
 
+step "faults: unlogged tables through a crash, cancellation, kill -9 cycles"
+bash tests/fault/run.sh
+
 step "upgrades from every frozen version, and who may install the extension"
 bash tests/upgrade/run.sh
 
