@@ -32,6 +32,7 @@
 //! [`FeatureExtractor`].
 
 mod primitives;
+pub mod sets;
 mod smooth;
 mod spec;
 
@@ -40,6 +41,7 @@ use crate::pose::{Pose, FEATURE_COUNT};
 
 use crate::geom::{norm, sub, unit};
 use primitives::{angle_cos, cos_to_deg, plane_normal, proj};
+pub use sets::{FeatureSet, FeatureSetError, NAMED_SETS};
 use smooth::{smooth_group, Scratch};
 pub use smooth::{smoothed_velocity, window_frames};
 pub use spec::{BodyMeasures, FeatureSpec, Measure, Test, Thresholds, FEATURE_SPECS};
