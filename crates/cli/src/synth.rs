@@ -3,6 +3,7 @@
 //! ```text
 //! pgmotion synth --out demo-corpus                  # 12 actions × 10 clips, seed 1
 //! pgmotion synth --out DIR --seed 7 --per-action 20 --actions walk,run,hop
+//! pgmotion synth --out DIR --composed --per-action 10   # 3 upper × 3 lower actions
 //! ```
 //!
 //! Writes `DIR/<label>_<NNN>.bvh`, `DIR/labels.csv` (`file,label`) and
@@ -30,10 +31,25 @@ pub struct Args {
     /// jumping_jack, punch, sit.
     #[arg(long, value_delimiter = ',')]
     pub actions: Vec<String>,
+    /// Write composed clips instead: each upper-body action (wave_right,
+    /// wave_left, punch) over each lower-body one (stand, walk, squat),
+    /// --per-action clips per pair, labelled `upper=A;lower=B`.
+    #[arg(long)]
+    pub composed: bool,
 }
 
 /// Runs `pgmotion synth`.
 pub fn run(args: Args) -> Result<(), String> {
+    if args.composed {
+        let clips = pgmotion_synth::write_composed_corpus(&args.out, args.seed, args.per_action)
+            .map_err(|e| format!("{}: {e}", args.out.display()))?;
+        eprintln!(
+            "wrote {} composed clips and labels.csv to {}",
+            clips.len(),
+            args.out.display()
+        );
+        return Ok(());
+    }
     let actions = if args.actions.is_empty() {
         Action::ALL.to_vec()
     } else {

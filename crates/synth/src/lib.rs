@@ -1173,14 +1173,172 @@ pub fn generate(seed: u64, action: Action, index: usize) -> SynthClip {
     let height = rng.range(150.0, 195.0);
     let body = Body::draw(&mut rng, height);
     let plan = Plan::draw(&mut rng, action);
+    let turning = matches!(action, Action::Walk | Action::Run);
+    let (bvh, fs, noise, facing, frames) = render(&mut rng, &body, height, &|t| plan.pose_at(t), plan.length, turning);
+    SynthClip {
+        file_name: format!("{}_{:03}.bvh", action.label(), index),
+        action,
+        params: ClipParams {
+            height_cm: height,
+            speed: plan.speed,
+            amplitude: plan.amp,
+            facing_deg: facing,
+            start: plan.start,
+            noise_deg: noise,
+            frame_rate: fs,
+            frames,
+        },
+        bvh,
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Composed clips: an upper-body action over a lower-body one
+
+/// What the legs do in a composed clip.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Lower {
+    /// Standing (the idle stance of the upper action's own clip).
+    Stand,
+    /// Walking, with the walk's curve.
+    Walk,
+    /// Squatting repeatedly.
+    Squat,
+}
+
+impl Lower {
+    /// All lower-body parts.
+    pub const ALL: [Lower; 3] = [Lower::Stand, Lower::Walk, Lower::Squat];
+
+    /// The lower-body label.
+    pub const fn label(self) -> &'static str {
+        match self {
+            Lower::Stand => "stand",
+            Lower::Walk => "walk",
+            Lower::Squat => "squat",
+        }
+    }
+}
+
+/// The upper-body actions composed clips perform.
+pub const UPPER_ACTIONS: [Action; 3] = [Action::WaveRight, Action::WaveLeft, Action::Punch];
+
+/// One composed clip: `upper` performed by the arms (and the spine's twist)
+/// while the legs, pelvis and root do `lower`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ComposedClip {
+    /// File name, `<upper>__<lower>_<NNN>.bvh`.
+    pub file_name: String,
+    pub upper: Action,
+    pub lower: Lower,
+    /// The drawn parameters (speed and amplitude of the upper action).
+    pub params: ClipParams,
+    /// The BVH text.
+    pub bvh: String,
+}
+
+impl ComposedClip {
+    /// The label per part, `upper=wave_right;lower=walk` (what `pgmotion eval
+    /// --label-part upper|lower` reads).
+    pub fn label(&self) -> String {
+        format!("upper={};lower={}", self.upper.label(), self.lower.label())
+    }
+}
+
+fn composed_seed(seed: u64, upper: Action, lower: Lower, index: usize) -> u64 {
+    let u = Action::ALL.iter().position(|&x| x == upper).unwrap_or(0) as u64;
+    let l = Lower::ALL.iter().position(|&x| x == lower).unwrap_or(0) as u64;
+    let mut r = Rng::new(seed ^ 0xC0_4D05_ED17);
+    let s1 = r.next_u64() ^ (u * 16 + l + 1).wrapping_mul(0xA24B_AED4_963E_E407);
+    Rng::new(Rng::new(s1).next_u64() ^ (index as u64 + 1).wrapping_mul(0x9FB2_1C65_1E98_DF25)).next_u64()
+}
+
+/// Synthesizes composed clip `index` of (`upper`, `lower`) for `seed`: the
+/// clip lasts as long as the upper action's own clip would; the arms and the
+/// spine's twist follow the upper action, everything else the lower one.
+pub fn generate_composed(seed: u64, upper: Action, lower: Lower, index: usize) -> ComposedClip {
+    let mut rng = Rng::new(composed_seed(seed, upper, lower, index));
+    let height = rng.range(150.0, 195.0);
+    let body = Body::draw(&mut rng, height);
+    let up = Plan::draw(&mut rng, upper);
+    let low = match lower {
+        Lower::Stand => None,
+        Lower::Walk => Some(Plan::draw(&mut rng, Action::Walk)),
+        Lower::Squat => Some(Plan::draw(&mut rng, Action::Squat)),
+    };
+    let pose_at = |t: f64| {
+        let u = up.pose_at(t);
+        match &low {
+            None => u,
+            Some(l) => {
+                let mut p = l.pose_at(t);
+                p.arms = u.arms;
+                p.spine_twist = u.spine_twist;
+                p
+            }
+        }
+    };
+    let (bvh, fs, noise, facing, frames) = render(&mut rng, &body, height, &pose_at, up.length, lower == Lower::Walk);
+    ComposedClip {
+        file_name: format!("{}__{}_{:03}.bvh", upper.label(), lower.label(), index),
+        upper,
+        lower,
+        params: ClipParams {
+            height_cm: height,
+            speed: up.speed,
+            amplitude: up.amp,
+            facing_deg: facing,
+            start: up.start,
+            noise_deg: noise,
+            frame_rate: fs,
+            frames,
+        },
+        bvh,
+    }
+}
+
+/// Every composed clip: for each upper action and each lower part, `per_pair` clips.
+pub fn composed_corpus(seed: u64, per_pair: usize) -> Vec<ComposedClip> {
+    let mut out = Vec::new();
+    for &u in &UPPER_ACTIONS {
+        for &l in &Lower::ALL {
+            for i in 0..per_pair {
+                out.push(generate_composed(seed, u, l, i));
+            }
+        }
+    }
+    out
+}
+
+/// Writes the composed corpus to `dir`: one BVH per clip and `labels.csv`
+/// (`file,label` with labels per part, `upper=punch;lower=squat`).
+pub fn write_composed_corpus(dir: &Path, seed: u64, per_pair: usize) -> std::io::Result<Vec<ComposedClip>> {
+    std::fs::create_dir_all(dir)?;
+    let clips = composed_corpus(seed, per_pair);
+    let mut labels = String::from("file,label\n");
+    for c in &clips {
+        std::fs::write(dir.join(&c.file_name), c.bvh.as_bytes())?;
+        let _ = writeln!(labels, "{},{}", c.file_name, c.label());
+    }
+    std::fs::write(dir.join("labels.csv"), labels)?;
+    Ok(clips)
+}
+
+/// Draws the clip's frame rate, noise, facing and drift from `rng`, then
+/// animates `pose_at` over `length` seconds: the BVH text, frame rate, noise
+/// scale, facing and frame count.
+fn render(
+    rng: &mut Rng,
+    body: &Body,
+    height: f64,
+    pose_at: &dyn Fn(f64) -> Pose,
+    length: f64,
+    turning: bool,
+) -> (String, f64, f64, f64, usize) {
     let fs = if rng.chance(0.5) { 30.0 } else { 60.0 };
     let noise = rng.range(0.5, 3.5);
     let facing = rng.range(0.0, 360.0);
-    let turn = if matches!(action, Action::Walk | Action::Run) {
-        rng.range(-15.0, 15.0)
-    } else {
-        0.0
-    };
+    let turn = if turning { rng.range(-15.0, 15.0) } else { 0.0 };
     let mut drift = [[Drift {
         amp: [0.0; 2],
         freq: [0.0; 2],
@@ -1196,10 +1354,10 @@ pub fn generate(seed: u64, action: Action, index: usize) -> SynthClip {
             1.0
         };
         for c in d.iter_mut() {
-            *c = Drift::draw(&mut rng, noise * scale);
+            *c = Drift::draw(rng, noise * scale);
         }
     }
-    let frames = ((plan.length * fs).round() as usize).max(30);
+    let frames = ((length * fs).round() as usize).max(30);
     let dt = 1.0 / fs;
     let mut root = [0.0f64; 3];
     let mut prev_rel: Option<[V3; 2]> = None;
@@ -1207,7 +1365,7 @@ pub fn generate(seed: u64, action: Action, index: usize) -> SynthClip {
     let mut motion = String::with_capacity(frames * JOINTS * 3 * 9);
     for f in 0..frames {
         let t = f as f64 * dt;
-        let pose = plan.pose_at(t);
+        let pose = pose_at(t);
         let yaw = facing + turn * t;
         let mut ang = angles_of(&pose, yaw);
         for j in 0..JOINTS {
@@ -1219,7 +1377,7 @@ pub fn generate(seed: u64, action: Action, index: usize) -> SynthClip {
                 ang[j][k] += drift[j][k].at(t) + jitter * noise * (2.0 * rng.unit() - 1.0);
             }
         }
-        let (pos, ends) = fk(&body, &ang);
+        let (pos, ends) = fk(body, &ang);
         // Foot points per side: ankle, ball, toe tip.
         let foot_pts = |s: usize| {
             let u = if s == L { L_UPLEG } else { R_UPLEG };
@@ -1256,27 +1414,12 @@ pub fn generate(seed: u64, action: Action, index: usize) -> SynthClip {
     }
     let mut bvh = String::with_capacity(motion.len() + 4096);
     bvh.push_str("HIERARCHY\n");
-    write_joint(&mut bvh, &body, HIPS, 0);
+    write_joint(&mut bvh, body, HIPS, 0);
     bvh.push_str("MOTION\n");
     let _ = writeln!(bvh, "Frames: {frames}");
     let _ = writeln!(bvh, "Frame Time: {:.7}", 1.0 / fs);
     bvh.push_str(&motion);
-    let start = plan.start;
-    SynthClip {
-        file_name: format!("{}_{:03}.bvh", action.label(), index),
-        action,
-        params: ClipParams {
-            height_cm: height,
-            speed: plan.speed,
-            amplitude: plan.amp,
-            facing_deg: facing,
-            start,
-            noise_deg: noise,
-            frame_rate: fs,
-            frames,
-        },
-        bvh,
-    }
+    (bvh, fs, noise, facing, frames)
 }
 
 fn write_joint(out: &mut String, body: &Body, j: usize, depth: usize) {
