@@ -6,7 +6,14 @@
 //!               [--populate …] [--segmented] [--frame-step 4] [--min-label-clips 5]
 //!               [--include-self] [--build-from segments|frames] [--format table|json]
 //!               [--scoring thesis|enhanced [--weights A,B,C] [--tf raw|sqrt|log] …]
+//!               [--features upper_body|F15-F26,F31|…] [--label-part upper|lower]
 //! ```
+//!
+//! `--features SET` projects every pose onto a feature set
+//! (`pgmotion_core::features::sets`) before anything else, as an index created
+//! `WITH (features = SET)` does. `--label-part P` reads labels composed per body
+//! part, `upper=wave_right;lower=walk` (the synthetic corpus's composed clips),
+//! and ranks by part P's label; a label without parts is kept whole.
 //!
 //! The labels CSV has a header and rows `file,label[,skeleton]`; paths are
 //! relative to the CSV's folder unless absolute. Each clip's poses are
@@ -87,6 +94,15 @@ pub struct Args {
     pub locate: bool,
     #[command(flatten)]
     pub locate_opts: crate::eval_locate::Opts,
+    /// Keep only these features (a set name such as upper_body, or a list such
+    /// as F15-F26,F31): every pose is projected onto them, as an index created
+    /// WITH (features = …) does.
+    #[arg(long, default_value = "whole_body")]
+    pub features: String,
+    /// Rank by one body part's label: labels `upper=A;lower=B` become A (upper)
+    /// or B (lower); a label without parts is kept as it is.
+    #[arg(long)]
+    pub label_part: Option<String>,
     /// Scoring mode and the enhanced mode's parameters.
     #[command(flatten)]
     pub scoring: crate::eval_scoring::ScoringArgs,
@@ -158,6 +174,8 @@ impl Args {
             } else {
                 BuildFrom::Segments
             },
+            features: pgmotion_core::features::FeatureSet::parse(&self.features)
+                .map_err(|e| format!("--features: {e}"))?,
             ..EvalConfig::default()
         };
         cfg.tree.ap.min_clusters = self.min_clusters;
@@ -204,10 +222,19 @@ pub fn table(r: &EvalReport) -> String {
 /// Runs `pgmotion eval`.
 pub fn run(args: Args) -> Result<(), String> {
     if args.locate {
+        if args.features != "whole_body" || args.label_part.is_some() {
+            return Err("--features and --label-part do not apply to --locate".into());
+        }
         return crate::eval_locate::run(&args, &args.locate_opts);
     }
     let cfg = args.config()?;
-    let clips = load_clips(&args.labels, args.poses_csv.as_deref())?;
+    let mut clips = load_clips(&args.labels, args.poses_csv.as_deref())?;
+    for c in &mut clips {
+        c.poses = cfg.features.project_all(&c.poses);
+        if let Some(part) = &args.label_part {
+            c.label = pgmotion_core::eval::label_part(&c.label, part)?.to_string();
+        }
+    }
     let (report, size) = crate::eval_scoring::evaluate(&args.scoring, &args.labels, &clips, &cfg)?;
     if args.format == "json" {
         println!("{}", crate::eval_scoring::json(&args.scoring, &report, &size)?);

@@ -49,6 +49,7 @@
 //!   then by id.
 
 use crate::ap::splitmix64;
+use crate::features::FeatureSet;
 use crate::metrics::query_metrics;
 use crate::pose::Pose;
 use crate::scoring::{node_counts, ClipId, FastScorer, FlatVocabulary, MemIndex, Vocabulary};
@@ -182,6 +183,11 @@ pub struct EvalConfig {
     #[serde(default)]
     pub build_from: BuildFrom,
     pub tree: TreeParams,
+    /// The features the index keeps: every pose (build, population and
+    /// queries) is projected onto them first, as an index created
+    /// `WITH (features = …)` does. Default: `whole_body` (no projection).
+    #[serde(default)]
+    pub features: FeatureSet,
 }
 
 impl Default for EvalConfig {
@@ -197,6 +203,7 @@ impl Default for EvalConfig {
             sampling: Sampling::default(),
             build_from: BuildFrom::Segments,
             tree: TreeParams::default(),
+            features: FeatureSet::WHOLE_BODY,
         }
     }
 }
@@ -238,7 +245,12 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
     let labels: Vec<&str> = clips.iter().map(|c| c.label.as_str()).collect();
     let seqs: Vec<Vec<(Pose, u32)>> = clips
         .iter()
-        .map(|c| units(&downsample(&c.poses, cfg.frame_step), cfg.segmented))
+        .map(|c| {
+            units(
+                &downsample(&cfg.features.project_all(&c.poses), cfg.frame_step),
+                cfg.segmented,
+            )
+        })
         .collect();
     let build = cfg.build.select(&labels);
     let populate = cfg.populate.select(&labels);
@@ -259,7 +271,7 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
                 BuildFrom::Segments => build.iter().map(|&c| seqs[c].iter().map(|u| u.0).collect()).collect(),
                 BuildFrom::Frames => build
                     .iter()
-                    .map(|&c| downsample(&clips[c].poses, cfg.frame_step))
+                    .map(|&c| downsample(&cfg.features.project_all(&clips[c].poses), cfg.frame_step))
                     .collect(),
             };
             let tree = VocabTree::build_from_clips(seq_poses.iter().map(|s| s.as_slice()), &cfg.sampling, &cfg.tree);
@@ -314,6 +326,22 @@ pub fn evaluate(clips: &[EvalClip], cfg: &EvalConfig) -> EvalReport {
         tree_stats,
         build_ms,
     }
+}
+
+/// One body part's label of a label composed per part, `upper=wave_right;lower=walk`
+/// (parts separated by `;`, each `part=label`): `label_part(l, "upper")` is
+/// `wave_right`. A label without `=` has no parts and is returned whole; a composed
+/// label without the part asked for is an error.
+pub fn label_part<'a>(label: &'a str, part: &str) -> Result<&'a str, String> {
+    if !label.contains('=') {
+        return Ok(label);
+    }
+    label
+        .split(';')
+        .filter_map(|kv| kv.split_once('='))
+        .find(|(k, _)| k.trim() == part)
+        .map(|(_, v)| v.trim())
+        .ok_or_else(|| format!("label {label:?} has no part {part:?}"))
 }
 
 /// Adds one query's metrics `(rank score, AP, P@10, ms)` under its label,
@@ -552,5 +580,55 @@ mod tests {
             ..EvalConfig::default()
         };
         assert_eq!(evaluate(&clips, &cfg).average.queries, 0);
+    }
+
+    #[test]
+    fn label_parts() {
+        assert_eq!(label_part("upper=wave_right;lower=walk", "upper"), Ok("wave_right"));
+        assert_eq!(label_part("upper=wave_right; lower = walk", "lower"), Ok("walk"));
+        assert_eq!(label_part("walk", "upper"), Ok("walk"));
+        assert!(label_part("upper=wave_right", "lower")
+            .unwrap_err()
+            .contains("no part \"lower\""));
+    }
+
+    #[test]
+    fn features_project_every_pose() {
+        // Labels told apart only by F1 (a) vs F2 (b); F21 is noise shared at random.
+        let mut clips = vec![];
+        for i in 0..6u64 {
+            let noise = |k: u64| (i * 7 + k).is_multiple_of(3) as u64 * (1 << 20);
+            clips.push(clip(&format!("a{i}"), "a", &[1 | noise(0), 1 | noise(1), 1 << 20]));
+            clips.push(clip(&format!("b{i}"), "b", &[2 | noise(2), 2 | noise(3), 1 << 20]));
+        }
+        let with = |features: &str, clips: &[EvalClip]| {
+            let cfg = EvalConfig {
+                features: FeatureSet::parse(features).unwrap(),
+                ..EvalConfig::default()
+            };
+            evaluate(clips, &cfg)
+        };
+        // Only the noise feature kept: the labels cannot be told apart.
+        let noise_only = with("F21", &clips);
+        assert!(noise_only.average.rank_score < 0.9, "{:?}", noise_only.average);
+        // The telling features kept: perfect, as a whole-body run over masked clips.
+        let hands = with("F1,F2", &clips);
+        assert!((hands.average.rank_score - 1.0).abs() < 1e-12, "{:?}", hands.average);
+        let set = FeatureSet::parse("F1,F2").unwrap();
+        let masked: Vec<EvalClip> = clips
+            .iter()
+            .map(|c| EvalClip {
+                poses: set.project_all(&c.poses),
+                ..c.clone()
+            })
+            .collect();
+        let plain = with("whole_body", &masked);
+        let metrics = |r: &EvalReport| -> Vec<(String, f64, f64, f64)> {
+            r.labels
+                .iter()
+                .map(|(k, v)| (k.clone(), v.rank_score, v.map, v.p_at_10))
+                .collect()
+        };
+        assert_eq!(metrics(&plain), metrics(&hands));
     }
 }
