@@ -22,3 +22,17 @@ CREATE FUNCTION "motion_bvh_excerpt"("bvh" TEXT, "start_frame" INT, "end_frame" 
 IMMUTABLE STRICT PARALLEL SAFE
 LANGUAGE c
 AS 'MODULE_PATHNAME', 'motion_bvh_excerpt_text_wrapper';
+
+-- Feature sets (src/feature_sets.rs): the named subsets of F1-F39, checking a set, projecting a pose.
+CREATE FUNCTION "motion_feature_sets"() RETURNS TABLE ("name" TEXT, "features" TEXT, "feature_numbers" INT[], "description" TEXT)
+IMMUTABLE STRICT PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_feature_sets_wrapper';
+CREATE FUNCTION "motion_feature_set"("features" TEXT) RETURNS TABLE ("name" TEXT, "features" TEXT, "feature_numbers" INT[])
+IMMUTABLE STRICT PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_feature_set_wrapper';
+CREATE FUNCTION "pose_project"("pose" pose, "features" TEXT) RETURNS pose
+IMMUTABLE STRICT PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'pose_project_wrapper';

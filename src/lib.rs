@@ -13,6 +13,7 @@
 
 pub mod am;
 pub mod excerpt;
+pub mod feature_sets;
 pub mod motion;
 pub mod pose;
 
