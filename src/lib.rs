@@ -15,6 +15,7 @@
 pub mod am;
 pub mod excerpt;
 pub mod mapping;
+pub mod feature_sets;
 pub mod motion;
 pub mod pose;
 pub mod trigger;
