@@ -14,8 +14,8 @@
 
 pub mod am;
 pub mod excerpt;
-pub mod mapping;
 pub mod feature_sets;
+pub mod mapping;
 pub mod motion;
 pub mod pose;
 pub mod trigger;
