@@ -22,3 +22,31 @@ CREATE FUNCTION "motion_bvh_excerpt"("bvh" TEXT, "start_frame" INT, "end_frame" 
 IMMUTABLE STRICT PARALLEL SAFE
 LANGUAGE c
 AS 'MODULE_PATHNAME', 'motion_bvh_excerpt_text_wrapper';
+
+-- motion_similar (src/am/search.rs) takes k: the best k visible clips
+-- (NULL: all). A new trailing argument changes the signature, so the two
+-- forms are replaced.
+DROP FUNCTION "motion_similar"(bigint, regclass);
+DROP FUNCTION "motion_similar"(pose[], regclass);
+CREATE FUNCTION "motion_similar"(
+	"clip_key" bigint,
+	"index" regclass DEFAULT NULL,
+	"k" INT DEFAULT NULL
+) RETURNS TABLE (
+	"clip_id" bigint,
+	"score" double precision
+)
+STABLE PARALLEL RESTRICTED
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_similar_key_wrapper';
+CREATE FUNCTION "motion_similar"(
+	"query" pose[],
+	"index" regclass DEFAULT NULL,
+	"k" INT DEFAULT NULL
+) RETURNS TABLE (
+	"clip_id" bigint,
+	"score" double precision
+)
+STABLE PARALLEL RESTRICTED
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_similar_poses_wrapper';

@@ -27,6 +27,9 @@ unsafe fn read_chain(
     let mut blk = head;
     let mut seen = 0u32;
     while blk != INVALID_BLOCK {
+        // No page is locked here: a cancel or statement_timeout stops a
+        // long first read.
+        pg_sys::check_for_interrupts!();
         if blk == META_BLOCK || blk >= nblocks || seen >= nblocks {
             return Err(format!(
                 "the {name} pages of generation {} lead to block {blk}",

@@ -1,7 +1,10 @@
 //! In-database tests of the access method against the core: on real clips
 //! (../shared/data, when present) `motion_similar` must give exactly the
 //! ranking of the core's exhaustive reference scorer with the index's own
-//! tree, and the scores of `motion_score`.
+//! tree, and the scores of `motion_score`; on synthetic clips (always),
+//! `motion_similar(..., k => k)` must give exactly the first k of the
+//! exhaustive `motion_score` ranking of the visible rows, with pending
+//! clips and deletes.
 
 #[cfg(any(test, feature = "pg_test"))]
 #[pgrx::pg_schema]
@@ -121,5 +124,122 @@ mod tests {
     #[pg_test]
     fn oracle_hdm05() {
         check_dataset("hdm05-train", "oracle_hdm05");
+    }
+
+    /// `(id, motion_score)` of every row of the table visible to the
+    /// statement, in the ranking order: score on the core's 1e-12 grid,
+    /// then id.
+    fn exhaustive(table: &str, index: &str, query: &str) -> Vec<(i64, f64)> {
+        let mut all: Vec<(i64, f64)> = Spi::connect(|c| {
+            c.select(
+                &format!("SELECT id, motion_score('{index}', ({query}), poses) FROM {table}"),
+                None,
+                &[],
+            )
+            .unwrap()
+            .map(|r| (r.get::<i64>(1).unwrap().unwrap(), r.get::<f64>(2).unwrap().unwrap()))
+            .collect()
+        });
+        all.sort_by(|a, b| {
+            pgmotion_core::scoring::rank_key(a.1)
+                .cmp(&pgmotion_core::scoring::rank_key(b.1))
+                .then(a.0.cmp(&b.0))
+        });
+        all
+    }
+
+    fn similar(sql: &str) -> Vec<(i64, f64)> {
+        Spi::connect(|c| {
+            c.select(sql, None, &[])
+                .unwrap()
+                .map(|r| (r.get::<i64>(1).unwrap().unwrap(), r.get::<f64>(2).unwrap().unwrap()))
+                .collect()
+        })
+    }
+
+    /// motion_similar with k (both forms) against the exhaustive ranking.
+    fn check_top_k(table: &str, index: &str, stage: &str) {
+        let n = Spi::get_one::<i64>(&format!("SELECT count(*) FROM {table}"))
+            .unwrap()
+            .unwrap() as usize;
+        for qid in [3i64, 17, 41, 77] {
+            let query = format!("SELECT poses FROM {table} WHERE id = {qid}");
+            let want = exhaustive(table, index, &query);
+            assert_eq!(want.len(), n);
+            for k in [0usize, 1, 10, 100, n + 5] {
+                let by_poses = similar(&format!(
+                    "SELECT clip_id, score FROM motion_similar(({query}), '{index}', k => {k})"
+                ));
+                let by_key = similar(&format!(
+                    "SELECT clip_id, score FROM motion_similar({qid}, '{index}', {k})"
+                ));
+                let top = &want[..k.min(n)];
+                for (form, got) in [("poses", &by_poses), ("key", &by_key)] {
+                    assert_eq!(
+                        got.iter().map(|g| g.0).collect::<Vec<_>>(),
+                        top.iter().map(|w| w.0).collect::<Vec<_>>(),
+                        "{stage}: query {qid}, k = {k}, by {form}: clip ids differ from the motion_score ranking"
+                    );
+                    for (g, w) in got.iter().zip(top) {
+                        assert!(
+                            (g.1 - w.1).abs() < 1e-9,
+                            "{stage}: query {qid}, k = {k}: clip {}: score {} vs motion_score {}",
+                            g.0,
+                            g.1,
+                            w.1
+                        );
+                    }
+                }
+            }
+            // Without k: every visible clip, the same order.
+            let all = similar(&format!("SELECT clip_id, score FROM motion_similar({qid}, '{index}')"));
+            assert_eq!(
+                all.iter().map(|g| g.0).collect::<Vec<_>>(),
+                want.iter().map(|w| w.0).collect::<Vec<_>>(),
+                "{stage}: query {qid}, no k"
+            );
+        }
+    }
+
+    /// Synthetic clips: poses from a few hundred values (so clips share
+    /// nodes and scores spread over (0, 2]), and exact duplicates (ties).
+    fn synthetic_clips(table: &str, from: i64, to: i64) {
+        Spi::run(&format!(
+            "INSERT INTO {table} SELECT g, ARRAY(SELECT (abs(hashint8(g % 97 * 1000 + f)) % 400)::bigint::bit(39)::pose
+                                                 FROM generate_series(1, 6 + (g % 11)::int) f)
+               FROM generate_series({from}, {to}) g"
+        ))
+        .unwrap();
+    }
+
+    /// k = 0, 1, 10, 100 and more than the clips, by poses and by key,
+    /// against exhaustive motion_score: on a fresh index, with pending
+    /// clips, with deleted clips still in the index (the search must skip
+    /// them and go on until k visible ones), and after REINDEX (rolled-back
+    /// inserts and VACUUM, which need transactions of their own, are in
+    /// tests/regress/sql/topk.sql).
+    #[pg_test]
+    fn oracle_top_k() {
+        Spi::run("CREATE TABLE topk (id bigint PRIMARY KEY, poses pose[])").unwrap();
+        synthetic_clips("topk", 1, 300);
+        Spi::run("CREATE INDEX topk_idx ON topk USING vocabtree (poses)").unwrap();
+        check_top_k("topk", "topk_idx", "fresh index");
+        synthetic_clips("topk", 301, 420);
+        check_top_k("topk", "topk_idx", "with 120 pending clips");
+        // The best clips of query 17 are its duplicates (same id mod 97):
+        // deleting them makes the first k of the index invisible.
+        Spi::run("DELETE FROM topk WHERE id % 97 = 17 AND id <> 17 OR id % 5 = 0").unwrap();
+        check_top_k("topk", "topk_idx", "after deletes");
+        Spi::run("REINDEX INDEX topk_idx").unwrap();
+        synthetic_clips("topk", 2000, 2040);
+        check_top_k("topk", "topk_idx", "after REINDEX, with pending clips");
+    }
+
+    #[pg_test(error = "motion_similar: k must be at least 0 (or NULL for every clip), not -1")]
+    fn top_k_negative() {
+        Spi::run("CREATE TABLE topk_neg (id bigint PRIMARY KEY, poses pose[])").unwrap();
+        synthetic_clips("topk_neg", 1, 20);
+        Spi::run("CREATE INDEX ON topk_neg USING vocabtree (poses)").unwrap();
+        Spi::run("SELECT * FROM motion_similar(1, k => -1)").unwrap();
     }
 }

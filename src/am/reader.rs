@@ -35,7 +35,7 @@ use super::generation::read_generation;
 use super::heap::rel_name;
 use super::meta::{read_meta, MetaData};
 use super::options;
-use super::page::{corrupt, nblocks, pages, PageKind, Share, META_BLOCK};
+use super::page::{blocks, corrupt, nblocks, Locked, PageKind, Share, META_BLOCK};
 use super::pending::page_entries;
 use crate::pose::raise;
 
@@ -136,7 +136,11 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
             // Pending pages: reuse decoded entries of pages whose LSN is unchanged.
             let mut signature = Vec::new();
             let mut pending: HashMap<u32, (u64, Rc<Vec<ClipEntry>>)> = HashMap::new();
-            for (blk, b) in pages::<Share>(index, false) {
+            for blk in blocks(index, false) {
+                // No page is locked here: a cancel or statement_timeout
+                // stops a long first read.
+                pg_sys::check_for_interrupts!();
+                let b = Locked::<Share>::read(index, blk);
                 let page = b.page();
                 if page.kind() != Some(PageKind::Pending) {
                     continue;

@@ -13,8 +13,6 @@
 //! table (or on its key and pose columns); with row-level security on, the
 //! keys the caller may see are read through SQL, so policies apply.
 
-use std::collections::HashSet;
-
 use pgmotion_core::index::HeapTid;
 use pgmotion_core::scoring::{rank_key, FastScorer, PostingSource};
 use pgmotion_core::Pose as CorePose;
@@ -51,147 +49,174 @@ struct RankedClip {
     score_bits: u64,
 }
 
-/// Ranked clips, best first, verified against the heap table in batches
-/// (PostgreSQL materialises a set-returning function in FROM, so every row
-/// is verified; the visibility map makes that cheap, as for index-only
-/// scans: a clip on an all-visible heap page is visible to every snapshot).
+/// The best `n` clips of `rest[*start..]`, in rank order, moved to
+/// `rest[*start..*start + n]` (the others stay after them, unordered):
+/// a partial selection, then a sort of the `n` only.
+fn take_best(rest: &mut [RankedClip], start: &mut usize, n: usize) -> std::ops::Range<usize> {
+    let tail = &mut rest[*start..];
+    let n = n.min(tail.len());
+    if n > 0 && n < tail.len() {
+        tail.select_nth_unstable(n - 1);
+    }
+    tail[..n].sort_unstable();
+    let r = *start..*start + n;
+    *start += n;
+    r
+}
+
+/// The result of a search: the best visible clips, best first, already
+/// verified against the heap (see [`rank`]).
 pub struct Ranked {
-    /// The reader interlock while this search holds it (see [`rank`]).
-    interlock: Interlock,
-    heap_oid: pg_sys::Oid,
-    pk_attnum: i16,
-    pk_type: pg_sys::Oid,
-    order: std::vec::IntoIter<RankedClip>,
-    left: usize,
-    batch: usize,
-    ready: std::collections::VecDeque<(i64, f64)>,
-    allowed: Option<HashSet<i64>>,
+    rows: std::collections::VecDeque<(i64, f64)>,
 }
 
 impl Iterator for Ranked {
     type Item = (i64, f64);
     fn next(&mut self) -> Option<(i64, f64)> {
-        while self.ready.is_empty() && self.left > 0 {
-            let n = self.batch.min(self.left);
-            self.left -= n;
-            self.batch = (self.batch * 4).min(65536);
-            unsafe {
-                let heap = pg_sys::relation_open(self.heap_oid, pg_sys::AccessShareLock as i32);
-                let snapshot = pg_sys::GetActiveSnapshot();
-                let mut vmbuf: pg_sys::Buffer = pg_sys::InvalidBuffer as pg_sys::Buffer;
-                {
-                    let mut f = KeyFetcher::new(heap, self.pk_attnum, self.pk_type);
-                    for _ in 0..n {
-                        let Some(c) = self.order.next() else { break };
-                        if let Some(a) = &self.allowed {
-                            if !a.contains(&c.key) {
-                                continue;
-                            }
-                        }
-                        // No shortcut without the interlock (on a standby).
-                        let all_visible = self.interlock.held()
-                            && pg_sys::visibilitymap_get_status(heap, c.tid.block, &mut vmbuf)
-                                & pg_sys::VISIBILITYMAP_ALL_VISIBLE as u8
-                                != 0;
-                        if all_visible || f.key(c.tid, snapshot) == Some(c.key) {
-                            let score = f64::from_bits(c.score_bits);
-                            // A clip's score against itself is 0 up to rounding.
-                            self.ready.push_back((
-                                c.key,
-                                if score.abs() < 1e-12 {
-                                    0.0
-                                } else {
-                                    score.clamp(0.0, 2.0)
-                                },
-                            ));
-                        }
-                    }
-                }
-                if vmbuf != pg_sys::InvalidBuffer as pg_sys::Buffer {
-                    pg_sys::ReleaseBuffer(vmbuf);
-                }
-                pg_sys::relation_close(heap, pg_sys::AccessShareLock as i32);
-            }
-        }
-        if self.left == 0 {
-            self.interlock.release();
-        }
-        self.ready.pop_front()
+        self.rows.pop_front()
     }
 }
 
-/// Ranks every clip of the index against the query.
+/// The score as returned: a clip's score against itself is 0 up to
+/// rounding; others lie in [0, 2].
+fn returned_score(bits: u64) -> f64 {
+    let score = f64::from_bits(bits);
+    if score.abs() < 1e-12 {
+        0.0
+    } else {
+        score.clamp(0.0, 2.0)
+    }
+}
+
+/// Ranks the clips of the index against the query and returns the best
+/// `k` visible ones (all of them for `None`), best first.
+///
+/// Every clip present is scored (the core's `FastScorer` touches only the
+/// clips the query's nodes reach; the others score ‖q̂‖₁ + ‖d̂‖₁), but only
+/// the best are ordered: a partial selection takes the `k` best, sorts
+/// those, and verifies them against the heap; when some of them turn out
+/// invisible to the snapshot (deleted, rolled back, not yet committed) or
+/// hidden by row-level security, the next best are selected, as many as
+/// are still missing, until `k` visible clips are found or none is left.
+/// So the heap is visited for the clips returned plus those found
+/// invisible, and nothing else.
 ///
 /// Reader interlock: a search trusts the visibility map for clips it read
 /// from the index, so VACUUM must not mark a heap page all-visible (after
 /// removing dead tuples whose entries it deleted) while a search that read
-/// those entries is still verifying. Searches hold a share lock on the
-/// metapage's page lock from before reading the index until the last clip is
-/// verified; `ambulkdelete`, when it removed entries, waits for them with a
-/// momentary exclusive lock before the heap's second pass can run.
+/// those entries is still verifying. A search holds a share lock on the
+/// metapage's page lock from before reading the index until its last clip
+/// is verified, which is before it returns its first row: an idle cursor
+/// or a set-returning function in the select list left half-read holds
+/// nothing. `ambulkdelete`, when it removed entries, waits for the
+/// searches in progress with a momentary exclusive lock before the heap's
+/// second pass can run.
 ///
 /// On a standby there is no such interlock (replay takes no heavyweight
 /// locks, and may replay a VACUUM and a later insert that reuses a TID while
 /// a search verifies), so there every clip is fetched from the heap and its
 /// key compared, and the visibility map is not used.
-pub fn rank(t: &Target, query: &[CorePose]) -> Ranked {
+pub fn rank(t: &Target, query: &[CorePose], k: Option<usize>) -> Ranked {
     unsafe {
-        let interlock = Interlock::take(t.index);
+        let mut interlock = Interlock::take(t.index);
         let t0 = std::time::Instant::now();
         let contents = read_contents(t.index);
         let t1 = t0.elapsed();
         let q = contents.query_counts(query);
-        // The fast scorer gives the clips the query's nodes reach; every other
-        // clip scores ‖q̂‖₁ + ‖d̂‖₁ (2, or 1 for a zero vector on one side).
         let r = FastScorer::new().query(&contents.postings, &q);
-        let mut scores: Vec<f64> = (0..contents.clips.len() as u32)
-            .map(|d| r.untouched_score(contents.postings.clip_norm(d)))
-            .collect();
-        for &(d, s) in &r.touched {
-            scores[d as usize] = s;
-        }
-        let t2 = t0.elapsed();
-        let mut order: Vec<RankedClip> = contents
-            .clips
-            .iter()
-            .zip(&scores)
-            .map(|(c, &s)| RankedClip {
+        let mut touched = r.touched.iter().peekable();
+        let mut candidates: Vec<RankedClip> = Vec::with_capacity(contents.clips.len());
+        for (d, c) in contents.clips.iter().enumerate() {
+            if d % 65536 == 0 {
+                pg_sys::check_for_interrupts!();
+            }
+            let s = match touched.peek() {
+                Some(&&(e, s)) if e as usize == d => {
+                    touched.next();
+                    s
+                }
+                _ => r.untouched_score(contents.postings.clip_norm(d as u32)),
+            };
+            candidates.push(RankedClip {
                 grid: rank_key(s),
                 key: c.key,
                 tid: c.tid,
                 score_bits: s.to_bits(),
-            })
-            .collect();
-        order.sort_unstable();
+            });
+        }
+        let t2 = t0.elapsed();
         let meta = contents.meta;
+        drop(contents);
+        let want = k.unwrap_or(usize::MAX);
+        let allowed = rls_keys(t, meta.pk_attnum);
+        let mut rows = std::collections::VecDeque::new();
+        let mut start = 0;
+        let mut visited = 0usize;
+        let heap = t.heap;
+        let snapshot = pg_sys::GetActiveSnapshot();
+        let mut vmbuf: pg_sys::Buffer = pg_sys::InvalidBuffer as pg_sys::Buffer;
+        {
+            let mut f = KeyFetcher::new(heap, meta.pk_attnum, pg_sys::Oid::from(meta.pk_type));
+            while rows.len() < want && start < candidates.len() {
+                pg_sys::check_for_interrupts!();
+                let missing = (want - rows.len()).min(candidates.len() - start);
+                for i in take_best(&mut candidates, &mut start, missing) {
+                    let c = candidates[i];
+                    if allowed.as_ref().is_some_and(|a| !a.contains(&c.key)) {
+                        continue;
+                    }
+                    if visited % 4096 == 4095 {
+                        pg_sys::check_for_interrupts!();
+                    }
+                    visited += 1;
+                    // No shortcut without the interlock (on a standby).
+                    let all_visible = interlock.held()
+                        && pg_sys::visibilitymap_get_status(heap, c.tid.block, &mut vmbuf)
+                            & pg_sys::VISIBILITYMAP_ALL_VISIBLE as u8
+                            != 0;
+                    if all_visible || f.key(c.tid, snapshot) == Some(c.key) {
+                        rows.push_back((c.key, returned_score(c.score_bits)));
+                    }
+                }
+            }
+        }
+        if vmbuf != pg_sys::InvalidBuffer as pg_sys::Buffer {
+            pg_sys::ReleaseBuffer(vmbuf);
+        }
+        interlock.release();
         pgrx::debug1!(
-            "motion_similar: index read in {:.3} ms, {} clips scored in {:.3} ms, ordered in {:.3} ms",
+            "motion_similar: index read in {:.3} ms, {} clips scored in {:.3} ms, {} selected and verified ({} heap visits) in {:.3} ms",
             t1.as_secs_f64() * 1e3,
-            order.len(),
+            candidates.len(),
             (t2 - t1).as_secs_f64() * 1e3,
+            rows.len(),
+            visited,
             (t0.elapsed() - t2).as_secs_f64() * 1e3
         );
-        Ranked {
-            interlock,
-            heap_oid: (*t.heap).rd_id,
-            pk_attnum: meta.pk_attnum,
-            pk_type: pg_sys::Oid::from(meta.pk_type),
-            left: order.len(),
-            order: order.into_iter(),
-            batch: 64,
-            ready: Default::default(),
-            allowed: rls_keys(t, meta.pk_attnum),
-        }
+        Ranked { rows }
+    }
+}
+
+/// The `k` argument: `None` (all clips) or a count, never negative.
+fn top_k(k: Option<i32>) -> Option<usize> {
+    match k {
+        Some(k) if k < 0 => raise(
+            PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+            format!("motion_similar: k must be at least 0 (or NULL for every clip), not {k}"),
+        ),
+        k => k.map(|k| k as usize),
     }
 }
 
 /// Clips ranked by similarity to the query clip's poses, best first
 /// (ascending score, ties by clip id), from the given vocabtree index or
-/// the database's only one.
+/// the database's only one: the best `k` visible clips, or all of them
+/// when `k` is NULL.
 #[pg_extern(stable, parallel_restricted, name = "motion_similar")]
 fn motion_similar_poses(
     query: Option<Array<Pose>>,
     index: default!(Option<pgrx::PgRelation>, "NULL"),
+    k: default!(Option<i32>, "NULL"),
 ) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
     let Some(query) = query else {
         raise(
@@ -199,9 +224,10 @@ fn motion_similar_poses(
             "motion_similar: the query clip is NULL",
         )
     };
+    let k = top_k(k);
     let poses = query_poses(&query, "motion_similar");
     let t = open_target(index.map(|r| r.oid()), "motion_similar");
-    TableIterator::new(rank(&t, &poses))
+    TableIterator::new(rank(&t, &poses, k))
 }
 
 /// The same, for the clip with this key in the index's table.
@@ -209,6 +235,7 @@ fn motion_similar_poses(
 fn motion_similar_key(
     clip_key: Option<i64>,
     index: default!(Option<pgrx::PgRelation>, "NULL"),
+    k: default!(Option<i32>, "NULL"),
 ) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
     let Some(key) = clip_key else {
         raise(
@@ -216,9 +243,10 @@ fn motion_similar_key(
             "motion_similar: the clip key is NULL",
         )
     };
+    let k = top_k(k);
     let t = open_target(index.map(|r| r.oid()), "motion_similar");
     let poses = unsafe { clip_poses_by_key(&t, key, "motion_similar") };
-    TableIterator::new(rank(&t, &poses))
+    TableIterator::new(rank(&t, &poses, k))
 }
 
 /// The poses of the row with this key (read through SQL, so privileges and
