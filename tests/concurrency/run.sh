@@ -24,7 +24,12 @@
 # and one valid vocabtree index remains.
 # Phase 3: a session kept open gets the same results as a new session after
 # inserts, deletes, VACUUM, REINDEX, updates, DROP/CREATE INDEX made by
-# another session. Exits non-zero on any failure.
+# another session.
+# Phase 4 (issue 12 item 3): a cursor over motion_similar in the select
+# list, fetched once and left idle in its transaction, must not make
+# VACUUM (which removes the entries of clips deleted before it) wait for it, nor the
+# searches queued behind that VACUUM: VACUUM runs under lock_timeout 5 s,
+# then a search. Exits non-zero on any failure.
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 ROOT=$PWD
@@ -172,6 +177,30 @@ same_as_new_session "after updates and VACUUM"
 q "DROP INDEX clips_motion" "CREATE INDEX clips_motion ON clips USING vocabtree (poses) WITH (max_children = 6)" >/dev/null
 same_as_new_session "after DROP INDEX and CREATE INDEX with other options"
 printf '\\q\n' >&"${LONG[1]}"
+
+[ -n "${LONG_PID:-}" ] && wait "$LONG_PID" 2>/dev/null
+say "phase 4: an idle cursor over motion_similar stalls neither VACUUM nor searches"
+# Deleted before the cursor's snapshot, so VACUUM can remove them (and
+# their index entries) while the cursor is open.
+q "DELETE FROM clips WHERE id IN (SELECT id FROM clips ORDER BY hashint8(id + 7) LIMIT 10)" >/dev/null
+coproc IDLE { psql -X -A -t -q -d "$DB" 2>&1; }
+printf '%s\n' "BEGIN;" "DECLARE idle CURSOR FOR SELECT motion_similar(poses, 'clips_motion') FROM queries WHERE qid = 1;" \
+  "FETCH 1 FROM idle;" "SELECT '@@end@@';" >&"${IDLE[1]}"
+first=""
+while IFS= read -r -t 60 line <&"${IDLE[0]}"; do [ "$line" = "@@end@@" ] && break; first+="$line"; done
+[ -n "$first" ] && ok "phase 4: the cursor returned its first row ($first) and stays open" \
+  || bad "phase 4: the cursor returned no first row"
+out=$(q "SET lock_timeout = '5s'" "VACUUM clips" 2>&1) && ok "phase 4: VACUUM removing deleted clips does not wait for the idle cursor" \
+  || bad "phase 4: VACUUM behind the idle cursor: ${out:0:200}"
+check "phase 4: VACUUM removed the deleted clips from the index" \
+  "$(q "SELECT split_part(motion_index_check('clips_motion'), ' ', 2) = (SELECT count(*)::text FROM clips)")" "t"
+out=$(q "SET statement_timeout = '20s'" "SELECT count(*) FROM (SELECT * FROM motion_similar((SELECT poses FROM queries WHERE qid = 2), 'clips_motion') LIMIT 5) s" 2>&1)
+check "phase 4: a new search while the cursor is idle" "$out" "5"
+printf '%s\n' "FETCH 1 FROM idle;" "COMMIT;" "SELECT '@@end@@';" >&"${IDLE[1]}"
+rest=""
+while IFS= read -r -t 60 line <&"${IDLE[0]}"; do [ "$line" = "@@end@@" ] && break; rest+="$line"; done
+[ -n "$rest" ] && ok "phase 4: the cursor goes on afterwards" || bad "phase 4: the cursor gave nothing more"
+printf '\\q\n' >&"${IDLE[1]}"
 
 check_server_log "server log: no PANIC, assertion or crash" 0
 finish
