@@ -251,10 +251,65 @@ fn default_index(caller: &str) -> pg_sys::Oid {
     }
 }
 
+/// The one valid vocabtree index on a table, or a clear error: a table
+/// named where an index is expected stands for its vocabtree index, so
+/// indexes on other tables never make a call ambiguous.
+fn table_index(table: pg_sys::Oid, caller: &str) -> pg_sys::Oid {
+    let found: Vec<(pg_sys::Oid, String)> = Spi::connect(|c| {
+        c.select(
+            "SELECT c.oid, c.oid::pg_catalog.regclass::pg_catalog.text FROM pg_catalog.pg_index i
+             JOIN pg_catalog.pg_class c ON c.oid OPERATOR(pg_catalog.=) i.indexrelid
+             JOIN pg_catalog.pg_am a ON a.oid OPERATOR(pg_catalog.=) c.relam
+             WHERE i.indrelid OPERATOR(pg_catalog.=) $1 AND a.amname OPERATOR(pg_catalog.=) 'vocabtree'
+               AND i.indisvalid AND i.indisready AND i.indislive
+             ORDER BY 2",
+            None,
+            &[table.into()],
+        )?
+        .map(|r| {
+            Ok((
+                r.get::<pg_sys::Oid>(1)?.unwrap(),
+                r.get::<String>(2)?.unwrap_or_default(),
+            ))
+        })
+        .collect::<Result<Vec<_>, pgrx::spi::Error>>()
+    })
+    .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
+    let name = || unsafe {
+        let n = pg_sys::get_rel_name(table);
+        if n.is_null() {
+            format!("{table:?}")
+        } else {
+            std::ffi::CStr::from_ptr(n).to_string_lossy().into_owned()
+        }
+    };
+    match found.len() {
+        1 => found[0].0,
+        0 => raise(
+            PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT,
+            format!("{caller}: table \"{}\" has no vocabtree index; create one with CREATE INDEX ... USING vocabtree (poses)", name()),
+        ),
+        _ => raise(
+            PgSqlErrorCode::ERRCODE_AMBIGUOUS_PARAMETER,
+            format!(
+                "{caller}: table \"{}\" has {} vocabtree indexes ({}); name the index to search",
+                name(),
+                found.len(),
+                found.iter().map(|f| f.1.as_str()).collect::<Vec<_>>().join(", ")
+            ),
+        ),
+    }
+}
+
 /// Opens a vocabtree index and its table, checking the caller may read it.
+/// `index` may also be a table with exactly one vocabtree index.
 pub fn open_target(index: Option<pg_sys::Oid>, caller: &str) -> Target {
-    let oid = index.unwrap_or_else(|| default_index(caller));
+    let mut oid = index.unwrap_or_else(|| default_index(caller));
     unsafe {
+        let kind = pg_sys::get_rel_relkind(oid);
+        if kind == pg_sys::RELKIND_RELATION as std::ffi::c_char || kind == pg_sys::RELKIND_MATVIEW as std::ffi::c_char {
+            oid = table_index(oid, caller);
+        }
         let rel = pg_sys::try_relation_open(oid, pg_sys::AccessShareLock as i32);
         if rel.is_null() {
             raise(

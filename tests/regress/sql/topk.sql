@@ -61,3 +61,28 @@ DELETE FROM topk_clips WHERE id % 7 = 0 AND id NOT IN (3, 17, 41, 77);
 INSERT INTO topk_clips SELECT g, topk_clip(g) FROM generate_series(421, 460) g;
 VACUUM topk_clips;
 SELECT * FROM topk_oracle;
+
+-- a table stands for its one vocabtree index (other tables' vocabtree
+-- indexes, e.g. those of the vocabtree suite, do not make it ambiguous)
+SELECT (SELECT array_agg(clip_id) FROM motion_similar(3, 'topk_clips', k => 5)) =
+       (SELECT array_agg(clip_id) FROM motion_similar(3, 'topk_motion', k => 5)) AS table_is_its_index,
+       motion_score('topk_clips', (SELECT poses FROM topk_clips WHERE id = 3), (SELECT poses FROM topk_clips WHERE id = 41)) =
+       motion_score('topk_motion', (SELECT poses FROM topk_clips WHERE id = 3), (SELECT poses FROM topk_clips WHERE id = 41)) AS score_too;
+CREATE TABLE topk_noindex (id bigint PRIMARY KEY, poses pose[]);
+SELECT * FROM motion_similar(3, 'topk_noindex');
+CREATE INDEX topk_motion2 ON topk_clips USING vocabtree (poses);
+SELECT * FROM motion_similar(3, 'topk_clips');
+DROP INDEX topk_motion2;
+
+-- statement_timeout stops a long first search (a new session decodes the
+-- whole index), and the session goes on
+CREATE TABLE topk_big (id bigint PRIMARY KEY, poses pose[]);
+INSERT INTO topk_big SELECT g, ARRAY(SELECT (abs(hashint8(g * 1000 + f)) % 4000)::bigint::bit(39)::pose
+                                        FROM generate_series(1, 8) f)
+  FROM generate_series(1, 20000) g;
+CREATE INDEX topk_big_motion ON topk_big USING vocabtree (poses);
+\c
+SET statement_timeout = '1ms';
+SELECT count(*) FROM motion_similar(1, 'topk_big', k => 5);
+RESET statement_timeout;
+SELECT count(*) AS after_timeout FROM motion_similar(1, 'topk_big', k => 5);
