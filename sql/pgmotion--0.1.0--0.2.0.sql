@@ -25,9 +25,15 @@ AS 'MODULE_PATHNAME', 'motion_bvh_excerpt_text_wrapper';
 
 -- motion_similar (src/am/search.rs) takes k: the best k visible clips
 -- (NULL: all). A new trailing argument changes the signature, so the two
--- forms are replaced.
+-- forms are replaced (new C symbols; the old ones stay for a database not
+-- yet updated); their planner support function gives the row estimate (k,
+-- or the index's clips).
 DROP FUNCTION "motion_similar"(bigint, regclass);
 DROP FUNCTION "motion_similar"(pose[], regclass);
+CREATE FUNCTION "motion_similar_support"("request" internal) RETURNS internal
+IMMUTABLE PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_similar_support_wrapper';
 CREATE FUNCTION "motion_similar"(
 	"clip_key" bigint,
 	"index" regclass DEFAULT NULL,
@@ -36,9 +42,9 @@ CREATE FUNCTION "motion_similar"(
 	"clip_id" bigint,
 	"score" double precision
 )
-STABLE PARALLEL RESTRICTED
+STABLE PARALLEL RESTRICTED SUPPORT "motion_similar_support"
 LANGUAGE c
-AS 'MODULE_PATHNAME', 'motion_similar_key_wrapper';
+AS 'MODULE_PATHNAME', 'motion_similar_key_k_wrapper';
 CREATE FUNCTION "motion_similar"(
 	"query" pose[],
 	"index" regclass DEFAULT NULL,
@@ -47,6 +53,6 @@ CREATE FUNCTION "motion_similar"(
 	"clip_id" bigint,
 	"score" double precision
 )
-STABLE PARALLEL RESTRICTED
+STABLE PARALLEL RESTRICTED SUPPORT "motion_similar_support"
 LANGUAGE c
-AS 'MODULE_PATHNAME', 'motion_similar_poses_wrapper';
+AS 'MODULE_PATHNAME', 'motion_similar_poses_k_wrapper';

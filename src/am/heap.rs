@@ -214,26 +214,30 @@ fn vocabtree_am() -> pg_sys::Oid {
     unsafe { pg_sys::get_index_am_oid(c"vocabtree".as_ptr(), false) }
 }
 
+/// (oid, name) of the indexes a catalog query lists.
+fn index_list(sql: &str, args: &[pgrx::datum::DatumWithOid]) -> Vec<(pg_sys::Oid, String)> {
+    Spi::connect(|c| {
+        c.select(sql, None, args)?
+            .map(|r| {
+                Ok((
+                    r.get::<pg_sys::Oid>(1)?.unwrap(),
+                    r.get::<String>(2)?.unwrap_or_default(),
+                ))
+            })
+            .collect::<Result<Vec<_>, pgrx::spi::Error>>()
+    })
+    .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()))
+}
+
 /// The one vocabtree index of the database, or a clear error.
 fn default_index(caller: &str) -> pg_sys::Oid {
-    let found: Vec<(pg_sys::Oid, String)> = Spi::connect(|c| {
-        c.select(
-            "SELECT c.oid, c.oid::regclass::text FROM pg_class c JOIN pg_am a ON a.oid = c.relam
-             JOIN pg_index i ON i.indexrelid = c.oid
-             WHERE a.amname = 'vocabtree' AND c.relkind = 'i' AND i.indisvalid AND i.indisready AND i.indislive
-             ORDER BY 2",
-            None,
-            &[],
-        )?
-        .map(|r| {
-            Ok((
-                r.get::<pg_sys::Oid>(1)?.unwrap(),
-                r.get::<String>(2)?.unwrap_or_default(),
-            ))
-        })
-        .collect::<Result<Vec<_>, pgrx::spi::Error>>()
-    })
-    .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
+    let found = index_list(
+        "SELECT c.oid, c.oid::regclass::text FROM pg_class c JOIN pg_am a ON a.oid = c.relam
+         JOIN pg_index i ON i.indexrelid = c.oid
+         WHERE a.amname = 'vocabtree' AND c.relkind = 'i' AND i.indisvalid AND i.indisready AND i.indislive
+         ORDER BY 2",
+        &[],
+    );
     match found.len() {
         1 => found[0].0,
         0 => raise(
@@ -255,26 +259,15 @@ fn default_index(caller: &str) -> pg_sys::Oid {
 /// named where an index is expected stands for its vocabtree index, so
 /// indexes on other tables never make a call ambiguous.
 fn table_index(table: pg_sys::Oid, caller: &str) -> pg_sys::Oid {
-    let found: Vec<(pg_sys::Oid, String)> = Spi::connect(|c| {
-        c.select(
-            "SELECT c.oid, c.oid::pg_catalog.regclass::pg_catalog.text FROM pg_catalog.pg_index i
-             JOIN pg_catalog.pg_class c ON c.oid OPERATOR(pg_catalog.=) i.indexrelid
-             JOIN pg_catalog.pg_am a ON a.oid OPERATOR(pg_catalog.=) c.relam
-             WHERE i.indrelid OPERATOR(pg_catalog.=) $1 AND a.amname OPERATOR(pg_catalog.=) 'vocabtree'
-               AND i.indisvalid AND i.indisready AND i.indislive
-             ORDER BY 2",
-            None,
-            &[table.into()],
-        )?
-        .map(|r| {
-            Ok((
-                r.get::<pg_sys::Oid>(1)?.unwrap(),
-                r.get::<String>(2)?.unwrap_or_default(),
-            ))
-        })
-        .collect::<Result<Vec<_>, pgrx::spi::Error>>()
-    })
-    .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
+    let found = index_list(
+        "SELECT c.oid, c.oid::pg_catalog.regclass::pg_catalog.text FROM pg_catalog.pg_index i
+         JOIN pg_catalog.pg_class c ON c.oid OPERATOR(pg_catalog.=) i.indexrelid
+         JOIN pg_catalog.pg_am a ON a.oid OPERATOR(pg_catalog.=) c.relam
+         WHERE i.indrelid OPERATOR(pg_catalog.=) $1 AND a.amname OPERATOR(pg_catalog.=) 'vocabtree'
+           AND i.indisvalid AND i.indisready AND i.indislive
+         ORDER BY 2",
+        &[table.into()],
+    );
     let name = || unsafe {
         let n = pg_sys::get_rel_name(table);
         if n.is_null() {

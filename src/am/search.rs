@@ -208,12 +208,70 @@ fn top_k(k: Option<i32>) -> Option<usize> {
     }
 }
 
+/// The planner's row estimate for `motion_similar` (its support function,
+/// `SupportRequestRows`): `k` when it is a constant; otherwise the clips of
+/// the named index or table (its `reltuples`, kept by CREATE INDEX and
+/// VACUUM); otherwise (no index named, or one not yet counted) the
+/// function's default of 1000 rows.
+#[pg_extern(immutable, parallel_safe)]
+fn motion_similar_support(request: pgrx::datum::Internal) -> pgrx::datum::Internal {
+    let none = pgrx::datum::Internal::from(Some(pg_sys::Datum::from(0usize)));
+    let Some(req) = request.unwrap() else { return none };
+    unsafe {
+        let node = req.cast_mut_ptr::<pg_sys::Node>();
+        if node.is_null() || (*node).type_ != pg_sys::NodeTag::T_SupportRequestRows {
+            return none;
+        }
+        let r = node.cast::<pg_sys::SupportRequestRows>();
+        let f = (*r).node;
+        if f.is_null() || (*f).type_ != pg_sys::NodeTag::T_FuncExpr {
+            return none;
+        }
+        // Arguments in declaration order, defaults filled in: (query or
+        // key, index, k).
+        let args = (*f.cast::<pg_sys::FuncExpr>()).args;
+        let constant = |i: i32| -> Option<pg_sys::Datum> {
+            if args.is_null() || i >= (*args).length {
+                return None;
+            }
+            let a = (*(*args).elements.add(i as usize)).ptr_value.cast::<pg_sys::Node>();
+            if a.is_null() || (*a).type_ != pg_sys::NodeTag::T_Const {
+                return None;
+            }
+            let c = a.cast::<pg_sys::Const>();
+            (!(*c).constisnull).then_some((*c).constvalue)
+        };
+        let rows = if let Some(k) = constant(2) {
+            Some((k.value() as i32).max(0) as f64)
+        } else if let Some(oid) = constant(1) {
+            let oid = pg_sys::Oid::from(oid.value() as u32);
+            let rel = pg_sys::RelationIdGetRelation(oid);
+            if rel.is_null() {
+                None
+            } else {
+                let n = (*(*rel).rd_rel).reltuples as f64;
+                pg_sys::RelationClose(rel);
+                (n >= 0.0).then_some(n)
+            }
+        } else {
+            None
+        };
+        match rows {
+            Some(n) => {
+                (*r).rows = n.max(1.0);
+                pgrx::datum::Internal::from(Some(pg_sys::Datum::from(r)))
+            }
+            None => none,
+        }
+    }
+}
+
 /// Clips ranked by similarity to the query clip's poses, best first
 /// (ascending score, ties by clip id), from the given vocabtree index or
 /// the database's only one: the best `k` visible clips, or all of them
 /// when `k` is NULL.
-#[pg_extern(stable, parallel_restricted, name = "motion_similar")]
-fn motion_similar_poses(
+#[pg_extern(stable, parallel_restricted, name = "motion_similar", support = motion_similar_support)]
+fn motion_similar_poses_k(
     query: Option<Array<Pose>>,
     index: default!(Option<pgrx::PgRelation>, "NULL"),
     k: default!(Option<i32>, "NULL"),
@@ -231,8 +289,8 @@ fn motion_similar_poses(
 }
 
 /// The same, for the clip with this key in the index's table.
-#[pg_extern(stable, parallel_restricted, name = "motion_similar")]
-fn motion_similar_key(
+#[pg_extern(stable, parallel_restricted, name = "motion_similar", support = motion_similar_support)]
+fn motion_similar_key_k(
     clip_key: Option<i64>,
     index: default!(Option<pgrx::PgRelation>, "NULL"),
     k: default!(Option<i32>, "NULL"),
@@ -247,6 +305,26 @@ fn motion_similar_key(
     let t = open_target(index.map(|r| r.oid()), "motion_similar");
     let poses = unsafe { clip_poses_by_key(&t, key, "motion_similar") };
     TableIterator::new(rank(&t, &poses, k))
+}
+
+// The 0.1.0 forms, without k, under their old C symbols: the functions a
+// database still at 0.1.0 (before ALTER EXTENSION pgmotion UPDATE) calls
+// with two arguments. No SQL of this version declares them.
+
+#[pg_extern(sql = false)]
+fn motion_similar_poses(
+    query: Option<Array<Pose>>,
+    index: Option<pgrx::PgRelation>,
+) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
+    motion_similar_poses_k(query, index, None)
+}
+
+#[pg_extern(sql = false)]
+fn motion_similar_key(
+    clip_key: Option<i64>,
+    index: Option<pgrx::PgRelation>,
+) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
+    motion_similar_key_k(clip_key, index, None)
 }
 
 /// The poses of the row with this key (read through SQL, so privileges and

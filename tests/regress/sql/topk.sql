@@ -86,3 +86,19 @@ SET statement_timeout = '1ms';
 SELECT count(*) FROM motion_similar(1, 'topk_big', k => 5);
 RESET statement_timeout;
 SELECT count(*) AS after_timeout FROM motion_similar(1, 'topk_big', k => 5);
+
+-- row estimates (the support function): k when constant, else the index's
+-- clips (reltuples), else the default 1000
+CREATE FUNCTION topk_plan_rows(q text) RETURNS int LANGUAGE plpgsql AS $$
+DECLARE j json;
+BEGIN
+  EXECUTE 'EXPLAIN (FORMAT JSON) ' || q INTO j;
+  RETURN (j -> 0 -> 'Plan' ->> 'Plan Rows')::int;
+END $$;
+SELECT topk_plan_rows('SELECT * FROM motion_similar(3, ''topk_motion'', k => 7)') AS k7,
+       topk_plan_rows('SELECT * FROM motion_similar(3, ''topk_motion'')') =
+         (SELECT reltuples::int FROM pg_class WHERE relname = 'topk_motion') AS index_clips,
+       (SELECT reltuples::int FROM pg_class WHERE relname = 'topk_motion') > 0 AS counted,
+       topk_plan_rows('SELECT * FROM motion_similar(3, ''topk_clips'')') =
+         (SELECT reltuples::int FROM pg_class WHERE relname = 'topk_clips') AS table_rows,
+       topk_plan_rows('SELECT * FROM motion_similar(3)') AS no_index;

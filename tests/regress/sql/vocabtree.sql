@@ -129,7 +129,7 @@ SELECT * FROM motion_similar(NULL::pose[]);
 SELECT * FROM motion_similar(ARRAY[NULL]::pose[]);
 SELECT * FROM motion_similar(NULL::bigint);
 SELECT * FROM motion_similar(424242);
-SELECT * FROM motion_similar(1, 'clips');
+SELECT * FROM motion_similar(1, 'clips', k => 2);  -- a table stands for its vocabtree index
 SELECT * FROM motion_similar(1, 'clips_pkey');
 SELECT * FROM motion_similar(1, 'nosuchindex');
 SELECT motion_score('clips_motion', '{}', NULL) IS NULL AS null_score;
