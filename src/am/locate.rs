@@ -255,22 +255,15 @@ mod tests {
         // The oracle, with the index's tree and statistics (N, N_i over
         // the entries present: the deleted row stays counted until VACUUM,
         // as in motion_score).
-        let unsafe_contents = unsafe {
-            let t = super::open_target(
-                Some(pg_sys::Oid::from(
-                    Spi::get_one::<pg_sys::Oid>("SELECT 'takes_idx'::regclass::oid")
-                        .unwrap()
-                        .unwrap(),
-                )),
-                "test",
-            );
-            super::read_contents(t.index)
-        };
-        let tree = &*unsafe_contents.tree;
-        let w = weights(&unsafe_contents.postings, tree.nodes.len());
+        let index_oid = Spi::get_one::<pg_sys::Oid>("SELECT 'takes_idx'::regclass::oid")
+            .unwrap()
+            .unwrap();
+        let contents = unsafe { super::read_contents(super::open_target(Some(index_oid), "test").index) };
+        let tree = &*contents.tree;
+        let w = weights(&contents.postings, tree.nodes.len());
         let seqs: Vec<ClipSeq> = takes[..5].iter().map(|t| ClipSeq::from_poses(tree, t, false)).collect();
         let clips: Vec<(u32, &ClipSeq)> = seqs.iter().enumerate().map(|(i, s)| (i as u32, s)).collect();
-        let q = Query::new(&unsafe_contents.query_counts(excerpt), &w, excerpt.len()).unwrap();
+        let q = Query::new(&contents.query_counts(excerpt), &w, excerpt.len()).unwrap();
         let want = oracle(
             &clips,
             &PathTable::from_tree(tree),
