@@ -22,3 +22,25 @@ CREATE FUNCTION "motion_bvh_excerpt"("bvh" TEXT, "start_frame" INT, "end_frame" 
 IMMUTABLE STRICT PARALLEL SAFE
 LANGUAGE c
 AS 'MODULE_PATHNAME', 'motion_bvh_excerpt_text_wrapper';
+
+-- The text forms of the loaders take the file in the database encoding
+-- (src/motion.rs): SQL functions over the bytea forms, their names
+-- qualified and search_path pinned (issue 12, items 7 and 12).
+CREATE OR REPLACE FUNCTION motion_poses_from_bvh(bvh text, frame_rate double precision DEFAULT NULL, mapping jsonb DEFAULT NULL)
+    RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT @extschema@.motion_poses_from_bvh(pg_catalog.convert_to(bvh, 'UTF8'), frame_rate, mapping) $$;
+CREATE OR REPLACE FUNCTION motion_poses_from_amc(asf text, amc text, frame_rate double precision DEFAULT NULL,
+    mapping jsonb DEFAULT NULL)
+    RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT @extschema@.motion_poses_from_amc(pg_catalog.convert_to(asf, 'UTF8'), pg_catalog.convert_to(amc, 'UTF8'),
+                                                  frame_rate, mapping) $$;
+CREATE OR REPLACE FUNCTION motion_clip_info(bvh text) RETURNS TABLE (
+    format text, frames integer, frame_rate double precision, joints_found text[], mapping text,
+    mapped jsonb, up_axis text, units text, notes text[])
+    LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT * FROM @extschema@.motion_clip_info(pg_catalog.convert_to(bvh, 'UTF8')) $$;
+CREATE OR REPLACE FUNCTION motion_clip_info(asf text, amc text) RETURNS TABLE (
+    format text, frames integer, frame_rate double precision, joints_found text[], mapping text,
+    mapped jsonb, up_axis text, units text, notes text[])
+    LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT * FROM @extschema@.motion_clip_info(pg_catalog.convert_to(asf, 'UTF8'), pg_catalog.convert_to(amc, 'UTF8')) $$;

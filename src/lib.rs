@@ -20,6 +20,7 @@ pub mod pose;
 #[pgrx::pg_guard]
 pub extern "C-unwind" fn _PG_init() {
     unsafe { am::options::register() }
+    motion::set_interrupt_hook();
 }
 
 #[cfg(any(test, feature = "pg_test"))]

@@ -7,6 +7,10 @@
 //! `pg_read_binary_file`). Malformed input is an `ERROR` naming the position
 //! in the file and what was expected; the session goes on.
 
+use pgrx::callconv::{Arg, ArgAbi};
+use pgrx::pgrx_sql_entity_graph::metadata::{
+    ArgumentError, ReturnsError, ReturnsRef, SqlMappingRef, SqlTranslatable, TypeOrigin,
+};
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
 
@@ -22,6 +26,7 @@ fn error_code(kind: ErrorKind) -> PgSqlErrorCode {
         ErrorKind::Unsupported => PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
         ErrorKind::BadNumber => PgSqlErrorCode::ERRCODE_INVALID_TEXT_REPRESENTATION,
         ErrorKind::Mapping | ErrorKind::UnknownJoint => PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+        ErrorKind::OutOfMemory => PgSqlErrorCode::ERRCODE_OUT_OF_MEMORY,
         _ => PgSqlErrorCode::ERRCODE_DATA_EXCEPTION,
     }
 }
@@ -31,8 +36,42 @@ fn motion_error(what: &str, err: MotionError) -> ! {
     raise(error_code(err.kind), format!("{what}: {err}"))
 }
 
+/// A `jsonb` argument as its text (`jsonb_out`), parsed by the caller:
+/// pgrx's own `JsonB` panics with an internal error on what `serde_json`
+/// refuses (nesting deeper than 128, numbers such as 1e400) and on text
+/// that is not UTF-8.
+pub(crate) struct JsonText(String);
+
+unsafe impl SqlTranslatable for JsonText {
+    const TYPE_IDENT: &'static str = pgrx::pgrx_resolved_type!(JsonText);
+    const TYPE_ORIGIN: TypeOrigin = TypeOrigin::External;
+    const ARGUMENT_SQL: Result<SqlMappingRef, ArgumentError> = Ok(SqlMappingRef::literal("jsonb"));
+    const RETURN_SQL: Result<ReturnsRef, ReturnsError> = Ok(ReturnsRef::One(SqlMappingRef::literal("jsonb")));
+}
+
+impl FromDatum for JsonText {
+    unsafe fn from_polymorphic_datum(datum: pg_sys::Datum, is_null: bool, _typoid: pg_sys::Oid) -> Option<JsonText> {
+        if is_null {
+            return None;
+        }
+        let d = pg_sys::pg_detoast_datum_packed(datum.cast_mut_ptr());
+        let out = pgrx::direct_function_call::<&std::ffi::CStr>(pg_sys::jsonb_out, &[Some(pg_sys::Datum::from(d))])?;
+        Some(JsonText(out.to_string_lossy().into_owned()))
+    }
+}
+
+unsafe impl<'fcx> ArgAbi<'fcx> for JsonText {
+    unsafe fn unbox_arg_unchecked(arg: Arg<'_, 'fcx>) -> Self {
+        let index = arg.index();
+        unsafe {
+            arg.unbox_arg_using_from_datum()
+                .unwrap_or_else(|| panic!("argument {index} must not be null"))
+        }
+    }
+}
+
 /// Load options from the optional SQL arguments.
-fn options(frame_rate: Option<f64>, mapping: Option<pgrx::JsonB>) -> LoadOptions {
+fn options(frame_rate: Option<f64>, mapping: Option<JsonText>) -> LoadOptions {
     let mut opts = LoadOptions::default();
     if let Some(r) = frame_rate {
         if !(r.is_finite() && r > 0.0 && r <= 10_000.0) {
@@ -44,7 +83,7 @@ fn options(frame_rate: Option<f64>, mapping: Option<pgrx::JsonB>) -> LoadOptions
         opts.frame_rate = Some(r);
     }
     if let Some(m) = mapping {
-        match SkeletonMapping::from_json(&m.0.to_string()) {
+        match SkeletonMapping::from_json(&m.0) {
             Ok(m) => opts.mapping = Some(m),
             Err(e) => motion_error("mapping", e),
         }
@@ -68,53 +107,37 @@ pub(crate) fn read_asf_amc(asf: &[u8], amc: &[u8], opts: &LoadOptions) -> Clip {
     }
 }
 
-/// One pose per frame of a clip.
-pub(crate) fn clip_poses(clip: &Clip) -> Vec<Pose> {
-    pgmotion_core::features::extract_poses(&clip.motion)
-        .into_iter()
-        .map(Pose)
-        .collect()
+/// One pose per frame of a clip (`what` names the source in errors).
+pub(crate) fn clip_poses(clip: &Clip, what: &str) -> Vec<Pose> {
+    match pgmotion_core::features::try_extract_poses(&clip.motion) {
+        // (In place: a Vec of the same layout.)
+        Ok(p) => p.into_iter().map(Pose).collect(),
+        Err(e) => motion_error(what, e),
+    }
+}
+
+/// Makes the core's parsers, forward kinematics and feature extraction
+/// check for cancel requests and statement_timeout every few thousand
+/// frames (set once, when the library is loaded).
+pub(crate) fn set_interrupt_hook() {
+    pgmotion_core::formats::set_interrupt_hook(|| {
+        pg_sys::check_for_interrupts!();
+    });
 }
 
 // ---------------------------------------------------------------------------
 // Poses from files
 
-/// One pose per frame of a BVH file given as text.
-#[pg_extern(immutable, parallel_safe, name = "motion_poses_from_bvh")]
-fn motion_poses_from_bvh_text(
-    bvh: Option<&str>,
-    frame_rate: default!(Option<f64>, "NULL"),
-    mapping: default!(Option<pgrx::JsonB>, "NULL"),
-) -> Option<Vec<Pose>> {
-    let bvh = bvh?;
-    Some(clip_poses(&read_bvh(bvh.as_bytes(), &options(frame_rate, mapping))))
-}
-
-/// One pose per frame of a BVH file given as raw bytes.
+/// One pose per frame of a BVH file given as raw bytes. The text form is
+/// an SQL wrapper (below) that converts from the database encoding.
 #[pg_extern(immutable, parallel_safe, name = "motion_poses_from_bvh")]
 fn motion_poses_from_bvh_bytea(
     bvh: Option<&[u8]>,
     frame_rate: default!(Option<f64>, "NULL"),
-    mapping: default!(Option<pgrx::JsonB>, "NULL"),
+    mapping: default!(Option<JsonText>, "NULL"),
 ) -> Option<Vec<Pose>> {
     let bvh = bvh?;
-    Some(clip_poses(&read_bvh(bvh, &options(frame_rate, mapping))))
-}
-
-/// One pose per frame of an AMC motion on its ASF skeleton, as text.
-#[pg_extern(immutable, parallel_safe, name = "motion_poses_from_amc")]
-fn motion_poses_from_amc_text(
-    asf: Option<&str>,
-    amc: Option<&str>,
-    frame_rate: default!(Option<f64>, "NULL"),
-    mapping: default!(Option<pgrx::JsonB>, "NULL"),
-) -> Option<Vec<Pose>> {
-    let (asf, amc) = (asf?, amc?);
-    Some(clip_poses(&read_asf_amc(
-        asf.as_bytes(),
-        amc.as_bytes(),
-        &options(frame_rate, mapping),
-    )))
+    Some(clip_poses(&read_bvh(bvh, &options(frame_rate, mapping)), "BVH"))
 }
 
 /// One pose per frame of an AMC motion on its ASF skeleton, as raw bytes.
@@ -123,11 +146,33 @@ fn motion_poses_from_amc_bytea(
     asf: Option<&[u8]>,
     amc: Option<&[u8]>,
     frame_rate: default!(Option<f64>, "NULL"),
-    mapping: default!(Option<pgrx::JsonB>, "NULL"),
+    mapping: default!(Option<JsonText>, "NULL"),
 ) -> Option<Vec<Pose>> {
     let (asf, amc) = (asf?, amc?);
-    Some(clip_poses(&read_asf_amc(asf, amc, &options(frame_rate, mapping))))
+    Some(clip_poses(
+        &read_asf_amc(asf, amc, &options(frame_rate, mapping)),
+        "ASF/AMC",
+    ))
 }
+
+// The text forms take the file in the database encoding (UTF-8, LATIN1,
+// SQL_ASCII, ...): convert_to hands the parsers its bytes in UTF-8 (from
+// SQL_ASCII: the bytes as they are). Names are qualified and search_path
+// is pinned, so that no object of the caller's search_path is used.
+pgrx::extension_sql!(
+    r#"
+CREATE FUNCTION motion_poses_from_bvh(bvh text, frame_rate double precision DEFAULT NULL, mapping jsonb DEFAULT NULL)
+    RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT @extschema@.motion_poses_from_bvh(pg_catalog.convert_to(bvh, 'UTF8'), frame_rate, mapping) $$;
+CREATE FUNCTION motion_poses_from_amc(asf text, amc text, frame_rate double precision DEFAULT NULL,
+    mapping jsonb DEFAULT NULL)
+    RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT @extschema@.motion_poses_from_amc(pg_catalog.convert_to(asf, 'UTF8'), pg_catalog.convert_to(amc, 'UTF8'),
+                                                  frame_rate, mapping) $$;
+"#,
+    name = "motion_poses_text",
+    requires = [motion_poses_from_bvh_bytea, motion_poses_from_amc_bytea]
+);
 
 // ---------------------------------------------------------------------------
 // A clip's facts
@@ -218,13 +263,13 @@ pgrx::extension_sql!(
 CREATE FUNCTION motion_clip_info(bvh text) RETURNS TABLE (
     format text, frames integer, frame_rate double precision, joints_found text[], mapping text,
     mapped jsonb, up_axis text, units text, notes text[])
-    LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE
-    AS $$ SELECT * FROM motion_clip_info(convert_to(bvh, 'UTF8')) $$;
+    LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT * FROM @extschema@.motion_clip_info(pg_catalog.convert_to(bvh, 'UTF8')) $$;
 CREATE FUNCTION motion_clip_info(asf text, amc text) RETURNS TABLE (
     format text, frames integer, frame_rate double precision, joints_found text[], mapping text,
     mapped jsonb, up_axis text, units text, notes text[])
-    LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE
-    AS $$ SELECT * FROM motion_clip_info(convert_to(asf, 'UTF8'), convert_to(amc, 'UTF8')) $$;
+    LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT * FROM @extschema@.motion_clip_info(pg_catalog.convert_to(asf, 'UTF8'), pg_catalog.convert_to(amc, 'UTF8')) $$;
 "#,
     name = "motion_clip_info_text",
     requires = [motion_clip_info_bvh_bytea, motion_clip_info_amc_bytea]
@@ -397,7 +442,7 @@ pub unsafe extern "C-unwind" fn motion_extract_poses_wrapper(fcinfo: pg_sys::Fun
             Err(e) => motion_error(&format!("motion_extract_poses: {table}.{}/{}", args[0], args[1]), e),
         }
     };
-    let poses = clip_poses(&clip);
+    let poses = clip_poses(&clip, &format!("motion_extract_poses: {table}"));
     let datum = match poses.into_datum() {
         Some(d) => d,
         None => raise(

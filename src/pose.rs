@@ -70,9 +70,13 @@ pub(crate) fn array_poses(a: &Array<Pose>, what: &str) -> Vec<pgmotion_core::Pos
         .collect()
 }
 
-/// Raises an SQL error with this code and message.
+/// Raises an SQL error with this code and message (a NUL in it is written
+/// `\0`: PostgreSQL's messages are C strings and would end there).
 pub(crate) fn raise(code: PgSqlErrorCode, message: impl Into<String>) -> ! {
-    let message: String = message.into();
+    let mut message: String = message.into();
+    if message.contains('\0') {
+        message = message.replace('\0', "\\0");
+    }
     ereport!(ERROR, code, message);
 }
 

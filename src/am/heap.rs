@@ -218,9 +218,14 @@ fn vocabtree_am() -> pg_sys::Oid {
 fn default_index(caller: &str) -> pg_sys::Oid {
     let found: Vec<(pg_sys::Oid, String)> = Spi::connect(|c| {
         c.select(
-            "SELECT c.oid, c.oid::regclass::text FROM pg_class c JOIN pg_am a ON a.oid = c.relam
-             JOIN pg_index i ON i.indexrelid = c.oid
-             WHERE a.amname = 'vocabtree' AND c.relkind = 'i' AND i.indisvalid AND i.indisready AND i.indislive
+            // Qualified throughout: a temp table or an operator of the
+            // caller's search_path must not answer instead of the catalogs.
+            "SELECT c.oid, c.oid::pg_catalog.regclass::pg_catalog.text
+             FROM pg_catalog.pg_class c JOIN pg_catalog.pg_am a ON a.oid OPERATOR(pg_catalog.=) c.relam
+             JOIN pg_catalog.pg_index i ON i.indexrelid OPERATOR(pg_catalog.=) c.oid
+             WHERE a.amname OPERATOR(pg_catalog.=) 'vocabtree'::pg_catalog.name
+               AND c.relkind OPERATOR(pg_catalog.=) 'i'::pg_catalog.char
+               AND i.indisvalid AND i.indisready AND i.indislive
              ORDER BY 2",
             None,
             &[],
@@ -275,8 +280,30 @@ pub fn open_target(index: Option<pg_sys::Oid>, caller: &str) -> Target {
         let heap_oid = pg_sys::IndexGetRelation(oid, false);
         let heap = pg_sys::relation_open(heap_oid, pg_sys::AccessShareLock as i32);
         let t = Target { index: rel, heap };
+        check_schema_usage(&t, caller);
         check_select(&t, caller);
         t
+    }
+}
+
+/// The caller needs USAGE on the table's schema, as for naming it: an
+/// index passed by numeric OID must not reach a table in a schema the
+/// caller may not enter.
+///
+/// # Safety
+/// `t` must be open.
+unsafe fn check_schema_usage(t: &Target, caller: &str) {
+    let nsp = (*(*t.heap).rd_rel).relnamespace;
+    if pg_sys::pg_namespace_aclcheck(nsp, pg_sys::GetUserId(), pg_sys::ACL_USAGE as pg_sys::AclMode)
+        != pg_sys::AclResult::ACLCHECK_OK
+    {
+        let name = std::ffi::CStr::from_ptr(pg_sys::get_namespace_name(nsp))
+            .to_string_lossy()
+            .into_owned();
+        raise(
+            PgSqlErrorCode::ERRCODE_INSUFFICIENT_PRIVILEGE,
+            format!("{caller}: permission denied for schema {name}"),
+        );
     }
 }
 

@@ -236,7 +236,7 @@ unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> Vec<CorePose>
     let (_, col) = sql_names(t.heap, pose_att);
     let poses: Option<Vec<Option<Pose>>> = Spi::connect(|c| {
         let mut r = c.select(
-            &format!("SELECT {col} FROM {table} WHERE {pk} = $1"),
+            &format!("SELECT {col} FROM {table} WHERE {pk} OPERATOR(pg_catalog.=) $1"),
             Some(1),
             &[key.into()],
         )?;
@@ -281,6 +281,15 @@ fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, cli
     let (query, clip) = (query?, clip?);
     let q = crate::pose::array_poses(&query, "motion_score");
     let d = crate::pose::array_poses(&clip, "motion_score");
+    if q.is_empty() || d.is_empty() {
+        raise(
+            PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+            format!(
+                "motion_score: the {} has no poses",
+                if q.is_empty() { "query" } else { "clip" }
+            ),
+        );
+    }
     let t = open_target(Some(index.oid()), "motion_score");
     let c = unsafe { read_contents(t.index) };
     Some(pgmotion_core::scoring::pair_score(

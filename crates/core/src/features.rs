@@ -75,6 +75,23 @@ pub fn extract_poses(motion: &CanonicalMotion) -> Vec<Pose> {
     FeatureExtractor::default().poses(motion)
 }
 
+/// [`extract_poses`], with every buffer that grows with the clip reserved
+/// first: a failed allocation is an [`ErrorKind::OutOfMemory`] error rather
+/// than an abort. Checks for interrupts
+/// ([`crate::formats::check_interrupts`]) every few thousand frames.
+///
+/// [`ErrorKind::OutOfMemory`]: crate::formats::ErrorKind::OutOfMemory
+pub fn try_extract_poses(motion: &CanonicalMotion) -> Result<Vec<Pose>, crate::formats::MotionError> {
+    let n = motion.len();
+    let mut ex = FeatureExtractor::default();
+    let fs = motion.frame_rate;
+    ex.s250.try_reserve(n, fs, WINDOW_HAND_MS, &mut ex.v250)?;
+    ex.s100.try_reserve(n, fs, WINDOW_FAST_MS, &mut ex.v100)?;
+    let mut out = crate::formats::try_vec(n, "the poses")?;
+    ex.poses_into(motion, &mut out);
+    Ok(out)
+}
+
 /// The poses plus every feature's value per frame.
 pub fn trace_features(motion: &CanonicalMotion) -> FeatureTrace {
     FeatureExtractor::default().trace(motion)
@@ -249,6 +266,9 @@ impl FeatureExtractor {
                 &mut x,
             );
             sink(t, &mut x);
+            if t % crate::formats::INTERRUPT_EVERY == crate::formats::INTERRUPT_EVERY - 1 {
+                crate::formats::check_interrupts();
+            }
         }
     }
 }

@@ -227,10 +227,13 @@ pub fn pair_score(num_clips: u64, node_clips: impl Fn(u32) -> u64, query: &[(u32
             0.0
         }
     };
-    nodes
+    // An L1 distance of two unit vectors: at most 2, but the rounding of
+    // the shares can overshoot by an ulp or so.
+    let d: f64 = nodes
         .into_iter()
         .map(|i| (share(&qv, qn, i) - share(&dv, dn, i)).abs())
-        .sum()
+        .sum();
+    d.min(2.0)
 }
 
 /// The score from its parts: ‖q̂‖₁ + ‖d̂‖₁ − 2·Σ min.

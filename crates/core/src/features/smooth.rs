@@ -55,6 +55,24 @@ pub(crate) struct Scratch<const K: usize> {
     prefix: Vec<[Vec3; K]>,
 }
 
+impl<const K: usize> Scratch<K> {
+    /// Reserves what [`smooth_group`] over `n` frames needs (its `out`
+    /// too), or an out-of-memory error.
+    pub(crate) fn try_reserve(
+        &mut self,
+        n: usize,
+        fs: f64,
+        w_ms: f64,
+        out: &mut Vec<[Vec3; K]>,
+    ) -> Result<(), crate::formats::MotionError> {
+        let (w, _) = window_frames(w_ms, fs);
+        let what = "the smoothed trajectories";
+        crate::formats::try_reserve(&mut self.d, n, what)?;
+        crate::formats::try_reserve(&mut self.prefix, n.saturating_add(w).saturating_add(2), what)?;
+        crate::formats::try_reserve(out, n, what)
+    }
+}
+
 /// `V_w` of K trajectories at once: `traj(t)` gives the K points at frame t
 /// (0-based, t < n); the velocities are written to `out[t]` (resized to n).
 pub(crate) fn smooth_group<const K: usize>(

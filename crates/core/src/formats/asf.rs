@@ -39,7 +39,9 @@ use crate::canonical::Vec3;
 use crate::kinematics::{euler, transpose, Axis, FkNode, FkProgram, Mat3, OffsetFrame, TranslationMode, IDENTITY};
 use crate::skeleton::{Rig, RigKind, RigPoint};
 
-use super::{parse_uint, show, Cursor, ErrorKind, MotionError, MAX_FRAMES, MAX_POINTS, MAX_VALUES};
+use super::{
+    parse_uint, show, Cursor, ErrorKind, MotionError, MAX_FRAMES, MAX_FRAME_RATE, MAX_MAGNITUDE, MAX_POINTS, MAX_VALUES,
+};
 
 /// AMC frame rate when neither the caller, the file nor its name says
 /// otherwise: 120 Hz, the CMU and HDM05 rate.
@@ -571,6 +573,12 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
                         if l < 0.0 {
                             return Err(lat.err(ErrorKind::BadNumber, format!("bone length {l} is negative")));
                         }
+                        if l > MAX_MAGNITUDE {
+                            return Err(lat.err(
+                                ErrorKind::BadNumber,
+                                format!("bone length {l} is larger than {MAX_MAGNITUDE:e}"),
+                            ));
+                        }
                         bone.length = l;
                         *has_len = true;
                     }
@@ -774,6 +782,21 @@ pub fn parse_asf(bytes: &[u8]) -> Result<AsfSkeleton, MotionError> {
             format!("bone \"{b}\" is not connected to the root (cycle in :hierarchy)"),
         ));
     }
+    // A skeleton whose bones all have no extent puts every joint on the
+    // root: no feature means anything.
+    if let Some(first) = bones.first() {
+        if bones.iter().all(|b| b.length == 0.0 || b.direction == [0.0; 3]) {
+            return Err(MotionError::at(
+                ErrorKind::BadNumber,
+                first.line,
+                0,
+                format!(
+                    "every bone ({}) has direction 0 0 0 or length 0: the skeleton has no extent",
+                    bones.len()
+                ),
+            ));
+        }
+    }
     Ok(AsfSkeleton {
         length_unit,
         degrees,
@@ -848,8 +871,11 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
                         x
                     };
                     let v = c.number("the samples per second")?;
-                    if !(v > 0.0 && v <= 1.0e6) {
-                        return Err(vat.err(ErrorKind::BadNumber, format!("samples per second {v} must be positive")));
+                    if !(v > 0.0 && v <= MAX_FRAME_RATE) {
+                        return Err(vat.err(
+                            ErrorKind::BadNumber,
+                            format!("samples per second {v} must be positive and at most {MAX_FRAME_RATE}"),
+                        ));
                     }
                     samples_per_second = Some(v);
                 }
@@ -875,7 +901,7 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
         *s = angle;
     }
     let remaining = bytes.len().saturating_sub(c.pos);
-    let mut values: Vec<f64> = Vec::with_capacity((remaining / 8).min(MAX_VALUES));
+    let mut values: Vec<f64> = super::try_vec((remaining / 8).min(MAX_VALUES), "the frame values")?;
     let mut frames = 0usize;
     let mut row = vec![0.0f64; channels];
     // Which slots the first frame listed, and the stamp of the last frame
@@ -899,6 +925,30 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
                         frame_line: usize,
                         frame_no: u64|
      -> Result<(), MotionError> {
+        if *frames == 0 {
+            // The first frame sets which bones every frame lists: all those
+            // the ASF gives dofs (a file cut inside its first frame lists
+            // fewer).
+            let missing: Vec<&str> = slots
+                .iter()
+                .enumerate()
+                .filter(|(i, s)| s.2 > 0 && !expected[*i])
+                .map(|(_, s)| s.0.as_str())
+                .collect();
+            if !missing.is_empty() {
+                return Err(MotionError::at(
+                    ErrorKind::Truncated,
+                    frame_line,
+                    0,
+                    format!(
+                        "frame {frame_no} does not list bone{} {} (the ASF gives {} dofs; is the file cut short?)",
+                        if missing.len() == 1 { "" } else { "s" },
+                        missing.join(", "),
+                        if missing.len() == 1 { "it" } else { "them" },
+                    ),
+                ));
+            }
+        }
         if *frames > 0 && listed != expected_count {
             let missing: Vec<&str> = slots
                 .iter()
@@ -925,8 +975,16 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
                 format!("more than {MAX_VALUES} values"),
             ));
         }
+        if values.capacity() - values.len() < row.len() {
+            // Doubling, capped at MAX_VALUES.
+            let more = row.len().max(values.len()).min(MAX_VALUES - values.len());
+            super::try_reserve(values, more, "the frame values")?;
+        }
         values.extend_from_slice(row);
         *frames += 1;
+        if *frames % super::INTERRUPT_EVERY == 0 {
+            super::check_interrupts();
+        }
         Ok(())
     };
     loop {
@@ -1045,6 +1103,17 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
             return Err(c.err(
                 ErrorKind::ChannelCount,
                 format!("bone {} has more than {ndof} values (its dofs)", show(tok)),
+            ));
+        }
+        if c.at_end() {
+            // A file cut in the middle of a number still parses: the line
+            // break after the last value tells a whole file from a cut one.
+            return Err(c.err(
+                ErrorKind::Truncated,
+                format!(
+                    "the file ends inside the line of bone {} (no line break after its last value; is the file cut short?)",
+                    show(tok)
+                ),
             ));
         }
         c.eat_newline();

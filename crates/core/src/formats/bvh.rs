@@ -24,8 +24,8 @@ use crate::kinematics::{Axis, FkNode, FkProgram, OffsetFrame, TranslationMode};
 use crate::skeleton::{Rig, RigKind, RigPoint};
 
 use super::{
-    parse_f64, parse_short_f64, short_token, show, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES, MAX_POINTS,
-    MAX_VALUES,
+    parse_f64, parse_short_f64, short_token, show, Cursor, ErrorKind, MotionError, MAX_DEPTH, MAX_FRAMES,
+    MAX_FRAME_RATE, MAX_MAGNITUDE, MAX_POINTS, MAX_VALUES,
 };
 
 /// One BVH channel.
@@ -288,7 +288,15 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
                 }
                 let mut v = [0.0; 3];
                 for (k, slot) in v.iter_mut().enumerate() {
+                    c.skip_blanks();
+                    let vat = c.clone();
                     *slot = c.number(["OFFSET X value", "OFFSET Y value", "OFFSET Z value"][k])?;
+                    if slot.abs() > MAX_MAGNITUDE {
+                        return Err(vat.err(
+                            ErrorKind::BadNumber,
+                            format!("OFFSET value {slot} is larger than {MAX_MAGNITUDE:e} in magnitude"),
+                        ));
+                    }
                 }
                 if let Some(n) = nodes.get_mut(top.idx) {
                     n.offset = v;
@@ -434,6 +442,15 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
             format!("frame time {frame_time} is not a positive number of seconds"),
         ));
     }
+    if frame_time < 1.0 / MAX_FRAME_RATE {
+        return Err(ft_at.err(
+            ErrorKind::BadNumber,
+            format!(
+                "frame time {frame_time} s is more than {MAX_FRAME_RATE} frames per second \
+                 (pass frame_rate to override it)"
+            ),
+        ));
+    }
     c.skip_blanks();
     if !c.at_eol() {
         return Err(c.err(ErrorKind::Syntax, "expected the end of the line after the frame time"));
@@ -442,7 +459,7 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
     // Every value needs at least two bytes ("0 "), so a short file cannot
     // make us reserve much more than it holds.
     let remaining = bytes.len().saturating_sub(c.pos);
-    let mut values: Vec<f64> = Vec::with_capacity(total.min(remaining / 2 + 1));
+    let mut values: Vec<f64> = super::try_vec(total.min(remaining / 2 + 1), "the frame values")?;
     read_rows(&mut c, frames, channels, &mut values)?;
     c.skip_ws();
     if !c.at_end() {
@@ -562,7 +579,14 @@ fn read_rows(c: &mut Cursor<'_>, frames: usize, channels: usize, values: &mut Ve
             rest = rest.get(len..).unwrap_or(&[]);
         }
         i = n - rest.len();
+        if values.capacity() - values.len() < channels {
+            // (Not when the file holds what it declares: see the reservation.)
+            super::try_reserve(values, channels.max(values.len()), "the frame values")?;
+        }
         values.extend_from_slice(&row);
+        if f % super::INTERRUPT_EVERY == super::INTERRUPT_EVERY - 1 {
+            super::check_interrupts();
+        }
         while i < n && super::is_blank(b[i]) {
             i += 1;
         }

@@ -28,6 +28,8 @@ pub enum ErrorKind {
     Mapping,
     /// The file could not be read.
     Io,
+    /// Memory for the clip could not be allocated.
+    OutOfMemory,
 }
 
 /// A load failure, naming the position in the file and what was expected.

@@ -199,15 +199,24 @@ impl<'a> Cursor<'a> {
     }
 }
 
-/// A token for an error message: lossy UTF-8, at most 40 characters.
+/// A token for an error message: lossy UTF-8, at most 40 characters,
+/// control characters (NUL among them) escaped as `\xNN` so that a message
+/// is never cut at a NUL byte.
 pub(crate) fn show(tok: &[u8]) -> String {
     let s = String::from_utf8_lossy(tok);
-    if s.chars().count() > 40 {
-        let t: String = s.chars().take(40).collect();
-        format!("{t}…")
-    } else {
-        s.into_owned()
+    let mut out = String::new();
+    for (k, ch) in s.chars().enumerate() {
+        if k == 40 {
+            out.push('…');
+            break;
+        }
+        if ch.is_control() {
+            out.push_str(&format!("\\x{:02x}", ch as u32));
+        } else {
+            out.push(ch);
+        }
     }
+    out
 }
 
 #[inline]

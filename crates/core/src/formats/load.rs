@@ -174,9 +174,12 @@ fn internal(what: &str) -> MotionError {
 /// Checks and returns the caller's frame-rate override.
 fn override_rate(opts: &LoadOptions) -> Result<Option<f64>, MotionError> {
     match opts.frame_rate {
-        Some(r) if !(r.is_finite() && r > 0.0 && r <= 1.0e6) => Err(MotionError::new(
+        Some(r) if !(r.is_finite() && r > 0.0 && r <= super::MAX_FRAME_RATE) => Err(MotionError::new(
             ErrorKind::BadNumber,
-            format!("frame rate override {r} is not a positive number of frames per second"),
+            format!(
+                "frame rate override {r} is not a positive number of frames per second up to {}",
+                super::MAX_FRAME_RATE
+            ),
         )),
         other => Ok(other),
     }
@@ -289,6 +292,25 @@ struct Prepared<'a> {
     notes: Vec<String>,
 }
 
+/// A joint position whose coordinates are finite and at most
+/// [`super::MAX_MAGNITUDE`] in magnitude.
+#[inline]
+fn sane(p: &Vec3) -> bool {
+    p.iter().all(|v| v.abs() <= super::MAX_MAGNITUDE)
+}
+
+/// The error for joint `name` of frame `frame` (1-based) out of range.
+fn beyond(frame: usize, name: &str) -> MotionError {
+    MotionError::new(
+        ErrorKind::BadNumber,
+        format!(
+            "frame {frame}: joint \"{name}\" is beyond {:e} in some coordinate (or not a finite number) \
+             after forward kinematics: the file's values are too large",
+            super::MAX_MAGNITUDE
+        ),
+    )
+}
+
 /// FK, mapping and up-axis conversion, shared by both formats.
 fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, Option<RigMotion>), MotionError> {
     let Prepared {
@@ -310,6 +332,10 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
     // Frame 1 of every point, for the distance rules of the mapping.
     let mut first = Vec::with_capacity(all.len());
     program.run(values, 1, &all, &mut first).map_err(fk_err)?;
+    if let Some(k) = first.iter().position(|p| !sane(p)) {
+        let name = rig.points.get(k).map(|p| p.name.as_str()).unwrap_or("?");
+        return Err(beyond(1, name));
+    }
     let mapping = skeleton::resolve(&rig, &first, opts.mapping.as_ref())?;
     notes.extend(mapping.notes.iter().cloned());
     // The up-axis votes and, for a clip that turns out Y up, the
@@ -317,8 +343,24 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
     let mut votes = skeleton::UpVotes::default();
     let mut hand = skeleton::Handedness::default();
     let (mut motion, positions) = if want_rig {
-        let mut pos = Vec::new();
-        program.run(values, frames, &all, &mut pos).map_err(fk_err)?;
+        let mut pos = super::try_vec(frames.saturating_mul(all.len()), "the joint positions")?;
+        let mut f = 0usize;
+        let mut bad = None;
+        program
+            .run_with(values, frames, &all, |row| {
+                if bad.is_none() {
+                    bad = row.iter().position(|p| !sane(p)).map(|k| (f, k));
+                }
+                pos.extend_from_slice(row);
+                f += 1;
+                if f % super::INTERRUPT_EVERY == 0 {
+                    super::check_interrupts();
+                }
+            })
+            .map_err(fk_err)?;
+        if let Some((f, k)) = bad {
+            return Err(beyond(f + 1, rig.points.get(k).map(|p| p.name.as_str()).unwrap_or("?")));
+        }
         let motion = mapping
             .build(&all, &pos, frames, frame_rate)
             .ok_or_else(|| internal("mapping refers to a point FK did not compute"))?;
@@ -333,7 +375,8 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
         let plan = mapping
             .plan(&req)
             .ok_or_else(|| internal("mapping refers to a point FK did not compute"))?;
-        let mut out = Vec::with_capacity(frames);
+        let mut out = super::try_vec(frames, "the canonical frames")?;
+        let mut bad = None;
         program
             .run_with(values, frames, &req, |row| {
                 // Made in place (no copy of the frame into the vector).
@@ -343,8 +386,18 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
                     votes.add(fr);
                     hand.add(fr);
                 }
+                if bad.is_none() {
+                    bad = row.iter().position(|p| !sane(p)).map(|k| (out.len(), k));
+                }
+                if out.len() % super::INTERRUPT_EVERY == 0 {
+                    super::check_interrupts();
+                }
             })
             .map_err(fk_err)?;
+        if let Some((f, k)) = bad {
+            let name = req.get(k).and_then(|&p| rig.points.get(p)).map(|p| p.name.as_str());
+            return Err(beyond(f, name.unwrap_or("?")));
+        }
         (
             CanonicalMotion {
                 frame_rate,

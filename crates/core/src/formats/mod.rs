@@ -48,3 +48,60 @@ pub const MAX_FRAMES: usize = 1_000_000;
 pub const MAX_VALUES: usize = 64 * 1024 * 1024;
 /// Deepest nesting of a hierarchy.
 pub const MAX_DEPTH: usize = 256;
+/// Highest frame rate (frames per second) a file or a caller may give: the
+/// SQL functions' `frame_rate` cap. A `Frame Time:` below its inverse is an
+/// error, not an infinite rate.
+pub const MAX_FRAME_RATE: f64 = 10_000.0;
+/// Largest magnitude of a length (an OFFSET, a bone length) and of a joint
+/// position after forward kinematics, in the file's units. Motion capture
+/// is metres or centimetres; anything near this is a broken file whose
+/// squares would overflow in the features.
+pub const MAX_MAGNITUDE: f64 = 1.0e9;
+
+/// Checks for a cancel request between frames: the hook the caller set
+/// with [`set_interrupt_hook`], if any. The core is Postgres-free; the
+/// extension sets a hook that calls `CHECK_FOR_INTERRUPTS()` (which may
+/// unwind with the query's cancel error).
+#[inline]
+pub fn check_interrupts() {
+    let p = INTERRUPT_HOOK.load(std::sync::atomic::Ordering::Relaxed);
+    if !p.is_null() {
+        // SAFETY: only `set_interrupt_hook` stores into the hook, and it
+        // stores a `fn()`.
+        let f: fn() = unsafe { std::mem::transmute::<*mut (), fn()>(p) };
+        f();
+    }
+}
+
+/// Sets the function [`check_interrupts`] calls (every few thousand frames
+/// of parsing, forward kinematics and feature extraction).
+pub fn set_interrupt_hook(hook: fn()) {
+    INTERRUPT_HOOK.store(hook as *mut (), std::sync::atomic::Ordering::Relaxed);
+}
+
+static INTERRUPT_HOOK: std::sync::atomic::AtomicPtr<()> = std::sync::atomic::AtomicPtr::new(std::ptr::null_mut());
+
+/// How many frames pass between two [`check_interrupts`] calls.
+pub(crate) const INTERRUPT_EVERY: usize = 4096;
+
+/// Reserves room for `additional` more elements of `v`, or an
+/// [`ErrorKind::OutOfMemory`] error naming `what` (never an abort): every
+/// buffer whose size depends on the input is reserved this way.
+pub fn try_reserve<T>(v: &mut Vec<T>, additional: usize, what: &str) -> Result<(), MotionError> {
+    v.try_reserve_exact(additional).map_err(|_| {
+        MotionError::new(
+            ErrorKind::OutOfMemory,
+            format!(
+                "out of memory: cannot allocate {} MB for {what}",
+                (additional.saturating_mul(std::mem::size_of::<T>()) >> 20).max(1)
+            ),
+        )
+    })
+}
+
+/// An empty vector with room for `n` elements (see [`try_reserve`]).
+pub fn try_vec<T>(n: usize, what: &str) -> Result<Vec<T>, MotionError> {
+    let mut v = Vec::new();
+    try_reserve(&mut v, n, what)?;
+    Ok(v)
+}
