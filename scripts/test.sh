@@ -19,6 +19,9 @@ cargo clippy -p pgmotion-core -p pgmotion-cli -p pgmotion-synth --all-targets --
 # The extension crate as well once src/ is clippy-clean (the am helper's work; enable it then):
 # cargo clippy -p pgmotion --features pg15 --all-targets -- -D warnings
 
+step "no test makes the server read the checkout or ../shared"
+bash scripts/lint-server-reads.sh
+
 step "pure-Rust tests (core and CLI)"
 cargo test --release -p pgmotion-core -p pgmotion-cli
 
@@ -40,6 +43,9 @@ bash scripts/regress.sh
 
 step "malformed files through SQL: errors, never a crash"
 bash tests/malformed/run.sh
+
+step "hostile inputs: search_path, encodings, jsonb, timeout, out of memory"
+bash tests/hostile/run.sh
 
 step "integration tests: pgmotion load against a live cluster"
 bash tests/load/run.sh

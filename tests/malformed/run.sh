@@ -84,5 +84,52 @@ elif grep -E 'terminated by signal|PANIC|server process .* was terminated' "$log
   echo "FAIL: the server log shows a crash"; status=1
 fi
 grep '^psql:.*ERROR:  ' <<<"$out" | sed 's/^psql:[^E]*ERROR:  //' | sort | uniq -c | sort -rn | sed -n 1,8p
+
+# Degenerate numbers (issue 12, item 13): files that parse but would load
+# as nonsense (an infinite frame rate, all-zero poses, a skeleton with no
+# extent, a cut AMC) are errors naming what is wrong and, where there is
+# one, the line. Each case: a file name, then the text its error must hold.
+deg=$work/degenerate
+mkdir -p "$deg"
+python3 - "$deg" <<'PY'
+import re, sys
+out = sys.argv[1]
+bvh = open("fuzz/seeds/bvh/generic.bvh", "rb").read()
+asf = open("fuzz/seeds/asf_amc/skeleton.asf", "rb").read()
+amc = open("fuzz/seeds/asf_amc/motion.amc", "rb").read()
+head, motion = bvh.split(b"MOTION\n", 1)
+rows = motion.split(b"\n")[2:]
+def put(name, data): open(f"{out}/{name}", "wb").write(data)
+put("frame_time.bvh", re.sub(rb"Frame Time: \S+", b"Frame Time: 5e-324", bvh))
+put("frame_time_fast.bvh", re.sub(rb"Frame Time: \S+", b"Frame Time: 0.00005", bvh))
+put("huge_values.bvh", head + b"MOTION\n" + b"\n".join(motion.split(b"\n")[:2]) + b"\n"
+    + b"\n".join(b" ".join(b"1e308" for _ in r.split()) for r in rows if r.strip()) + b"\n")
+put("huge_offset.bvh", bvh.replace(b"OFFSET 0.000000 10.000000 0.000000", b"OFFSET 0.000000 1e308 0.000000", 1))
+put("bone_length.asf", asf.replace(b"length 17", b"length 1e308", 1))
+put("zero_dirs.asf", re.sub(rb"direction [^\n]*", b"direction 0 0 0", asf))
+frame2 = amc.index(b"\n2\n")
+put("cut_first_frame.amc", amc[: amc.index(b"\n", amc.index(b"\n1\n") + 200) + 1])
+put("cut_mid_number.amc", amc.rstrip(b"\n")[:-3])
+put("samples.amc", b":SAMPLES-PER-SECOND 1e6\n" + amc)
+PY
+chmod -R a+rX "$deg"
+bvh_case() {  # file, expected text
+  local o; o=$(psql -X -q -tA -d malformed -c "SELECT cardinality(motion_poses_from_bvh(pg_read_binary_file('$deg/$1')))" 2>&1 || true)
+  if [[ "$o" == *"ERROR:  BVH: "*"$2"* ]]; then echo "ok - degenerate $1"; else echo "FAIL: degenerate $1: expected '$2' in: $o"; status=1; fi
+}
+amc_case() {  # asf, amc, expected text
+  local o; o=$(psql -X -q -tA -d malformed -c "SELECT cardinality(motion_poses_from_amc(pg_read_binary_file('$1'), pg_read_binary_file('$2')))" 2>&1 || true)
+  if [[ "$o" == *"ERROR:  ASF/AMC: "*"$3"* ]]; then echo "ok - degenerate ${1##*/} + ${2##*/}"; else echo "FAIL: degenerate ${1##*/} + ${2##*/}: expected '$3' in: $o"; status=1; fi
+}
+cp fuzz/seeds/asf_amc/skeleton.asf fuzz/seeds/asf_amc/motion.amc "$deg/" && chmod a+r "$deg"/*
+bvh_case frame_time.bvh "line 134, column 13: frame time 5e-324 s is more than 10000 frames per second"
+bvh_case frame_time_fast.bvh "more than 10000 frames per second"
+bvh_case huge_values.bvh "after forward kinematics"
+bvh_case huge_offset.bvh "line 8, column 21: OFFSET value"
+amc_case "$deg/bone_length.asf" "$deg/motion.amc" "line 26, column 13: bone length"
+amc_case "$deg/zero_dirs.asf" "$deg/motion.amc" "has direction 0 0 0 or length 0: the skeleton has no extent"
+amc_case "$deg/skeleton.asf" "$deg/cut_first_frame.amc" "does not list bones"
+amc_case "$deg/skeleton.asf" "$deg/cut_mid_number.amc" "the file ends inside the line of bone"
+amc_case "$deg/skeleton.asf" "$deg/samples.amc" "line 1, column 21: samples per second"
 [ $status -eq 0 ] && echo "PASS: every malformed sample is a result or a clear ERROR, the session went on, no crash"
 exit $status

@@ -982,7 +982,7 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
         }
         values.extend_from_slice(row);
         *frames += 1;
-        if *frames % super::INTERRUPT_EVERY == 0 {
+        if (*frames).is_multiple_of(super::INTERRUPT_EVERY) {
             super::check_interrupts();
         }
         Ok(())

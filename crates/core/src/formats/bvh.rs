@@ -446,7 +446,7 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
         return Err(ft_at.err(
             ErrorKind::BadNumber,
             format!(
-                "frame time {frame_time} s is more than {MAX_FRAME_RATE} frames per second \
+                "frame time {frame_time:e} s is more than {MAX_FRAME_RATE} frames per second \
                  (pass frame_rate to override it)"
             ),
         ));

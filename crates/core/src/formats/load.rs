@@ -353,7 +353,7 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
                 }
                 pos.extend_from_slice(row);
                 f += 1;
-                if f % super::INTERRUPT_EVERY == 0 {
+                if f.is_multiple_of(super::INTERRUPT_EVERY) {
                     super::check_interrupts();
                 }
             })
@@ -389,7 +389,7 @@ fn finish(p: Prepared<'_>, opts: &LoadOptions, want_rig: bool) -> Result<(Clip, 
                 if bad.is_none() {
                     bad = row.iter().position(|p| !sane(p)).map(|k| (out.len(), k));
                 }
-                if out.len() % super::INTERRUPT_EVERY == 0 {
+                if out.len().is_multiple_of(super::INTERRUPT_EVERY) {
                     super::check_interrupts();
                 }
             })
