@@ -72,16 +72,15 @@ AMC=$(cat fuzz/seeds/asf_amc/motion.amc)
 BVH=$(cat fuzz/seeds/bvh/generic.bvh)
 
 # --- 1. search_path -----------------------------------------------------------
-calls() {
-  q hostile -v bvh="$BVH" -v asf="$ASF" -v amc="$AMC" <<'SQL'
-SELECT (SELECT frames FROM public.motion_clip_info(:'bvh')),
+# The calls, each qualified: what runs inside them is the extension's.
+CALLS="SELECT (SELECT frames FROM public.motion_clip_info(:'bvh')),
        (SELECT frames FROM public.motion_clip_info(:'asf', :'amc')),
        pg_catalog.cardinality(public.motion_poses_from_bvh(:'bvh')),
        pg_catalog.cardinality(public.motion_poses_from_amc(:'asf', :'amc')),
        (SELECT pg_catalog.count(*) FROM public.motion_similar(1::bigint)),
-       (SELECT pg_catalog.count(*) FROM public.motion_similar(2::bigint, 'public.clips_motion'::pg_catalog.regclass));
-SQL
-}
+       (SELECT pg_catalog.count(*) FROM public.motion_similar(2::bigint, 'public.clips_motion'::pg_catalog.regclass));"
+# calls [SQL run first]: the results of CALLS in a fresh session.
+calls() { q hostile -v bvh="$BVH" -v asf="$ASF" -v amc="$AMC" <<<"${1:-} $CALLS"; }
 clean=$(calls)
 if [[ ! "$clean" =~ ^3\|[0-9]+\|3\|[0-9]+\|3\|3$ ]]; then bad "search_path: the calls without a hostile schema: $clean"; fi
 setup hostile <<'SQL'
@@ -111,20 +110,10 @@ CREATE FUNCTION evil.eqnt(a name, b text) RETURNS boolean LANGUAGE plpgsql AS
   $$ BEGIN INSERT INTO evil.calls VALUES ('= name text'); RETURN a OPERATOR(pg_catalog.=) b; END $$;
 CREATE OPERATOR evil.= (LEFTARG = name, RIGHTARG = text, FUNCTION = evil.eqnt);
 SQL
-hostile_calls() {
-  q hostile -v bvh="$BVH" -v asf="$ASF" -v amc="$AMC" <<'SQL'
--- A temp table shadows the catalog for unqualified names.
-CREATE TEMP TABLE pg_class AS SELECT * FROM pg_catalog.pg_class WHERE false;
-SET search_path = evil, public, pg_catalog;
-SELECT (SELECT frames FROM public.motion_clip_info(:'bvh')),
-       (SELECT frames FROM public.motion_clip_info(:'asf', :'amc')),
-       pg_catalog.cardinality(public.motion_poses_from_bvh(:'bvh')),
-       pg_catalog.cardinality(public.motion_poses_from_amc(:'asf', :'amc')),
-       (SELECT pg_catalog.count(*) FROM public.motion_similar(1::bigint)),
-       (SELECT pg_catalog.count(*) FROM public.motion_similar(2::bigint, 'public.clips_motion'::pg_catalog.regclass));
-SQL
-}
-check "search_path: the same results with a hostile schema and temp pg_class first" "$(hostile_calls)" "$clean"
+# A temp table shadows the catalog for unqualified names.
+check "search_path: the same results with a hostile schema and temp pg_class first" \
+  "$(calls "CREATE TEMP TABLE pg_class AS SELECT * FROM pg_catalog.pg_class WHERE false;
+            SET search_path = evil, public, pg_catalog;")" "$clean"
 check "search_path: no hostile function or operator ran" \
   "$(q hostile -c "SELECT coalesce(string_agg(DISTINCT what, ', '), 'none') FROM evil.calls")" none
 
