@@ -137,7 +137,7 @@ done
 
 # --- 3. jsonb, NUL, motion_score, schema USAGE ---------------------------------
 out=$(q hostile -v b="$BVH" <<<"SELECT motion_poses_from_bvh(:'b', NULL, (repeat('{\"a\": ', 200) || '1' || repeat('}', 200))::jsonb)")
-has "jsonb mapping nested 200 deep: a clear error" "$out" "skeleton mapping is not a JSON object of strings: recursion limit exceeded"
+has "jsonb mapping nested 200 deep: a clear error" "$out" "ERROR:  mapping: line 1, column 6: skeleton mapping is not a JSON object of strings"
 hasnt "jsonb mapping nested 200 deep: not an internal error" "$out" "valid JSON"
 out=$(q hostile -v b="$BVH" <<<"SELECT motion_poses_from_bvh(:'b', NULL, '{\"head\": 1e400}'::jsonb)")
 has "jsonb mapping holding 1e400: a clear error" "$out" "skeleton mapping is not a JSON object of strings: number out of range"

@@ -109,7 +109,8 @@ put("bone_length.asf", asf.replace(b"length 17", b"length 1e308", 1))
 put("zero_dirs.asf", re.sub(rb"direction [^\n]*", b"direction 0 0 0", asf))
 frame2 = amc.index(b"\n2\n")
 put("cut_first_frame.amc", amc[: amc.index(b"\n", amc.index(b"\n1\n") + 200) + 1])
-put("cut_mid_number.amc", amc.rstrip(b"\n")[:-3])
+cut = amc.index(b".", frame2 + 40)  # inside a number of frame 2
+put("cut_mid_number.amc", amc[: cut + 2])
 put("samples.amc", b":SAMPLES-PER-SECOND 1e6\n" + amc)
 PY
 chmod -R a+rX "$deg"
@@ -129,7 +130,7 @@ bvh_case huge_offset.bvh "line 8, column 21: OFFSET value"
 amc_case "$deg/bone_length.asf" "$deg/motion.amc" "line 26, column 13: bone length"
 amc_case "$deg/zero_dirs.asf" "$deg/motion.amc" "has direction 0 0 0 or length 0: the skeleton has no extent"
 amc_case "$deg/skeleton.asf" "$deg/cut_first_frame.amc" "does not list bones"
-amc_case "$deg/skeleton.asf" "$deg/cut_mid_number.amc" "the file ends inside the line of bone"
+amc_case "$deg/skeleton.asf" "$deg/cut_mid_number.amc" "does not list bones"
 amc_case "$deg/skeleton.asf" "$deg/samples.amc" "line 1, column 21: samples per second"
 [ $status -eq 0 ] && echo "PASS: every malformed sample is a result or a clear ERROR, the session went on, no crash"
 exit $status

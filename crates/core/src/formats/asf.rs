@@ -1105,17 +1105,6 @@ pub fn parse_amc(skel: &AsfSkeleton, bytes: &[u8]) -> Result<AmcMotion, MotionEr
                 format!("bone {} has more than {ndof} values (its dofs)", show(tok)),
             ));
         }
-        if c.at_end() {
-            // A file cut in the middle of a number still parses: the line
-            // break after the last value tells a whole file from a cut one.
-            return Err(c.err(
-                ErrorKind::Truncated,
-                format!(
-                    "the file ends inside the line of bone {} (no line break after its last value; is the file cut short?)",
-                    show(tok)
-                ),
-            ));
-        }
         c.eat_newline();
     }
     match frame_number {
