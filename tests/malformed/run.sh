@@ -130,7 +130,7 @@ bvh_case huge_offset.bvh "line 8, column 21: OFFSET value"
 amc_case "$deg/bone_length.asf" "$deg/motion.amc" "line 26, column 13: bone length"
 amc_case "$deg/zero_dirs.asf" "$deg/motion.amc" "has direction 0 0 0 or length 0: the skeleton has no extent"
 amc_case "$deg/skeleton.asf" "$deg/cut_first_frame.amc" "does not list bones"
-amc_case "$deg/skeleton.asf" "$deg/cut_mid_number.amc" "does not list bones"
+amc_case "$deg/skeleton.asf" "$deg/cut_mid_number.amc" "line 31, column 54: bone root has 5 values, expected 6"
 amc_case "$deg/skeleton.asf" "$deg/samples.amc" "line 1, column 21: samples per second"
 [ $status -eq 0 ] && echo "PASS: every malformed sample is a result or a clear ERROR, the session went on, no crash"
 exit $status
