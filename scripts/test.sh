@@ -18,6 +18,9 @@ cargo fmt --check
 cargo clippy -p pgmotion-core -p pgmotion-cli -p pgmotion-synth --all-targets -- -D warnings
 cargo clippy -p pgmotion --features "pg15 pg_test" --all-targets -- -D warnings
 
+step "no test makes the server read the checkout or ../shared"
+bash scripts/lint-server-reads.sh
+
 step "pure-Rust tests (core and CLI)"
 cargo test --release -p pgmotion-core -p pgmotion-cli
 
@@ -39,6 +42,9 @@ bash scripts/regress.sh
 
 step "malformed files through SQL: errors, never a crash"
 bash tests/malformed/run.sh
+
+step "hostile inputs: search_path, encodings, jsonb, timeout, out of memory"
+bash tests/hostile/run.sh
 
 step "integration tests: pgmotion load against a live cluster"
 bash tests/load/run.sh

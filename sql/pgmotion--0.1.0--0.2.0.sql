@@ -186,3 +186,15 @@ CREATE FUNCTION "motion_similar"(
 STABLE PARALLEL RESTRICTED SUPPORT "motion_similar_support"
 LANGUAGE c
 AS 'MODULE_PATHNAME', 'motion_similar_poses_k_wrapper';
+
+-- The text forms of the loaders take the file in the database encoding
+-- (src/motion.rs): SQL functions over the bytea forms, their names
+-- qualified and search_path pinned (issue 12, items 7 and 12).
+CREATE OR REPLACE FUNCTION motion_poses_from_bvh(bvh text, frame_rate double precision DEFAULT NULL, mapping jsonb DEFAULT NULL)
+    RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT @extschema@.motion_poses_from_bvh(pg_catalog.convert_to(bvh, 'UTF8'), frame_rate, mapping) $$;
+CREATE OR REPLACE FUNCTION motion_poses_from_amc(asf text, amc text, frame_rate double precision DEFAULT NULL,
+    mapping jsonb DEFAULT NULL)
+    RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT @extschema@.motion_poses_from_amc(pg_catalog.convert_to(asf, 'UTF8'), pg_catalog.convert_to(amc, 'UTF8'),
+                                                  frame_rate, mapping) $$;

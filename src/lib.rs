@@ -25,6 +25,7 @@ pub mod trigger;
 pub extern "C-unwind" fn _PG_init() {
     unsafe { am::options::register() }
     am::build::install_interrupt_hook();
+    motion::set_interrupt_hook();
 }
 
 #[cfg(any(test, feature = "pg_test"))]

@@ -13,7 +13,7 @@ use pgmotion_core::canonical::Joint;
 use pgmotion_core::formats::{self, Clip, ErrorKind};
 use pgmotion_core::skeleton::{self, SkeletonMapping};
 
-use crate::motion::{motion_error, options, read_asf_amc};
+use crate::motion::{motion_error, options, read_asf_amc, JsonText};
 use crate::pose::raise;
 
 // ---------------------------------------------------------------------------
@@ -206,7 +206,7 @@ fn facts(clip: Clip) -> ClipFacts {
 #[pg_extern(immutable, parallel_safe, name = "motion_clip_info")]
 fn motion_clip_info_bvh_bytea(
     bvh: Option<&[u8]>,
-    mapping: default!(Option<pgrx::JsonB>, "NULL"),
+    mapping: default!(Option<JsonText>, "NULL"),
 ) -> TableIterator<
     'static,
     (
@@ -264,7 +264,7 @@ fn motion_clip_info_bvh_bytea(
 fn motion_clip_info_amc_bytea(
     asf: Option<&[u8]>,
     amc: Option<&[u8]>,
-    mapping: default!(Option<pgrx::JsonB>, "NULL"),
+    mapping: default!(Option<JsonText>, "NULL"),
 ) -> TableIterator<
     'static,
     (

@@ -10,7 +10,7 @@ use pgmotion_core::formats::{self, Clip, LoadOptions};
 use pgmotion_core::skeleton::SkeletonMapping;
 
 use crate::mapping::mapping_from_text;
-use crate::motion::{clip_poses, motion_error};
+use crate::motion::{clip_poses, motion_error, JsonText};
 use crate::pose::{pose_type_oid, raise};
 
 /// Reads a text, varchar or bytea datum's bytes (detoasted).
@@ -183,9 +183,9 @@ unsafe fn row_mapping(
         return None;
     }
     let text = if t == pg_sys::JSONBOID {
-        pgrx::JsonB::from_datum(d, false)
-            .map(|j| j.0.to_string())
-            .unwrap_or_default()
+        // As jsonb's own text: pgrx's JsonB fails with an internal error on
+        // what serde_json refuses (deep nesting, 1e400).
+        JsonText::from_datum(d, false).map(|j| j.0).unwrap_or_default()
     } else {
         String::from_utf8_lossy(varlena_bytes(d)).into_owned()
     };
@@ -382,7 +382,7 @@ pub unsafe extern "C-unwind" fn motion_extract_poses_wrapper(fcinfo: pg_sys::Fun
         Ok(c) => c,
         Err(e) => motion_error(&what, e),
     };
-    let datum = match clip_poses(&clip).into_datum() {
+    let datum = match clip_poses(&clip, &what).into_datum() {
         Some(d) => d,
         None => raise(
             PgSqlErrorCode::ERRCODE_INTERNAL_ERROR,
