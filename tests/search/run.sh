@@ -98,6 +98,33 @@ check "search by file (CSV) and by key (JSON) rank as motion_similar does, with 
 check "table output: a header, a rule and the top 10" "$(wc -l <"$TMP/top.txt" | tr -d ' ')" "12"
 check "table output: the header" "$(head -n 1 "$TMP/top.txt" | tr -s ' ')" "rank clip_id score name"
 check "table output: the best is the query clip itself" "$(sed -n 3p "$TMP/top.txt" | awk '{print $1, $2, $4}')" "1 $key walk_002"
+
+# --locate with --range: frames 20..60 of the file are located as SQL's
+# motion_locate locates the stored clip's poses[20:60]; the best interval
+# is the excerpt's own place (score 0), frames 1-based as pose[] subscripts.
+q -c "COPY (SELECT clip_id, start_frame, end_frame, score FROM motion_locate((SELECT poses[20:60] FROM clips WHERE id = $key), k => 25)) TO STDOUT WITH (FORMAT csv)" >"$TMP/loc-sql.csv"
+"$PGM" search --db "$URL" "$f" --range 20:60 --locate --top 25 --format csv --columns name >"$TMP/loc.csv" 2>"$TMP/loc.err" || bad "search --locate: $(cat "$TMP/loc.err")"
+out=$(python3 - "$TMP" "$key" <<'PY'
+import csv, sys
+tmp, key = sys.argv[1], int(sys.argv[2])
+sql = [(int(a), int(b), int(c), float(d)) for a, b, c, d in csv.reader(open(f"{tmp}/loc-sql.csv"))]
+rows = list(csv.DictReader(open(f"{tmp}/loc.csv")))
+got = [(int(r["clip_id"]), int(r["start_frame"]), int(r["end_frame"]), float(r["score"])) for r in rows]
+problems = []
+if not sql: problems.append("SQL located nothing")
+if got != sql: problems.append(f"not motion_locate's intervals: {got[:3]} vs {sql[:3]}")
+if not any(c == key and a <= 60 and b >= 20 and s == 0.0 for c, a, b, s in got): problems.append("the excerpt's own place is missing")
+if any(not (21 <= b - a + 1 <= 82) for _, a, b, _ in got): problems.append("an interval outside 0.5..2 times 41 frames")
+print("; ".join(problems) or "same")
+PY
+)
+check "search --locate --range: motion_locate's intervals, the excerpt found at its place" "$out" "same"
+"$PGM" search --db "$URL" "$f" --range 20:60 --locate --top 3 >"$TMP/loc.txt" 2>/dev/null || bad "search --locate (table)"
+check "search --locate: the table shows the frames" "$(head -n 1 "$TMP/loc.txt" | tr -s ' ')" "rank clip_id start_frame end_frame score"
+"$PGM" search --db "$URL" "$f" --range 0:5 2>"$TMP/e7" && bad "--range 0:5 exits 0" \
+  || { grep -q "expected A:B, frames 1-based" "$TMP/e7" && ok "--range 0:5: a clear error" || bad "--range 0:5: $(cat "$TMP/e7")"; }
+"$PGM" search --db "$URL" "$f" --range 1:999999 2>"$TMP/e8" && bad "--range past the end exits 0" \
+  || { grep -q "is outside its frames 1.." "$TMP/e8" && ok "--range past the end: a clear error" || bad "--range past the end: $(cat "$TMP/e8")"; }
 grep -q "^10 results from clips_motion$" "$TMP/top.err" && ok "table output: the count on stderr" || bad "count line: $(cat "$TMP/top.err")"
 
 # Another table, joined on a named column.

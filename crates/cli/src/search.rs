@@ -18,7 +18,13 @@
 //! * `--format table` (default, aligned), `json` (an array of objects:
 //!   `rank`, `clip_id`, `score` and the columns, NULL as null) or `csv`
 //!   (a header row, RFC 4180 quoting).
-//! * `motion_similar` returns whole clips: there are no frame ranges to print.
+//! * `--range A:B` takes frames A..B of the query file (1-based, inclusive,
+//!   as `pose[]` subscripts).
+//! * `--locate` asks `motion_locate` instead: the best `--top` intervals of
+//!   the index's clips (takes) for a short query, each with its frames
+//!   (`start_frame`, `end_frame`, 1-based, inclusive) printed beside the
+//!   clip id; `--min-length`/`--max-length` bound an interval's length as a
+//!   multiple of the query's frames (0.5 and 2).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -70,6 +76,18 @@ pub struct Args {
     /// ASF skeleton of an AMC query.
     #[arg(long, value_name = "ASF")]
     pub skeleton: Option<PathBuf>,
+    /// Only frames A..B of the query file (1-based, inclusive).
+    #[arg(long, value_name = "A:B", conflicts_with = "key")]
+    pub range: Option<String>,
+    /// Locate the query inside the clips (motion_locate): intervals with frames.
+    #[arg(long, conflicts_with = "key")]
+    pub locate: bool,
+    /// With --locate: shortest interval, as a multiple of the query's frames.
+    #[arg(long, default_value_t = 0.5, requires = "locate")]
+    pub min_length: f64,
+    /// With --locate: longest interval, as a multiple of the query's frames.
+    #[arg(long, default_value_t = 2.0, requires = "locate")]
+    pub max_length: f64,
 }
 
 /// One result row: rank, clip id, score, then the requested columns.
@@ -77,14 +95,17 @@ pub struct Args {
 pub struct Hit {
     pub rank: usize,
     pub clip_id: i64,
+    /// The located interval's frames (1-based, inclusive), with --locate.
+    pub frames: Option<(i32, i32)>,
     pub score: f64,
     pub columns: Vec<Option<String>>,
 }
 
 /// Runs `pgmotion search`.
 pub fn run(args: Args) -> Result<(), String> {
+    let range = args.range.as_deref().map(parse_range).transpose()?;
     let query = match &args.file {
-        Some(f) => Some(query_poses(f, args.skeleton.as_deref())?),
+        Some(f) => Some(query_poses(f, args.skeleton.as_deref(), range)?),
         None => None,
     };
     let mut db = pg::connect(&args.db)?;
@@ -100,31 +121,52 @@ pub fn run(args: Args) -> Result<(), String> {
         .iter()
         .map(|c| format!("t.{}::text", quote_ident(c.trim())))
         .collect();
-    let mut sql = String::from("SELECT m.clip_id, m.score");
+    let mut sql = String::from(if args.locate {
+        "SELECT m.clip_id, m.score, m.start_frame, m.end_frame"
+    } else {
+        "SELECT m.clip_id, m.score"
+    });
+    let first_col = if args.locate { 4 } else { 2 };
     for c in &cols {
         let _ = write!(sql, ", {c}");
     }
-    let _ = write!(
-        sql,
-        " FROM motion_similar({}, $2::text::regclass) m",
-        if query.is_some() {
-            "$1::text::pose[]"
-        } else {
-            "$1::bigint"
-        }
-    );
+    let function = if args.locate { "motion_locate" } else { "motion_similar" };
+    if args.locate {
+        // No limit means every interval: as many as the clips' frames allow.
+        let k = if args.top > 0 { args.top } else { i32::MAX as usize };
+        let _ = write!(
+            sql,
+            " FROM motion_locate($1::text::pose[], $2::text::regclass, k => {k}, min_length => {}, max_length => {}) \
+             WITH ORDINALITY m",
+            args.min_length, args.max_length
+        );
+    } else {
+        let _ = write!(
+            sql,
+            " FROM motion_similar({}, $2::text::regclass) m",
+            if query.is_some() {
+                "$1::text::pose[]"
+            } else {
+                "$1::bigint"
+            }
+        );
+    }
     if let Some(k) = &join_on {
         let _ = write!(sql, " JOIN {} t ON t.{k} = m.clip_id", quote_table(&table)?);
     }
-    sql.push_str(" ORDER BY m.score, m.clip_id");
-    if args.top > 0 {
-        let _ = write!(sql, " LIMIT {}", args.top);
+    if args.locate {
+        sql.push_str(" ORDER BY m.ordinality");
+    } else {
+        sql.push_str(" ORDER BY m.score, m.clip_id");
+        if args.top > 0 {
+            let _ = write!(sql, " LIMIT {}", args.top);
+        }
     }
     let rows = match &query {
         Some(text) => db.query(&sql, &[text, &index]),
         None => db.query(&sql, &[&args.key.unwrap_or_default(), &index]),
     }
-    .map_err(|e| pg::error("motion_similar", &e))?;
+    .map_err(|e| pg::error(function, &e))?;
     let hits: Vec<Hit> = rows
         .iter()
         .enumerate()
@@ -132,7 +174,10 @@ pub fn run(args: Args) -> Result<(), String> {
             rank: i + 1,
             clip_id: r.get(0),
             score: r.get(1),
-            columns: (0..cols.len()).map(|c| r.get::<_, Option<String>>(c + 2)).collect(),
+            frames: args.locate.then(|| (r.get(2), r.get(3))),
+            columns: (0..cols.len())
+                .map(|c| r.get::<_, Option<String>>(c + first_col))
+                .collect(),
         })
         .collect();
     let names: Vec<&str> = args.columns.iter().map(|c| c.trim()).collect();
@@ -148,8 +193,21 @@ pub fn run(args: Args) -> Result<(), String> {
     Ok(())
 }
 
-/// The text form of the query file's poses (`{0101…,…}`).
-fn query_poses(file: &Path, skeleton: Option<&Path>) -> Result<String, String> {
+/// `A:B` (1-based, inclusive, A ≤ B).
+fn parse_range(text: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("--range {text:?}: expected A:B, frames 1-based and inclusive with 1 <= A <= B");
+    let (a, b) = text.split_once(':').ok_or_else(bad)?;
+    let a: usize = a.trim().parse().map_err(|_| bad())?;
+    let b: usize = b.trim().parse().map_err(|_| bad())?;
+    if a == 0 || a > b {
+        return Err(bad());
+    }
+    Ok((a, b))
+}
+
+/// The text form of the query file's poses (`{0101…,…}`), frames A..B of
+/// it with a range.
+fn query_poses(file: &Path, skeleton: Option<&Path>, range: Option<(usize, usize)>) -> Result<String, String> {
     let is_amc = file
         .extension()
         .map(|e| e.to_string_lossy().eq_ignore_ascii_case("amc"))
@@ -165,7 +223,18 @@ fn query_poses(file: &Path, skeleton: Option<&Path>) -> Result<String, String> {
     if poses.is_empty() {
         return Err(format!("{}: the clip has no frames", file.display()));
     }
-    Ok(crate::load::pose_array_text(&poses))
+    let poses = match range {
+        Some((a, b)) if b > poses.len() => {
+            return Err(format!(
+                "{}: --range {a}:{b} is outside its frames 1..{}",
+                file.display(),
+                poses.len()
+            ))
+        }
+        Some((a, b)) => &poses[a - 1..b],
+        None => &poses[..],
+    };
+    Ok(crate::load::pose_array_text(poses))
 }
 
 /// The index to search (`schema.name` as regclass text) and its table.
@@ -229,11 +298,21 @@ fn score_text(s: f64) -> String {
 
 /// Aligned columns with a header and a rule.
 pub fn table_text(names: &[&str], hits: &[Hit]) -> String {
-    let mut header = vec!["rank".to_string(), "clip_id".into(), "score".into()];
+    let located = hits.iter().any(|h| h.frames.is_some());
+    let mut header = vec!["rank".to_string(), "clip_id".into()];
+    if located {
+        header.extend(["start_frame".to_string(), "end_frame".into()]);
+    }
+    header.push("score".into());
+    let numeric = header.len();
     header.extend(names.iter().map(|s| s.to_string()));
     let mut cells: Vec<Vec<String>> = vec![header];
     for h in hits {
-        let mut row = vec![h.rank.to_string(), h.clip_id.to_string(), score_text(h.score)];
+        let mut row = vec![h.rank.to_string(), h.clip_id.to_string()];
+        if let Some((a, b)) = h.frames {
+            row.extend([a.to_string(), b.to_string()]);
+        }
+        row.push(score_text(h.score));
         row.extend(
             h.columns
                 .iter()
@@ -250,7 +329,7 @@ pub fn table_text(names: &[&str], hits: &[Hit]) -> String {
             .iter()
             .enumerate()
             .map(|(c, v)| {
-                if c < 3 {
+                if c < numeric {
                     format!("{v:>w$}", w = widths[c])
                 } else {
                     format!("{v:<w$}", w = widths[c])
@@ -276,6 +355,10 @@ pub fn json_text(names: &[&str], hits: &[Hit]) -> Result<String, String> {
             let mut o = serde_json::Map::new();
             o.insert("rank".into(), h.rank.into());
             o.insert("clip_id".into(), h.clip_id.into());
+            if let Some((a, b)) = h.frames {
+                o.insert("start_frame".into(), a.into());
+                o.insert("end_frame".into(), b.into());
+            }
             o.insert("score".into(), h.score.into());
             for (n, c) in names.iter().zip(&h.columns) {
                 o.insert(
@@ -299,14 +382,26 @@ fn csv_field(s: &str) -> String {
 
 /// CSV with a header row; NULL is an empty field.
 pub fn csv_text(names: &[&str], hits: &[Hit]) -> String {
-    let mut out = String::from("rank,clip_id,score");
+    let located = hits.iter().any(|h| h.frames.is_some());
+    let mut out = String::from(if located {
+        "rank,clip_id,start_frame,end_frame,score"
+    } else {
+        "rank,clip_id,score"
+    });
     for n in names {
         out.push(',');
         out.push_str(&csv_field(n));
     }
     out.push('\n');
     for h in hits {
-        let _ = write!(out, "{},{},{}", h.rank, h.clip_id, h.score);
+        match h.frames {
+            Some((a, b)) => {
+                let _ = write!(out, "{},{},{a},{b},{}", h.rank, h.clip_id, h.score);
+            }
+            None => {
+                let _ = write!(out, "{},{},{}", h.rank, h.clip_id, h.score);
+            }
+        }
         for c in &h.columns {
             out.push(',');
             out.push_str(&csv_field(c.as_deref().unwrap_or("")));
@@ -325,12 +420,14 @@ mod tests {
             Hit {
                 rank: 1,
                 clip_id: 7,
+                frames: None,
                 score: 0.0,
                 columns: vec![Some("walk, fast".into()), None],
             },
             Hit {
                 rank: 2,
                 clip_id: 12,
+                frames: None,
                 score: 0.25,
                 columns: vec![Some("say \"hi\"".into()), Some("x".into())],
             },
@@ -354,6 +451,33 @@ mod tests {
         assert_eq!(lines[2], "   1        7  0.000000  walk, fast");
         assert_eq!(lines.len(), 4);
         assert_eq!(table_text(&[], &[]).lines().count(), 2);
+    }
+
+    #[test]
+    fn located_formats_and_ranges() {
+        let mut h = hits();
+        h[0].frames = Some((3, 40));
+        h[1].frames = Some((100, 130));
+        let names = ["name", "label"];
+        assert_eq!(
+            csv_text(&names, &h).lines().nth(1).unwrap(),
+            "1,7,3,40,0,\"walk, fast\","
+        );
+        let t = table_text(&names, &h);
+        assert_eq!(
+            t.lines().next().unwrap(),
+            "rank  clip_id  start_frame  end_frame     score  name        label"
+        );
+        let j: serde_json::Value = serde_json::from_str(&json_text(&names, &h).unwrap()).unwrap();
+        assert_eq!(
+            (j[1]["start_frame"].clone(), j[1]["end_frame"].clone()),
+            (100.into(), 130.into())
+        );
+        assert_eq!(parse_range("20:60").unwrap(), (20, 60));
+        assert_eq!(parse_range(" 5 : 5 ").unwrap(), (5, 5));
+        for bad in ["0:5", "6:5", "5", "a:b", "1:"] {
+            assert!(parse_range(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]
