@@ -141,6 +141,31 @@ fn motion_poses_from_bvh_bytea(
     Some(clip_poses(&read_bvh(bvh, &options(frame_rate, mapping)), "BVH"))
 }
 
+/// The C entry points of 0.1.0's text forms, which are SQL functions over
+/// the bytea forms since 0.2.0: kept, with no SQL of their own, so that a
+/// database still on 0.1.0's script works with this library until
+/// `ALTER EXTENSION pgmotion UPDATE` (a text datum has the layout of a
+/// bytea one: its bytes, in the database encoding, go to the parser).
+#[pg_extern(sql = false, immutable, parallel_safe)]
+fn motion_poses_from_bvh_text(
+    bvh: Option<&[u8]>,
+    frame_rate: Option<f64>,
+    mapping: Option<JsonText>,
+) -> Option<Vec<Pose>> {
+    motion_poses_from_bvh_bytea(bvh, frame_rate, mapping)
+}
+
+/// 0.1.0's C entry point of the ASF/AMC text form (see above).
+#[pg_extern(sql = false, immutable, parallel_safe)]
+fn motion_poses_from_amc_text(
+    asf: Option<&[u8]>,
+    amc: Option<&[u8]>,
+    frame_rate: Option<f64>,
+    mapping: Option<JsonText>,
+) -> Option<Vec<Pose>> {
+    motion_poses_from_amc_bytea(asf, amc, frame_rate, mapping)
+}
+
 /// One pose per frame of an AMC motion on its ASF skeleton, as raw bytes.
 #[pg_extern(immutable, parallel_safe, name = "motion_poses_from_amc")]
 fn motion_poses_from_amc_bytea(
