@@ -192,6 +192,7 @@ def test_load_search_and_join(conn, corpus):
         pgmotion.search(conn, poses, key=key)
     with pytest.raises(psycopg.errors.NoDataFound):
         pgmotion.search(conn, key=-12345)
+    conn.rollback()  # the failed search aborted the transaction
 
     # locate: an excerpt of a stored clip is found at its place (score 0),
     # as SQL's motion_locate gives it, with joined columns.
@@ -210,3 +211,4 @@ def test_load_search_and_join(conn, corpus):
     assert all(m.columns["name"] for m in found)
     with pytest.raises(psycopg.errors.InvalidParameterValue):
         pgmotion.locate(conn, excerpt, index=f"{table}_motion", k=0)
+    conn.rollback()
