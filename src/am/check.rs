@@ -104,10 +104,18 @@ unsafe fn check_privileges(heap: pg_sys::Relation) {
 /// # Safety
 /// `index` must be open.
 unsafe fn index_predicate(index: pg_sys::Relation) -> String {
-    let pred: Option<String> = Spi::get_one_with_args(
-        "SELECT pg_catalog.pg_get_expr(indpred, indrelid) FROM pg_catalog.pg_index WHERE indexrelid = $1",
-        &[(*index).rd_id.into()],
-    )
+    // A read-only SPI query (pgrx's get_one_with_args marks the
+    // transaction mutable, which assigns an XID: an ERROR on a standby).
+    let pred: Option<String> = Spi::connect(|c| {
+        c.select(
+            "SELECT pg_catalog.pg_get_expr(indpred, indrelid) FROM pg_catalog.pg_index \
+             WHERE indexrelid OPERATOR(pg_catalog.=) $1",
+            Some(1),
+            &[(*index).rd_id.into()],
+        )?
+        .first()
+        .get_one::<String>()
+    })
     .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
     pred.map_or_else(String::new, |p| format!(" AND ({p})"))
 }
