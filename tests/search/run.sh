@@ -57,7 +57,7 @@ q -c "CREATE TABLE big (id bigint PRIMARY KEY, poses pose[])" \
         FROM generate_series(1, 200) n) w) FROM generate_series(1, 400) c" >/dev/null || bad "table big"
 "$PGM" index --db "$URL" --table big 2>"$TMP/big.err" || bad "index big: $(cat "$TMP/big.err")"
 sed 's/^/   /' "$TMP/big.err"
-grep -q "building index: clustering, 0 s" "$TMP/big.err" && ok "index: the clustering phase is shown" || bad "index: no clustering line"
+grep -Eq "building index: clustering(, [0-9,]+ of [0-9,]+ frames)?, [0-9]+ s" "$TMP/big.err" && ok "index: the clustering phase is shown" || bad "index: no clustering line"
 grep -q "^built index big_motion" "$TMP/big.err" && ok "index big: built" || bad "index big: not built"
 
 # Two vocabtree indexes now: --index is needed.

@@ -10,11 +10,10 @@
 //! `pg_stat_progress_create_index` for that backend five times a second and
 //! shows what it reports today: the phase (`building index: sampling`,
 //! `clustering`, `populating`), the heap blocks scanned while sampling, the
+//! build frames that have reached their leaf while clustering and the
 //! entries written while populating (`tuples_done` of `tuples_total`), and
-//! the time spent in the phase (clustering reports no counter of its own
-//! yet; when the access method reports tuples or blocks in it, they are
-//! shown). On a terminal it is one updating line; otherwise one line per
-//! phase, so logs stay short.
+//! the time spent in the phase. On a terminal it is one updating line;
+//! otherwise one line per phase, so logs stay short.
 
 use std::io::IsTerminal as _;
 use std::time::{Duration, Instant};
@@ -86,12 +85,18 @@ pub struct Reading {
     pub tuples: (i64, i64),
 }
 
-/// `building index: clustering, 12 s` / `… sampling, 40 of 88 blocks` /
-/// `… populating, 1,200 of 1,500 entries`.
+/// `building index: clustering, 1,704 of 21,000 frames, 12 s` / `…
+/// sampling, 40 of 88 blocks` / `… populating, 1,200 of 1,500 entries`.
 pub fn describe(r: &Reading, in_phase: Duration) -> String {
     let mut s = r.phase.clone();
     if r.tuples.1 > 0 {
-        s.push_str(&format!(", {} of {} entries", group(r.tuples.0), group(r.tuples.1)));
+        // While clustering the server counts build frames placed in the tree.
+        let what = if r.phase.contains("clustering") {
+            "frames"
+        } else {
+            "entries"
+        };
+        s.push_str(&format!(", {} of {} {what}", group(r.tuples.0), group(r.tuples.1)));
     } else if r.blocks.1 > 0 && r.phase.contains("sampling") {
         s.push_str(&format!(", {} of {} blocks", group(r.blocks.0), group(r.blocks.1)));
     }
@@ -233,6 +238,15 @@ mod tests {
         assert_eq!(
             describe(&r, Duration::from_secs(12)),
             "building index: clustering, 12 s"
+        );
+        let r = Reading {
+            phase: "building index: clustering".into(),
+            blocks: (88, 88),
+            tuples: (1704, 21000),
+        };
+        assert_eq!(
+            describe(&r, Duration::from_secs(2)),
+            "building index: clustering, 1,704 of 21,000 frames, 2 s"
         );
         assert_eq!(group(1234567), "1,234,567");
         assert_eq!(group(999), "999");
