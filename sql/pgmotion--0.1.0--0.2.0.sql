@@ -14,14 +14,17 @@ COMMENT ON CAST (pose AS bigint) IS 'the packed value: F_i is the bit of value 2
 COMMENT ON CAST (bigint AS pose) IS 'from the packed value: F_i is the bit of value 2^(i-1); 0 .. 2^39-1';
 
 -- motion_bvh_excerpt (src/excerpt.rs): frames start..end of a BVH as a BVH.
-CREATE FUNCTION "motion_bvh_excerpt"("bvh" bytea, "start_frame" INT, "end_frame" INT) RETURNS TEXT
+CREATE FUNCTION "motion_bvh_excerpt_utf8"("bvh" bytea, "start_frame" INT, "end_frame" INT) RETURNS bytea
 IMMUTABLE STRICT PARALLEL SAFE
 LANGUAGE c
-AS 'MODULE_PATHNAME', 'motion_bvh_excerpt_bytea_wrapper';
-CREATE FUNCTION "motion_bvh_excerpt"("bvh" TEXT, "start_frame" INT, "end_frame" INT) RETURNS TEXT
-IMMUTABLE STRICT PARALLEL SAFE
-LANGUAGE c
-AS 'MODULE_PATHNAME', 'motion_bvh_excerpt_text_wrapper';
+AS 'MODULE_PATHNAME', 'motion_bvh_excerpt_utf8_wrapper';
+CREATE FUNCTION motion_bvh_excerpt(bvh bytea, start_frame integer, end_frame integer) RETURNS text
+    LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT pg_catalog.convert_from(@extschema@.motion_bvh_excerpt_utf8(bvh, start_frame, end_frame), 'UTF8') $$;
+CREATE FUNCTION motion_bvh_excerpt(bvh text, start_frame integer, end_frame integer) RETURNS text
+    LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT pg_catalog.convert_from(@extschema@.motion_bvh_excerpt_utf8(pg_catalog.convert_to(bvh, 'UTF8'),
+                                                                            start_frame, end_frame), 'UTF8') $$;
 
 -- Skeleton mappings (src/mapping.rs): motion_clip_info takes a mapping and
 -- reports on rigs it cannot map (two more columns: missing, suggested);

@@ -3,6 +3,12 @@
 //! subscripts) of a BVH file as a valid BVH (same hierarchy and frame
 //! time; see `pgmotion_core::excerpt`), so that a located interval opens in
 //! any DCC tool.
+//!
+//! Both forms are SQL functions over `motion_bvh_excerpt_utf8(bytea, int,
+//! int) → bytea`, the cut in UTF-8: the text form hands it the file in
+//! UTF-8 (`convert_to`), and `convert_from` gives the excerpt back in the
+//! database's encoding (LATIN1, SQL_ASCII, ...), or PostgreSQL's own error
+//! for a character that encoding cannot hold.
 
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
@@ -12,7 +18,7 @@ use pgmotion_core::formats::ErrorKind;
 
 use crate::pose::raise;
 
-fn excerpt(bytes: &[u8], start: i32, end: i32) -> String {
+fn excerpt(bytes: &[u8], start: i32, end: i32) -> Vec<u8> {
     if end < start {
         raise(
             PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
@@ -20,8 +26,8 @@ fn excerpt(bytes: &[u8], start: i32, end: i32) -> String {
         );
     }
     match bvh_excerpt(bytes, start as i64, end as i64) {
-        Ok(out) => match String::from_utf8(out) {
-            Ok(s) => s,
+        Ok(out) => match std::str::from_utf8(&out) {
+            Ok(_) => out,
             Err(_) => raise(
                 PgSqlErrorCode::ERRCODE_CHARACTER_NOT_IN_REPERTOIRE,
                 "the BVH file is not valid UTF-8 (joint names?), so its excerpt cannot be text",
@@ -34,17 +40,25 @@ fn excerpt(bytes: &[u8], start: i32, end: i32) -> String {
     }
 }
 
-/// Frames start_frame..end_frame of a BVH file given as text.
-#[pg_extern(immutable, parallel_safe, strict, name = "motion_bvh_excerpt")]
-fn motion_bvh_excerpt_text(bvh: &str, start_frame: i32, end_frame: i32) -> String {
-    excerpt(bvh.as_bytes(), start_frame, end_frame)
-}
-
-/// Frames start_frame..end_frame of a BVH file given as raw bytes.
-#[pg_extern(immutable, parallel_safe, strict, name = "motion_bvh_excerpt")]
-fn motion_bvh_excerpt_bytea(bvh: &[u8], start_frame: i32, end_frame: i32) -> String {
+/// Frames start_frame..end_frame of a BVH file (bytes), in UTF-8.
+#[pg_extern(immutable, parallel_safe, strict)]
+fn motion_bvh_excerpt_utf8(bvh: &[u8], start_frame: i32, end_frame: i32) -> Vec<u8> {
     excerpt(bvh, start_frame, end_frame)
 }
+
+pgrx::extension_sql!(
+    r#"
+CREATE FUNCTION motion_bvh_excerpt(bvh bytea, start_frame integer, end_frame integer) RETURNS text
+    LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT pg_catalog.convert_from(@extschema@.motion_bvh_excerpt_utf8(bvh, start_frame, end_frame), 'UTF8') $$;
+CREATE FUNCTION motion_bvh_excerpt(bvh text, start_frame integer, end_frame integer) RETURNS text
+    LANGUAGE sql IMMUTABLE STRICT PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT pg_catalog.convert_from(@extschema@.motion_bvh_excerpt_utf8(pg_catalog.convert_to(bvh, 'UTF8'),
+                                                                            start_frame, end_frame), 'UTF8') $$;
+"#,
+    name = "motion_bvh_excerpt_sql",
+    requires = [motion_bvh_excerpt_utf8]
+);
 
 #[cfg(any(test, feature = "pg_test"))]
 #[pgrx::pg_schema]

@@ -11,7 +11,7 @@
 #    and SPI queries use (convert_to, motion_clip_info, =, ...) and a temp
 #    table pg_class; each hostile function records its call. Nothing may be
 #    recorded and every call must give the same result as without it.
-# 2. Text forms in LATIN1 and SQL_ASCII databases (non-ASCII bytes in the
+# 2. Text forms (loaders, clip info, BVH excerpts) in LATIN1 and SQL_ASCII databases (non-ASCII bytes in the
 #    file): the same poses as the bytea form in UTF-8.
 # 3. jsonb mappings nested too deep or holding 1e400, a NUL byte in a file,
 #    motion_score with an empty array or above 2, an index passed by OID
@@ -129,6 +129,12 @@ for db in hostile_latin1 hostile_ascii; do
   check "encoding: motion_poses_from_bvh(text) in $db (non-ASCII joint name)" "$got" "$want"
   got=$(PGCLIENTENCODING=UTF8 q "$db" -v b="$NONASCII_BVH" <<<"SELECT frames FROM motion_clip_info(:'b')")
   check "encoding: motion_clip_info(text) in $db" "$got" "${want%% *}"
+  got=$(PGCLIENTENCODING=UTF8 q "$db" -v b="$NONASCII_BVH" <<<"SELECT md5(convert_to(motion_bvh_excerpt(:'b', 2, 3), 'UTF8'))
+    = md5(convert_to(motion_bvh_excerpt(convert_to(:'b', 'UTF8'), 2, 3), 'UTF8')),
+    position('Rückenwirbel' IN motion_bvh_excerpt(:'b', 2, 3)) > 0,
+    md5(convert_to(motion_bvh_excerpt(:'b', 2, 3), 'UTF8'))")
+  check "encoding: motion_bvh_excerpt(text) and (bytea) in $db agree and keep the non-ASCII joint name" \
+    "$got" "t|t|$(q hostile -v b="$NONASCII_BVH" <<<"SELECT md5(convert_to(motion_bvh_excerpt(:'b', 2, 3), 'UTF8'))")"
   got=$(PGCLIENTENCODING=UTF8 q "$db" -v a="# Gelände
 $ASF" -v m="$AMC" <<<"SELECT cardinality(motion_poses_from_amc(:'a', :'m'))")
   check "encoding: motion_poses_from_amc(text, text) in $db" "$got" \
