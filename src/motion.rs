@@ -207,7 +207,7 @@ CREATE FUNCTION motion_poses_from_amc(asf text, amc text, frame_rate double prec
 /// its length in frames, in order.
 #[pg_extern(immutable, parallel_safe, strict)]
 fn motion_segments(poses: Array<Pose>) -> TableIterator<'static, (name!(pose, Pose), name!(frames, i32))> {
-    let poses = crate::pose::array_poses(&poses, "motion_segments");
+    let poses = crate::pose::array_poses(poses, "motion_segments");
     let segs = pgmotion_core::segment::segment(&poses);
     TableIterator::new(segs.into_iter().map(|s| (Pose(s.pose), s.frames as i32)))
 }

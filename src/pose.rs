@@ -58,7 +58,21 @@ pub(crate) fn pose_error(err: PoseError) -> ! {
 }
 
 /// The poses of a `pose[]`; a NULL element is an error naming `what`.
-pub(crate) fn array_poses(a: &Array<Pose>, what: &str) -> Vec<pgmotion_core::Pose> {
+pub(crate) fn array_poses(a: Array<Pose>, what: &str) -> Vec<pgmotion_core::Pose> {
+    // A clip is a list of frames: an array of two or more dimensions
+    // (which iterating would flatten) is an error.
+    let raw = a.into_array_type();
+    // SAFETY: a detoasted array, in the current memory context.
+    let ndim = unsafe { (*raw).ndim };
+    if ndim > 1 {
+        raise(
+            PgSqlErrorCode::ERRCODE_ARRAY_ELEMENT_ERROR,
+            format!("{what}: a clip is a one-dimensional pose[], not an array of {ndim} dimensions"),
+        );
+    }
+    // SAFETY: the same array, wrapped again.
+    let a = unsafe { Array::<Pose>::from_datum(pg_sys::Datum::from(raw), false) };
+    let Some(a) = a else { return Vec::new() };
     a.iter()
         .map(|p| match p {
             Some(p) => p.0,

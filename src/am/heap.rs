@@ -161,7 +161,7 @@ pub unsafe fn datum_poses(d: pg_sys::Datum, what: &str) -> Vec<Pose> {
     use pgrx::FromDatum;
     let a = pgrx::Array::<crate::pose::Pose>::from_datum(d, false);
     match a {
-        Some(a) => crate::pose::array_poses(&a, what),
+        Some(a) => crate::pose::array_poses(a, what),
         None => Vec::new(),
     }
 }

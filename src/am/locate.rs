@@ -142,7 +142,7 @@ fn motion_locate(
             "motion_locate: the query clip is NULL",
         )
     };
-    let poses = crate::pose::array_poses(&query, "motion_locate");
+    let poses = crate::pose::array_poses(query, "motion_locate");
     if poses.is_empty() {
         raise(
             PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,

@@ -25,7 +25,7 @@ use super::reader::{read_contents, Interlock};
 use crate::pose::{raise, Pose};
 
 /// The poses of the query argument, checked.
-fn query_poses(query: &Array<Pose>, caller: &str) -> Vec<CorePose> {
+fn query_poses(query: Array<Pose>, caller: &str) -> Vec<CorePose> {
     let poses = crate::pose::array_poses(query, caller);
     if poses.is_empty() {
         raise(
@@ -283,7 +283,7 @@ fn motion_similar_poses_k(
         )
     };
     let k = top_k(k);
-    let poses = query_poses(&query, "motion_similar");
+    let poses = query_poses(query, "motion_similar");
     let t = open_target(index.map(|r| r.oid()), "motion_similar");
     TableIterator::new(rank(&t, &poses, k))
 }
@@ -385,8 +385,8 @@ unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> Vec<CorePose>
 fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, clip: Option<Array<Pose>>) -> Option<f64> {
     let index = index?;
     let (query, clip) = (query?, clip?);
-    let q = crate::pose::array_poses(&query, "motion_score");
-    let d = crate::pose::array_poses(&clip, "motion_score");
+    let q = crate::pose::array_poses(query, "motion_score");
+    let d = crate::pose::array_poses(clip, "motion_score");
     if q.is_empty() || d.is_empty() {
         raise(
             PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,

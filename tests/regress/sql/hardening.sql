@@ -98,3 +98,18 @@ SELECT motion_index_check('h_manual_motion') LIKE '%provisional%' AS provisional
 VACUUM h_manual;
 SELECT motion_index_check('h_manual_motion') LIKE '%provisional%' AS provisional;
 DROP TABLE h_auto, h_manual;
+-- A clip is a one-dimensional pose[]: two dimensions are an error
+-- everywhere one enters (the index, a search, motion_score, segments), not
+-- silently flattened.
+CREATE TABLE h_dims (id int PRIMARY KEY, poses pose[]);
+INSERT INTO h_dims SELECT g, ARRAY(SELECT ((g * 31 + f) % 64)::bigint::pose FROM generate_series(1, 12) f) FROM generate_series(1, 30) g;
+CREATE INDEX h_dims_motion ON h_dims USING vocabtree (poses);
+INSERT INTO h_dims VALUES (31, '{{000000000000000000000000000000000000001,000000000000000000000000000000000000010},{000000000000000000000000000000000000011,000000000000000000000000000000000000100}}');
+SELECT count(*) FROM motion_similar('{{000000000000000000000000000000000000001},{000000000000000000000000000000000000011}}'::pose[], 'h_dims_motion');
+SELECT motion_score('h_dims_motion', '{{000000000000000000000000000000000000001},{000000000000000000000000000000000000011}}'::pose[], (SELECT poses FROM h_dims WHERE id = 1));
+SELECT count(*) FROM motion_locate('{{000000000000000000000000000000000000001},{000000000000000000000000000000000000011}}'::pose[], 'h_dims_motion');
+SELECT * FROM motion_segments('{{000000000000000000000000000000000000001},{000000000000000000000000000000000000011}}'::pose[]);
+-- a one-dimensional array with other bounds is a clip like any other
+SELECT count(*) FROM motion_segments('[5:6]={000000000000000000000000000000000000001,000000000000000000000000000000000000011}'::pose[]);
+SELECT count(*) FROM h_dims;
+DROP TABLE h_dims;
