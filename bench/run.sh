@@ -57,27 +57,11 @@ echo "==> building the pgmotion CLI (release)"
 cargo build --release -q -p pgmotion-cli
 PGMOTION="${CARGO_TARGET_DIR:-target}/release/pgmotion"
 
-# Other work may reinstall the extension into the system PostgreSQL while
-# the suite runs (an in-place overwrite of pgmotion.so crashes backends
-# that have it mapped). So the cluster runs from a private snapshot of the
-# installation (binaries, libraries, share: PostgreSQL finds $libdir and
-# its share directory relative to its binary), taken when pgmotion.so has
-# not changed for 5 seconds. PGMOTION_BENCH_SNAPSHOT=0 uses the system one.
+# The cluster runs from a private snapshot of the installation
+# (bench/snapshot.sh). PGMOTION_BENCH_SNAPSHOT=0 uses the system one.
 if [ "${PGMOTION_BENCH_SNAPSHOT:-1}" = 1 ]; then
-  SNAP="$RUN/$NAME-pg"
-  BIN=$(/usr/bin/pg_config --bindir); LIB=$(/usr/bin/pg_config --pkglibdir); SHARE=$(/usr/bin/pg_config --sharedir)
-  SO="$LIB/pgmotion.so"
-  [ -f "$SO" ] || { echo "bench: $SO is not installed (run scripts/demo.sh first)" >&2; exit 1; }
-  for _ in $(seq 1 60); do
-    a=$(stat -c %Y "$SO"); now=$(date +%s)
-    [ $((now - a)) -ge 5 ] && break
-    sleep 2
-  done
-  bash scripts/pg-cluster.sh stop $NAME || true
-  rm -rf "$SNAP"; mkdir -p "$SNAP$BIN" "$SNAP$LIB" "$SNAP$SHARE"
-  cp -a "$BIN/." "$SNAP$BIN/"; cp -a "$LIB/." "$SNAP$LIB/"; cp -a "$SHARE/." "$SNAP$SHARE/"
-  export PGBIN="$SNAP$BIN" PGMOTION_SO="$SNAP$LIB/pgmotion.so"
-  echo "==> PostgreSQL runs from the snapshot $SNAP (pgmotion.so sha256 $(sha256sum "$SNAP$LIB/pgmotion.so" | cut -c1-16), modified $(date -u -r "$SO" '+%F %T UTC'))"
+  source bench/snapshot.sh
+  pg_snapshot "$NAME"
 fi
 
 echo "==> cluster $NAME on port $PORT"

@@ -20,7 +20,7 @@ finish() {
 }
 cluster() { bash "$ROOT/scripts/pg-cluster.sh" "$@"; }
 as_pg() { if [ "$(id -u)" -eq 0 ]; then sudo -u postgres -- "$@"; else "$@"; fi; }
-PGBIN=$(pg_config --bindir 2>/dev/null || echo /usr/lib/postgresql/15/bin)
+PGBIN=${PGBIN:-$(pg_config --bindir 2>/dev/null || echo /usr/lib/postgresql/15/bin)}
 export PATH="$PGBIN:$PATH"
 export PGOPTIONS="-c client_min_messages=warning"
 # q SQL...: runs each SQL (in database $DB) and prints the rows unaligned,
