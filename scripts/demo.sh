@@ -14,7 +14,9 @@
 #    builds the vocabtree index (progress from pg_stat_progress_create_index),
 #    runs example queries through motion_similar joined with the clips'
 #    labels (demo/top10.sql), prints the retrieval score of the whole run
-#    computed in SQL (demo/score.sql), and draws one query beside its results
+#    computed in SQL (demo/score.sql), one query by the whole body and by
+#    the upper body (an index WITH (features = 'upper_body'),
+#    demo/bodypart.sql), and draws one query beside its results
 #    (${PGMOTION_RUN:-/tmp/pgmotion}/demo-query.png);
 # 4. starts the web page in the background (`pgmotion serve`, on
 #    http://127.0.0.1:${PGMOTION_SERVE_PORT:-8080}/), prints its URL and how
@@ -110,6 +112,13 @@ if [ "$(psql -X -d "$DB" -tAc "SELECT count(*) FROM (SELECT label FROM $TABLE WH
 else
   echo "==> no label with 5 clips or more: no retrieval score (put a labels.csv, file,label, in the folder)"
 fi
+
+echo
+echo "==> search by body part: CREATE INDEX demo_clips_upper ON $TABLE USING vocabtree (poses) WITH (features = 'upper_body')"
+psql -X -q -d "$DB" -v ON_ERROR_STOP=1 -c "CREATE INDEX demo_clips_upper ON $TABLE USING vocabtree (poses) WITH (features = 'upper_body')"
+qid=$(psql -X -d "$DB" -tAc "SELECT min(id) FROM demo_queries")
+psql -X -d "$DB" -tAc "SELECT format('query: %s (label %s): top 5 by the whole body and by the upper body', name, coalesce(label, 'none')) FROM $TABLE WHERE id = $qid"
+psql -X -q -d "$DB" -v ON_ERROR_STOP=1 -v qid="$qid" -v idx="$INDEX" -f demo/bodypart.sql
 
 echo
 PNG="$RUN/demo-query.png"

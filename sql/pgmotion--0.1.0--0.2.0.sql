@@ -131,7 +131,8 @@ CREATE FUNCTION "motion_locate"(
 	"index" regclass DEFAULT NULL,
 	"k" INT DEFAULT 10,
 	"min_length" double precision DEFAULT 0.5,
-	"max_length" double precision DEFAULT 2.0
+	"max_length" double precision DEFAULT 2.0,
+	"features" TEXT DEFAULT NULL
 ) RETURNS TABLE (
 	"clip_id" bigint,
 	"start_frame" INT,
@@ -157,7 +158,8 @@ LANGUAGE c
 AS 'MODULE_PATHNAME', 'pose_project_wrapper';
 
 -- motion_similar (src/am/search.rs) takes k: the best k visible clips
--- (NULL: all). A new trailing argument changes the signature, so the two
+-- (NULL: all), and features: of a table's indexes, the one over that
+-- feature set (issue 14). A new trailing argument changes the signature, so the two
 -- forms are replaced (new C symbols; the old ones stay for a database not
 -- yet updated); their planner support function gives the row estimate (k,
 -- or the index's clips).
@@ -170,7 +172,8 @@ AS 'MODULE_PATHNAME', 'motion_similar_support_wrapper';
 CREATE FUNCTION "motion_similar"(
 	"clip_key" bigint,
 	"index" regclass DEFAULT NULL,
-	"k" INT DEFAULT NULL
+	"k" INT DEFAULT NULL,
+	"features" TEXT DEFAULT NULL
 ) RETURNS TABLE (
 	"clip_id" bigint,
 	"score" double precision
@@ -181,7 +184,8 @@ AS 'MODULE_PATHNAME', 'motion_similar_key_k_wrapper';
 CREATE FUNCTION "motion_similar"(
 	"query" pose[],
 	"index" regclass DEFAULT NULL,
-	"k" INT DEFAULT NULL
+	"k" INT DEFAULT NULL,
+	"features" TEXT DEFAULT NULL
 ) RETURNS TABLE (
 	"clip_id" bigint,
 	"score" double precision

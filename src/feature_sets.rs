@@ -18,6 +18,17 @@ pub(crate) fn parse_feature_set(text: &str) -> FeatureSet {
     FeatureSet::parse(text).unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE, e.to_string()))
 }
 
+/// The set a `features =>` argument of `caller` names, or the ERROR saying
+/// why it is not one.
+pub(crate) fn parse_features_argument(text: &str, caller: &str) -> FeatureSet {
+    FeatureSet::parse(text).unwrap_or_else(|e| {
+        raise(
+            PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+            format!("{caller}: features: {e}"),
+        )
+    })
+}
+
 fn numbers(set: FeatureSet) -> Vec<i32> {
     set.features().iter().map(|&n| n as i32).collect()
 }

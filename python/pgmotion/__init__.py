@@ -350,12 +350,16 @@ def search(
     key_column: str = "id",
     columns: Sequence[str] = (),
     limit: Optional[int] = 10,
+    features: Optional[str] = None,
 ) -> List[Match]:
     """Clips most similar to a query, best first (``motion_similar``).
 
     Give either ``poses`` (the query clip's poses) or ``key`` (the key of a
-    clip in the index's table). ``index`` names the vocabtree index (default:
-    the database's only one). With ``table`` and ``columns``, each match
+    clip in the index's table). ``index`` names the vocabtree index, or a
+    table standing for its index (default: the database's only one).
+    ``features`` (a set name such as ``"upper_body"``, or a list such as
+    ``"F15-F26,F31"``) picks the index over those features (``WITH (features
+    = ...)``). With ``table`` and ``columns``, each match
     carries those columns of the row whose ``key_column`` equals its clip
     id (an inner join: rows you cannot see are left out). ``limit=None``
     returns every clip. Parameters are cast explicitly (``pose[]`` /
@@ -372,11 +376,8 @@ def search(
     else:
         query = sql.SQL("%s::bigint")
         params.append(int(key))  # type: ignore[arg-type]
-    if index is not None:
-        call = sql.SQL("motion_similar({q}, %s::regclass)").format(q=query)
-        params.append(index)
-    else:
-        call = sql.SQL("motion_similar({q})").format(q=query)
+    call = sql.SQL("motion_similar({q}, %s::regclass, features => %s::text)").format(q=query)
+    params += [index, features]
     cols = [sql.SQL("m.clip_id"), sql.SQL("m.score")]
     cols += [sql.SQL("t.{}").format(sql.Identifier(c)) for c in columns]
     stmt = sql.SQL("SELECT {cols} FROM {call} m").format(cols=sql.SQL(", ").join(cols), call=call)
@@ -413,22 +414,22 @@ def locate(
     table: Optional[str] = None,
     key_column: str = "id",
     columns: Sequence[str] = (),
+    features: Optional[str] = None,
 ) -> List[Located]:
     """The best ``k`` intervals of the index's clips for a short query, best
     first (``motion_locate``): each interval is ``min_length`` to
     ``max_length`` times the query's frames long, and intervals of one clip
     never share a frame. ``table``/``columns`` join each result with that
-    table's row whose ``key_column`` equals its clip id, as :func:`search`.
+    table's row whose ``key_column`` equals its clip id, and ``features``
+    picks the index over a feature set, as in :func:`search`.
     """
     if columns and table is None:
         raise ValueError("locate: columns need a table")
     params: List[Any] = [list(poses)]
-    if index is not None:
-        call = sql.SQL("motion_locate(%s::pose[], %s::regclass, k => %s, min_length => %s, max_length => %s)")
-        params.append(index)
-    else:
-        call = sql.SQL("motion_locate(%s::pose[], k => %s, min_length => %s, max_length => %s)")
-    params += [int(k), float(min_length), float(max_length)]
+    call = sql.SQL(
+        "motion_locate(%s::pose[], %s::regclass, k => %s, min_length => %s, max_length => %s, features => %s::text)"
+    )
+    params += [index, int(k), float(min_length), float(max_length), features]
     cols = [sql.SQL("m.clip_id"), sql.SQL("m.start_frame"), sql.SQL("m.end_frame"), sql.SQL("m.score")]
     cols += [sql.SQL("t.{}").format(sql.Identifier(c)) for c in columns]
     stmt = sql.SQL("SELECT {cols} FROM {call} WITH ORDINALITY m").format(cols=sql.SQL(", ").join(cols), call=call)

@@ -149,6 +149,7 @@ unsafe fn record_key_dependency(heap: pg_sys::Relation, index: pg_sys::Relation,
 /// What the heap scan collects.
 struct BuildState {
     fetcher: KeyFetcher,
+    features: pgmotion_core::features::sets::FeatureSet,
     segmentation: bool,
     sampling: Sampling,
     snapshot: pg_sys::Snapshot,
@@ -168,7 +169,7 @@ unsafe extern "C-unwind" fn build_callback(
     if *isnull {
         return;
     }
-    let poses = datum_poses(*values, "vocabtree");
+    let poses = datum_poses(*values, "vocabtree", st.features);
     let tid = heap_tid(&*tid);
     // The key of the version the caller's snapshot sees, else of any
     // version: the TID of a HOT chain is its root's, and only after a
@@ -207,9 +208,11 @@ pub unsafe extern "C-unwind" fn ambuild(
     let (pk_attnum, pk_type) = primary_key(heap);
     record_key_dependency(heap, index, pk_attnum);
     let opts = options::of(index);
+    let features = options::features(index);
     progress(pg_sys::PROGRESS_CREATEIDX_SUBPHASE, PHASE_SAMPLING);
     let mut st = BuildState {
         fetcher: KeyFetcher::new(heap, pk_attnum, pk_type),
+        features,
         segmentation: opts.segmentation,
         sampling: opts.sampling(),
         snapshot: pg_sys::RegisterSnapshot(pg_sys::GetTransactionSnapshot()),
@@ -253,7 +256,11 @@ pub unsafe extern "C-unwind" fn ambuild(
             "vocabtree: metapage is not block 0",
         );
     }
-    init_meta(index, b, &MetaData::new(pk_attnum, pk_type, opts.segmentation));
+    init_meta(
+        index,
+        b,
+        &MetaData::new(pk_attnum, pk_type, opts.segmentation, options::features(index)),
+    );
     match &tree {
         Some(tree) => {
             let mut gen: Vec<GenerationClip> = clips
@@ -309,7 +316,11 @@ pub unsafe extern "C-unwind" fn ambuildempty(index: pg_sys::Relation) {
         r
     };
     let opts = options::of(index);
-    init_meta(index, b, &MetaData::new(pk_attnum, pk_type, opts.segmentation));
+    init_meta(
+        index,
+        b,
+        &MetaData::new(pk_attnum, pk_type, opts.segmentation, options::features(index)),
+    );
     let buf = pg_sys::ReadBufferExtended(
         index,
         pg_sys::ForkNumber::INIT_FORKNUM,

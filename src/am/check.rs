@@ -127,7 +127,7 @@ fn fail(name: &str, what: impl std::fmt::Display) -> ! {
 /// Verifies a vocabtree index; see the module documentation.
 #[pg_extern(volatile, strict)]
 fn motion_index_check(index: pgrx::PgRelation) -> String {
-    let t = open_target(Some(index.oid()), "motion_index_check");
+    let t = open_target(Some(index.oid()), None, "motion_index_check");
     unsafe {
         check_privileges(t.heap);
         // A standby takes no ShareLock (recovery allows only AccessShareLock);
@@ -228,7 +228,7 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
                 fail(&name, format!("clip {key} points to a row without poses"));
             }
             Some(Some(aggregate_units(
-                &datum_poses(d, "motion_index_check"),
+                &datum_poses(d, "motion_index_check", meta.features()),
                 meta.segmented(),
                 &sampling,
             )))
@@ -361,12 +361,17 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         }
         let in_generation = generation.as_ref().map_or(0, |g| g.clips.len());
         format!(
-            "ok: {} clips ({} live, {dead} dead awaiting VACUUM; {in_generation} in posting lists, {} pending{}), tree of {} nodes{}{}",
+            "ok: {} clips ({} live, {dead} dead awaiting VACUUM; {in_generation} in posting lists, {} pending{}), tree of {} nodes{}{}{}",
             all.len(),
             live_keys.len(),
             all.len() - in_generation,
             if merged_pending > 0 { format!(", {merged_pending} merged awaiting removal") } else { String::new() },
             tree.nodes.len(),
+            if meta.features().is_whole_body() {
+                String::new()
+            } else {
+                format!(", features {}", super::options::describe(meta.features()))
+            },
             if leftover_pages > 0 { format!(", {leftover_pages} leftover pages awaiting VACUUM") } else { String::new() },
             if contents.provisional { " (provisional: built in memory until VACUUM stores one)" } else { "" }
         )

@@ -4,12 +4,14 @@
 
 use std::collections::HashSet;
 
+use pgmotion_core::features::sets::FeatureSet;
 use pgmotion_core::index::HeapTid;
 use pgmotion_core::Pose;
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
 
 use super::meta::read_meta;
+use super::options::{check_features, describe};
 use crate::pose::raise;
 
 /// The relation's name.
@@ -153,15 +155,22 @@ pub fn snapshot_any() -> pg_sys::Snapshot {
     &raw mut pg_sys::SnapshotAnyData
 }
 
-/// The poses of a `pose[]` datum; NULL elements are an error.
+/// The poses of a `pose[]` datum projected onto the index's features (the
+/// one way heap poses enter the index); NULL elements are an error.
 ///
 /// # Safety
 /// `d` must be a non-NULL `pose[]` datum.
-pub unsafe fn datum_poses(d: pg_sys::Datum, what: &str) -> Vec<Pose> {
+pub unsafe fn datum_poses(d: pg_sys::Datum, what: &str, features: FeatureSet) -> Vec<Pose> {
     use pgrx::FromDatum;
     let a = pgrx::Array::<crate::pose::Pose>::from_datum(d, false);
     match a {
-        Some(a) => crate::pose::array_poses(a, what),
+        Some(a) => {
+            let mut poses = crate::pose::array_poses(a, what);
+            if !features.is_whole_body() {
+                poses.iter_mut().for_each(|p| *p = features.project(*p));
+            }
+            poses
+        }
         None => Vec::new(),
     }
 }
@@ -230,7 +239,7 @@ fn index_list(sql: &str, args: &[pgrx::datum::DatumWithOid]) -> Vec<(pg_sys::Oid
 }
 
 /// The one vocabtree index of the database, or a clear error.
-fn default_index(caller: &str) -> pg_sys::Oid {
+fn default_index(features: Option<FeatureSet>, caller: &str) -> pg_sys::Oid {
     let found = index_list(
         // Qualified throughout: a temp table or an operator of the caller's
         // search_path must not answer instead of the catalogs.
@@ -243,27 +252,19 @@ fn default_index(caller: &str) -> pg_sys::Oid {
          ORDER BY 2",
         &[],
     );
-    match found.len() {
-        1 => found[0].0,
-        0 => raise(
+    if found.is_empty() {
+        raise(
             PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT,
             format!("{caller}: there is no vocabtree index in this database; create one with CREATE INDEX ... USING vocabtree (poses)"),
-        ),
-        _ => raise(
-            PgSqlErrorCode::ERRCODE_AMBIGUOUS_PARAMETER,
-            format!(
-                "{caller}: there are {} vocabtree indexes ({}); name the one to search as the last argument",
-                found.len(),
-                found.iter().map(|f| f.1.as_str()).collect::<Vec<_>>().join(", ")
-            ),
-        ),
+        );
     }
+    pick_index(found, features, caller, "this database", "; name the one to search")
 }
 
 /// The one valid vocabtree index on a table, or a clear error: a table
 /// named where an index is expected stands for its vocabtree index, so
 /// indexes on other tables never make a call ambiguous.
-fn table_index(table: pg_sys::Oid, caller: &str) -> pg_sys::Oid {
+fn table_index(table: pg_sys::Oid, features: Option<FeatureSet>, caller: &str) -> pg_sys::Oid {
     let found = index_list(
         "SELECT c.oid, c.oid::pg_catalog.regclass::pg_catalog.text FROM pg_catalog.pg_index i
          JOIN pg_catalog.pg_class c ON c.oid OPERATOR(pg_catalog.=) i.indexrelid
@@ -273,7 +274,7 @@ fn table_index(table: pg_sys::Oid, caller: &str) -> pg_sys::Oid {
          ORDER BY 2",
         &[table.into()],
     );
-    let name = || unsafe {
+    let name = unsafe {
         let n = pg_sys::get_rel_name(table);
         if n.is_null() {
             format!("{table:?}")
@@ -281,32 +282,99 @@ fn table_index(table: pg_sys::Oid, caller: &str) -> pg_sys::Oid {
             std::ffi::CStr::from_ptr(n).to_string_lossy().into_owned()
         }
     };
-    match found.len() {
-        1 => found[0].0,
-        0 => raise(
+    if found.is_empty() {
+        raise(
             PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT,
-            format!("{caller}: table \"{}\" has no vocabtree index; create one with CREATE INDEX ... USING vocabtree (poses)", name()),
-        ),
-        _ => raise(
-            PgSqlErrorCode::ERRCODE_AMBIGUOUS_PARAMETER,
-            format!(
-                "{caller}: table \"{}\" has {} vocabtree indexes ({}); name the index to search",
-                name(),
-                found.len(),
-                found.iter().map(|f| f.1.as_str()).collect::<Vec<_>>().join(", ")
-            ),
-        ),
+            format!("{caller}: table \"{name}\" has no vocabtree index; create one with CREATE INDEX ... USING vocabtree (poses)"),
+        );
+    }
+    pick_index(
+        found,
+        features,
+        caller,
+        &format!("table \"{name}\""),
+        "; name the index to search",
+    )
+}
+
+/// The features a (valid) vocabtree index keeps, from its metapage.
+fn index_features(oid: pg_sys::Oid) -> FeatureSet {
+    unsafe {
+        let rel = pg_sys::relation_open(oid, pg_sys::AccessShareLock as i32);
+        let f = read_meta(rel).features();
+        pg_sys::relation_close(rel, pg_sys::AccessShareLock as i32);
+        f
     }
 }
 
+/// Of several vocabtree indexes (`found`, never empty): the one over the
+/// feature set asked for; with none asked for, the only one, else the one
+/// over every feature. Anything else is an ERROR naming each index with its
+/// set.
+fn pick_index(
+    found: Vec<(pg_sys::Oid, String)>,
+    features: Option<FeatureSet>,
+    caller: &str,
+    place: &str,
+    hint: &str,
+) -> pg_sys::Oid {
+    if found.len() == 1 && features.is_none() {
+        return found[0].0;
+    }
+    let sets: Vec<FeatureSet> = found.iter().map(|f| index_features(f.0)).collect();
+    let want = features.unwrap_or(FeatureSet::WHOLE_BODY);
+    let matching: Vec<usize> = (0..found.len()).filter(|&i| sets[i] == want).collect();
+    if matching.len() == 1 {
+        return found[matching[0]].0;
+    }
+    let list = found
+        .iter()
+        .zip(&sets)
+        .map(|(f, s)| format!("{} ({})", f.1, describe(*s)))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let asked = match features {
+        Some(f) => format!("features {}", describe(f)),
+        None => "the whole body".to_string(),
+    };
+    if matching.is_empty() {
+        raise(
+            PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT,
+            format!(
+                "{caller}: {place} has no vocabtree index over {asked}; its vocabtree indexes: {list}{}",
+                if features.is_some() {
+                    ""
+                } else {
+                    "; pass features => or name the index to search"
+                }
+            ),
+        );
+    }
+    raise(
+        PgSqlErrorCode::ERRCODE_AMBIGUOUS_PARAMETER,
+        format!(
+            "{caller}: {place} has {} vocabtree indexes over {asked} ({}){hint}",
+            matching.len(),
+            matching
+                .iter()
+                .map(|&i| found[i].1.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    )
+}
+
 /// Opens a vocabtree index and its table, checking the caller may read it.
-/// `index` may also be a table with exactly one vocabtree index.
-pub fn open_target(index: Option<pg_sys::Oid>, caller: &str) -> Target {
-    let mut oid = index.unwrap_or_else(|| default_index(caller));
+/// `index` may also be a table, standing for its vocabtree index over
+/// `features` (or, with none given, its only one or else its whole-body
+/// one); with no `index`, the database's. An index named with `features`
+/// must keep exactly those.
+pub fn open_target(index: Option<pg_sys::Oid>, features: Option<FeatureSet>, caller: &str) -> Target {
+    let mut oid = index.unwrap_or_else(|| default_index(features, caller));
     unsafe {
         let kind = pg_sys::get_rel_relkind(oid);
         if kind == pg_sys::RELKIND_RELATION as std::ffi::c_char || kind == pg_sys::RELKIND_MATVIEW as std::ffi::c_char {
-            oid = table_index(oid, caller);
+            oid = table_index(oid, features, caller);
         }
         let rel = pg_sys::try_relation_open(oid, pg_sys::AccessShareLock as i32);
         if rel.is_null() {
@@ -330,7 +398,19 @@ pub fn open_target(index: Option<pg_sys::Oid>, caller: &str) -> Target {
         let t = Target { index: rel, heap };
         check_schema_usage(&t, caller);
         check_select(&t, caller);
-        super::build::check_primary_key(t.index, t.heap, &read_meta(t.index));
+        let meta = read_meta(t.index);
+        super::build::check_primary_key(t.index, t.heap, &meta);
+        let kept = check_features(t.index, &meta);
+        if let Some(f) = features.filter(|&f| f != kept) {
+            raise(
+                PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+                format!(
+                    "{caller}: index \"{name}\" keeps features {}, not {}",
+                    describe(kept),
+                    describe(f)
+                ),
+            );
+        }
         t
     }
 }

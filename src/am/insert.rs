@@ -26,8 +26,8 @@ pub unsafe extern "C-unwind" fn aminsert(
     if *isnull {
         return false;
     }
-    let poses = datum_poses(*values, "vocabtree");
     let meta = read_meta(index);
+    let poses = datum_poses(*values, "vocabtree", meta.features());
     super::build::check_primary_key(index, heap, &meta);
     let tid = heap_tid(&*heap_tid_ptr);
     let key = {

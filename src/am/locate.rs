@@ -19,6 +19,7 @@
 //! not store per-frame leaf sequences; see docs/locate-report.md). With
 //! row-level security on, only the keys the caller may see are read.
 
+use pgmotion_core::features::sets::FeatureSet;
 use pgmotion_core::locate::{locate_clips, weights, ClipSeq, PathTable, Query, Space};
 use pgmotion_core::Pose as CorePose;
 use pgrx::prelude::*;
@@ -40,6 +41,7 @@ unsafe fn visible_clips(
     tree: &pgmotion_core::vocabtree::VocabTree,
     clips: &[pgmotion_core::index::ClipRef],
     segmented: bool,
+    features: FeatureSet,
     pk: (i16, pg_sys::Oid),
 ) -> (Vec<i64>, Vec<ClipSeq>) {
     let pose_att = t.pose_attnum();
@@ -69,7 +71,7 @@ unsafe fn visible_clips(
         if isnull {
             continue;
         }
-        let poses = datum_poses(d, "motion_locate");
+        let poses = datum_poses(d, "motion_locate", features);
         keys.push(c.key);
         seqs.push(ClipSeq::from_poses(tree, &poses, segmented));
     }
@@ -90,7 +92,7 @@ fn locate(t: &Target, query: &[CorePose], k: usize, space: Space) -> Vec<Located
         });
         let meta = contents.meta;
         let pk = (meta.pk_attnum, pg_sys::Oid::from(meta.pk_type));
-        let (keys, seqs) = visible_clips(t, tree, &contents.clips, contents.segmentation, pk);
+        let (keys, seqs) = visible_clips(t, tree, &contents.clips, contents.segmentation, meta.features(), pk);
         let clips: Vec<(u32, &ClipSeq)> = seqs.iter().enumerate().map(|(i, s)| (i as u32, s)).collect();
         let paths = PathTable::from_tree(tree);
         let (found, _) = locate_clips(&clips, &paths, &w, &q, k, &space, 0).unwrap_or_else(|e| {
@@ -127,6 +129,7 @@ fn motion_locate(
     k: default!(i32, 10),
     min_length: default!(f64, 0.5),
     max_length: default!(f64, 2.0),
+    features: default!(Option<&str>, "NULL"),
 ) -> TableIterator<
     'static,
     (
@@ -164,7 +167,8 @@ fn motion_locate(
             ),
         );
     }
-    let t = open_target(index.map(|r| r.oid()), "motion_locate");
+    let features = features.map(|f| crate::feature_sets::parse_features_argument(f, "motion_locate"));
+    let t = open_target(index.map(|r| r.oid()), features, "motion_locate");
     let space = Space::around(poses.len(), min_length, max_length);
     TableIterator::new(locate(&t, &poses, k as usize, space))
 }
@@ -258,7 +262,7 @@ mod tests {
         let index_oid = Spi::get_one::<pg_sys::Oid>("SELECT 'takes_idx'::regclass::oid")
             .unwrap()
             .unwrap();
-        let contents = unsafe { super::read_contents(super::open_target(Some(index_oid), "test").index) };
+        let contents = unsafe { super::read_contents(super::open_target(Some(index_oid), None, "test").index) };
         let tree = &*contents.tree;
         let w = weights(&contents.postings, tree.nodes.len());
         let seqs: Vec<ClipSeq> = takes[..5].iter().map(|t| ClipSeq::from_poses(tree, t, false)).collect();

@@ -1,6 +1,7 @@
 //! The metapage (block 0): its contents, reading them checked, and the one
 //! read-modify-write of them ([`update_meta`]).
 
+use pgmotion_core::features::sets::FeatureSet;
 use pgrx::pg_sys;
 use pgrx::PgSqlErrorCode;
 
@@ -45,15 +46,18 @@ pub struct MetaData {
     pub generation_clips: u64,
     /// Build frames the stored tree was built from.
     pub tree_frames: u64,
+    /// The features the index keeps (bit i−1 = F_i; the `features` option
+    /// at build time): every pose is projected onto them first.
+    pub features: u64,
 }
 
-const _: () = assert!(std::mem::size_of::<MetaData>() == 64);
+const _: () = assert!(std::mem::size_of::<MetaData>() == 72);
 const _: () = assert!(std::mem::offset_of!(MetaData, version) == 4);
 const _: () = assert!(std::mem::size_of::<MetaData>() <= super::page::page_capacity());
 
 impl MetaData {
     /// The metapage of a new index, without a tree or pending pages yet.
-    pub fn new(pk_attnum: i16, pk_type: pg_sys::Oid, segmentation: bool) -> MetaData {
+    pub fn new(pk_attnum: i16, pk_type: pg_sys::Oid, segmentation: bool, features: FeatureSet) -> MetaData {
         MetaData {
             magic: META_MAGIC,
             version: VERSION,
@@ -71,7 +75,13 @@ impl MetaData {
             last_generation: 0,
             generation_clips: 0,
             tree_frames: 0,
+            features: features.mask(),
         }
+    }
+
+    /// The features the index keeps.
+    pub fn features(&self) -> FeatureSet {
+        FeatureSet::from_mask(self.features).unwrap_or_default()
     }
 
     pub fn segmented(&self) -> bool {

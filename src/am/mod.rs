@@ -61,8 +61,10 @@
 //!   while the index has no tree) with the heads of its three page chains
 //!   and its number of clips, the highest generation number ever started, a
 //!   `tree_version` that changes whenever a new tree is adopted, the build
-//!   frames of the tree, and the pending page inserts go to
-//!   (`insert_target`).
+//!   frames of the tree, the pending page inserts go to
+//!   (`insert_target`), and the mask of the features the index keeps (the
+//!   `features` option at build time; every pose is projected onto it
+//!   before anything else sees it).
 //! * **Tree pages** (kind `Tree`), a chain from `tree_head`: the
 //!   vocabulary tree as one byte stream split over the pages' contents
 //!   (`pd_lower` marks the end of each page's share, always a whole number of
@@ -126,6 +128,7 @@
 pub mod build;
 pub mod check;
 pub mod cost;
+mod feature_tests;
 pub mod generation;
 pub mod handler;
 pub mod heap;

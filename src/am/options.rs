@@ -12,15 +12,23 @@
 //! | `build_clips` | 0 | how many clips (in table order) build the tree; 0 = all |
 //! | `segmentation` | off | count runs of identical poses once (adaptive segmentation) |
 //! | `autobuild_pages` | 16 | an index without a tree builds and stores one at the insert that takes it past this many pages; 0 = only `VACUUM` builds it |
+//! | `features` | `whole_body` | the features the index keeps: a named set or a list (`upper_body`, `F15-F26,F31`; `pgmotion_core::features::sets`); every pose is projected onto them first |
 //!
 //! `max_points` is at most 5000: affinity propagation holds five
 //! `max_points²` matrices of f32 (20 bytes × max_points², 500 MB at 5000),
 //! and `CREATE INDEX` refuses a build whose clustering would need more than
 //! `maintenance_work_mem` (see `build::clustering_fits`).
+//!
+//! `features` is read once, by the build, which stores the set in the
+//! metapage; from then on the metapage is what the index is. An
+//! `ALTER INDEX ... SET (features = ...)` that changes it leaves a
+//! mismatch every search reports as an error naming REINDEX
+//! ([`check_features`]).
 
+use pgmotion_core::features::sets::FeatureSet;
 use pgmotion_core::vocabtree::{Sampling, TreeParams};
 use pgrx::pg_sys;
-use std::ffi::CStr;
+use std::ffi::{c_char, CStr};
 
 /// The options as `build_reloptions` lays them out.
 #[repr(C)]
@@ -36,6 +44,9 @@ pub struct VocabtreeOptions {
     pub build_clips: i32,
     pub segmentation: bool,
     pub autobuild_pages: i32,
+    /// Offset of the `features` string from the start of the options, 0
+    /// when it was not given (`build_reloptions`' layout of a string).
+    features: i32,
 }
 
 impl Default for VocabtreeOptions {
@@ -53,6 +64,7 @@ impl Default for VocabtreeOptions {
             build_clips: 0,
             segmentation: false,
             autobuild_pages: AUTOBUILD_PAGES,
+            features: 0,
         }
     }
 }
@@ -86,7 +98,7 @@ pub const MAX_POINTS_LIMIT: i32 = 5000;
 
 static mut KIND: pg_sys::relopt_kind::Type = 0;
 
-const NAMES: [&CStr; 9] = [
+const NAMES: [&CStr; 10] = [
     c"min_children",
     c"max_children",
     c"leaf_size",
@@ -96,6 +108,7 @@ const NAMES: [&CStr; 9] = [
     c"build_clips",
     c"segmentation",
     c"autobuild_pages",
+    c"features",
 ];
 
 /// Registers the options (from `_PG_init`).
@@ -163,13 +176,39 @@ pub unsafe fn register() {
         d.segmentation,
         lock,
     );
+    pg_sys::add_string_reloption(
+        KIND,
+        NAMES[9].as_ptr(),
+        c"the features the index keeps: a named set (upper_body, legs, ...) or a list (F15-F26,F31)".as_ptr(),
+        std::ptr::null(),
+        Some(validate_features),
+        lock,
+    );
+}
+
+/// The `features` validator: a set `FeatureSet::parse` takes, else an
+/// ERROR saying why (NULL is the default, every feature).
+#[pgrx::pg_guard]
+unsafe extern "C-unwind" fn validate_features(value: *const c_char) {
+    if !value.is_null() {
+        parse(&CStr::from_ptr(value).to_string_lossy());
+    }
+}
+
+fn parse(text: &str) -> FeatureSet {
+    FeatureSet::parse(text).unwrap_or_else(|e| {
+        crate::pose::raise(
+            pgrx::PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+            format!("vocabtree: invalid features \"{text}\": {e}"),
+        )
+    })
 }
 
 /// `amoptions`.
 #[pgrx::pg_guard]
 pub unsafe extern "C-unwind" fn amoptions(reloptions: pg_sys::Datum, validate: bool) -> *mut pg_sys::bytea {
     let off = |f: usize| f as i32;
-    let tab: [pg_sys::relopt_parse_elt; 9] = [
+    let tab: [pg_sys::relopt_parse_elt; 10] = [
         elt(
             NAMES[0],
             pg_sys::relopt_type::RELOPT_TYPE_INT,
@@ -215,6 +254,11 @@ pub unsafe extern "C-unwind" fn amoptions(reloptions: pg_sys::Datum, validate: b
             pg_sys::relopt_type::RELOPT_TYPE_INT,
             off(std::mem::offset_of!(VocabtreeOptions, autobuild_pages)),
         ),
+        elt(
+            NAMES[9],
+            pg_sys::relopt_type::RELOPT_TYPE_STRING,
+            off(std::mem::offset_of!(VocabtreeOptions, features)),
+        ),
     ];
     let r = pg_sys::build_reloptions(
         reloptions,
@@ -258,4 +302,51 @@ pub unsafe fn of(index: pg_sys::Relation) -> VocabtreeOptions {
     } else {
         *p
     }
+}
+
+/// The feature set the index's `features` option names (every feature when
+/// it has none).
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation.
+pub unsafe fn features(index: pg_sys::Relation) -> FeatureSet {
+    let p = (*index).rd_options as *const u8;
+    if p.is_null() {
+        return FeatureSet::WHOLE_BODY;
+    }
+    let o = &*(p as *const VocabtreeOptions);
+    if o.features <= 0 {
+        return FeatureSet::WHOLE_BODY;
+    }
+    parse(&CStr::from_ptr(p.add(o.features as usize) as *const c_char).to_string_lossy())
+}
+
+/// The set the index was built over (its metapage's), checked against its
+/// `features` option: a set changed by `ALTER INDEX ... SET` since the
+/// build is an ERROR that says to REINDEX.
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation whose metapage is `meta`.
+pub unsafe fn check_features(index: pg_sys::Relation, meta: &super::meta::MetaData) -> FeatureSet {
+    let built = meta.features();
+    let now = features(index);
+    if built != now {
+        crate::pose::raise(
+            pgrx::PgSqlErrorCode::ERRCODE_OBJECT_NOT_IN_PREREQUISITE_STATE,
+            format!(
+                "vocabtree index \"{}\" was built over features {}, its features option now says {}: REINDEX it",
+                super::heap::rel_name(index),
+                describe(built),
+                describe(now)
+            ),
+        );
+    }
+    built
+}
+
+/// A set as a name when it has one, else as ranges.
+pub fn describe(set: FeatureSet) -> String {
+    set.name()
+        .map(str::to_string)
+        .unwrap_or_else(|| pgmotion_core::features::sets::feature_ranges(&set.features()))
 }

@@ -56,8 +56,11 @@ pub struct Contents {
 impl Contents {
     /// The (node, count) list of a clip's poses (n_i of a query, m_i of a
     /// clip).
+    /// The query is projected onto the index's features first.
     pub fn query_counts(&self, query: &[Pose]) -> Vec<(u32, u64)> {
-        node_counts(&*self.tree, &pgmotion_core::segment::units(query, self.segmentation))
+        let features = self.meta.features();
+        let query = features.project_all(query);
+        node_counts(&*self.tree, &pgmotion_core::segment::units(&query, self.segmentation))
     }
 }
 

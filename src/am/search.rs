@@ -269,12 +269,14 @@ fn motion_similar_support(request: pgrx::datum::Internal) -> pgrx::datum::Intern
 /// Clips ranked by similarity to the query clip's poses, best first
 /// (ascending score, ties by clip id), from the given vocabtree index or
 /// the database's only one: the best `k` visible clips, or all of them
-/// when `k` is NULL.
+/// when `k` is NULL. `features` (a set name or list) picks, of the table's
+/// (or the database's) vocabtree indexes, the one over those features.
 #[pg_extern(stable, parallel_restricted, name = "motion_similar", support = motion_similar_support)]
 fn motion_similar_poses_k(
     query: Option<Array<Pose>>,
     index: default!(Option<pgrx::PgRelation>, "NULL"),
     k: default!(Option<i32>, "NULL"),
+    features: default!(Option<&str>, "NULL"),
 ) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
     let Some(query) = query else {
         raise(
@@ -284,7 +286,8 @@ fn motion_similar_poses_k(
     };
     let k = top_k(k);
     let poses = query_poses(query, "motion_similar");
-    let t = open_target(index.map(|r| r.oid()), "motion_similar");
+    let features = features.map(|f| crate::feature_sets::parse_features_argument(f, "motion_similar"));
+    let t = open_target(index.map(|r| r.oid()), features, "motion_similar");
     TableIterator::new(rank(&t, &poses, k))
 }
 
@@ -294,6 +297,7 @@ fn motion_similar_key_k(
     clip_key: Option<i64>,
     index: default!(Option<pgrx::PgRelation>, "NULL"),
     k: default!(Option<i32>, "NULL"),
+    features: default!(Option<&str>, "NULL"),
 ) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
     let Some(key) = clip_key else {
         raise(
@@ -302,7 +306,8 @@ fn motion_similar_key_k(
         )
     };
     let k = top_k(k);
-    let t = open_target(index.map(|r| r.oid()), "motion_similar");
+    let features = features.map(|f| crate::feature_sets::parse_features_argument(f, "motion_similar"));
+    let t = open_target(index.map(|r| r.oid()), features, "motion_similar");
     let poses = unsafe { clip_poses_by_key(&t, key, "motion_similar") };
     TableIterator::new(rank(&t, &poses, k))
 }
@@ -316,7 +321,7 @@ fn motion_similar_poses(
     query: Option<Array<Pose>>,
     index: Option<pgrx::PgRelation>,
 ) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
-    motion_similar_poses_k(query, index, None)
+    motion_similar_poses_k(query, index, None, None)
 }
 
 #[pg_extern(sql = false)]
@@ -324,7 +329,7 @@ fn motion_similar_key(
     clip_key: Option<i64>,
     index: Option<pgrx::PgRelation>,
 ) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
-    motion_similar_key_k(clip_key, index, None)
+    motion_similar_key_k(clip_key, index, None, None)
 }
 
 /// The poses of the row with this key (read through SQL, so privileges and
@@ -396,7 +401,7 @@ fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, cli
             ),
         );
     }
-    let t = open_target(Some(index.oid()), "motion_score");
+    let t = open_target(Some(index.oid()), None, "motion_score");
     let c = unsafe { read_contents(t.index) };
     Some(pgmotion_core::scoring::pair_score(
         c.postings.num_clips(),

@@ -13,6 +13,8 @@
 #     databases for 12 pose queries, 10 key queries and the default-index
 #     form, also after the same inserts in each; motion_index_check passes
 #     in each; the index's reloptions survive; oracle equality in the copies;
+#     a second index over the upper body (WITH (features = 'upper_body'))
+#     keeps its set and gives the same results through features =>;
 #   * in each database: a role without SELECT on the table gets a
 #     permission-denied error from motion_similar (by poses and by key), as
 #     does a role with SELECT on other columns only; a role with SELECT on
@@ -54,6 +56,7 @@ q "SELECT setseed(0.125)" \
   "UPDATE clips SET poses = poses[3:cardinality(poses)], name = 'trimmed' WHERE id % 11 = 5 AND cardinality(poses) > 12" \
   "VACUUM clips" \
   "REINDEX INDEX clips_motion" \
+  "CREATE INDEX clips_upper ON clips USING vocabtree (poses) WITH (features = 'upper_body', sample_stride = 5)" \
   "CREATE TABLE queries AS SELECT g AS qid, stress_variant(1 + ((g * 7) % $NSRC)::int) AS poses FROM generate_series(1, 12) g" \
   >/dev/null || { bad "load, index, modify"; finish; }
 ok "setup: $(q "SELECT count(*) FROM clips") clips, index with reloptions, after inserts, deletes, updates, VACUUM and REINDEX"
@@ -76,6 +79,7 @@ results() {
   DB=$1 q "SELECT 'q' || qid, s.rn, s.clip_id, s.score FROM queries, motion_similar(queries.poses, 'clips_motion') WITH ORDINALITY s(clip_id, score, rn) ORDER BY qid, s.rn" \
     "SELECT 'k' || k.id, s.rn, s.clip_id, s.score FROM (SELECT id FROM clips ORDER BY hashint8(id) LIMIT 10) k, motion_similar(k.id, 'clips_motion') WITH ORDINALITY s(clip_id, score, rn) ORDER BY k.id, s.rn" \
     "SELECT 'd' || qid, s.rn, s.clip_id, s.score FROM queries, motion_similar(queries.poses) WITH ORDINALITY s(clip_id, score, rn) WHERE qid <= 3 ORDER BY qid, s.rn" \
+    "SELECT 'u' || qid, s.rn, s.clip_id, s.score FROM queries, motion_similar(queries.poses, 'clips', features => 'upper_body') WITH ORDINALITY s(clip_id, score, rn) WHERE qid <= 6 ORDER BY qid, s.rn" \
     >"$2" 2>&1
 }
 # same_results LABEL DB...: results in each DB equal those in the first.
@@ -96,6 +100,8 @@ index_check() { # LABEL DB
   n=$(DB=$2 q "SELECT count(*) FROM clips")
   out=$(DB=$2 q "SELECT motion_index_check('clips_motion')" 2>&1)
   [[ "$out" == "ok: $n clips ($n live, 0 dead"* ]] && ok "$1: motion_index_check in $2 ($out)" || bad "$1: motion_index_check in $2 (table: $n rows): $out"
+  out=$(DB=$2 q "SELECT motion_index_check('clips_upper')" 2>&1)
+  [[ "$out" == "ok: $n clips ($n live, 0 dead"*"features upper_body"* ]] && ok "$1: motion_index_check(clips_upper) in $2" || bad "$1: motion_index_check(clips_upper) in $2 (table: $n rows): $out"
 }
 
 # privileges DB: the privilege and RLS checks in DB.
@@ -141,6 +147,8 @@ createdb dumpp && psql -X -q -v ON_ERROR_STOP=1 -d dumpp -f "$WORK/dumpsrc.sql" 
 for db in dumpc dumpp; do
   check "$db: same rows" "$(DB=$db q "SELECT count(*), sum(id), sum(cardinality(poses)) FROM clips")" "$(q "SELECT count(*), sum(id), sum(cardinality(poses)) FROM clips")"
   check "$db: the index's reloptions survive" "$(DB=$db q "SELECT reloptions FROM pg_class WHERE relname = 'clips_motion'")" "$(q "SELECT reloptions FROM pg_class WHERE relname = 'clips_motion'")"
+  check "$db: the upper_body index keeps its features" "$(DB=$db q "SELECT reloptions FROM pg_class WHERE relname = 'clips_upper'" "SELECT substring(motion_index_check('clips_upper') FROM ', features [a-z_]*')")" "{features=upper_body,sample_stride=5}
+, features upper_body"
   check "$db: the index is a vocabtree index" "$(DB=$db q "SELECT amname FROM pg_class c JOIN pg_am a ON a.oid = c.relam WHERE relname = 'clips_motion'")" "vocabtree"
 done
 

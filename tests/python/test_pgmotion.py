@@ -212,3 +212,26 @@ def test_load_search_and_join(conn, corpus):
     with pytest.raises(psycopg.errors.InvalidParameterValue):
         pgmotion.locate(conn, excerpt, index=f"{table}_motion", k=0)
     conn.rollback()
+
+    # features: a second index over the upper body, picked from the table
+    # by its set, gives what SQL's features => gives; the table alone still
+    # stands for its whole-body index.
+    conn.execute(f"CREATE INDEX {table}_upper ON {table} USING vocabtree (poses) WITH (features = 'upper_body')")
+    conn.commit()
+    upper = pgmotion.search(conn, key=key, index=table, features="upper_body", limit=None)
+    by_sql = conn.execute(
+        "SELECT clip_id, score FROM motion_similar(%s::bigint, %s::regclass) ORDER BY score, clip_id",
+        (key, f"{table}_upper"),
+    ).fetchall()
+    assert [(m.clip_id, m.score) for m in upper] == [(int(a), float(b)) for a, b in by_sql]
+    whole = pgmotion.search(conn, key=key, index=table, limit=None)
+    assert [(m.clip_id, m.score) for m in whole] == [(m.clip_id, m.score) for m in by_key]
+    found_upper = pgmotion.locate(conn, excerpt, index=table, k=5, features="upper_body")
+    by_sql = conn.execute(
+        "SELECT clip_id, start_frame, end_frame, score FROM motion_locate(%s::pose[], %s::regclass, k => 5)",
+        (excerpt, f"{table}_upper"),
+    ).fetchall()
+    assert [(m.clip_id, m.start_frame, m.end_frame, m.score) for m in found_upper] == [tuple(r) for r in by_sql]
+    with pytest.raises(psycopg.errors.UndefinedObject):
+        pgmotion.search(conn, key=key, index=table, features="legs")
+    conn.rollback()

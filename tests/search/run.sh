@@ -62,7 +62,7 @@ grep -q "^built index big_motion" "$TMP/big.err" && ok "index big: built" || bad
 
 # Two vocabtree indexes now: --index is needed.
 "$PGM" search --db "$URL" --key 1 2>"$TMP/e2" && bad "two indexes without --index exits 0" \
-  || { grep -q "several vocabtree indexes (big_motion, clips_motion): choose one with --index" "$TMP/e2" && ok "several indexes: a clear error" || bad "several indexes: $(cat "$TMP/e2")"; }
+  || { grep -q "several vocabtree indexes over the whole body (big_motion, clips_motion): choose one with --index" "$TMP/e2" && ok "several indexes: a clear error" || bad "several indexes: $(cat "$TMP/e2")"; }
 q -c "DROP INDEX big_motion"
 
 # By file: the poses computed by the CLI equal the loaded clip's, so the
@@ -132,6 +132,30 @@ q -c "CREATE TABLE notes (clip bigint, note text)" -c "INSERT INTO notes SELECT 
 "$PGM" search --db "$URL" --key "$key" --top 0 --table notes --join-on clip --columns note --format csv >"$TMP/notes.csv" 2>&1 || bad "search --table notes: $(cat "$TMP/notes.csv")"
 check "--table/--join-on: one row per clip with a note" "$(($(wc -l <"$TMP/notes.csv") - 1))" "$(q -c "SELECT count(*) FROM notes")"
 check "--table/--join-on: the note, CSV-quoted" "$(grep -c '^[0-9]*,[0-9]*,[0-9.e-]*,"note, ""[a-z_0-9]*"""$' "$TMP/notes.csv")" "$(q -c "SELECT count(*) FROM notes")"
+
+# --features: the table's index over a feature set, as motion_similar's
+# features => picks it; the table alone still means its whole-body index.
+q -c "CREATE INDEX clips_upper ON clips USING vocabtree (poses) WITH (features = 'upper_body')" >/dev/null
+q -c "COPY (SELECT clip_id, score FROM motion_similar($key::bigint, 'clips_upper') ORDER BY score, clip_id) TO STDOUT WITH (FORMAT csv)" >"$TMP/upper-sql.csv"
+"$PGM" search --db "$URL" --key "$key" --index clips --features upper_body --top 0 --format csv >"$TMP/upper.csv" 2>"$TMP/upper.err" \
+  || bad "search --features: $(cat "$TMP/upper.err")"
+# same_ranking CLI.csv SQL.csv: the CLI's (clip_id, score) rows are SQL's.
+same_ranking() {
+  python3 - "$1" "$2" <<'PY'
+import csv, sys
+cli = [(int(r["clip_id"]), float(r["score"])) for r in csv.DictReader(open(sys.argv[1]))]
+sql = [(int(a), float(b)) for a, b in csv.reader(open(sys.argv[2]))]
+print("same" if cli == sql and cli else f"{len(cli)} CLI rows vs {len(sql)} SQL rows, first {cli[:2]} vs {sql[:2]}")
+PY
+}
+check "--features upper_body: motion_similar's ranking over clips_upper" "$(same_ranking "$TMP/upper.csv" "$TMP/upper-sql.csv")" same
+"$PGM" search --db "$URL" --key "$key" --index clips --features upper_body >/dev/null 2>"$TMP/upper.err" || bad "search --features (table)"
+grep -q "^10 results from clips_upper$" "$TMP/upper.err" && ok "--features: the index used is named" || bad "--features: $(cat "$TMP/upper.err")"
+"$PGM" search --db "$URL" --key "$key" --top 0 --format csv >"$TMP/whole.csv" 2>/dev/null || bad "search with two indexes on clips"
+check "two indexes on the table, no --features: the whole-body one" "$(same_ranking "$TMP/whole.csv" "$TMP/sql.csv")" same
+"$PGM" search --db "$URL" --key "$key" --index clips --features legs 2>"$TMP/e9" && bad "--features legs exits 0" \
+  || { grep -q "no vocabtree index over features legs among clips_motion, clips_upper" "$TMP/e9" && ok "--features with no such index: a clear error" || bad "--features legs: $(cat "$TMP/e9")"; }
+q -c "DROP INDEX clips_upper"
 
 # Errors.
 "$PGM" search --db "$URL" --key 999999 2>"$TMP/e3" && bad "an unknown key exits 0" \

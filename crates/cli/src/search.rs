@@ -10,8 +10,10 @@
 //!   else found as `pgmotion features` finds it), or `--key`: the primary
 //!   key of a clip in the index's table.
 //! * `motion_similar` ranks the clips (`--index`, default: the database's
-//!   only vocabtree index); the first `--top` (10; 0 = all) are printed,
-//!   best first (ascending score, ties by clip id).
+//!   only vocabtree index; a table stands for its index); the first `--top`
+//!   (10; 0 = all) are printed, best first (ascending score, ties by clip
+//!   id). `--features SET` searches the index over that feature set
+//!   (`WITH (features = ...)`), as `features =>` picks it in SQL.
 //! * `--columns a,b` adds those columns (as text) of the row each clip id
 //!   names, in the index's table or `--table` (joined on its primary key, or
 //!   `--join-on`). Rows the user cannot see are left out.
@@ -55,9 +57,15 @@ pub struct Args {
     /// Connection string (`postgres://…` or `host=… dbname=…`).
     #[arg(long)]
     pub db: String,
-    /// The vocabtree index (default: the database's only one).
+    /// The vocabtree index, or a table standing for its index (default: the
+    /// database's only one).
     #[arg(long)]
     pub index: Option<String>,
+    /// Search the index over this feature set (`upper_body`, `F15-F26,F31`;
+    /// an index built `WITH (features = ...)`): picked from --index's table,
+    /// or from the database.
+    #[arg(long, value_name = "SET")]
+    pub features: Option<String>,
     /// The table whose columns to show (default: the index's table).
     #[arg(long)]
     pub table: Option<String>,
@@ -109,7 +117,7 @@ pub fn run(args: Args) -> Result<(), String> {
         None => None,
     };
     let mut db = pg::connect(&args.db)?;
-    let (index, index_table) = find_index(&mut db, args.index.as_deref())?;
+    let (index, index_table) = find_index(&mut db, args.index.as_deref(), args.features.as_deref())?;
     let table = args.table.clone().unwrap_or(index_table);
     let join_on = match (&args.join_on, args.columns.is_empty()) {
         (_, true) => None,
@@ -136,14 +144,14 @@ pub fn run(args: Args) -> Result<(), String> {
         let k = if args.top > 0 { args.top } else { i32::MAX as usize };
         let _ = write!(
             sql,
-            " FROM motion_locate($1::text::pose[], $2::text::regclass, k => {k}, min_length => {}, max_length => {}) \
-             WITH ORDINALITY m",
+            " FROM motion_locate($1::text::pose[], $2::text::regclass, k => {k}, min_length => {}, max_length => {}, \
+             features => $3::text) WITH ORDINALITY m",
             args.min_length, args.max_length
         );
     } else {
         let _ = write!(
             sql,
-            " FROM motion_similar({}, $2::text::regclass) m",
+            " FROM motion_similar({}, $2::text::regclass, features => $3::text) m",
             if query.is_some() {
                 "$1::text::pose[]"
             } else {
@@ -163,8 +171,8 @@ pub fn run(args: Args) -> Result<(), String> {
         }
     }
     let rows = match &query {
-        Some(text) => db.query(&sql, &[text, &index]),
-        None => db.query(&sql, &[&args.key.unwrap_or_default(), &index]),
+        Some(text) => db.query(&sql, &[text, &index, &args.features]),
+        None => db.query(&sql, &[&args.key.unwrap_or_default(), &index, &args.features]),
     }
     .map_err(|e| pg::error(function, &e))?;
     let hits: Vec<Hit> = rows
@@ -238,26 +246,46 @@ fn query_poses(file: &Path, skeleton: Option<&Path>, range: Option<(usize, usize
 }
 
 /// The index to search (`schema.name` as regclass text) and its table.
-fn find_index(db: &mut postgres::Client, index: Option<&str>) -> Result<(String, String), String> {
+fn find_index(
+    db: &mut postgres::Client,
+    index: Option<&str>,
+    features: Option<&str>,
+) -> Result<(String, String), String> {
+    // As the server picks (src/am/heap.rs): of the vocabtree indexes of the
+    // table named (or the index named, or the database's), the only one;
+    // else the one over the feature set asked for (the whole body if none).
     let rows = db
         .query(
-            "SELECT i.indexrelid::regclass::text, i.indrelid::regclass::text FROM pg_index i \
-             JOIN pg_class c ON c.oid = i.indexrelid JOIN pg_am a ON a.oid = c.relam \
-             WHERE a.amname = 'vocabtree' AND ($1::text IS NULL OR i.indexrelid = to_regclass($1)) ORDER BY 1",
-            &[&index],
+            "SELECT i.indexrelid::regclass::text, i.indrelid::regclass::text, \
+               (SELECT feature_numbers FROM motion_feature_set(coalesce( \
+                  (SELECT substr(o, 10) FROM unnest(c.reloptions) o WHERE o LIKE 'features=%'), 'whole_body'))) \
+               = (SELECT feature_numbers FROM motion_feature_set(coalesce($2::text, 'whole_body'))) \
+             FROM pg_index i JOIN pg_class c ON c.oid = i.indexrelid JOIN pg_am a ON a.oid = c.relam \
+             WHERE a.amname = 'vocabtree' AND ($1::text IS NULL OR i.indexrelid = to_regclass($1) \
+               OR i.indrelid = to_regclass($1)) ORDER BY 1",
+            &[&index, &features],
         )
         .map_err(|e| pg::error("looking for vocabtree indexes", &e))?;
-    match (rows.len(), index) {
-        (1, _) => Ok((rows[0].get(0), rows[0].get(1))),
-        (0, Some(i)) => Err(format!("no vocabtree index {i}")),
-        (0, None) => Err("no vocabtree index in the database (CREATE INDEX … USING vocabtree (poses))".into()),
-        _ => {
-            let names: Vec<String> = rows.iter().map(|r| r.get::<_, String>(0)).collect();
-            Err(format!(
-                "several vocabtree indexes ({}): choose one with --index",
-                names.join(", ")
-            ))
-        }
+    let all: Vec<(String, String, bool)> = rows.iter().map(|r| (r.get(0), r.get(1), r.get(2))).collect();
+    let names = |v: &[&(String, String, bool)]| v.iter().map(|r| r.0.as_str()).collect::<Vec<_>>().join(", ");
+    let picked: Vec<&(String, String, bool)> = if all.len() == 1 && features.is_none() {
+        all.iter().collect()
+    } else {
+        all.iter().filter(|r| r.2).collect()
+    };
+    let what = features.map_or("the whole body".to_string(), |f| format!("features {f}"));
+    match (picked.len(), all.len(), index) {
+        (1, _, _) => Ok((picked[0].0.clone(), picked[0].1.clone())),
+        (_, 0, Some(i)) => Err(format!("no vocabtree index {i} (nor a table with one)")),
+        (_, 0, None) => Err("no vocabtree index in the database (CREATE INDEX … USING vocabtree (poses))".into()),
+        (0, _, _) => Err(format!(
+            "no vocabtree index over {what} among {}",
+            names(&all.iter().collect::<Vec<_>>())
+        )),
+        _ => Err(format!(
+            "several vocabtree indexes over {what} ({}): choose one with --index",
+            names(&picked)
+        )),
     }
 }
 

@@ -49,3 +49,49 @@ SELECT count(*) FILTER (WHERE pose_project(p, 'whole_body') <> p) AS not_identit
                               (p::bigint & (SELECT sum(1::bigint << (f - 1)) FROM unnest((SELECT feature_numbers FROM motion_feature_set(s.features))) f)::bigint)) AS not_and
 FROM p, s;
 SELECT pose_project('000000000000000000000000000000000000000'::pose, 'F99');
+
+-- Indexes over a feature subset: WITH (features = ...), a set or a list.
+CREATE TABLE fs_clips (id bigint PRIMARY KEY, poses pose[]);
+INSERT INTO fs_clips
+SELECT g, ARRAY(SELECT (abs(hashint8(g % 23 * 1000 + f)) % 549755813888)::bigint::pose FROM generate_series(1, 8 + g % 5) f)
+FROM generate_series(1, 80) g;
+CREATE INDEX fs_whole ON fs_clips USING vocabtree (poses);
+CREATE INDEX fs_upper ON fs_clips USING vocabtree (poses) WITH (features = 'upper_body');
+CREATE INDEX fs_legs ON fs_clips USING vocabtree (poses) WITH (features = 'F15-F26, F31');
+-- An invalid set is refused when the index is created.
+CREATE INDEX fs_bad ON fs_clips USING vocabtree (poses) WITH (features = 'F40');
+CREATE INDEX fs_bad ON fs_clips USING vocabtree (poses) WITH (features = '');
+CREATE INDEX fs_bad ON fs_clips USING vocabtree (poses) WITH (features = 'upper_bod');
+-- The option is the index's (pg_class.reloptions, so pg_dump keeps it); the check names the set.
+SELECT relname, reloptions FROM pg_class WHERE relname IN ('fs_whole', 'fs_upper', 'fs_legs') ORDER BY relname;
+SELECT substring(motion_index_check('fs_upper') FROM ', features (.*)$') AS upper,
+       substring(motion_index_check('fs_legs') FROM ', features (.*)$') AS legs,
+       motion_index_check('fs_whole') ~ 'features' AS whole_names_features;
+-- Chosen by name: features => picks the table's index over that set, the same rows as naming it.
+SELECT (SELECT array_agg(clip_id) FROM motion_similar(5::bigint, 'fs_clips', k => 10, features => 'upper_body'))
+     = (SELECT array_agg(clip_id) FROM motion_similar(5::bigint, 'fs_upper', k => 10)) AS upper_picked,
+       (SELECT array_agg(clip_id) FROM motion_similar(5::bigint, 'fs_clips', k => 10, features => 'F15-F26,f31'))
+     = (SELECT array_agg(clip_id) FROM motion_similar(5::bigint, 'fs_legs', k => 10)) AS legs_picked,
+       (SELECT array_agg(clip_id) FROM motion_similar(5::bigint, 'fs_clips', k => 10))
+     = (SELECT array_agg(clip_id) FROM motion_similar(5::bigint, 'fs_whole', k => 10)) AS whole_by_default,
+       (SELECT array_agg(clip_id) FROM motion_similar(5::bigint, 'fs_clips', k => 10, features => 'upper_body'))
+     = (SELECT array_agg(clip_id) FROM motion_similar(5::bigint, 'fs_whole', k => 10)) AS upper_same_as_whole;
+SELECT (SELECT array_agg(clip_id ORDER BY clip_id) FROM motion_locate((SELECT poses[2:6] FROM fs_clips WHERE id = 5), 'fs_clips', features => 'upper_body'))
+     = (SELECT array_agg(clip_id ORDER BY clip_id) FROM motion_locate((SELECT poses[2:6] FROM fs_clips WHERE id = 5), 'fs_upper')) AS locate_picked;
+-- No index over the set, a named index over another set, an invalid set: errors that say so.
+SELECT * FROM motion_similar(5::bigint, 'fs_clips', features => 'legs');
+SELECT * FROM motion_similar(5::bigint, 'fs_upper', features => 'lower_body');
+SELECT * FROM motion_similar(5::bigint, 'fs_clips', features => 'elbows');
+SELECT * FROM motion_locate((SELECT poses FROM fs_clips WHERE id = 5), 'fs_clips', features => 'arms');
+-- Two whole-body indexes: the table alone is ambiguous, and says which to name.
+CREATE INDEX fs_whole_seg ON fs_clips USING vocabtree (poses) WITH (segmentation = on);
+SELECT * FROM motion_similar(5::bigint, 'fs_clips');
+DROP INDEX fs_whole_seg;
+-- A set changed by ALTER INDEX leaves the index as built: searches say to REINDEX.
+ALTER INDEX fs_upper SET (features = 'arms');
+SELECT * FROM motion_similar(5::bigint, 'fs_upper', k => 3);
+SELECT * FROM motion_similar(5::bigint, 'fs_clips', k => 3, features => 'arms');
+REINDEX INDEX fs_upper;
+SELECT substring(motion_index_check('fs_upper') FROM ', features (.*)$') AS upper_now;
+SELECT count(*) FROM motion_similar(5::bigint, 'fs_clips', k => 3, features => 'arms');
+DROP TABLE fs_clips;
