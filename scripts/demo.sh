@@ -116,7 +116,8 @@ fi
 echo
 echo "==> search by body part: CREATE INDEX demo_clips_upper ON $TABLE USING vocabtree (poses) WITH (features = 'upper_body')"
 psql -X -q -d "$DB" -v ON_ERROR_STOP=1 -c "CREATE INDEX demo_clips_upper ON $TABLE USING vocabtree (poses) WITH (features = 'upper_body')"
-qid=$(psql -X -d "$DB" -tAc "SELECT min(id) FROM demo_queries")
+# An arm gesture when the labels have one (bye, wave, punch), else the first query.
+qid=$(psql -X -d "$DB" -tAc "SELECT coalesce((SELECT min(id) FROM $TABLE WHERE label ~ '^(bye|wave|punch)'), (SELECT min(id) FROM demo_queries))")
 psql -X -d "$DB" -tAc "SELECT format('query: %s (label %s): top 5 by the whole body and by the upper body', name, coalesce(label, 'none')) FROM $TABLE WHERE id = $qid"
 psql -X -q -d "$DB" -v ON_ERROR_STOP=1 -v qid="$qid" -v idx="$INDEX" -f demo/bodypart.sql
 
