@@ -17,7 +17,7 @@
 //! loop of the clustering calls, and the loops here call it per clip: a
 //! cancel, `statement_timeout` or `pg_terminate_backend` stops a build.
 //! Memory: the clustering's matrices are accounted against
-//! `maintenance_work_mem` ([`clustering_fits`]); a build that would need
+//! `maintenance_work_mem` ([`options::clustering_fits`]); a build that would need
 //! more is refused with an ERROR naming the setting and `max_points`.
 //!
 //! The build records a dependency of the index on the table's primary-key
@@ -74,28 +74,11 @@ pub fn install_interrupt_hook() {
     pgmotion_core::ap::set_interrupt_hook(Some(hook));
 }
 
-/// Whether clustering `distinct` distinct build poses (at most
-/// `max_points` at once) fits into `maintenance_work_mem`; the bytes it
-/// needs.
-pub fn clustering_fits(distinct: usize, max_points: i32) -> (bool, u64) {
-    let n = distinct.min(max_points.max(2) as usize);
-    let need = pgmotion_core::ap::clustering_bytes(n);
-    // SAFETY: a GUC variable, read in the backend's thread.
-    let limit = unsafe { pg_sys::maintenance_work_mem } as u64 * 1024;
-    (need <= limit, need)
-}
-
 /// The ERROR of a clustering that does not fit into `maintenance_work_mem`.
 fn clustering_too_large(name: &str, distinct: usize, max_points: i32, need: u64) -> ! {
-    let mwm = unsafe { pg_sys::maintenance_work_mem } as u64;
     raise(
         PgSqlErrorCode::ERRCODE_PROGRAM_LIMIT_EXCEEDED,
-        format!(
-            "vocabtree index \"{name}\": clustering {} distinct poses at once (max_points = {max_points}) needs about {} MB, more than maintenance_work_mem ({} MB); raise maintenance_work_mem or lower max_points",
-            distinct.min(max_points.max(2) as usize),
-            need.div_ceil(1 << 20),
-            mwm / 1024
-        ),
+        options::clustering_too_large(name, distinct, max_points, need),
     )
 }
 
@@ -234,7 +217,7 @@ pub unsafe extern "C-unwind" fn ambuild(
         st.clips.iter().map(|c| c.2.as_slice()),
         opts.build_clips.max(0) as usize,
     );
-    let (fits, need) = clustering_fits(points.len(), opts.max_points);
+    let (fits, need) = options::clustering_fits(points.len(), opts.max_points);
     if !fits {
         clustering_too_large(&name, points.len(), opts.max_points, need);
     }
@@ -354,7 +337,7 @@ pub unsafe fn build_tree_when_ready(index: pg_sys::Relation, heap: pg_sys::Relat
     if meta.generation != 0 || opts.autobuild_pages <= 0 || nblocks(index) <= opts.autobuild_pages as u32 {
         return;
     }
-    if pg_sys::RecoveryInProgress() || !clustering_fits(usize::MAX, opts.max_points).0 {
+    if pg_sys::RecoveryInProgress() || !options::clustering_fits(usize::MAX, opts.max_points).0 {
         return;
     }
     let lock = pg_sys::ShareUpdateExclusiveLock as pg_sys::LOCKMODE;

@@ -17,7 +17,8 @@
 //! `max_points` is at most 5000: affinity propagation holds five
 //! `max_points²` matrices of f32 (20 bytes × max_points², 500 MB at 5000),
 //! and `CREATE INDEX` refuses a build whose clustering would need more than
-//! `maintenance_work_mem` (see `build::clustering_fits`).
+//! `maintenance_work_mem` ([`clustering_fits`]); `VACUUM`, which builds the
+//! tree of an index created empty, leaves it unbuilt with a WARNING instead.
 //!
 //! `features` is read once, by the build, which stores the set in the
 //! metapage; from then on the metapage is what the index is. An
@@ -349,4 +350,27 @@ pub fn describe(set: FeatureSet) -> String {
     set.name()
         .map(str::to_string)
         .unwrap_or_else(|| pgmotion_core::features::sets::feature_ranges(&set.features()))
+}
+
+/// Whether clustering `distinct` distinct build poses (at most
+/// `max_points` at once) fits into `maintenance_work_mem`; the bytes it
+/// needs.
+pub fn clustering_fits(distinct: usize, max_points: i32) -> (bool, u64) {
+    let n = distinct.min(max_points.max(2) as usize);
+    let need = pgmotion_core::ap::clustering_bytes(n);
+    // SAFETY: a GUC variable, read in the backend's thread.
+    let limit = unsafe { pg_sys::maintenance_work_mem } as u64 * 1024;
+    (need <= limit, need)
+}
+
+/// What to say of a clustering that does not fit into `maintenance_work_mem`.
+pub fn clustering_too_large(name: &str, distinct: usize, max_points: i32, need: u64) -> String {
+    // SAFETY: a GUC variable, read in the backend's thread.
+    let mwm = unsafe { pg_sys::maintenance_work_mem } as u64;
+    format!(
+        "vocabtree index \"{name}\": clustering {} distinct poses at once (max_points = {max_points}) needs about {} MB, more than maintenance_work_mem ({} MB); raise maintenance_work_mem or lower max_points",
+        distinct.min(max_points.max(2) as usize),
+        need.div_ceil(1 << 20),
+        mwm / 1024
+    )
 }

@@ -98,7 +98,16 @@ pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: 
                 plan.incoming.iter().map(|&k| pending[k].units.as_slice()),
                 opts.build_clips.max(0) as usize,
             );
-            (!points.is_empty()).then(|| (std::rc::Rc::new(build_tree(points, &opts.tree_params())), true))
+            let (fits, need) = options::clustering_fits(points.len(), opts.max_points);
+            if !fits {
+                // Not an ERROR: an autovacuum would fail on it forever. The
+                // index goes on without a stored tree until the setting allows.
+                pgrx::warning!(
+                    "{}; the tree is not built",
+                    options::clustering_too_large(&name, points.len(), opts.max_points, need)
+                );
+            }
+            (fits && !points.is_empty()).then(|| (std::rc::Rc::new(build_tree(points, &opts.tree_params())), true))
         }
         None => None,
     };

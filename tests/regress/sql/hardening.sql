@@ -113,3 +113,17 @@ SELECT * FROM motion_segments('{{000000000000000000000000000000000000001},{00000
 SELECT count(*) FROM motion_segments('[5:6]={000000000000000000000000000000000000001,000000000000000000000000000000000000011}'::pose[]);
 SELECT count(*) FROM h_dims;
 DROP TABLE h_dims;
+-- VACUUM builds the tree of an index created empty only when the
+-- clustering fits into maintenance_work_mem; otherwise it says so in a
+-- WARNING (not an ERROR, which an autovacuum would hit forever) and the
+-- index goes on without a stored tree until it fits.
+CREATE TABLE h_vac (id bigint PRIMARY KEY, poses pose[]);
+CREATE INDEX h_vac_motion ON h_vac USING vocabtree (poses) WITH (autobuild_pages = 0, sample_stride = 1);
+INSERT INTO h_vac SELECT 1, array_agg(((g * 2654435761) % 549755813888)::bigint::pose ORDER BY g) FROM generate_series(1, 600) g;
+SET maintenance_work_mem = '1MB';
+VACUUM h_vac;
+RESET maintenance_work_mem;
+SELECT motion_index_check('h_vac_motion') LIKE '%provisional%' AS provisional;
+VACUUM h_vac;
+SELECT motion_index_check('h_vac_motion') LIKE '%provisional%' AS provisional;
+DROP TABLE h_vac;
