@@ -216,7 +216,15 @@ for cycle in $(seq 1 "$CYCLES"); do
   m=$(q "SELECT count(*) FROM (SELECT id FROM acked EXCEPT SELECT id FROM clips) x")
   p=$(q "SELECT count(*) FROM ((SELECT id FROM rolled UNION SELECT id FROM deleted) INTERSECT SELECT id FROM clips) x")
   # (the logs hold every cycle so far: these counts are cumulative)
-  [ "$m" = 0 ] || bad "cycle $cycle: $m acknowledged rows lost"
+  if [ "$m" != 0 ]; then
+    # What the missing ids are, and whether a plain heap scan (no index, no
+    # visibility map) finds them: kept in lost.ids, looked at again at the end.
+    ids=$(q "SELECT string_agg(id::text, ',' ORDER BY id) FROM (SELECT id FROM acked EXCEPT SELECT id FROM clips) x")
+    heap=$(q "SET enable_indexscan = off" "SET enable_indexonlyscan = off" "SET enable_bitmapscan = off" \
+             "SELECT count(*) FROM clips WHERE id IN ($ids)")
+    echo "$cycle $ids" >>"$WORK/lost.ids"
+    bad "cycle $cycle: $m acknowledged rows lost (ids $ids; a heap scan finds $heap of them)"
+  fi
   [ "$p" = 0 ] || bad "cycle $cycle: $p rolled-back or deleted rows present"
   lost=$m; present=$p
   c=$(q "SELECT motion_index_check('clips_motion')" 2>&1) || { unclean=$((unclean+1)); bad "cycle $cycle: motion_index_check: $c"; }
@@ -228,6 +236,12 @@ for cycle in $(seq 1 "$CYCLES"); do
   [ "$d" = 0 ] || { oracle_bad=$((oracle_bad+1)); bad "cycle $cycle: motion_similar differs from the oracle: $d"; }
   echo "cycle $cycle: $(wc -l <"$WORK/acked.all") acknowledged rows, $n in the table, $m lost, $p rolled-back/deleted present"
 done
+if [ -s "$WORK/lost.ids" ]; then
+  while read -r c ids; do
+    echo "ids missing at cycle $c: now in the table: $(q "SELECT coalesce(string_agg(id::text, ','), 'none') FROM clips WHERE id IN ($ids)");" \
+      "among the possibly deleted: $(tr ',' '\n' <<<"$ids" | grep -cxFf - "$WORK/maybe-deleted")"
+  done <"$WORK/lost.ids"
+fi
 acked=$(wc -l <"$WORK/acked.all")
 [ "$acked" -gt 20 ] && ok "writers were running ($acked rows acknowledged over $CYCLES cycles)" || bad "too few acknowledged rows ($acked)"
 check "no acknowledged row lost over $CYCLES kill -9 cycles" "$lost" "0"
