@@ -14,8 +14,11 @@
 #      load, filter, query by a clip with results in psql's order and
 #      labels, play/pause/scrub/orbit, frames numbered from 1, a result
 #      and the trimmed query exported as BVH (against motion_bvh_excerpt),
-#      a trimmed query, a shared link keeping its range, a dropped BVH, a dropped ASF+AMC pair, a bad file and a lone AMC with
-#      clear messages.
+#      a trimmed query, a shared link keeping its range, "inside takes"
+#      (motion_locate: intervals with their frames, highlighted, played
+#      alone, exported as their BVH), a dropped BVH (exported as BVH too),
+#      a dropped ASF+AMC pair, a bad file and a lone AMC with clear
+#      messages.
 # The expected results come from psql (motion_similar joined with the
 # labels). Screenshots go to $PGMOTION_RUN/web/ (default /tmp/pgmotion/web).
 # Exits non-zero on any failure; prints "N passed, N failed". The cluster
@@ -100,6 +103,18 @@ SQL
 QUERY="motion_poses_from_bvh(:'f')" expect "\\set f \`cat $DROP_BVH\`" >"$TMP/dropped.json" || bad "psql: expected results of the dropped BVH"
 QUERY="motion_poses_from_amc(:'asf', :'amc')" expect "\\set asf \`cat $TMP/skeleton.asf\`
 \\set amc \`cat $TMP/motion.amc\`" >"$TMP/dropped-amc.json" || bad "psql: expected results of the dropped ASF+AMC"
+# motion_locate's intervals (the page's "inside takes"): the whole query
+# clip, and frames 6..41 of it, k = 6 as the page's default top.
+located() { # QUERY_POSES → JSON [[id, from, to, score], …]
+  q -c "SELECT coalesce(json_agg(json_build_array(l.clip_id, l.start_frame, l.end_frame, l.score) ORDER BY l.n), '[]')
+        FROM motion_locate($1, 'clips_motion', k => 6) WITH ORDINALITY AS l(clip_id, start_frame, end_frame, score, n)"
+}
+located "(SELECT poses FROM clips WHERE id = $QID)" >"$TMP/located.json" || bad "psql: expected located intervals"
+located "(SELECT poses[6:41] FROM clips WHERE id = $QID)" >"$TMP/located-trimmed.json" || bad "psql: expected located intervals (trimmed)"
+q >"$TMP/dropped-excerpt.json" <<SQL || bad "psql: motion_bvh_excerpt of the dropped file"
+\\set f \`cat $DROP_BVH\`
+SELECT to_json(motion_bvh_excerpt(:'f', 2, 9));
+SQL
 labels_squat=$(q -c "SELECT count(*) FROM clips WHERE label = 'squat'")
 take1=$(q -c "SELECT count(*) FROM clips WHERE take = 'take-1'")
 
@@ -142,6 +157,25 @@ grep -q "start at 1" "$TMP/body" && ok "the 1-based numbering is explained" || b
 check "an excerpt past the end is a 400" "$(code "$BASE/api/excerpt?clip=$QID&from=1&to=999999")" "400"
 check "an excerpt of an unknown clip is a 404" "$(code "$BASE/api/excerpt?clip=999999")" "404"
 check "an excerpt of frames 6-41 is 36 frames" "$(curl -s "$BASE/api/excerpt?clip=$QID&from=6&to=41" | sed -n 's/^Frames:[[:space:]]*//p')" "36"
+
+# locate=1: motion_locate's intervals, with their frames, in its order.
+json_rows() { node -e 'let s="";process.stdin.on("data",d=>s+=d).on("end",()=>{const r=JSON.parse(s);console.log(JSON.stringify(r.results?r.results.map(x=>[x.id,x.from,x.to]):r.map(x=>[x[0],x[1],x[2]])))})'; }
+check "locate=1: motion_locate's intervals (ids and frames)" \
+  "$(curl -s "$BASE/api/search?clip=$QID&top=6&locate=1" | json_rows)" "$(json_rows <"$TMP/located.json")"
+check "locate=1 on frames 6-41: motion_locate's intervals of the trimmed query" \
+  "$(curl -s "$BASE/api/search?clip=$QID&from=6&to=41&top=6&locate=1" | json_rows)" "$(json_rows <"$TMP/located-trimmed.json")"
+check "locate=2 is a 400" "$(code "$BASE/api/search?clip=$QID&locate=2")" "400"
+curl -s "$BASE/api/search?clip=$QID&top=6&locate=1&format=csv" >"$TMP/located.csv"
+check "located CSV header: the frames of each interval" "$(head -1 "$TMP/located.csv")" "rank,clip_id,name,label,score,from,to,take"
+# A dropped BVH exports as a BVH excerpt, as motion_bvh_excerpt cuts it.
+up=$(curl -s -H "Origin: $BASE" --data-binary @"$DROP_BVH" "$BASE/api/upload?name=hop_000.bvh" | node -e 'let s="";process.stdin.on("data",d=>s+=d).on("end",()=>console.log(JSON.parse(s).upload))')
+curl -s "$BASE/api/excerpt?upload=$up&from=2&to=9" >"$TMP/up-excerpt.bvh"
+check "an uploaded BVH's frames 2-9 as a BVH equal motion_bvh_excerpt(file, 2, 9)" \
+  "$(md5sum <"$TMP/up-excerpt.bvh")" "$(node -e 'process.stdout.write(JSON.parse(require("fs").readFileSync(process.argv[1])))' "$TMP/dropped-excerpt.json" | md5sum)"
+amc_up=$(cat "$TMP/skeleton.asf" "$TMP/motion.amc" | curl -s -H "Origin: $BASE" --data-binary @- "$BASE/api/upload?name=motion.amc&asf=$(stat -c %s "$TMP/skeleton.asf")" \
+  | node -e 'let s="";process.stdin.on("data",d=>s+=d).on("end",()=>console.log(JSON.parse(s).upload))')
+check "an uploaded ASF+AMC has no BVH excerpt: a 400" "$(code "$BASE/api/excerpt?upload=$amc_up")" "400"
+grep -q "only BVH files can be exported" "$TMP/body" && ok "… that says why" || bad "AMC excerpt body: $(cat "$TMP/body")"
 
 # 2. The page in headless Chromium.
 mkdir -p "$ART"

@@ -180,6 +180,52 @@ try {
   await waitState('results');
   check('a pasted link in the same tab: trimmed results', (await results()).map(r => r[0]), expected('trimmed').map(r => r[0]));
 
+  // Inside takes (motion_locate) with the trimmed query: each result is an
+  // interval of a take, in motion_locate's order, with its frames.
+  await page.fill('#q-from', '6'); await page.fill('#q-to', '41');
+  await page.evaluate(() => { document.body.dataset.state = 'locating'; });
+  await page.check('#q-locate');
+  await waitState('results');
+  const loc = await page.$$eval('.viewer[data-role=result]', els => els.map(e => [Number(e.dataset.clipId), Number(e.dataset.from), Number(e.dataset.to)]));
+  check("inside takes: motion_locate's intervals (ids and frames)", loc, expected('located-trimmed').map(r => [r[0], r[1], r[2]]));
+  check('inside takes: the URL says so', new URL(page.url()).hash.includes('locate=1'), true);
+  check('inside takes: the status names motion_locate', /motion_locate/.test(await page.textContent('#status')), true);
+  await shot('03b-inside-takes.png');
+  // An interval that is not its whole take: played alone, highlighted on the take's strip.
+  const takeFrames = await Promise.all(loc.map(async r => page.evaluate(async id => (await (await fetch(`/api/motion?clip=${id}`)).json()).frames, r[0])));
+  const k = loc.findIndex((r, i) => r[1] > 1 || r[2] < takeFrames[i]);
+  if (k < 0) bad('no located interval is shorter than its take (cannot check the highlight)');
+  else {
+    const sel = `.viewer[data-role=result][data-rank="${k + 1}"]`;
+    await page.$eval('#scrub', e => { e.value = '0'; e.dispatchEvent(new Event('input')); });
+    check("a located interval plays from its first frame", await frameOf(sel), loc[k][1]);
+    await page.$eval('#scrub', e => { e.value = '1000'; e.dispatchEvent(new Event('input')); });
+    const last = await frameOf(sel);
+    check('… and stops within it', last >= loc[k][1] && last <= loc[k][2], true);
+    check('the card names the frames', (await page.textContent(`${sel} .sub`)).startsWith(`frames ${loc[k][1]}–${loc[k][2]} of ${takeFrames[k]}`), true);
+    // Outside the interval the strip is dimmed (no dark cell), inside it is not.
+    const [outMin, inMin] = await page.$eval(`${sel} canvas.mini`, (c, [a, b, n]) => {
+      const W = c.width, H = c.height, d = c.getContext('2d').getImageData(0, 0, W, H).data;
+      const x0 = Math.floor((a / n) * W), x1 = Math.ceil(((b + 1) / n) * W);
+      let out = 255, inside = 255;
+      for (let y = 0; y < H; y++) for (let x = 0; x < W; x++) {
+        const i = (y * W + x) * 4; if (d[i + 3] === 0) continue;
+        const l = Math.min(d[i], d[i + 1], d[i + 2]);
+        if (x < x0 - 1 || x > x1 + 1) out = Math.min(out, l); else if (x > x0 + 1 && x < x1 - 1) inside = Math.min(inside, l);
+      }
+      return [out, inside];
+    }, [loc[k][1] - 1, loc[k][2] - 1, takeFrames[k]]);
+    check(`the take's strip dims the frames outside the interval (darkest outside ${outMin}, inside ${inMin})`, outMin > 140 && inMin < 120, true);
+    const ivHref = await page.getAttribute(`${sel} a.bvh`, 'href');
+    const iv = await page.evaluate(async h => (await fetch(h)).text(), ivHref);
+    check('a located interval exports as its BVH', Number((/Frames:\s*(\d+)/.exec(iv) ?? [])[1]), loc[k][2] - loc[k][1] + 1);
+  }
+  await page.evaluate(() => { document.body.dataset.state = 'locating'; });
+  await page.uncheck('#q-locate');
+  await waitState('results');
+  check('unticked: whole clips again', (await results()).map(r => r[0]), expected('trimmed').map(r => r[0]));
+  await page.fill('#q-from', ''); await page.fill('#q-to', '');
+
   // Drop a BVH file (a real drop event with a DataTransfer).
   const dropFile = async (files) => {
     const payload = files.map(f => ({ name: basename(f), bytes: [...readFileSync(f)] }));
@@ -197,6 +243,8 @@ try {
   sameResults('dropped BVH', await results(), expected('dropped'));
   check('the query is the dropped file', (await page.textContent('#query-name')).includes(basename(dropBvh)), true);
   check('the URL names the upload', /upload=u\d+/.test(new URL(page.url()).hash), true);
+  const upEx = await page.evaluate(async h => { const r = await fetch(h); return [r.status, await r.text()]; }, await page.getAttribute('#export-bvh', 'href'));
+  check('the dropped BVH exports as a BVH excerpt', [upEx[0], upEx[1].startsWith('HIERARCHY')], [200, true]);
   await shot('04-dropped-bvh.png');
 
   // An ASF + AMC pair, through the file chooser.

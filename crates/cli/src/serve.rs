@@ -24,7 +24,10 @@
 //! * **Search** goes through `motion_similar(key, index)` for an untrimmed
 //!   library clip, `motion_similar((SELECT poses[a:b] …), index)` for a
 //!   trimmed one and `motion_similar($1::pose[], index)` for an upload;
-//!   results keep the function's order (`WITH ORDINALITY`).
+//!   results keep the function's order (`WITH ORDINALITY`). With "inside
+//!   takes" ticked, `motion_locate` instead: each result is an interval of
+//!   a take, highlighted on that take's feature strip (its timeline) and
+//!   played (the take's other frames dimmed and skipped).
 //! * **Security**: binds to 127.0.0.1 unless `--bind` says otherwise; while
 //!   bound to loopback only requests whose `Host` is a loopback name are
 //!   answered (no DNS rebinding), and uploads must come from the page's own
@@ -35,10 +38,11 @@
 //!   goes to SQL as a parameter.
 //!
 //! HTTP API (JSON unless said): `GET /api/info`; `GET /api/clips?name=&label=&m.<column>=&limit=&offset=`;
-//! `GET /api/motion?clip=ID|upload=ID`; `GET /api/search?clip=ID|upload=ID&from=&to=&top=[&format=csv|json]`
-//! (`from`, `to`: first and last frame, 1-based and inclusive like `pose[]` subscripts);
-//! `GET /api/excerpt?clip=ID[&from=&to=]` (frames `from..=to` of a library clip's BVH as a BVH file,
-//! `motion_bvh_excerpt`'s cut); `POST /api/upload?name=FILE[&asf=N]` with the file's bytes as the body
+//! `GET /api/motion?clip=ID|upload=ID`; `GET /api/search?clip=ID|upload=ID&from=&to=&top=[&locate=1][&format=csv|json]`
+//! (`from`, `to`: first and last frame, 1-based and inclusive like `pose[]` subscripts; `locate=1`:
+//! `motion_locate`'s best `top` intervals of the takes, each result with its `from` and `to`);
+//! `GET /api/excerpt?clip=ID|upload=ID[&from=&to=]` (frames `from..=to` of a library clip's or a
+//! dropped file's BVH as a BVH file, `motion_bvh_excerpt`'s cut); `POST /api/upload?name=FILE[&asf=N]` with the file's bytes as the body
 //! (for ASF+AMC, the ASF's `N` bytes then the AMC's).
 
 use std::collections::{BTreeMap, HashMap};
@@ -328,6 +332,8 @@ struct Motion {
     positions: Vec<f32>,
     poses: Vec<u64>,
     info: Value,
+    /// The file's bytes, for an uploaded BVH (what its excerpt is cut from).
+    bvh: Option<Vec<u8>>,
 }
 
 impl Motion {
@@ -357,6 +363,7 @@ impl Motion {
             frame_rate: m.frame_rate,
             positions,
             poses,
+            bvh: None,
             info: json!({
                 "format": clip.info.format,
                 "mapping": clip.info.mapping,
@@ -1017,18 +1024,48 @@ impl App {
                 )
             }
         };
-        let sql = format!(
-            "SELECT r.rank, r.clip_id, r.score, {} FROM (SELECT * FROM motion_similar({source}, $1::text::regclass) \
-             WITH ORDINALITY AS o(clip_id, score, rank) LIMIT $2::text::bigint) r \
-             LEFT JOIN {} t ON t.{} = r.clip_id ORDER BY r.rank",
-            s.clip_columns("t"),
-            s.table,
-            s.key
-        );
+        // locate=1: motion_locate's best intervals of the takes (the
+        // query's poses, also for an untrimmed library clip).
+        let locate = match req.param("locate") {
+            None | Some("0") => false,
+            Some("1") => true,
+            Some(v) => return Err(HttpError::bad(format!("locate must be 0 or 1, not {v:?}"))),
+        };
+        let sql = if locate {
+            let source = if source == "$3::text::bigint" {
+                format!(
+                    "(SELECT q.{} FROM {} q WHERE q.{} = $3::text::bigint)",
+                    s.poses, s.table, s.key
+                )
+            } else {
+                source
+            };
+            format!(
+                "SELECT r.rank, r.clip_id, r.score, {}, r.start_frame, r.end_frame FROM \
+                 (SELECT * FROM motion_locate({source}, $1::text::regclass, k => $2::text::int) \
+                 WITH ORDINALITY AS o(clip_id, start_frame, end_frame, score, rank)) r \
+                 LEFT JOIN {} t ON t.{} = r.clip_id ORDER BY r.rank",
+                s.clip_columns("t"),
+                s.table,
+                s.key
+            )
+        } else {
+            format!(
+                "SELECT r.rank, r.clip_id, r.score, {} FROM (SELECT * FROM motion_similar({source}, $1::text::regclass) \
+                 WITH ORDINALITY AS o(clip_id, score, rank) LIMIT $2::text::bigint) r \
+                 LEFT JOIN {} t ON t.{} = r.clip_id ORDER BY r.rank",
+                s.clip_columns("t"),
+                s.table,
+                s.key
+            )
+        };
+        let function = if locate { "motion_locate" } else { "motion_similar" };
+        let mut query_desc = query_desc;
+        if locate {
+            query_desc["locate"] = json!(true);
+        }
         let refs: Vec<&(dyn ToSql + Sync)> = params.iter().map(|p| p as &(dyn ToSql + Sync)).collect();
-        let rows = c
-            .query(&sql, &refs)
-            .map_err(|e| HttpError::bad(db_err("motion_similar", e)))?;
+        let rows = c.query(&sql, &refs).map_err(|e| HttpError::bad(db_err(function, e)))?;
         let results: Vec<Value> = rows
             .iter()
             .map(|r| {
@@ -1038,6 +1075,11 @@ impl App {
                     o.insert("rank".into(), json!(r.get::<_, i64>(0)));
                     o.insert("id".into(), json!(r.get::<_, i64>(1)));
                     o.insert("score".into(), json!(score));
+                    if locate {
+                        // The matched interval: 1-based, inclusive frames.
+                        o.insert("from".into(), json!(r.get::<_, i32>(r.len() - 2)));
+                        o.insert("to".into(), json!(r.get::<_, i32>(r.len() - 1)));
+                    }
                 }
                 clip
             })
@@ -1051,7 +1093,11 @@ impl App {
                 Ok(resp)
             }
             Some("csv") => {
-                let mut out = String::from("rank,clip_id,name,label,score");
+                let mut out = String::from(if locate {
+                    "rank,clip_id,name,label,score,from,to"
+                } else {
+                    "rank,clip_id,name,label,score"
+                });
                 for (n, _) in &s.meta {
                     out.push(',');
                     out.push_str(&csv_field(n));
@@ -1064,6 +1110,9 @@ impl App {
                         v => v.to_string(),
                     };
                     out.push_str(&[f("rank"), f("id"), f("name"), f("label"), f("score")].join(","));
+                    if locate {
+                        out.push_str(&format!(",{},{}", f("from"), f("to")));
+                    }
                     for (n, _) in &s.meta {
                         out.push(',');
                         out.push_str(&match &r["meta"][n] {
@@ -1086,7 +1135,23 @@ impl App {
     /// as a BVH file to download.
     fn excerpt(&self, c: &mut postgres::Client, req: &Request) -> Result<Response, HttpError> {
         let s = &self.schema;
-        let id = req.int("clip")?.ok_or_else(|| HttpError::bad("clip is needed"))?;
+        if let Some(u) = req.param("upload") {
+            // The dropped file's frames: cut from the bytes it came with.
+            let m = self.upload_motion(u)?;
+            let bytes = m.bvh.as_ref().ok_or_else(|| {
+                HttpError::bad(format!(
+                    "{} is an ASF+AMC motion: only BVH files can be exported as an excerpt",
+                    m.name
+                ))
+            })?;
+            let n = m.frames() as i64;
+            let (a, b) = (req.int("from")?.unwrap_or(1), req.int("to")?.unwrap_or(n));
+            let out = pgmotion_core::excerpt::bvh_excerpt(bytes, a, b).map_err(|e| HttpError::bad(e.to_string()))?;
+            return Ok(excerpt_response(out, &m.name, a, b));
+        }
+        let id = req
+            .int("clip")?
+            .ok_or_else(|| HttpError::bad("clip or upload is needed"))?;
         let row = self.clip_row(c, id, "")?;
         let k = 5 + s.meta.len();
         let meta = s.clip_json(&row, 0);
@@ -1114,23 +1179,12 @@ impl App {
         let a = req.int("from")?.unwrap_or(1);
         let b = req.int("to")?.unwrap_or(n);
         let out = pgmotion_core::excerpt::bvh_excerpt(&bytes, a, b).map_err(|e| HttpError::bad(e.to_string()))?;
-        let stem: String = name
-            .unwrap_or_else(|| format!("clip_{id}"))
-            .chars()
-            .map(|ch| {
-                if ch.is_ascii_alphanumeric() || ch == '-' || ch == '_' {
-                    ch
-                } else {
-                    '_'
-                }
-            })
-            .collect();
-        Ok(Response {
-            status: 200,
-            content_type: "text/plain; charset=utf-8",
-            body: out,
-            download: Some(format!("{stem}_frames_{a}-{b}.bvh")),
-        })
+        Ok(excerpt_response(
+            out,
+            &name.unwrap_or_else(|| format!("clip_{id}")),
+            a,
+            b,
+        ))
     }
 
     fn upload(&self, req: &Request) -> Result<Response, HttpError> {
@@ -1161,7 +1215,11 @@ impl App {
             .iter()
             .map(|p| p.bits())
             .collect();
-        let motion = Arc::new(Motion::from_clip(name.clone(), &clip, poses));
+        let mut motion = Motion::from_clip(name.clone(), &clip, poses);
+        if asf.is_none() {
+            motion.bvh = Some(req.body.clone());
+        }
+        let motion = Arc::new(motion);
         let frames = motion.frames();
         let mut ups = self
             .uploads
@@ -1177,6 +1235,31 @@ impl App {
         Ok(Response::json(
             &json!({"upload": format!("u{id}"), "name": name, "frames": frames}),
         ))
+    }
+}
+
+/// A BVH excerpt as a download named `<name>_frames_<a>-<b>.bvh` (the name
+/// without its extension, reduced to letters, digits, `-` and `_`).
+fn excerpt_response(out: Vec<u8>, name: &str, a: i64, b: i64) -> Response {
+    let base = name
+        .strip_suffix(".bvh")
+        .or_else(|| name.strip_suffix(".BVH"))
+        .unwrap_or(name);
+    let stem: String = base
+        .chars()
+        .map(|ch| {
+            if ch.is_ascii_alphanumeric() || ch == '-' || ch == '_' {
+                ch
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    Response {
+        status: 200,
+        content_type: "text/plain; charset=utf-8",
+        body: out,
+        download: Some(format!("{stem}_frames_{a}-{b}.bvh")),
     }
 }
 

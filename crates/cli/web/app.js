@@ -112,14 +112,15 @@ function searchParams(extra = {}) {
   if (a != null) p.set('from', a);
   if (b != null) p.set('to', b);
   p.set('top', $('q-top').value || '6');
+  if ($('q-locate').checked) p.set('locate', '1');
   for (const [k, v] of Object.entries(extra)) p.set(k, v);
   return p;
 }
 
 // A link to frames [a, b] (1-based; null: to the start or end) of a
-// library clip as a BVH file.
-function excerptHref(id, a, b) {
-  const p = new URLSearchParams({ clip: String(id) });
+// library clip (or, with kind 'upload', a dropped BVH) as a BVH file.
+function excerptHref(id, a, b, kind = 'clip') {
+  const p = new URLSearchParams({ [kind]: String(id) });
   if (a != null) p.set('from', a);
   if (b != null) p.set('to', b);
   return `/api/excerpt?${p}`;
@@ -131,10 +132,12 @@ function updateLinks() {
     const q = new URLSearchParams(p); q.set('format', fmt);
     $(id).href = `/api/search?${q}`; $(id).classList.remove('off');
   }
-  // The query's frames as a BVH: only a library clip has its file here.
+  // The query's frames as a BVH: a library clip, or a dropped BVH (not an
+  // ASF+AMC motion, which has no BVH to cut).
   const q = state.query, [a, b] = queryRange();
-  if (q.kind === 'clip') { $('export-bvh').href = excerptHref(q.id, a, b); $('export-bvh').classList.remove('off'); }
-  else { $('export-bvh').href = '#'; $('export-bvh').classList.add('off'); }
+  if (q.kind === 'clip' || q.motion.info.format === 'bvh') {
+    $('export-bvh').href = excerptHref(q.id, a, b, q.kind); $('export-bvh').classList.remove('off');
+  } else { $('export-bvh').href = '#'; $('export-bvh').classList.add('off'); }
   const h = new URLSearchParams(p);
   const f = filterParams();
   for (const [k, v] of f) h.set(`f.${k}`, v);
@@ -157,7 +160,9 @@ async function search() {
       api(`/api/motion?clip=${res.id}`).catch(e => ({ error: e.message }))));
     buildViews(r.results, motions, [first, last]);
     updateLinks();
-    $('status').textContent = `${r.results.length} results from ${r.index}`;
+    $('status').textContent = r.query.locate
+      ? `${r.results.length} stretches of takes from ${r.index} (motion_locate)`
+      : `${r.results.length} results from ${r.index}`;
     setState('results');
   } catch (e) {
     showError(`Search: ${e.message}`);
@@ -188,10 +193,15 @@ function buildViews(results, motions, range) {
     { 'data-role': 'query' }, range);
   results.forEach((res, i) => {
     const meta = state.info.columns.map(k => res.meta[k] != null ? `${k}: ${res.meta[k]}` : null).filter(Boolean).join(' · ');
-    add(motions[i], '', `#${res.rank} ${res.name ?? 'clip ' + res.id}`,
-      `${res.label ?? 'no label'} · score ${fmtScore(res.score)}${meta ? ' · ' + meta : ''}`,
-      { 'data-role': 'result', 'data-rank': res.rank, 'data-clip-id': res.id, 'data-label': res.label ?? '', 'data-score': res.score }, null,
-      excerptHref(res.id, null, null));
+    // A located stretch (motion_locate): played alone, highlighted on the
+    // take's strip; its BVH is the stretch.
+    const located = res.from != null;
+    const attrs = { 'data-role': 'result', 'data-rank': res.rank, 'data-clip-id': res.id, 'data-label': res.label ?? '', 'data-score': res.score };
+    if (located) { attrs['data-from'] = res.from; attrs['data-to'] = res.to; }
+    add(motions[i], located ? 'located' : '', `#${res.rank} ${res.name ?? 'clip ' + res.id}`,
+      `${located ? `frames ${res.from}–${res.to} of ${res.frames} · ` : ''}${res.label ?? 'no label'} · score ${fmtScore(res.score)}${meta ? ' · ' + meta : ''}`,
+      attrs, located ? [res.from - 1, res.to - 1] : null,
+      located ? excerptHref(res.id, res.from, res.to) : excerptHref(res.id, null, null));
   });
   state.t = 0;
   $('play').disabled = $('scrub').disabled = state.views.length === 0;
@@ -327,6 +337,7 @@ async function fromHash() {
     else if (f.startsWith('m.') && $(`f-m-${f.slice(2)}`)) $(`f-m-${f.slice(2)}`).value = v;
   }
   if (h.get('top')) $('q-top').value = h.get('top');
+  $('q-locate').checked = h.get('locate') === '1';
   const range = [h.get('from'), h.get('to')].map(v => (v == null || v === '' ? null : Number(v)));
   if (h.get('clip')) await pickClip(h.get('clip'), range);
   else if (h.get('upload')) {
@@ -357,6 +368,7 @@ async function start() {
   for (const e of $('filters').querySelectorAll('input, select')) e.addEventListener('input', relist);
   $('search').addEventListener('click', search);
   for (const id of ['q-from', 'q-to', 'q-top']) $(id).addEventListener('keydown', e => { if (e.key === 'Enter') search(); });
+  $('q-locate').addEventListener('change', () => { if (state.query) search(); });
   $('play').addEventListener('click', () => setPlaying(!state.playing));
   $('speed').addEventListener('change', e => { state.speed = Number(e.target.value); });
   $('scrub').addEventListener('input', e => { state.t = (Number(e.target.value) / 1000) * totalDuration(); render(); });
