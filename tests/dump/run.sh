@@ -14,7 +14,8 @@
 #     form, also after the same inserts in each; motion_index_check passes
 #     in each; the index's reloptions survive; oracle equality in the copies;
 #     a second index over the upper body (WITH (features = 'upper_body'))
-#     keeps its set and gives the same results through features =>;
+#     keeps its set and gives the same results through features =>; a row
+#     of motion_mapping (an extension table marked for pg_dump) survives;
 #   * in each database: a role without SELECT on the table gets a
 #     permission-denied error from motion_similar (by poses and by key), as
 #     does a role with SELECT on other columns only; a role with SELECT on
@@ -57,6 +58,7 @@ q "SELECT setseed(0.125)" \
   "VACUUM clips" \
   "REINDEX INDEX clips_motion" \
   "CREATE INDEX clips_upper ON clips USING vocabtree (poses) WITH (features = 'upper_body', sample_stride = 5)" \
+  "INSERT INTO motion_mapping (name, mapping) VALUES ('studio_rig', '{\"head\": \"Kopf\", \"lknee\": \"KnieL\"}')" \
   "CREATE TABLE queries AS SELECT g AS qid, stress_variant(1 + ((g * 7) % $NSRC)::int) AS poses FROM generate_series(1, 12) g" \
   >/dev/null || { bad "load, index, modify"; finish; }
 ok "setup: $(q "SELECT count(*) FROM clips") clips, index with reloptions, after inserts, deletes, updates, VACUUM and REINDEX"
@@ -149,6 +151,8 @@ for db in dumpc dumpp; do
   check "$db: the index's reloptions survive" "$(DB=$db q "SELECT reloptions FROM pg_class WHERE relname = 'clips_motion'")" "$(q "SELECT reloptions FROM pg_class WHERE relname = 'clips_motion'")"
   check "$db: the upper_body index keeps its features" "$(DB=$db q "SELECT reloptions FROM pg_class WHERE relname = 'clips_upper'" "SELECT substring(motion_index_check('clips_upper') FROM ', features [a-z_]*')")" "{features=upper_body,sample_stride=5}
 , features upper_body"
+  check "$db: a stored mapping (motion_mapping) survives" "$(DB=$db q "SELECT name || ' ' || mapping::text FROM motion_mapping ORDER BY name")" "$(q "SELECT name || ' ' || mapping::text FROM motion_mapping ORDER BY name")"
+  check "$db: … and is the one stored" "$(DB=$db q "SELECT motion_mapping('studio_rig')->>'head'")" "Kopf"
   check "$db: the index is a vocabtree index" "$(DB=$db q "SELECT amname FROM pg_class c JOIN pg_am a ON a.oid = c.relam WHERE relname = 'clips_motion'")" "vocabtree"
 done
 
