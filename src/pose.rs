@@ -84,6 +84,13 @@ pub(crate) fn array_poses(a: Array<Pose>, what: &str) -> Vec<pgmotion_core::Pose
         .collect()
 }
 
+/// A `pose[]` literal of these poses, for SQL in tests.
+#[cfg(any(test, feature = "pg_test"))]
+pub(crate) fn pose_array_sql(poses: &[pgmotion_core::Pose]) -> String {
+    let body: Vec<String> = poses.iter().map(|p| p.to_string()).collect();
+    format!("'{{{}}}'::pose[]", body.join(","))
+}
+
 /// Raises an SQL error with this code and message (a NUL in it is written
 /// `\0`: PostgreSQL's messages are C strings and would end there).
 pub(crate) fn raise(code: PgSqlErrorCode, message: impl Into<String>) -> ! {

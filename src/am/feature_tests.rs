@@ -16,10 +16,7 @@ mod tests {
     use pgmotion_synth::composed_corpus;
     use pgrx::prelude::*;
 
-    fn pose_array(poses: &[Pose]) -> String {
-        let body: Vec<String> = poses.iter().map(|p| p.to_string()).collect();
-        format!("'{{{}}}'::pose[]", body.join(","))
-    }
+    use crate::pose::pose_array_sql as pose_array;
 
     /// The composed synthetic clips (an upper-body action over a lower-body
     /// one), as poses.

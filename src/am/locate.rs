@@ -181,10 +181,7 @@ mod tests {
     use pgmotion_core::Pose;
     use pgrx::prelude::*;
 
-    fn pose_array(poses: &[Pose]) -> String {
-        let body: Vec<String> = poses.iter().map(|p| p.to_string()).collect();
-        format!("'{{{}}}'::pose[]", body.join(","))
-    }
+    use crate::pose::pose_array_sql as pose_array;
 
     /// Takes of the synthetic corpus: several actions one after another.
     fn takes() -> Vec<Vec<Pose>> {

@@ -36,10 +36,7 @@ mod tests {
         Some(clips)
     }
 
-    fn pose_array(poses: &[Pose]) -> String {
-        let body: Vec<String> = poses.iter().map(|p| p.to_string()).collect();
-        format!("'{{{}}}'::pose[]", body.join(","))
-    }
+    use crate::pose::pose_array_sql as pose_array;
 
     fn check_dataset(name: &str, table: &str) {
         let Some(clips) = dataset(name) else {
