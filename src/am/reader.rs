@@ -59,8 +59,15 @@ impl Contents {
     /// The query is projected onto the index's features first.
     pub fn query_counts(&self, query: &[Pose]) -> Vec<(u32, u64)> {
         let features = self.meta.features();
-        let query = features.project_all(query);
-        node_counts(&*self.tree, &pgmotion_core::segment::units(&query, self.segmentation))
+        // A whole-body index keeps every feature: no copy of the query.
+        let projected;
+        let query = if features.is_whole_body() {
+            query
+        } else {
+            projected = features.project_all(query);
+            &projected
+        };
+        node_counts(&*self.tree, &pgmotion_core::segment::units(query, self.segmentation))
     }
 }
 
