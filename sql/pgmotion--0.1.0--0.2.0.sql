@@ -205,3 +205,28 @@ CREATE OR REPLACE FUNCTION motion_poses_from_amc(asf text, amc text, frame_rate 
     RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
     AS $$ SELECT @extschema@.motion_poses_from_amc(pg_catalog.convert_to(asf, 'UTF8'), pg_catalog.convert_to(amc, 'UTF8'),
                                                   frame_rate, mapping) $$;
+
+-- The ordering operator pose[] <=> pose[] (src/am/search.rs, src/am/scan.rs):
+-- ORDER BY poses <=> q LIMIT k is an index scan of a vocabtree index.
+CREATE FUNCTION "motion_score_support"("request" internal) RETURNS internal
+IMMUTABLE PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_score_support_wrapper';
+CREATE FUNCTION "motion_score"(
+	"a" pose[],
+	"b" pose[]
+) RETURNS double precision
+STABLE PARALLEL RESTRICTED SUPPORT "motion_score_support" COST 1000
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_score_pair_wrapper';
+CREATE FUNCTION motion_query(query pose[], index regclass) RETURNS pose[]
+    AS 'MODULE_PATHNAME', 'motion_query_wrapper' LANGUAGE c STABLE PARALLEL SAFE;
+COMMENT ON FUNCTION motion_query(pose[], regclass) IS
+  'the query itself; the planner writes col <=> q as col <=> motion_query(q, index) to name the index <=> scores with';
+CREATE OPERATOR <=> (LEFTARG = pose[], RIGHTARG = pose[], FUNCTION = motion_score, COMMUTATOR = <=>);
+COMMENT ON OPERATOR <=> (pose[], pose[]) IS
+  'motion_score(a, b): dissimilarity of two clips (0 = alike, at most 2) under the vocabtree index being scanned, else the database''s only (whole-body) one';
+ALTER OPERATOR FAMILY pose_array_ops USING vocabtree ADD
+    OPERATOR 1 <=> (pose[], pose[]) FOR ORDER BY pg_catalog.float_ops;
+COMMENT ON ACCESS METHOD vocabtree IS
+  'vocabulary tree of poses over pose[] clips, searched with motion_similar() or ORDER BY poses <=> query';

@@ -55,7 +55,8 @@ use super::pending::page_entries;
 use super::reader::read_contents;
 use crate::pose::raise;
 
-/// `amvalidate`: the operator class must be for `pose[]` and have no members.
+/// `amvalidate`: the operator class must be for `pose[]` (its one member is
+/// the ordering operator `<=>`, declared with the access method).
 #[pgrx::pg_guard]
 pub unsafe extern "C-unwind" fn amvalidate(opclass: pg_sys::Oid) -> bool {
     let tup = pg_sys::SearchSysCache1(pg_sys::SysCacheIdentifier::CLAOID as i32, pg_sys::Datum::from(opclass));

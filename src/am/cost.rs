@@ -1,28 +1,68 @@
-//! `amcostestimate`. A vocabtree index serves no operator (its operator
-//! class has none, and it has neither `amgettuple` nor `amgetbitmap`), so
-//! the planner never considers a path through it; should it ask anyway,
-//! the cost is prohibitive.
+//! `amcostestimate`: the cost of an ordered scan (`ORDER BY poses <=> q`,
+//! see [`super::scan`]).
+//!
+//! A scan reads the index and scores every clip before it returns its first
+//! tuple, so its startup cost is its whole index cost (PostgreSQL's
+//! `genericcostestimate` over every page and entry, plus one `<=>` per
+//! clip); the heap fetches, which the planner adds, follow the rows the
+//! executor asks for, so `LIMIT k` pays for about k of them.
+//!
+//! A path with no ORDER BY (a partial index whose predicate the query
+//! implies) would read every clip for nothing a sequential scan cannot do:
+//! its cost is prohibitive. So is ordering through any vocabtree index of
+//! the column but one: `<=>` scores differ between indexes (each has its
+//! own tree and statistics), and `ORDER BY poses <=> q` means the one that
+//! `<=>` computed row by row uses, the column's ordering index
+//! ([`ordering_index`]: whole-body and not partial first;
+//! `motion_similar(..., features => ...)` searches a subset).
 
 use pgrx::pg_sys;
+
+use super::heap::ordering_index;
 
 /// Prohibitive cost, as PostgreSQL's own `disable_cost`.
 const DISABLE_COST: f64 = 1.0e10;
 
+/// Whether `ORDER BY` on the index's column goes through this index (see
+/// [`ordering_index`]).
+///
+/// # Safety
+/// `info` must be the planner's `IndexOptInfo` of a vocabtree index.
+unsafe fn orders_its_column(info: *mut pg_sys::IndexOptInfo) -> bool {
+    if (*info).ncolumns != 1 || (*info).indexkeys.is_null() {
+        return false;
+    }
+    let attnum = *(*info).indexkeys as i16;
+    let table = pg_sys::IndexGetRelation((*info).indexoid, false);
+    ordering_index(table, attnum) == Some((*info).indexoid)
+}
+
 #[pgrx::pg_guard]
 #[allow(clippy::too_many_arguments)] // PostgreSQL's amcostestimate signature
 pub unsafe extern "C-unwind" fn amcostestimate(
-    _root: *mut pg_sys::PlannerInfo,
-    _path: *mut pg_sys::IndexPath,
-    _loop_count: f64,
+    root: *mut pg_sys::PlannerInfo,
+    path: *mut pg_sys::IndexPath,
+    loop_count: f64,
     startup: *mut pg_sys::Cost,
     total: *mut pg_sys::Cost,
     selectivity: *mut pg_sys::Selectivity,
     correlation: *mut f64,
     pages: *mut f64,
 ) {
-    *startup = DISABLE_COST;
-    *total = DISABLE_COST;
-    *selectivity = 1.0;
+    let mut costs: pg_sys::GenericCosts = std::mem::zeroed();
+    pg_sys::genericcostestimate(root, path, loop_count, &mut costs);
+    let ordered = !(*path).indexorderbys.is_null();
+    let info = (*path).indexinfo;
+    if !ordered || !orders_its_column(info) {
+        *startup = DISABLE_COST;
+        *total = DISABLE_COST;
+    } else {
+        // Scoring every clip: about one operator evaluation each.
+        let scoring = (*info).tuples.max(1.0) * pg_sys::cpu_operator_cost;
+        *startup = costs.indexTotalCost + scoring;
+        *total = *startup;
+    }
+    *selectivity = costs.indexSelectivity;
     *correlation = 0.0;
-    *pages = 1.0;
+    *pages = costs.numIndexPages;
 }

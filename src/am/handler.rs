@@ -1,15 +1,15 @@
 //! The access method's handler: the `IndexAmRoutine`, and the SQL that
 //! declares `vocabtree` and its operator class for `pose[]`.
 //!
-//! A vocabtree index is not scanned by the executor: it has neither
-//! `amgettuple` nor `amgetbitmap`, so the planner never builds a path
-//! through it. Searches go through `motion_similar` (see [`super::search`]).
+//! The executor scans a vocabtree index only in order of the operator
+//! `pose[] <=> pose[]` (`amcanorderbyop`, `amgettuple`; see [`super::scan`]):
+//! `ORDER BY poses <=> q LIMIT k`. It has no `amgetbitmap` and no
+//! searchable operator. Searches also go through `motion_similar` (see
+//! [`super::search`]).
 
 use pgrx::pg_sys;
-use pgrx::PgSqlErrorCode;
 
-use super::{build, check, cost, insert, options, vacuum};
-use crate::pose::raise;
+use super::{build, check, cost, insert, options, scan, vacuum};
 
 #[no_mangle]
 #[doc(hidden)]
@@ -29,7 +29,7 @@ pub unsafe extern "C-unwind" fn vocabtree_handler_wrapper(_fcinfo: pg_sys::Funct
     a.amsupport = 0;
     a.amoptsprocnum = 0;
     a.amcanorder = false;
-    a.amcanorderbyop = false;
+    a.amcanorderbyop = true;
     a.amcanbackward = false;
     a.amcanunique = false;
     a.amcanmulticol = false;
@@ -56,11 +56,11 @@ pub unsafe extern "C-unwind" fn vocabtree_handler_wrapper(_fcinfo: pg_sys::Funct
     a.ambuildphasename = Some(build::ambuildphasename);
     a.amvalidate = Some(check::amvalidate);
     a.amadjustmembers = None;
-    a.ambeginscan = Some(ambeginscan);
-    a.amrescan = Some(amrescan);
-    a.amgettuple = None;
+    a.ambeginscan = Some(scan::ambeginscan);
+    a.amrescan = Some(scan::amrescan);
+    a.amgettuple = Some(scan::amgettuple);
     a.amgetbitmap = None;
-    a.amendscan = Some(amendscan);
+    a.amendscan = Some(scan::amendscan);
     a.ammarkpos = None;
     a.amrestrpos = None;
     a.amestimateparallelscan = None;
@@ -69,40 +69,20 @@ pub unsafe extern "C-unwind" fn vocabtree_handler_wrapper(_fcinfo: pg_sys::Funct
     pg_sys::Datum::from(r)
 }
 
-#[pgrx::pg_guard]
-unsafe extern "C-unwind" fn ambeginscan(
-    _index: pg_sys::Relation,
-    _nkeys: std::ffi::c_int,
-    _norderbys: std::ffi::c_int,
-) -> pg_sys::IndexScanDesc {
-    raise(
-        PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
-        "vocabtree indexes are searched with motion_similar(), not scanned",
-    )
-}
-
-#[pgrx::pg_guard]
-unsafe extern "C-unwind" fn amrescan(
-    _scan: pg_sys::IndexScanDesc,
-    _keys: pg_sys::ScanKey,
-    _nkeys: std::ffi::c_int,
-    _orderbys: pg_sys::ScanKey,
-    _norderbys: std::ffi::c_int,
-) {
-}
-
-#[pgrx::pg_guard]
-unsafe extern "C-unwind" fn amendscan(_scan: pg_sys::IndexScanDesc) {}
-
 pgrx::extension_sql!(
     r#"
 CREATE FUNCTION vocabtree_handler(internal) RETURNS index_am_handler
     AS 'MODULE_PATHNAME', 'vocabtree_handler_wrapper' LANGUAGE c;
 CREATE ACCESS METHOD vocabtree TYPE INDEX HANDLER vocabtree_handler;
 COMMENT ON ACCESS METHOD vocabtree IS
-  'vocabulary tree of poses over pose[] clips, searched with motion_similar()';
-CREATE OPERATOR CLASS pose_array_ops DEFAULT FOR TYPE pose[] USING vocabtree AS STORAGE pose[];
+  'vocabulary tree of poses over pose[] clips, searched with motion_similar() or ORDER BY poses <=> query';
+CREATE OPERATOR <=> (LEFTARG = pose[], RIGHTARG = pose[], FUNCTION = motion_score, COMMUTATOR = <=>);
+COMMENT ON OPERATOR <=> (pose[], pose[]) IS
+  'motion_score(a, b): dissimilarity of two clips (0 = alike, at most 2) under the vocabtree index being scanned, else the database''s only (whole-body) one';
+CREATE OPERATOR CLASS pose_array_ops DEFAULT FOR TYPE pose[] USING vocabtree AS
+    OPERATOR 1 <=> (pose[], pose[]) FOR ORDER BY pg_catalog.float_ops,
+    STORAGE pose[];
 "#,
     name = "vocabtree_am",
-    requires = ["pose_type"]
+    requires = ["pose_type", am::search::motion_score_pair]
 );

@@ -223,6 +223,52 @@ fn vocabtree_am() -> pg_sys::Oid {
     unsafe { pg_sys::get_index_am_oid(c"vocabtree".as_ptr(), false) }
 }
 
+/// The vocabtree index that `ORDER BY col <=> q` on this table column goes
+/// through, and that `<=>` on the column scores with: of the table's valid
+/// vocabtree indexes on exactly that column, the first by (not partial,
+/// over every feature, lowest OID). The planner never orders through
+/// another one ([`super::cost`]), so an index scan and `<=>` computed row
+/// by row agree.
+///
+/// # Safety
+/// A backend in a transaction; the caller holds a lock on the table.
+pub unsafe fn ordering_index(table: pg_sys::Oid, attnum: i16) -> Option<pg_sys::Oid> {
+    if attnum <= 0 {
+        return None;
+    }
+    let heap = pg_sys::try_relation_open(table, pg_sys::AccessShareLock as i32);
+    if heap.is_null() {
+        return None;
+    }
+    let am = vocabtree_am();
+    let list = pgrx::PgList::<std::ffi::c_void>::from_pg(pg_sys::RelationGetIndexList(heap));
+    let mut best: Option<((bool, bool, u32), pg_sys::Oid)> = None;
+    for i in 0..list.len() {
+        let oid = list.get_oid(i).unwrap_or(pg_sys::InvalidOid);
+        let rel = pg_sys::index_open(oid, pg_sys::AccessShareLock as i32);
+        let form = (*rel).rd_index;
+        let usable = (*(*rel).rd_rel).relam == am
+            && (*form).indisvalid
+            && (*form).indnatts == 1
+            && *(*form).indkey.values.as_ptr() == attnum;
+        if usable {
+            let partial = !pg_sys::heap_attisnull(
+                (*rel).rd_indextuple,
+                pg_sys::Anum_pg_index_indpred as i32,
+                std::ptr::null_mut(),
+            );
+            let subset = !read_meta(rel).features().is_whole_body();
+            let rank = (partial, subset, oid.to_u32());
+            if best.is_none_or(|b| rank < b.0) {
+                best = Some((rank, oid));
+            }
+        }
+        pg_sys::index_close(rel, pg_sys::AccessShareLock as i32);
+    }
+    pg_sys::relation_close(heap, pg_sys::AccessShareLock as i32);
+    best.map(|b| b.1)
+}
+
 /// (oid, name) of the indexes a catalog query lists.
 fn index_list(sql: &str, args: &[pgrx::datum::DatumWithOid]) -> Vec<(pg_sys::Oid, String)> {
     Spi::connect(|c| {
@@ -258,7 +304,12 @@ fn default_index(features: Option<FeatureSet>, caller: &str) -> pg_sys::Oid {
             format!("{caller}: there is no vocabtree index in this database; create one with CREATE INDEX ... USING vocabtree (poses)"),
         );
     }
-    pick_index(found, features, caller, "this database", "; name the one to search")
+    let hint = if caller == "<=>" {
+        "; order by it through an index scan (ORDER BY poses <=> query), or name the index with motion_score(index, a, b)"
+    } else {
+        "; name the one to search"
+    };
+    pick_index(found, features, caller, "this database", hint)
 }
 
 /// The one valid vocabtree index on a table, or a clear error: a table

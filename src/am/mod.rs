@@ -15,12 +15,14 @@
 //!   read-modify-write ([`meta::update_meta`]).
 //! * [`heap`]: the table side — primary key, fetching rows by TID and
 //!   decoding their key, SQL names, row-level security, opening an index
-//!   with its table.
+//!   with its table, and the index a pose column is ordered through.
 //! * [`generation`]: reading (checked) and writing a generation's chains.
 //! * [`pending`]: the one append path of clip entries, reading them, and the
 //!   sweep that removes merged and dead ones.
 //! * [`reader`]: reading the whole index into memory with each backend's
 //!   cache, and the reader interlock.
+//! * [`ranking`]: every clip scored against a query and handed out best
+//!   first in batches.
 //!
 //! What the pages hold — segment and entry codecs, varints, the tree's
 //! bytes, posting lists and N_i, build points, merge planning, the combined
@@ -31,7 +33,9 @@
 //! Phases, one file each: [`handler`] (the `IndexAmRoutine` and the SQL that
 //! declares the access method and its operator class), [`options`]
 //! (reloptions), [`build`] (`ambuild`, `ambuildempty`), [`insert`]
-//! (`aminsert`), [`search`] (`motion_similar` and `motion_score`),
+//! (`aminsert`), [`search`] (`motion_similar`, `motion_score` and the
+//! operator `<=>`), [`scan`] (the ordered index scan of `ORDER BY poses <=>
+//! q`),
 //! [`vacuum`] (`ambulkdelete`, `amvacuumcleanup`), [`cost`]
 //! (`amcostestimate`) and [`check`] (`amvalidate` and `motion_index_check`).
 //!
@@ -139,7 +143,9 @@ pub mod options;
 mod oracle_tests;
 pub mod page;
 pub mod pending;
+pub mod ranking;
 pub mod reader;
+pub mod scan;
 pub mod search;
 pub mod vacuum;
 

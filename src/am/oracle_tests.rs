@@ -240,4 +240,128 @@ mod tests {
         Spi::run("CREATE INDEX ON topk_neg USING vocabtree (poses)").unwrap();
         Spi::run("SELECT * FROM motion_similar(1, k => -1)").unwrap();
     }
+
+    /// The plan of a query, one line per row.
+    fn plan(sql: &str) -> String {
+        Spi::connect(|c| {
+            c.select(&format!("EXPLAIN (COSTS OFF) {sql}"), None, &[])
+                .unwrap()
+                .map(|r| r.get::<String>(1).unwrap().unwrap())
+                .collect::<Vec<_>>()
+                .join("\n")
+        })
+    }
+
+    /// `ORDER BY poses <=> q LIMIT k` (with a filter on another column, and
+    /// through a join) against the exhaustive ranking of the rows the same
+    /// WHERE keeps, whatever plan the planner picks (with its estimate of
+    /// 0.5 % for `id % 3 = 1` it may sort the few rows it expects), and with
+    /// index scans off (a sort over `<=>` computed row by row): the same
+    /// rows, ties in key order through the index. Without a filter, or with
+    /// one it estimates keeps most rows, the plan is an index scan.
+    fn check_operator(table: &str, index: &str, stage: &str) {
+        let n = Spi::get_one::<i64>(&format!("SELECT count(*) FROM {table}"))
+            .unwrap()
+            .unwrap() as usize;
+        for qid in [3i64, 17, 41] {
+            let query = format!("SELECT poses FROM {table} WHERE id = {qid}");
+            let want = exhaustive(table, index, &query);
+            let kept: Vec<(i64, f64)> = want.iter().copied().filter(|w| w.0 % 3 == 1).collect();
+            for k in [1usize, 10, 100, n + 5] {
+                let cases = [
+                    (
+                        format!("SELECT id, poses <=> ({query}) FROM {table} ORDER BY poses <=> ({query}) LIMIT {k}"),
+                        &want,
+                        "no filter",
+                    ),
+                    (
+                        format!("SELECT id, poses <=> ({query}) FROM {table} WHERE id % 3 = 1 ORDER BY poses <=> ({query}) LIMIT {k}"),
+                        &kept,
+                        "filter",
+                    ),
+                    (
+                        format!(
+                            "SELECT c.id, c.poses <=> ({query}) FROM {table} c JOIN {table}_assets a ON a.clip_id = c.id
+                              WHERE a.studio = 'north' ORDER BY c.poses <=> ({query}) LIMIT {k}"
+                        ),
+                        &kept,
+                        "join",
+                    ),
+                ];
+                for (sql, expected, what) in cases {
+                    let top = &expected[..k.min(expected.len())];
+                    for indexscan in ["on", "off"] {
+                        Spi::run(&format!("SET LOCAL enable_indexscan = {indexscan}")).unwrap();
+                        let got = similar(&sql);
+                        let ids = |v: &[(i64, f64)]| v.iter().map(|g| g.0).collect::<Vec<_>>();
+                        if plan(&sql).contains(&format!("Index Scan using {index}")) {
+                            // Ties broken by key, as the exhaustive ranking.
+                            assert_eq!(
+                                ids(&got),
+                                ids(top),
+                                "{stage}: query {qid}, k = {k}, {what}: ids differ from the motion_score ranking"
+                            );
+                        } else {
+                            // A sort on the score alone: ties in any order,
+                            // but each clip with its own exhaustive score.
+                            assert_eq!(got.len(), top.len(), "{stage}: query {qid}, k = {k}, {what}, sorted");
+                            let mut seen = std::collections::HashSet::new();
+                            for g in &got {
+                                let own = want.iter().find(|w| w.0 == g.0).expect("a row of the table");
+                                assert!(
+                                    seen.insert(g.0) && (own.1 - g.1).abs() < 1e-9,
+                                    "{stage}: {what}, sorted: clip {}",
+                                    g.0
+                                );
+                            }
+                        }
+                        for (g, w) in got.iter().zip(top) {
+                            assert!(
+                                (g.1 - w.1).abs() < 1e-9,
+                                "{stage}: query {qid}, k = {k}, {what}: clip {}: <=> {} vs motion_score {}",
+                                g.0,
+                                g.1,
+                                w.1
+                            );
+                        }
+                    }
+                    Spi::run("RESET enable_indexscan").unwrap();
+                }
+            }
+            for sql in [
+                format!("SELECT id FROM {table} ORDER BY poses <=> ({query}) LIMIT 10"),
+                // A filter the planner estimates keeps most rows.
+                format!("SELECT id FROM {table} WHERE id > 20 ORDER BY poses <=> ({query}) LIMIT 10"),
+            ] {
+                let p = plan(&sql);
+                assert!(
+                    p.contains(&format!("Index Scan using {index} on {table}")),
+                    "{stage}: not an index scan on {index}:\n{p}"
+                );
+            }
+        }
+    }
+
+    /// The ordering operator, at the stages of [`oracle_top_k`].
+    #[pg_test]
+    fn oracle_operator() {
+        Spi::run("CREATE TABLE opk (id bigint PRIMARY KEY, poses pose[])").unwrap();
+        synthetic_clips("opk", 1, 300);
+        Spi::run("CREATE INDEX opk_idx ON opk USING vocabtree (poses)").unwrap();
+        Spi::run(
+            "CREATE TABLE opk_assets (clip_id bigint PRIMARY KEY, studio text);
+             INSERT INTO opk_assets SELECT g, CASE WHEN g % 3 = 1 THEN 'north' ELSE 'south' END
+               FROM generate_series(1, 3000) g;
+             ANALYZE opk; ANALYZE opk_assets;",
+        )
+        .unwrap();
+        check_operator("opk", "opk_idx", "fresh index");
+        synthetic_clips("opk", 301, 420);
+        check_operator("opk", "opk_idx", "with 120 pending clips");
+        Spi::run("DELETE FROM opk WHERE id % 97 = 17 AND id <> 17 OR id % 5 = 0").unwrap();
+        check_operator("opk", "opk_idx", "after deletes");
+        Spi::run("REINDEX INDEX opk_idx").unwrap();
+        synthetic_clips("opk", 2000, 2040);
+        check_operator("opk", "opk_idx", "after REINDEX, with pending clips");
+    }
 }

@@ -13,14 +13,14 @@
 //! table (or on its key and pose columns); with row-level security on, the
 //! keys the caller may see are read through SQL, so policies apply.
 
-use pgmotion_core::index::HeapTid;
-use pgmotion_core::scoring::{rank_key, FastScorer, PostingSource};
+use pgmotion_core::scoring::PostingSource;
 use pgmotion_core::Pose as CorePose;
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
 
 use super::heap::{open_target, rls_keys, sql_names, KeyFetcher, Target};
 use super::meta::read_meta;
+use super::ranking::Candidates;
 use super::reader::{read_contents, Interlock};
 use crate::pose::{raise, Pose};
 
@@ -39,31 +39,6 @@ fn query_poses(query: Array<Pose>, caller: &str) -> Vec<CorePose> {
 // ---------------------------------------------------------------------------
 // motion_similar
 
-/// One ranked clip: ordered by score on the core's 1e-12 grid, then clip
-/// key, then heap TID.
-#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-struct RankedClip {
-    grid: i64,
-    key: i64,
-    tid: HeapTid,
-    score_bits: u64,
-}
-
-/// The best `n` clips of `rest[*start..]`, in rank order, moved to
-/// `rest[*start..*start + n]` (the others stay after them, unordered):
-/// a partial selection, then a sort of the `n` only.
-fn take_best(rest: &mut [RankedClip], start: &mut usize, n: usize) -> std::ops::Range<usize> {
-    let tail = &mut rest[*start..];
-    let n = n.min(tail.len());
-    if n > 0 && n < tail.len() {
-        tail.select_nth_unstable(n - 1);
-    }
-    tail[..n].sort_unstable();
-    let r = *start..*start + n;
-    *start += n;
-    r
-}
-
 /// The result of a search: the best visible clips, best first, already
 /// verified against the heap (see [`rank`]).
 pub struct Ranked {
@@ -74,17 +49,6 @@ impl Iterator for Ranked {
     type Item = (i64, f64);
     fn next(&mut self) -> Option<(i64, f64)> {
         self.rows.pop_front()
-    }
-}
-
-/// The score as returned: a clip's score against itself is 0 up to
-/// rounding; others lie in [0, 2].
-fn returned_score(bits: u64) -> f64 {
-    let score = f64::from_bits(bits);
-    if score.abs() < 1e-12 {
-        0.0
-    } else {
-        score.clamp(0.0, 2.0)
     }
 }
 
@@ -122,46 +86,24 @@ pub fn rank(t: &Target, query: &[CorePose], k: Option<usize>) -> Ranked {
         let t0 = std::time::Instant::now();
         let contents = read_contents(t.index);
         let t1 = t0.elapsed();
-        let q = contents.query_counts(query);
-        let r = FastScorer::new().query(&contents.postings, &q);
-        let mut touched = r.touched.iter().peekable();
-        let mut candidates: Vec<RankedClip> = Vec::with_capacity(contents.clips.len());
-        for (d, c) in contents.clips.iter().enumerate() {
-            if d % 65536 == 0 {
-                pg_sys::check_for_interrupts!();
-            }
-            let s = match touched.peek() {
-                Some(&&(e, s)) if e as usize == d => {
-                    touched.next();
-                    s
-                }
-                _ => r.untouched_score(contents.postings.clip_norm(d as u32)),
-            };
-            candidates.push(RankedClip {
-                grid: rank_key(s),
-                key: c.key,
-                tid: c.tid,
-                score_bits: s.to_bits(),
-            });
-        }
+        let mut candidates = Candidates::score(&contents, query);
         let t2 = t0.elapsed();
         let meta = contents.meta;
         drop(contents);
         let want = k.unwrap_or(usize::MAX);
         let allowed = rls_keys(t, meta.pk_attnum);
         let mut rows = std::collections::VecDeque::new();
-        let mut start = 0;
         let mut visited = 0usize;
         let heap = t.heap;
         let snapshot = pg_sys::GetActiveSnapshot();
         let mut vmbuf: pg_sys::Buffer = pg_sys::InvalidBuffer as pg_sys::Buffer;
         {
             let mut f = KeyFetcher::new(heap, meta.pk_attnum, pg_sys::Oid::from(meta.pk_type));
-            while rows.len() < want && start < candidates.len() {
+            while rows.len() < want && candidates.remaining() > 0 {
                 pg_sys::check_for_interrupts!();
-                let missing = (want - rows.len()).min(candidates.len() - start);
-                for i in take_best(&mut candidates, &mut start, missing) {
-                    let c = candidates[i];
+                let missing = (want - rows.len()).min(candidates.remaining());
+                for i in candidates.take_best(missing) {
+                    let c = candidates.clips[i];
                     if allowed.as_ref().is_some_and(|a| !a.contains(&c.key)) {
                         continue;
                     }
@@ -175,7 +117,7 @@ pub fn rank(t: &Target, query: &[CorePose], k: Option<usize>) -> Ranked {
                             & pg_sys::VISIBILITYMAP_ALL_VISIBLE as u8
                             != 0;
                     if all_visible || f.key(c.tid, snapshot) == Some(c.key) {
-                        rows.push_back((c.key, returned_score(c.score_bits)));
+                        rows.push_back((c.key, c.score()));
                     }
                 }
             }
@@ -187,7 +129,7 @@ pub fn rank(t: &Target, query: &[CorePose], k: Option<usize>) -> Ranked {
         pgrx::debug1!(
             "motion_similar: index read in {:.3} ms, {} clips scored in {:.3} ms, {} selected and verified ({} heap visits) in {:.3} ms",
             t1.as_secs_f64() * 1e3,
-            candidates.len(),
+            candidates.clips.len(),
             (t2 - t1).as_secs_f64() * 1e3,
             rows.len(),
             visited,
@@ -410,3 +352,205 @@ fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, cli
         &c.query_counts(&d),
     ))
 }
+
+// ---------------------------------------------------------------------------
+// The operator <=>
+
+/// The schema-qualified name `name` in the schema of function `func` (the
+/// extension's), as a parser name list.
+unsafe fn qualified(func: pg_sys::Oid, name: &std::ffi::CStr) -> *mut pg_sys::List {
+    let nsp = pg_sys::get_namespace_name(pg_sys::get_func_namespace(func));
+    let mut l = pgrx::PgList::<pg_sys::Node>::new();
+    l.push(pg_sys::makeString(nsp).cast());
+    l.push(pg_sys::makeString(pg_sys::pstrdup(name.as_ptr())).cast());
+    l.into_pg()
+}
+
+/// The index named by `motion_query(q, index)` when `node` is that call.
+unsafe fn query_index(node: *mut pg_sys::Node) -> Option<pg_sys::Oid> {
+    if node.is_null() || (*node).type_ != pg_sys::NodeTag::T_FuncExpr {
+        return None;
+    }
+    let f = node.cast::<pg_sys::FuncExpr>();
+    let args = pgrx::PgList::<pg_sys::Node>::from_pg((*f).args);
+    let c = args.get_ptr(1)?;
+    if args.len() != 2 || (*c).type_ != pg_sys::NodeTag::T_Const {
+        return None;
+    }
+    let c = c.cast::<pg_sys::Const>();
+    if (*c).consttype != pg_sys::REGCLASSOID || (*c).constisnull {
+        return None;
+    }
+    let name = pg_sys::get_func_name((*f).funcid);
+    (!name.is_null() && std::ffi::CStr::from_ptr(name) == c"motion_query")
+        .then(|| pg_sys::Oid::from((*c).constvalue.value() as u32))
+}
+
+/// The second argument of a call of `<=>` (an operator or a function call).
+unsafe fn right_argument(expr: *mut pg_sys::Node) -> *mut pg_sys::Node {
+    let args = match expr.as_ref().map(|n| n.type_) {
+        Some(pg_sys::NodeTag::T_OpExpr) => (*expr.cast::<pg_sys::OpExpr>()).args,
+        Some(pg_sys::NodeTag::T_FuncExpr) => (*expr.cast::<pg_sys::FuncExpr>()).args,
+        _ => return std::ptr::null_mut(),
+    };
+    pgrx::PgList::<pg_sys::Node>::from_pg(args)
+        .get_ptr(1)
+        .unwrap_or(std::ptr::null_mut())
+}
+
+/// The planner support of `<=>` (`SupportRequestSimplify`): in
+/// `col <=> q` where `col` is a pose column of a table, `q` becomes
+/// `motion_query(q, index)` with the column's ordering index
+/// ([`super::heap::ordering_index`]), so that `<=>` computed row by row
+/// scores with the index an ordered scan of the column reads. The operator
+/// stays `<=>`, so `ORDER BY col <=> q` still matches the index.
+#[pg_extern(immutable, parallel_safe)]
+fn motion_score_support(request: pgrx::datum::Internal) -> pgrx::datum::Internal {
+    let none = pgrx::datum::Internal::from(Some(pg_sys::Datum::from(0usize)));
+    let Some(req) = request.unwrap() else { return none };
+    unsafe {
+        let node = req.cast_mut_ptr::<pg_sys::Node>();
+        if node.is_null() || (*node).type_ != pg_sys::NodeTag::T_SupportRequestSimplify {
+            return none;
+        }
+        let r = node.cast::<pg_sys::SupportRequestSimplify>();
+        let (root, f) = ((*r).root, (*r).fcall);
+        if root.is_null() || f.is_null() || (*root).parse.is_null() {
+            return none;
+        }
+        let args = pgrx::PgList::<pg_sys::Node>::from_pg((*f).args);
+        let (Some(col), Some(q)) = (args.get_ptr(0), args.get_ptr(1)) else {
+            return none;
+        };
+        if args.len() != 2 || query_index(q).is_some() || (*col).type_ != pg_sys::NodeTag::T_Var {
+            return none;
+        }
+        let v = col.cast::<pg_sys::Var>();
+        let rtable = pgrx::PgList::<pg_sys::RangeTblEntry>::from_pg((*(*root).parse).rtable);
+        if (*v).varlevelsup != 0 || (*v).varno < 1 {
+            return none;
+        }
+        let Some(rte) = rtable.get_ptr((*v).varno as usize - 1) else {
+            return none;
+        };
+        if (*rte).rtekind != pg_sys::RTEKind::RTE_RELATION {
+            return none;
+        }
+        let Some(index) = super::heap::ordering_index((*rte).relid, (*v).varattno) else {
+            return none;
+        };
+        let pose_array = pg_sys::get_array_type(crate::pose::pose_type_oid());
+        let wrapper = pg_sys::LookupFuncName(
+            qualified((*f).funcid, c"motion_query"),
+            2,
+            [pose_array, pg_sys::REGCLASSOID].as_ptr(),
+            true,
+        );
+        let operator = pg_sys::OpernameGetOprid(qualified((*f).funcid, c"<=>"), pose_array, pose_array);
+        if wrapper == pg_sys::InvalidOid || operator == pg_sys::InvalidOid {
+            return none;
+        }
+        let c = pg_sys::makeConst(
+            pg_sys::REGCLASSOID,
+            -1,
+            pg_sys::InvalidOid,
+            4,
+            pg_sys::Datum::from(index),
+            false,
+            true,
+        );
+        let mut wargs = pgrx::PgList::<pg_sys::Node>::new();
+        wargs.push(q);
+        wargs.push(c.cast());
+        let wrapped = pg_sys::makeFuncExpr(
+            wrapper,
+            pose_array,
+            wargs.into_pg(),
+            pg_sys::InvalidOid,
+            pg_sys::InvalidOid,
+            pg_sys::CoercionForm::COERCE_EXPLICIT_CALL,
+        );
+        let op = pg_sys::palloc0(std::mem::size_of::<pg_sys::OpExpr>()).cast::<pg_sys::OpExpr>();
+        (*op).xpr.type_ = pg_sys::NodeTag::T_OpExpr;
+        (*op).opno = operator;
+        (*op).opfuncid = (*f).funcid;
+        (*op).opresulttype = pg_sys::FLOAT8OID;
+        (*op).location = (*f).location;
+        let mut oargs = pgrx::PgList::<pg_sys::Node>::new();
+        oargs.push(col);
+        oargs.push(wrapped.cast());
+        (*op).args = oargs.into_pg();
+        pgrx::datum::Internal::from(Some(pg_sys::Datum::from(op)))
+    }
+}
+
+/// `motion_query(query pose[], index regclass) RETURNS pose[]`: the query
+/// itself. The planner wraps the query of `col <=> query` in it to name the
+/// index `<=>` scores with (see [`motion_score_support`]).
+#[no_mangle]
+#[pgrx::pg_guard]
+pub unsafe extern "C-unwind" fn motion_query_wrapper(fcinfo: pg_sys::FunctionCallInfo) -> pg_sys::Datum {
+    let a = (*fcinfo).args.as_slice(1)[0];
+    (*fcinfo).isnull = a.isnull;
+    a.value
+}
+
+#[no_mangle]
+#[doc(hidden)]
+pub extern "C" fn pg_finfo_motion_query_wrapper() -> &'static pg_sys::Pg_finfo_record {
+    const V1: pg_sys::Pg_finfo_record = pg_sys::Pg_finfo_record { api_version: 1 };
+    &V1
+}
+
+/// The index `a <=> b` scores with: the one the planner named (see
+/// [`motion_score_support`]), else the database's, cached for the
+/// statement (transaction and command).
+unsafe fn operator_index(fcinfo: pg_sys::FunctionCallInfo) -> pg_sys::Oid {
+    thread_local! {
+        static RESOLVED: std::cell::Cell<Option<((u32, u32), pg_sys::Oid)>> = const { std::cell::Cell::new(None) };
+    }
+    let flinfo = (*fcinfo).flinfo;
+    if !flinfo.is_null() {
+        if let Some(oid) = query_index(right_argument((*flinfo).fn_expr)) {
+            return oid;
+        }
+    }
+    let statement = ((*pg_sys::MyProc).lxid, pg_sys::GetCurrentCommandId(false));
+    if let Some((s, oid)) = RESOLVED.with(|r| r.get()) {
+        if s == statement {
+            return oid;
+        }
+    }
+    let t = open_target(None, None, "<=>");
+    let oid = (*t.index).rd_id;
+    RESOLVED.with(|r| r.set(Some((statement, oid))));
+    oid
+}
+
+/// `a <=> b`, the ordering operator of the vocabtree operator class:
+/// `motion_score(index, a, b)`. On a table's pose column (`poses <=> q`)
+/// the index is the column's ordering index, the one `ORDER BY poses <=> q`
+/// is scanned through (its whole-body, non-partial vocabtree index first);
+/// otherwise the database's only vocabtree index (its whole-body one when
+/// there are several), and an error asking to name the index with
+/// `motion_score(index, a, b)` when that is ambiguous.
+#[pg_extern(stable, parallel_restricted, name = "motion_score", cost = 1000, support = motion_score_support)]
+fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_sys::FunctionCallInfo) -> Option<f64> {
+    let (a, b) = (a?, b?);
+    // SAFETY: the call's own fcinfo.
+    let index = unsafe { operator_index(fcinfo) };
+    // SAFETY: an oid is a plain value; motion_score opens it with a lock.
+    let rel = unsafe { pgrx::PgRelation::open(index) };
+    motion_score(Some(rel), Some(a), Some(b))
+}
+
+pgrx::extension_sql!(
+    r#"
+CREATE FUNCTION motion_query(query pose[], index regclass) RETURNS pose[]
+    AS 'MODULE_PATHNAME', 'motion_query_wrapper' LANGUAGE c STABLE PARALLEL SAFE;
+COMMENT ON FUNCTION motion_query(pose[], regclass) IS
+  'the query itself; the planner writes col <=> q as col <=> motion_query(q, index) to name the index <=> scores with';
+"#,
+    name = "motion_query",
+    requires = ["pose_type"]
+);

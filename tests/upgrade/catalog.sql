@@ -38,7 +38,8 @@ described AS (
         WHERE c.oid = m.objid)
       WHEN 'pg_opfamily'::regclass THEN (
         SELECT format('operators=[%s] functions=[%s]',
-          (SELECT string_agg(format('%s:%s', ao.amopstrategy, ao.amopopr::regoperator), ' ' ORDER BY ao.amopstrategy)
+          (SELECT string_agg(format('%s:%s:%s:%s', ao.amopstrategy, ao.amopopr::regoperator, ao.amoppurpose,
+                                    (SELECT opfname FROM pg_opfamily WHERE oid = ao.amopsortfamily)), ' ' ORDER BY ao.amopstrategy)
            FROM pg_amop ao WHERE ao.amopfamily = m.objid),
           (SELECT string_agg(format('%s:%s', ap.amprocnum, ap.amproc::regprocedure), ' ' ORDER BY ap.amprocnum)
            FROM pg_amproc ap WHERE ap.amprocfamily = m.objid)))

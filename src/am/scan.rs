@@ -1,0 +1,153 @@
+//! The ordered index scan: `ORDER BY poses <=> q` through a vocabtree
+//! index (`ambeginscan`, `amrescan`, `amgettuple`, `amendscan`).
+//!
+//! On its first tuple the scan scores every clip of the index against the
+//! query exactly as `motion_similar` does ([`super::ranking`]), then hands
+//! the clips out best first, in batches that double (32 clips, then 64,
+//! ... up to 65,536), each taken by a partial selection and sorted alone:
+//! the executor may ask for as many as it needs — a `LIMIT` after a `WHERE`
+//! on other columns or a join keeps asking until it has its rows — and only
+//! what it asked for is ordered. The score of each clip goes out as the
+//! ORDER BY value, exact (`xs_recheckorderby` is false).
+//!
+//! The executor fetches every returned TID from the heap with the query's
+//! snapshot and drops what the snapshot does not see (rolled back, deleted,
+//! not yet committed) and what row-level security hides, so the scan
+//! returns every clip of the index, live or dead, and needs no reader
+//! interlock: it never uses the visibility map, and a TID that VACUUM frees
+//! and an insert reuses after the scan read the index holds a tuple the
+//! scan's snapshot cannot see.
+//!
+//! A scan without an ORDER BY (the planner may choose one for a partial
+//! index whose predicate the query implies) or with a NULL query returns
+//! every clip, in no particular order, with a NULL ORDER BY value.
+
+use pgmotion_core::Pose as CorePose;
+use pgrx::prelude::*;
+use pgrx::{PgMemoryContexts, PgSqlErrorCode};
+
+use super::heap::item_pointer;
+use super::ranking::Candidates;
+use super::reader::read_contents;
+use crate::pose::{raise, Pose};
+
+/// First batch of clips handed out; each next one doubles, up to the last.
+const FIRST_BATCH: usize = 32;
+const LAST_BATCH: usize = 65_536;
+
+/// A scan's state, owned by the scan's memory context.
+struct ScanState {
+    /// The query's poses; `None` for a scan without a query.
+    query: Option<Vec<CorePose>>,
+    /// Every clip scored, once the first tuple was asked for.
+    candidates: Option<Candidates>,
+    /// The clips of the current batch not returned yet.
+    batch: std::ops::Range<usize>,
+    next_batch: usize,
+}
+
+#[pgrx::pg_guard]
+pub unsafe extern "C-unwind" fn ambeginscan(
+    index: pg_sys::Relation,
+    nkeys: std::ffi::c_int,
+    norderbys: std::ffi::c_int,
+) -> pg_sys::IndexScanDesc {
+    let scan = pg_sys::RelationGetIndexScan(index, nkeys, norderbys);
+    if norderbys > 0 {
+        let n = norderbys as usize;
+        (*scan).xs_orderbyvals = pg_sys::palloc0(n * std::mem::size_of::<pg_sys::Datum>()).cast();
+        (*scan).xs_orderbynulls = pg_sys::palloc(n * std::mem::size_of::<bool>()).cast();
+        std::ptr::write_bytes((*scan).xs_orderbynulls, 1, n);
+    }
+    let state = PgMemoryContexts::CurrentMemoryContext.leak_and_drop_on_delete(ScanState {
+        query: None,
+        candidates: None,
+        batch: 0..0,
+        next_batch: FIRST_BATCH,
+    });
+    (*scan).opaque = state.cast();
+    scan
+}
+
+#[pgrx::pg_guard]
+pub unsafe extern "C-unwind" fn amrescan(
+    scan: pg_sys::IndexScanDesc,
+    _keys: pg_sys::ScanKey,
+    _nkeys: std::ffi::c_int,
+    orderbys: pg_sys::ScanKey,
+    norderbys: std::ffi::c_int,
+) {
+    let s = &mut *((*scan).opaque as *mut ScanState);
+    s.candidates = None;
+    s.batch = 0..0;
+    s.next_batch = FIRST_BATCH;
+    s.query = None;
+    if norderbys > 0 && !orderbys.is_null() {
+        let key = &*orderbys;
+        if key.sk_flags & pg_sys::SK_ISNULL as i32 == 0 {
+            let Some(array) = Array::<Pose>::from_datum(key.sk_argument, false) else {
+                raise(
+                    PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED,
+                    "<=>: the query clip is NULL",
+                )
+            };
+            let poses = crate::pose::array_poses(array, "<=>");
+            if poses.is_empty() {
+                raise(
+                    PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+                    "<=>: the query clip has no poses",
+                );
+            }
+            s.query = Some(poses);
+        }
+    }
+}
+
+#[pgrx::pg_guard]
+pub unsafe extern "C-unwind" fn amgettuple(
+    scan: pg_sys::IndexScanDesc,
+    _direction: pg_sys::ScanDirection::Type,
+) -> bool {
+    let s = &mut *((*scan).opaque as *mut ScanState);
+    let candidates = s.candidates.get_or_insert_with(|| {
+        let index = (*scan).indexRelation;
+        let contents = read_contents(index);
+        super::options::check_features(index, &contents.meta);
+        match &s.query {
+            Some(q) => Candidates::score(&contents, q),
+            None => Candidates::unscored(&contents),
+        }
+    });
+    if s.batch.is_empty() {
+        if candidates.remaining() == 0 {
+            return false;
+        }
+        pg_sys::check_for_interrupts!();
+        s.batch = candidates.take_best(s.next_batch);
+        s.next_batch = (s.next_batch * 2).min(LAST_BATCH);
+    }
+    let c = candidates.clips[s.batch.start];
+    s.batch.start += 1;
+    (*scan).xs_heaptid = item_pointer(c.tid);
+    (*scan).xs_recheck = false;
+    (*scan).xs_recheckorderby = false;
+    if (*scan).numberOfOrderBys > 0 {
+        let null = s.query.is_none();
+        *(*scan).xs_orderbynulls = null;
+        *(*scan).xs_orderbyvals = if null {
+            pg_sys::Datum::from(0usize)
+        } else {
+            c.score().into_datum().unwrap()
+        };
+    }
+    true
+}
+
+#[pgrx::pg_guard]
+pub unsafe extern "C-unwind" fn amendscan(scan: pg_sys::IndexScanDesc) {
+    // The state itself goes with the scan's memory context; its scores
+    // can go now.
+    let s = &mut *((*scan).opaque as *mut ScanState);
+    s.candidates = None;
+    s.query = None;
+}
