@@ -1,8 +1,9 @@
 //! Our poses against `poses-reference.csv`, the output of an independent
 //! implementation of `docs/features-spec.md`, in each of the three data folders.
-//! Requirement: ≥ 99 % of frames identical and every feature ≥ 98 % in
-//! agreement, per dataset. Skips with a note when `../shared/data` is
-//! absent. Run with `--release` (about 100,000 frames are parsed).
+//! Requirement: every frame identical (all 39 features), per dataset; the
+//! message names the features and the clips that differ. Skips with a note
+//! when `../shared/data` is absent. Run with `--release` (about 100,000
+//! frames are parsed).
 
 mod features_common;
 
@@ -42,6 +43,7 @@ fn check(folder: &str) {
         checked += 1;
     }
     assert_eq!(checked, refs.len(), "{folder}: every reference clip is in labels.csv");
+    assert!(frames > 0, "{folder}: no frames compared");
     let pct = |k: usize| 100.0 * k as f64 / frames as f64;
     eprintln!("{folder}: {same}/{frames} frames identical ({:.3} %)", pct(same));
     for (i, &d) in feat.iter().enumerate() {
@@ -53,19 +55,28 @@ fn check(folder: &str) {
     for (bad, f) in worst.iter().take(5).filter(|w| w.0 > 0) {
         eprintln!("  {f}: {bad} frames differ");
     }
-    assert!(
-        pct(same) >= 99.0,
-        "{folder}: only {:.3} % of frames identical",
-        pct(same)
+    let differing: Vec<String> = feat
+        .iter()
+        .enumerate()
+        .filter(|(_, &d)| d > 0)
+        .map(|(i, &d)| format!("F{} on {d} frames", i + 1))
+        .collect();
+    let clips: Vec<String> = worst
+        .iter()
+        .filter(|w| w.0 > 0)
+        .take(5)
+        .map(|(bad, f)| format!("{f} ({bad} frames)"))
+        .collect();
+    assert_eq!(
+        same,
+        frames,
+        "{folder}: {} of {frames} frames differ from poses-reference.csv ({:.3} % identical); features: {}; \
+         clips: {}",
+        frames - same,
+        pct(same),
+        differing.join(", "),
+        clips.join(", ")
     );
-    for (i, &d) in feat.iter().enumerate() {
-        assert!(
-            100.0 - pct(d) >= 98.0,
-            "{folder}: F{} agrees on only {:.3} %",
-            i + 1,
-            100.0 - pct(d)
-        );
-    }
 }
 
 #[test]
