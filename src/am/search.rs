@@ -527,6 +527,22 @@ unsafe fn operator_index(fcinfo: pg_sys::FunctionCallInfo) -> pg_sys::Oid {
     oid
 }
 
+/// What `<=>` keeps between calls of one statement: the index's contents
+/// and the counts of the last right-hand argument (the query of `poses <=>
+/// q`, the same on every row).
+struct OperatorCache {
+    /// (index, local transaction, snapshot xmin, xmax, command): nothing
+    /// committed, and no command of this transaction ran, since.
+    key: (pg_sys::Oid, u32, u32, u32, u32),
+    contents: std::rc::Rc<super::reader::Contents>,
+    query: Vec<CorePose>,
+    query_weights: pgmotion_core::scoring::Weighted,
+}
+
+thread_local! {
+    static OPERATOR_CACHE: std::cell::RefCell<Option<OperatorCache>> = const { std::cell::RefCell::new(None) };
+}
+
 /// `a <=> b`, the ordering operator of the vocabtree operator class:
 /// `motion_score(index, a, b)`. On a table's pose column (`poses <=> q`)
 /// the index is the column's ordering index, the one `ORDER BY poses <=> q`
@@ -534,14 +550,66 @@ unsafe fn operator_index(fcinfo: pg_sys::FunctionCallInfo) -> pg_sys::Oid {
 /// otherwise the database's only vocabtree index (its whole-body one when
 /// there are several), and an error asking to name the index with
 /// `motion_score(index, a, b)` when that is ambiguous.
+///
+/// Within a statement the index is opened, checked and read once, and the
+/// right-hand argument descended once while it stays the same, so a select
+/// list or a sort computing `poses <=> q` row by row costs one descent of
+/// each row's poses.
 #[pg_extern(stable, parallel_restricted, name = "motion_score", cost = 1000, support = motion_score_support)]
 fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_sys::FunctionCallInfo) -> Option<f64> {
     let (a, b) = (a?, b?);
-    // SAFETY: the call's own fcinfo.
-    let index = unsafe { operator_index(fcinfo) };
-    // SAFETY: an oid is a plain value; motion_score opens it with a lock.
-    let rel = unsafe { pgrx::PgRelation::open(index) };
-    motion_score(Some(rel), Some(a), Some(b))
+    // motion_score(index, a, b), b kept descended between calls.
+    let d = crate::pose::array_poses(a, "<=>");
+    let q = crate::pose::array_poses(b, "<=>");
+    if q.is_empty() || d.is_empty() {
+        raise(
+            PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+            format!(
+                "<=>: the {} clip has no poses",
+                if d.is_empty() { "left" } else { "right" }
+            ),
+        );
+    }
+    // SAFETY: the call's own fcinfo; a backend with an active snapshot.
+    let key = unsafe {
+        let index = operator_index(fcinfo);
+        let snap = pg_sys::GetActiveSnapshot();
+        let (xmin, xmax, cid) = if snap.is_null() {
+            (0, 0, 0)
+        } else {
+            ((*snap).xmin.into_inner(), (*snap).xmax.into_inner(), (*snap).curcid)
+        };
+        (index, (*pg_sys::MyProc).lxid, xmin, xmax, cid)
+    };
+    OPERATOR_CACHE.with(|cache| {
+        let mut cache = cache.borrow_mut();
+        if cache.as_ref().is_none_or(|c| c.key != key) {
+            let t = open_target(Some(key.0), None, "<=>");
+            // SAFETY: an open index.
+            let contents = unsafe { read_contents(t.index) };
+            *cache = Some(OperatorCache {
+                key,
+                contents,
+                query: Vec::new(),
+                query_weights: Default::default(),
+            });
+        }
+        let c = cache.as_mut().unwrap();
+        let contents = &c.contents;
+        let weigh = |poses: &[CorePose]| {
+            pgmotion_core::scoring::Weighted::new(
+                contents.postings.num_clips(),
+                |i| contents.postings.node_clips(i),
+                &contents.query_counts(poses),
+            )
+        };
+        if c.query != q {
+            c.query_weights = weigh(&q);
+            c.query = q;
+        }
+        // As motion_score: pair_score(a, b).
+        Some(weigh(&d).score(&c.query_weights))
+    })
 }
 
 pgrx::extension_sql!(

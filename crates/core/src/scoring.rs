@@ -167,20 +167,32 @@ impl Vocabulary for FlatVocabulary {
 /// The node counts of a unit sequence: `(node, Σ count)` for every node
 /// reached, ascending by node. These are n_i (query) or m_i (clip).
 pub fn node_counts<V: Vocabulary + ?Sized>(vocab: &V, units: &[(Pose, u32)]) -> Vec<(u32, u64)> {
-    let mut by_pose: HashMap<u64, u64> = HashMap::new();
-    for &(p, c) in units {
-        *by_pose.entry(p.bits()).or_insert(0) += c as u64;
-    }
-    let mut acc: HashMap<u32, u64> = HashMap::new();
+    // Each distinct pose descends once: units sorted by pose, counts summed.
+    let mut by_pose: Vec<(u64, u64)> = units.iter().map(|&(p, c)| (p.bits(), c as u64)).collect();
+    by_pose.sort_unstable_by_key(|x| x.0);
+    let mut acc: Vec<(u32, u64)> = Vec::with_capacity(by_pose.len() * 4);
     let mut path = Vec::new();
-    for (bits, c) in by_pose {
+    let mut i = 0;
+    while i < by_pose.len() {
+        let bits = by_pose[i].0;
+        let mut c = 0u64;
+        while i < by_pose.len() && by_pose[i].0 == bits {
+            c += by_pose[i].1;
+            i += 1;
+        }
         vocab.nodes_into(Pose::from_bits_truncate(bits), &mut path);
-        for &n in &path {
-            *acc.entry(n).or_insert(0) += c;
+        acc.extend(path.iter().map(|&n| (n, c)));
+    }
+    // Then the (node, count) pairs summed per node, ascending.
+    acc.sort_unstable_by_key(|x| x.0);
+    let mut v: Vec<(u32, u64)> = Vec::with_capacity(acc.len());
+    for (n, c) in acc {
+        match v.last_mut() {
+            Some(last) if last.0 == n => last.1 += c,
+            _ => v.push((n, c)),
         }
     }
-    let mut v: Vec<(u32, u64)> = acc.into_iter().filter(|x| x.1 > 0).collect();
-    v.sort_unstable();
+    v.retain(|x| x.1 > 0);
     v
 }
 
@@ -203,37 +215,82 @@ pub fn clip_norms<'a>(
     clips.map(move |c| c.unwrap_or(&[]).iter().map(|&(i, m)| m as f64 * w[i as usize]).sum())
 }
 
+/// A clip's node counts weighted by w_i = ln(N/N_i): `(node, m_i·w_i)` in
+/// ascending node order, and their sum ‖d‖₁ (summed in that order).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Weighted {
+    entries: Vec<(u32, f64)>,
+    norm: f64,
+}
+
+impl Weighted {
+    /// Weighs node counts ([`node_counts`]: ascending nodes, each once; an
+    /// unsorted list is sorted first) under the statistics N and N_i.
+    pub fn new(num_clips: u64, node_clips: impl Fn(u32) -> u64, counts: &[(u32, u64)]) -> Weighted {
+        let sorted;
+        let counts = if counts.windows(2).all(|w| w[0].0 < w[1].0) {
+            counts
+        } else {
+            let mut c = counts.to_vec();
+            c.sort_unstable();
+            c.dedup_by_key(|x| x.0);
+            sorted = c;
+            &sorted
+        };
+        let mut norm = 0.0;
+        let entries = counts
+            .iter()
+            .map(|&(i, k)| {
+                let v = k as f64 * idf(num_clips, node_clips(i));
+                norm += v;
+                (i, v)
+            })
+            .collect();
+        Weighted { entries, norm }
+    }
+
+    /// s(q, d) = ‖q/‖q‖₁ − d/‖d‖₁‖₁ by the definition, over the union of
+    /// the two clips' nodes in ascending order (a merge of the two lists).
+    pub fn score(&self, clip: &Weighted) -> f64 {
+        let share = |v: f64, n: f64| if n > 0.0 { v / n } else { 0.0 };
+        let (q, d) = (&self.entries, &clip.entries);
+        let (mut a, mut b) = (0, 0);
+        // -0.0, as `Iterator::sum` of f64 starts (so no nodes gives -0.0).
+        let mut sum = -0.0;
+        while a < q.len() || b < d.len() {
+            let (x, y) = match (q.get(a), d.get(b)) {
+                (Some(&(i, v)), Some(&(j, w))) if i == j => {
+                    a += 1;
+                    b += 1;
+                    (v, w)
+                }
+                (Some(&(i, v)), Some(&(j, _))) if i < j => {
+                    a += 1;
+                    (v, 0.0)
+                }
+                (Some(&(_, v)), None) => {
+                    a += 1;
+                    (v, 0.0)
+                }
+                (_, Some(&(_, w))) => {
+                    b += 1;
+                    (0.0, w)
+                }
+                (None, None) => unreachable!(),
+            };
+            sum += (share(x, self.norm) - share(y, clip.norm)).abs();
+        }
+        // An L1 distance of two unit vectors: at most 2, but the rounding of
+        // the shares can overshoot by an ulp or so.
+        sum.min(2.0)
+    }
+}
+
 /// s(q, d) = ‖q/‖q‖₁ − d/‖d‖₁‖₁ of one pair of node counts ([`node_counts`])
 /// under the statistics N and N_i, by the definition: the sparse form of
 /// [`reference_scores`] for one clip (the oracle of an index's search).
 pub fn pair_score(num_clips: u64, node_clips: impl Fn(u32) -> u64, query: &[(u32, u64)], clip: &[(u32, u64)]) -> f64 {
-    let weigh = |v: &[(u32, u64)]| -> (HashMap<u32, f64>, f64) {
-        let mut m = HashMap::new();
-        let mut norm = 0.0;
-        for &(i, k) in v {
-            let w = idf(num_clips, node_clips(i));
-            m.insert(i, k as f64 * w);
-            norm += k as f64 * w;
-        }
-        (m, norm)
-    };
-    let (qv, qn) = weigh(query);
-    let (dv, dn) = weigh(clip);
-    let nodes: std::collections::BTreeSet<u32> = qv.keys().chain(dv.keys()).copied().collect();
-    let share = |v: &HashMap<u32, f64>, n: f64, i: u32| {
-        if n > 0.0 {
-            v.get(&i).copied().unwrap_or(0.0) / n
-        } else {
-            0.0
-        }
-    };
-    // An L1 distance of two unit vectors: at most 2, but the rounding of
-    // the shares can overshoot by an ulp or so.
-    let d: f64 = nodes
-        .into_iter()
-        .map(|i| (share(&qv, qn, i) - share(&dv, dn, i)).abs())
-        .sum();
-    d.min(2.0)
+    Weighted::new(num_clips, &node_clips, query).score(&Weighted::new(num_clips, &node_clips, clip))
 }
 
 /// The score from its parts: ‖q̂‖₁ + ‖d̂‖₁ − 2·Σ min.
@@ -586,6 +643,64 @@ pub fn reference_scores<V: Vocabulary + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The merge in [`Weighted::score`] computes bit for bit what the
+    /// definition over hash maps and a sorted node set computes.
+    #[test]
+    fn pair_score_equals_the_map_definition() {
+        fn by_maps(n: u64, nc: impl Fn(u32) -> u64, query: &[(u32, u64)], clip: &[(u32, u64)]) -> f64 {
+            let weigh = |v: &[(u32, u64)]| -> (HashMap<u32, f64>, f64) {
+                let mut m = HashMap::new();
+                let mut norm = 0.0;
+                for &(i, k) in v {
+                    let w = idf(n, nc(i));
+                    m.insert(i, k as f64 * w);
+                    norm += k as f64 * w;
+                }
+                (m, norm)
+            };
+            let (qv, qn) = weigh(query);
+            let (dv, dn) = weigh(clip);
+            let nodes: std::collections::BTreeSet<u32> = qv.keys().chain(dv.keys()).copied().collect();
+            let share = |v: &HashMap<u32, f64>, n: f64, i: u32| {
+                if n > 0.0 {
+                    v.get(&i).copied().unwrap_or(0.0) / n
+                } else {
+                    0.0
+                }
+            };
+            let d: f64 = nodes
+                .into_iter()
+                .map(|i| (share(&qv, qn, i) - share(&dv, dn, i)).abs())
+                .sum();
+            d.min(2.0)
+        }
+        let mut seed = 0x9e3779b97f4a7c15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let nc = |i: u32| 1 + (i as u64 * 7919) % 50;
+        let mut counts = || {
+            let mut v: Vec<(u32, u64)> = (0..(next() % 40))
+                .map(|_| ((next() % 200) as u32, 1 + next() % 9))
+                .collect();
+            v.sort_unstable();
+            v.dedup_by_key(|x| x.0);
+            v
+        };
+        for _ in 0..2000 {
+            let (q, d) = (counts(), counts());
+            let want = by_maps(60, nc, &q, &d);
+            let got = pair_score(60, nc, &q, &d);
+            assert_eq!(got.to_bits(), want.to_bits(), "{q:?} vs {d:?}: {got} != {want}");
+            let mut shuffled = d.clone();
+            shuffled.reverse();
+            assert_eq!(pair_score(60, nc, &q, &shuffled).to_bits(), want.to_bits());
+        }
+    }
 
     #[test]
     fn pair_score_is_the_reference_score() {
