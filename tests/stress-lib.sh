@@ -104,15 +104,24 @@ create_clips() {
 CREATE TABLE clips (id bigint PRIMARY KEY, name text, bvh text, poses pose[]);
 CREATE TRIGGER clips_poses BEFORE INSERT OR UPDATE ON clips
   FOR EACH ROW EXECUTE FUNCTION motion_extract_poses('bvh', 'poses');
--- Rows where motion_similar(query, idx) disagrees with the oracle
--- (motion_score over the table). Scores agree to rounding (1e-9, as the
--- core's fast and reference scorers do), so the ranking is compared the
--- same way: motion_similar returns every row once, each with the oracle's
--- score (within 1e-9), sorted by its own scores on the core's 1e-12 grid
--- then by id, and never ranks a clip above one the oracle scores lower by
--- more than 1e-9.
-CREATE FUNCTION stress_oracle_diff(idx regclass, q pose[]) RETURNS SETOF text LANGUAGE sql VOLATILE AS $$
-  WITH a AS (SELECT s.clip_id, s.score, s.rn FROM motion_similar(q, idx) WITH ORDINALITY s(clip_id, score, rn)),
+-- Rows where a search disagrees with the oracle (motion_score over the
+-- table): `via` 'motion_similar' (motion_similar(query, idx)) or '<=>'
+-- (SELECT id, poses <=> q FROM clips ORDER BY poses <=> q, an ordered
+-- scan of the column's index, sorts off). Scores agree to rounding (1e-9,
+-- as the core's fast and reference scorers do), so the ranking is compared
+-- the same way: the search returns every row once, each with the oracle's
+-- score (within 1e-9), never ranks a clip above one the oracle scores
+-- lower by more than 1e-9, and motion_similar's rows are sorted by its own
+-- scores on the core's 1e-12 grid then by id (<=> row by row is the
+-- oracle's score, not the one the scan ordered by).
+CREATE FUNCTION stress_oracle_diff_via(idx regclass, q pose[], via text) RETURNS SETOF text LANGUAGE sql VOLATILE
+  SET enable_sort = off AS $$
+  WITH a AS (SELECT s.clip_id, s.score, s.rn FROM motion_similar(q, idx) WITH ORDINALITY s(clip_id, score, rn)
+              WHERE via = 'motion_similar'
+             UNION ALL
+             SELECT x.id, x.s, x.rn FROM (SELECT c.id, c.s, row_number() OVER () rn
+                                            FROM (SELECT id, poses <=> q s FROM clips ORDER BY poses <=> q) c) x
+              WHERE via = '<=>'),
        b AS (SELECT id, motion_score(idx, q, poses) sc FROM clips),
        j AS (SELECT a.clip_id, a.score, a.rn, b.id, b.sc,
                     count(*) OVER (PARTITION BY a.clip_id) dup,
@@ -121,21 +130,25 @@ CREATE FUNCTION stress_oracle_diff(idx regclass, q pose[]) RETURNS SETOF text LA
              FROM a FULL JOIN b ON a.clip_id = b.id
              WINDOW w AS (ORDER BY a.rn))
   SELECT CASE
-           WHEN clip_id IS NULL THEN 'clip ' || id || ' (oracle ' || sc || ') is missing from motion_similar'
+           WHEN clip_id IS NULL THEN 'clip ' || id || ' (oracle ' || sc || ') is missing from ' || via
            WHEN id IS NULL THEN 'rank ' || rn || ': clip ' || clip_id || ' is not a row of the table'
            WHEN clip_id IS NOT NULL AND dup > 1 THEN 'rank ' || rn || ': clip ' || clip_id || ' returned ' || dup || ' times'
            WHEN abs(score - sc) > 1e-9 THEN 'rank ' || rn || ': clip ' || clip_id || ' scored ' || score || ', oracle ' || sc
-           WHEN round(prev_score * 1e12) > round(score * 1e12)
-             OR (round(prev_score * 1e12) = round(score * 1e12) AND prev_id > clip_id)
+           WHEN via = 'motion_similar' AND (round(prev_score * 1e12) > round(score * 1e12)
+             OR (round(prev_score * 1e12) = round(score * 1e12) AND prev_id > clip_id))
              THEN 'rank ' || rn || ': clip ' || clip_id || ' @ ' || score || ' after clip ' || prev_id || ' @ ' || prev_score || ' (not sorted)'
            ELSE 'rank ' || rn || ': clip ' || clip_id || ' (oracle ' || sc || ') ranked after a clip the oracle scores ' || max_before
          END
   FROM j
   WHERE clip_id IS NULL OR id IS NULL OR dup > 1 OR abs(score - sc) > 1e-9
-     OR round(prev_score * 1e12) > round(score * 1e12)
-     OR (round(prev_score * 1e12) = round(score * 1e12) AND prev_id > clip_id)
+     OR (via = 'motion_similar' AND (round(prev_score * 1e12) > round(score * 1e12)
+         OR (round(prev_score * 1e12) = round(score * 1e12) AND prev_id > clip_id)))
      OR max_before > sc + 1e-9
   ORDER BY coalesce(rn, 0)
+$$;
+-- Both searches against the oracle, each disagreement prefixed by the search.
+CREATE FUNCTION stress_oracle_diff(idx regclass, q pose[]) RETURNS SETOF text LANGUAGE sql VOLATILE AS $$
+  SELECT via || ': ' || d FROM unnest(ARRAY['motion_similar', '<=>']) via, stress_oracle_diff_via(idx, q, via) d
 $$;
 -- Clips of `ids` that motion_similar does not find at score 0 ranked first
 -- or tied at 0: by key (by_key) or by their own poses; with the top 3.
