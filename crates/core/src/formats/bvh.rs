@@ -247,8 +247,22 @@ pub fn parse(bytes: &[u8]) -> Result<BvhFile, MotionError> {
                         format!("{pname}/End Site {}", count + 1)
                     }
                 } else {
-                    let name = c.token();
-                    if name.is_empty() || name == b"{" {
+                    // The name is the rest of the line up to a "{" token:
+                    // 3ds Max writes `JOINT Bip01 L Thigh`, one-line files
+                    // `JOINT Spine { OFFSET …`.
+                    c.skip_blanks();
+                    let start = c.pos;
+                    let mut name: &[u8] = &[];
+                    loop {
+                        let before = c.clone();
+                        let t = c.token();
+                        if t.is_empty() || t == b"{" {
+                            c = before;
+                            break;
+                        }
+                        name = c.b.get(start..c.pos).unwrap_or(&[]);
+                    }
+                    if name.is_empty() {
                         return Err(c.err(ErrorKind::Syntax, format!("expected a joint name after {}", show(tok))));
                     }
                     if name.len() > 256 {
@@ -753,6 +767,28 @@ mod tests {
         assert_eq!(f.frames, 2);
         assert_eq!(f.frame(1)[3], 90.0);
         assert_eq!(f.nodes[1].channels[0], Channel::Rotation(Axis::Z));
+    }
+
+    /// 3ds Max Biped names have spaces: the name is the rest of the line
+    /// (blanks inside kept, at the ends dropped), or the text before a "{"
+    /// on the same line.
+    #[test]
+    fn names_with_spaces() {
+        let spaced = TINY
+            .replace("ROOT Hips\n", "ROOT Bip01 Pelvis \t\n")
+            .replace("JOINT Spine\n", "JOINT Bip01  Spine\n");
+        let f = parse(spaced.as_bytes()).unwrap();
+        assert_eq!(f.nodes[0].name, "Bip01 Pelvis");
+        assert_eq!(f.nodes[1].name, "Bip01  Spine");
+        assert_eq!(f.nodes[2].name, "Bip01  Spine/End Site");
+        let one_line = TINY
+            .replace("ROOT Hips\n{", "ROOT Bip01 Pelvis {")
+            .replace("JOINT Spine\n  {", "JOINT Bip01 Spine {");
+        let f = parse(one_line.as_bytes()).unwrap();
+        assert_eq!(f.nodes[0].name, "Bip01 Pelvis");
+        assert_eq!(f.nodes[1].name, "Bip01 Spine");
+        let e = parse(TINY.replace("JOINT Spine\n", "JOINT\n").as_bytes()).unwrap_err();
+        assert!(e.message.contains("expected a joint name"), "{e}");
     }
 
     #[test]
