@@ -7,7 +7,9 @@ the MOTION is generated here (frame 1 is the rest pose, then small
 deterministic rotations about it and a slow walk of the root), so that no third-party motion is committed.
 
 Spec lines: two spaces of indent per level, then `name x y z` (the OFFSET);
-`*` is an End Site. The root gets 6 channels, every other joint 3.
+`*` is an End Site. The root gets 6 channels, every other joint 3, in the
+order ZXY, unless OPTS gives a rig its source's channel lists (position
+channels of a joint other than the root repeat its OFFSET on every frame).
 
 Run from the repository root: python3 tests/rigs/gen.py
 """
@@ -273,37 +275,38 @@ Hips 0 0.95 0
                 * 0 0 0
 """
 
-# smpl2bvh: SMPL's 24 joints with its names and parents; offsets of the
-# neutral SMPL body (metres, rounded).
+# smpl2bvh: SMPL's 24 joints with its names and parents. The offsets are our
+# own round values for an adult of about 1.75 m (metres), NOT those of the
+# SMPL model, whose licence does not allow redistributing its data.
 RIGS["smpl_smpl2bvh"] = """
-pelvis 0 0.92 0
-  left_hip 0.0696 -0.0914 -0.0068
-    left_knee 0.0343 -0.3752 -0.0045
-      left_ankle -0.0136 -0.398 -0.0437
-        left_foot 0.0264 -0.0558 0.1193
+pelvis 0 0.93 0
+  left_hip 0.085 -0.08 0
+    left_knee 0.01 -0.39 0.01
+      left_ankle 0 -0.41 -0.03
+        left_foot 0.01 -0.06 0.13
           * 0 0 0
-  right_hip -0.0677 -0.0905 -0.0043
-    right_knee -0.0383 -0.3826 -0.0089
-      right_ankle 0.0158 -0.3984 -0.0423
-        right_foot -0.0254 -0.0481 0.1233
+  right_hip -0.085 -0.08 0
+    right_knee -0.01 -0.39 0.01
+      right_ankle 0 -0.41 -0.03
+        right_foot -0.01 -0.06 0.13
           * 0 0 0
-  spine1 -0.0025 0.109 -0.0267
-    spine2 0.0055 0.1352 0.0011
-      spine3 0.0015 0.0529 0.0254
-        neck -0.0028 0.2139 -0.0429
-          head 0.0052 0.065 0.0513
+  spine1 0 0.11 -0.02
+    spine2 0 0.13 0
+      spine3 0 0.06 0.02
+        neck 0 0.21 -0.03
+          head 0 0.08 0.04
             * 0 0 0
-        left_collar 0.0788 0.1217 -0.0341
-          left_shoulder 0.091 0.0305 -0.0089
-            left_elbow 0.2596 -0.0128 -0.0275
-              left_wrist 0.2492 0.009 -0.0012
-                left_palm 0.084 -0.0082 -0.0149
+        left_collar 0.07 0.12 -0.03
+          left_shoulder 0.1 0.03 -0.01
+            left_elbow 0.26 0 -0.02
+              left_wrist 0.25 0 0
+                left_palm 0.09 -0.01 -0.01
                   * 0 0 0
-        right_collar -0.0818 0.1188 -0.0386
-          right_shoulder -0.096 0.0326 -0.0091
-            right_elbow -0.2537 -0.0133 -0.0214
-              right_wrist -0.2553 0.0078 -0.0056
-                right_palm -0.0847 -0.0061 -0.0103
+        right_collar -0.07 0.12 -0.03
+          right_shoulder -0.1 0.03 -0.01
+            right_elbow -0.26 0 -0.02
+              right_wrist -0.25 0 0
+                right_palm -0.09 -0.01 -0.01
                   * 0 0 0
 """
 
@@ -374,21 +377,22 @@ Hips 0 102.97 0
                 * -10.0 0 0
 """
 
-# Rokoko Studio's Newton skeleton names (Spine1..Spine4, LeftThigh/LeftShin,
-# LeftToe and LeftToeEnd), cm.
+# Rokoko Studio's Newton skeleton names as DADIU-2019-Team-4/MoMa's
+# BoneType.cs lists them (Spine1..Spine4, LeftThigh/LeftShin, LeftToe and
+# LeftToeTip), cm.
 RIGS["rokoko_newton"] = """
 Hips 0 98.0 0
   LeftThigh 9.0 -5.0 0
     LeftShin 0 -44.0 0
       LeftFoot 0 -42.0 0
         LeftToe 0 -7.0 13.0
-          LeftToeEnd 0 0 6.0
+          LeftToeTip 0 0 6.0
             * 0 0 0
   RightThigh -9.0 -5.0 0
     RightShin 0 -44.0 0
       RightFoot 0 -42.0 0
         RightToe 0 -7.0 13.0
-          RightToeEnd 0 0 6.0
+          RightToeTip 0 0 6.0
             * 0 0 0
   Spine1 0 9.0 0
     Spine2 0 9.0 0
@@ -409,41 +413,37 @@ Hips 0 98.0 0
                   * -9.0 0 0
 """
 
-# Perception Neuron (Axis Neuron) names: Spine..Spine3, the feet ending in a
-# zero-length End Site, hands with InHand joints (cut to the middle finger).
+# Perception Neuron (Axis Neuron): the hierarchy of the BVH header in
+# demzou/rusalka-server's server-local.js (Axis Neuron's default skeleton,
+# with displacement: six channels per joint, YXZ). The feet end in End
+# Sites of length (no toe joint); hands with InHand joints.
 RIGS["axis_neuron"] = """
-Hips 0 96.0 0
-  RightUpLeg -9.5 0 0
-    RightLeg 0 -43.0 0
-      RightFoot 0 -42.0 0
-        * 0 0 0
-  LeftUpLeg 9.5 0 0
-    LeftLeg 0 -43.0 0
-      LeftFoot 0 -42.0 0
-        * 0 0 0
-  Spine 0 10.0 0
-    Spine1 0 9.0 0
-      Spine2 0 9.0 0
-        Spine3 0 9.0 0
-          Neck 0 14.0 0
-            Head 0 9.0 0
-              * 0 17.0 0
-          RightShoulder -3.5 10.0 0
-            RightArm -14.0 0 0
-              RightForeArm -28.0 0 0
-                RightHand -26.0 0 0
-                  RightInHandMiddle -3.5 0 0
-                    RightHandMiddle1 -5.5 0 0
-                      RightHandMiddle2 -4.0 0 0
-                        * -2.5 0 0
-          LeftShoulder 3.5 10.0 0
-            LeftArm 14.0 0 0
-              LeftForeArm 28.0 0 0
-                LeftHand 26.0 0 0
-                  LeftInHandMiddle 3.5 0 0
-                    LeftHandMiddle1 5.5 0 0
-                      LeftHandMiddle2 4.0 0 0
-                        * 2.5 0 0
+Hips 0 105.85 0
+  RightUpLeg -11.5 -1.85 0
+    RightLeg 0 -48 0
+      RightFoot 0 -48 0
+        * 0 -8 19.6
+  LeftUpLeg 11.5 -1.85 0
+    LeftLeg 0 -48 0
+      LeftFoot 0 -48 0
+        * 0 -8 19.6
+  Spine 0 16.654 0
+    Spine1 0 11.312 0
+      Spine2 0 11.78 0
+        Spine3 0 11.312 0
+          Neck 0 12.091 0
+            Head 0 9 0
+              * 0 18 0
+          RightShoulder -3.5 8.061 0
+            RightArm -14 0 0
+              RightForeArm -29 0 0
+                RightHand -28 0 0
+                  RightHandThumb1 -2.702 0.206 3.388\n                    RightHandThumb2 -3.998 0 0\n                      RightHandThumb3 -2.778 0 0\n                        * -2.382 0 0\n                  RightInHandIndex -3.5 0.552 2.148\n                    RightHandIndex1 -5.664 -0.099 1.085\n                      RightHandIndex2 -3.93 0 0\n                        RightHandIndex3 -2.228 0 0\n                          * -1.96 0 0\n                  RightInHandMiddle -3.672 0.562 0.822\n                    RightHandMiddle1 -5.618 -0.091 0.341\n                      RightHandMiddle2 -4.288 0 0\n                        RightHandMiddle3 -2.688 0 0\n                          * -2.144 0 0\n                  RightInHandRing -3.654 0.584 -0.14\n                    RightHandRing1 -5.032 -0.024 -0.52\n                      RightHandRing2 -3.737 0 0\n                        RightHandRing3 -2.593 0 0\n                          * -2.016 0 0\n                  RightInHandPinky -3.432 0.51 -1.305\n                    RightHandPinky1 -4.496 -0.024 -1.184\n                      RightHandPinky2 -2.993 0 0\n                        RightHandPinky3 -1.891 0 0\n                          * -1.786 0 0
+          LeftShoulder 3.5 8.061 0
+            LeftArm 14 0 0
+              LeftForeArm 29 0 0
+                LeftHand 28 0 0
+                  LeftHandThumb1 2.702 0.206 3.388\n                    LeftHandThumb2 3.998 0 0\n                      LeftHandThumb3 2.778 0 0\n                        * 2.382 0 0\n                  LeftInHandIndex 3.5 0.552 2.148\n                    LeftHandIndex1 5.664 -0.099 1.085\n                      LeftHandIndex2 3.93 0 0\n                        LeftHandIndex3 2.228 0 0\n                          * 1.96 0 0\n                  LeftInHandMiddle 3.672 0.562 0.822\n                    LeftHandMiddle1 5.618 -0.091 0.341\n                      LeftHandMiddle2 4.288 0 0\n                        LeftHandMiddle3 2.688 0 0\n                          * 2.144 0 0\n                  LeftInHandRing 3.654 0.584 -0.14\n                    LeftHandRing1 5.032 -0.024 -0.52\n                      LeftHandRing2 3.737 0 0\n                        LeftHandRing3 2.593 0 0\n                          * 2.016 0 0\n                  LeftInHandPinky 3.432 0.51 -1.305\n                    LeftHandPinky1 4.496 -0.024 -1.184\n                      LeftHandPinky2 2.993 0 0\n                        LeftHandPinky3 1.891 0 0\n                          * 1.786 0 0
 """
 
 # 3ds Max Biped names as in Truebones packs, spaces written as underscores
@@ -485,40 +485,232 @@ Bip01 0 0 0
               * 0 0 0
 """
 
+# Mixamo: the hierarchy of 20tab/bvh-python's tests/test_freebvh.bvh (a
+# Mixamo export: HeadTop_End and the eyes as joints ending in zero-length
+# End Sites, the toes ending in the End Site of ToeBase; channels ZYX).
+RIGS["biped_spaced"] = RIGS["biped_truebones"].replace("_", " ")
+
 RIGS["mixamo"] = """
-mixamorig:Hips 0 104.0 0
-  mixamorig:Spine 0 9.9 -0.9
-    mixamorig:Spine1 0 11.6 0
-      mixamorig:Spine2 0 13.3 0
-        mixamorig:Neck 0 14.9 0
-          mixamorig:Head 0 9.4 3.2
-            mixamorig:HeadTop_End 0 17.6 6.0
+mixamorig:Hips 0 0 0
+  mixamorig:Spine 0 9.9235 -1.2273
+    mixamorig:Spine1 -0.0001 11.6455 -1.4224
+      mixamorig:Spine2 0.0001 13.3602 -1.6265
+        mixamorig:Neck 0 15.0325 0.7929
+          mixamorig:Head 0 10.3218 3.1424
+            mixamorig:HeadTop_End 0.0002 18.4747 6.6364
               * 0 0 0
-        mixamorig:LeftShoulder 6.1 9.1 0
-          mixamorig:LeftArm 12.9 0 0
-            mixamorig:LeftForeArm 27.4 0 0
-              mixamorig:LeftHand 27.7 0 0
-                mixamorig:LeftHandMiddle1 9.5 0 0
-                  * 3.5 0 0
-        mixamorig:RightShoulder -6.1 9.1 0
-          mixamorig:RightArm -12.9 0 0
-            mixamorig:RightForeArm -27.4 0 0
-              mixamorig:RightHand -27.7 0 0
-                mixamorig:RightHandMiddle1 -9.5 0 0
-                  * -3.5 0 0
-  mixamorig:LeftUpLeg 9.1 -6.6 0
-    mixamorig:LeftLeg 0 -44.3 0
-      mixamorig:LeftFoot 0 -42.1 0
-        mixamorig:LeftToeBase 0 -8.0 13.6
-          mixamorig:LeftToe_End 0 0 8.2
-            * 0 0 0
-  mixamorig:RightUpLeg -9.1 -6.6 0
-    mixamorig:RightLeg 0 -44.3 0
-      mixamorig:RightFoot 0 -42.1 0
-        mixamorig:RightToeBase 0 -8.0 13.6
-          mixamorig:RightToe_End 0 0 8.2
-            * 0 0 0
+            mixamorig:LeftEye 2.9479 7.6817 9.1207
+              * 0 0 0
+            mixamorig:RightEye -2.9445 7.6817 9.1205
+              * 0 0 0
+        mixamorig:LeftShoulder 6.1059 9.1104 0.7056
+          mixamorig:LeftArm 12.6532 -0.3431 -2.6009
+            mixamorig:LeftForeArm 27.3517 -0.9645 -1.4034
+              mixamorig:LeftHand 27.5619 -0.7072 1.55
+                mixamorig:LeftHandMiddle1 12.663 -1.3962 0.9548
+                  mixamorig:LeftHandMiddle2 3.6093 -0.1669 0.0778
+                    mixamorig:LeftHandMiddle3 3.4004 -0.6274 0.1148
+                      * 3.6205 -0.6493 0.1199
+                mixamorig:LeftHandThumb1 3.3268 -2.0474 3.579
+                  mixamorig:LeftHandThumb2 3.489 -1.4806 2.8548
+                    mixamorig:LeftHandThumb3 3.4086 -1.7658 2.1133
+                      * 2.7231 -1.1597 1.7903
+                mixamorig:LeftHandIndex1 11.9722 -1.1061 3.7324
+                  mixamorig:LeftHandIndex2 3.8387 -0.6406 -0.031
+                    mixamorig:LeftHandIndex3 3.3346 -0.7374 -0.0133
+                      * 2.9714 -0.803 0.0009
+                mixamorig:LeftHandRing1 12.1659 -1.6805 -1.2769
+                  mixamorig:LeftHandRing2 3.5925 -0.2366 -0.0771
+                    mixamorig:LeftHandRing3 3.2906 -0.3266 -0.0615
+                      * 3.5423 -0.9211 -0.02
+                mixamorig:LeftHandPinky1 11.0508 -2.1872 -3.804
+                  mixamorig:LeftHandPinky2 4.1236 -0.3047 0.1212
+                    mixamorig:LeftHandPinky3 2.5805 -0.2597 0.0823
+                      * 2.9027 -0.3379 0.0963
+        mixamorig:RightShoulder -6.1057 9.1105 0.7056
+          mixamorig:RightArm -12.6532 -0.3429 -2.6009
+            mixamorig:RightForeArm -27.3518 -0.9642 -1.4034
+              mixamorig:RightHand -27.5619 -0.7068 1.5501
+                mixamorig:RightHandMiddle1 -12.663 -1.396 0.9549
+                  mixamorig:RightHandMiddle2 -3.6093 -0.1669 0.0778
+                    mixamorig:RightHandMiddle3 -3.4004 -0.6273 0.1148
+                      * -3.6205 -0.6492 0.1199
+                mixamorig:RightHandThumb1 -3.3269 -2.0474 3.579
+                  mixamorig:RightHandThumb2 -3.489 -1.4805 2.8548
+                    mixamorig:RightHandThumb3 -3.4086 -1.7658 2.1133
+                      * -2.7231 -1.1596 1.7903
+                mixamorig:RightHandIndex1 -11.9722 -1.1059 3.7324
+                  mixamorig:RightHandIndex2 -3.8387 -0.6406 -0.031
+                    mixamorig:RightHandIndex3 -3.3346 -0.7373 -0.0133
+                      * -2.9715 -0.8029 0.0009
+                mixamorig:RightHandRing1 -12.1659 -1.6803 -1.2769
+                  mixamorig:RightHandRing2 -3.5925 -0.2366 -0.0771
+                    mixamorig:RightHandRing3 -3.2906 -0.3265 -0.0615
+                      * -3.5423 -0.921 -0.02
+                mixamorig:RightHandPinky1 -11.0508 -2.187 -3.804
+                  mixamorig:RightHandPinky2 -4.1236 -0.3046 0.1212
+                    mixamorig:RightHandPinky3 -2.5805 -0.2597 0.0823
+                      * -2.9027 -0.3379 0.0963
+  mixamorig:RightUpLeg -9.1245 -6.6564 -0.0554
+    mixamorig:RightLeg 0 -40.561 -1.7662
+      mixamorig:RightFoot 0.4978 -41.9625 -3.3512
+        mixamorig:RightToeBase -0.3734 -10.4922 12.6406
+          * 0 0 9.9925
+  mixamorig:LeftUpLeg 9.1245 -6.6564 -0.0554
+    mixamorig:LeftLeg 0 -40.561 -1.7662
+      mixamorig:LeftFoot -0.4978 -41.9625 -3.3512
+        mixamorig:LeftToeBase 0.3734 -10.4922 12.6406
+          * 0 0 9.9925
 """
+
+# Canonical names (features.md section 1) as joint names: each canonical
+# joint is a joint of the rig, the toes, headtop and fingers ending in
+# zero-length End Sites (cm, own offsets).
+RIGS["canonical"] = """
+root 0 95 0
+  lhip 9 -3 0
+    lknee 0 -42 1
+      lankle 0 -42 -3
+        ltoes 0 -8 16
+          * 0 0 0
+  rhip -9 -3 0
+    rknee 0 -42 1
+      rankle 0 -42 -3
+        rtoes 0 -8 16
+          * 0 0 0
+  belly 0 12 0
+    chest 0 14 -1
+      neck 0 21 -1
+        head 0 9 2
+          headtop 0 19 0
+            * 0 0 0
+        lshoulder 17 -2 0
+          lelbow 28 0 0
+            lwrist 26 0 0
+              lfingers 9 0 0
+                * 0 0 0
+        rshoulder -17 -2 0
+          relbow -28 0 0
+            rwrist -26 0 0
+              rfingers -9 0 0
+                * 0 0 0
+"""
+
+# 3ds Max Biped names as 3ds Max writes them, with spaces ("Bip01 L Thigh");
+# the hierarchy of biped_truebones.
+
+# MakeHuman's default rig (MakeHuman 1.x, MPFB): the bone heads of
+# makehumancommunity/mpfb2's src/mpfb/data/rigs/standard/rig.default.json
+# (CC0), in its Blender frame (metres, Z up, -Y forward), each with its
+# parent; a joint is written at its bone's head and a leaf bone's tail
+# becomes its End Site, as MakeHuman's BVH export does. Cut: the face, the
+# breasts, all toes but the middle one and all fingers but the middle one's
+# first phalanx. Only the L side is listed; R mirrors X.
+MH_HEADS = [
+    # (bone, parent, head, tail of a leaf bone or None)
+    ("root", None, (0.0, 0.06477330, 0.05175670), None),
+    ("spine05", "root", (0.0, -0.01320420, 0.05597670), None),
+    ("spine04", "spine05", (0.0, 0.02552920, 0.13574751), None),
+    ("spine03", "spine04", (0.0, 0.01011170, 0.20200670), None),
+    ("spine02", "spine03", (0.0, 0.00838000, 0.27706081), None),
+    ("spine01", "spine02", (0.0, 0.01870000, 0.42098001), None),
+    ("neck01", "spine01", (0.0, -0.00511330, 0.59595841), None),
+    ("neck02", "neck01", (0.0, -0.01649640, 0.62717283), None),
+    ("neck03", "neck02", (0.0, -0.02714080, 0.66412342), None),
+    ("head", "neck03", (0.0, -0.04428750, 0.69682831), (0.0, -0.03735327, 0.84481418)),
+    ("clavicle.L", "spine01", (0.02273620, -0.02162080, 0.52480167), None),
+    ("shoulder01.L", "clavicle.L", (0.09904960, -0.02166580, 0.54088461), None),
+    ("upperarm01.L", "shoulder01.L", (0.17003959, -0.01931120, 0.50213420), None),
+    ("upperarm02.L", "upperarm01.L", (0.21700120, -0.01767500, 0.44795540), None),
+    ("lowerarm01.L", "upperarm02.L", (0.33135080, -0.02012620, 0.32153961), None),
+    ("lowerarm02.L", "lowerarm01.L", (0.39233360, -0.10171560, 0.25942501), None),
+    ("wrist.L", "lowerarm02.L", (0.45331621, -0.18330500, 0.19731040), None),
+    ("metacarpal2.L", "wrist.L", (0.46402749, -0.20937040, 0.18163960), None),
+    ("finger3-1.L", "metacarpal2.L", (0.49735081, -0.25984541, 0.14583381), (0.50455743, -0.28029749, 0.11987123)),
+    ("pelvis.L", "root", (0.0, -0.01320420, 0.05597670), None),
+    ("upperleg01.L", "pelvis.L", (0.10138170, -0.00493040, 0.04789000), None),
+    ("upperleg02.L", "upperleg01.L", (0.10244670, -0.02968500, -0.03020000), None),
+    ("lowerleg01.L", "upperleg02.L", (0.14248370, -0.03737920, -0.34305960), None),
+    ("lowerleg02.L", "lowerleg01.L", (0.16153310, -0.03002940, -0.54583579), None),
+    ("foot.L", "lowerleg02.L", (0.18058249, -0.02267960, -0.74861199), None),
+    ("toe3-1.L", "foot.L", (0.19454120, -0.15346751, -0.79322720), None),
+    ("toe3-2.L", "toe3-1.L", (0.19615290, -0.17156459, -0.79570419), None),
+    ("toe3-3.L", "toe3-2.L", (0.19648001, -0.18358290, -0.80011880), (0.19615960, -0.19630040, -0.80445421)),
+]
+
+# MHX names (MakeHuman eXchange, as issue 11 lists them: root, thigh.L,
+# shin.L, foot.L, toe.L, upper_arm.L, forearm.L, hand.L) on joints of the
+# MakeHuman default rig above: our reconstruction, not an MHX file. root is
+# the pelvis (spine05's head); toe.L ends at the middle toe's tip.
+MHX_NAMES = {
+    "spine05": "root", "spine04": "spine", "spine03": "spine-1", "spine02": "chest", "spine01": "chest-1",
+    "neck01": "neck", "neck02": "neck-1", "head": "head", "clavicle.L": "clavicle.L",
+    "upperarm01.L": "upper_arm.L", "lowerarm01.L": "forearm.L", "wrist.L": "hand.L",
+    "finger3-1.L": "f_middle.01.L", "pelvis.L": "pelvis.L", "upperleg01.L": "thigh.L",
+    "lowerleg01.L": "shin.L", "foot.L": "foot.L", "toe3-1.L": "toe.L",
+}
+
+
+def renamed(bones, names, tails):
+    """The bones `names` keeps, renamed; a dropped bone's children hang from
+    its nearest kept ancestor; `tails` gives new End Sites by new name."""
+    info = {b: (p, h, t) for b, p, h, t in bones}
+    out = []
+    for b, p, h, t in bones:
+        if b not in names:
+            continue
+        while p is not None and p not in names:
+            p = info[p][0]
+        n = names[b]
+        out.append((n, names.get(p), h, tails.get(n, t)))
+    return out
+
+
+def from_heads(bones, scale=100.0, ground=0.8045):
+    """A spec from (bone, parent, head, tail) in a Z-up, -Y-forward frame
+    (the L side and the middle; an .L bone gets its .R mirror): BVH
+    (x, y, z) = (x, z, -y) * scale; the root's OFFSET puts the height
+    `ground` below the heads' origin at y = 0."""
+    full = []
+    for b, parent, head, tail in bones:
+        full.append((b, parent, head, tail))
+        if b.endswith(".L"):
+            m = lambda v: None if v is None else (-v[0], v[1], v[2])
+            rp = parent[:-2] + ".R" if parent and parent.endswith(".L") else parent
+            full.append((b[:-2] + ".R", rp, m(head), m(tail)))
+    heads = {b: h for b, _, h, _ in full}
+    info = {b: (p, h, t) for b, p, h, t in full}
+    children = {}
+    for b, p, _, _ in full:
+        children.setdefault(p, []).append(b)
+    conv = lambda d: (d[0] * scale, d[2] * scale, -d[1] * scale)
+    num = lambda v: "0" if abs(v) < 5e-5 else "%.4f" % v
+    lines = []
+
+    def walk(b, d):
+        p, h, t = info[b]
+        if p is None:
+            off = (h[0] * scale, (h[2] + ground) * scale, -h[1] * scale)
+        else:
+            ph = heads[p]
+            off = conv((h[0] - ph[0], h[1] - ph[1], h[2] - ph[2]))
+        lines.append("  " * d + b + " " + " ".join(num(v) for v in off))
+        kids = children.get(b, [])
+        for c in kids:
+            walk(c, d + 1)
+        if not kids:
+            tt = t if t is not None else h
+            lines.append("  " * (d + 1) + "* " + " ".join(num(v) for v in conv((tt[0] - h[0], tt[1] - h[1], tt[2] - h[2]))))
+
+    for r in children[None]:
+        walk(r, 0)
+    return "\n" + "\n".join(lines) + "\n"
+
+
+RIGS["makehuman_default"] = from_heads(MH_HEADS)
+# The legs hang from the pelvis (MHX root), not from MakeHuman's root bone.
+MHX_BONES = [(b, "spine05" if p == "root" and b != "spine05" else p, h, t) for b, p, h, t in MH_HEADS]
+RIGS["mhx_names"] = from_heads(renamed(MHX_BONES, MHX_NAMES, {"toe.L": MH_HEADS[-1][3]}))
 
 # A rig whose head sits straight on the spine (no neck joint) and whose
 # feet have no toes and a zero-length End Site: Biovision names.
@@ -583,6 +775,35 @@ Hips 0 100.0 0
                 * -9.0 0 0
 """
 
+# A full body whose joint names no rule knows (a studio's own naming): refused
+# as it is, loaded with custom_names.mapping.json (own work, cm).
+RIGS["custom_names"] = """
+jnt_pelvis 0 95 0
+  jnt_spineA 0 12 0
+    jnt_spineB 0 14 -1
+      jnt_neckBase 0 21 -1
+        jnt_skull 0 9 2
+          * 0 19 0
+        jnt_L_clav 3 -1 0
+          jnt_L_humerus 14 -1 0
+            jnt_L_radius 28 0 0
+              jnt_L_carpus 26 0 0
+                * 9 0 0
+        jnt_R_clav -3 -1 0
+          jnt_R_humerus -14 -1 0
+            jnt_R_radius -28 0 0
+              jnt_R_carpus -26 0 0
+                * -9 0 0
+  jnt_L_femur 9 -3 0
+    jnt_L_tibia 0 -42 1
+      jnt_L_tarsus 0 -42 -3
+        * 0 -8 16
+  jnt_R_femur -9 -3 0
+    jnt_R_tibia 0 -42 1
+      jnt_R_tarsus 0 -42 -3
+        * 0 -8 16
+"""
+
 RIGS["partial_axes"] = """
 Origin 0 0 0
   AxisX 10 0 0
@@ -612,7 +833,28 @@ def fmt(v):
     return "0" if s in ("-0", "") else s
 
 
+ROOT_CHANNELS = "Xposition Yposition Zposition Zrotation Xrotation Yrotation"
+JOINT_CHANNELS = "Zrotation Xrotation Yrotation"
+
+# Channel lists of rigs that keep their source's: root and other joints,
+# and the root's position on every frame when its OFFSET is not it.
+OPTS = {
+    "axis_neuron": {
+        "root": "Xposition Yposition Zposition Yrotation Xrotation Zrotation",
+        "joint": "Xposition Yposition Zposition Yrotation Xrotation Zrotation",
+    },
+    "mixamo": {
+        "root": "Xposition Yposition Zposition Zrotation Yrotation Xrotation",
+        "joint": "Zrotation Yrotation Xrotation",
+        "root_pos": (0.0, 98.29, 0.0),
+    },
+}
+
+
 def write(name, spec):
+    opts = OPTS.get(name, {})
+    root_ch = opts.get("root", ROOT_CHANNELS).split()
+    joint_ch = opts.get("joint", JOINT_CHANNELS).split()
     nodes = parse(spec)
     out = ["HIERARCHY"]
     stack = []
@@ -627,13 +869,11 @@ def write(name, spec):
             out.append(ind + "{")
             out.append(ind + "  OFFSET " + " ".join(fmt(v) for v in off))
         else:
+            ch = root_ch if i == 0 else joint_ch
             out.append(ind + ("ROOT " if i == 0 else "JOINT ") + jname)
             out.append(ind + "{")
             out.append(ind + "  OFFSET " + " ".join(fmt(v) for v in off))
-            if i == 0:
-                out.append(ind + "  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation")
-            else:
-                out.append(ind + "  CHANNELS 3 Zrotation Xrotation Yrotation")
+            out.append(ind + "  CHANNELS %d %s" % (len(ch), " ".join(ch)))
             joints.append((i, jname, off))
         stack.append(depth)
     while stack:
@@ -644,17 +884,26 @@ def write(name, spec):
     out.append(f"Frame Time: {FRAME_TIME:.6f}")
     # Scale of the rig, for the root's walk.
     scale = max(abs(v) for (_, _, o) in joints for v in o) or 1.0
+    axis = {"X": 0, "Y": 1, "Z": 2}
     for f in range(FRAMES):
         t = f * FRAME_TIME
         row = []
         for k, (i, jname, off) in enumerate(joints):
             if i == 0:
-                row += [off[0], off[1] + 0.01 * scale * math.sin(2 * math.pi * t), off[2] + 0.05 * scale * t]
+                p = opts.get("root_pos", off)
+                pos = [p[0], p[1] + 0.01 * scale * math.sin(2 * math.pi * t), p[2] + 0.05 * scale * t]
+            else:
+                pos = off
             amp = 6.0 if i == 0 else 12.0
-            for c in range(3):
+            c = 0
+            for chan in root_ch if i == 0 else joint_ch:
+                if chan.endswith("position"):
+                    row.append(pos[axis[chan[0]]])
+                    continue
                 # Zero on frame 1 (the rest pose), a different sway per joint.
                 w = 0.5 + 0.5 * math.sin(0.9 * k + 1.7 * c)
                 row.append(amp * w * math.sin(2 * math.pi * (0.7 + 0.13 * c) * t))
+                c += 1
         out.append(" ".join(fmt(v) for v in row))
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), name + ".bvh")
     with open(path, "w") as fh:

@@ -75,6 +75,14 @@ fn full_bodies_map_joint_by_joint() {
                 clip.info.notes
             );
         }
+        for n in r.get("notes_exclude").and_then(Value::as_array).into_iter().flatten() {
+            let n = n.as_str().unwrap();
+            assert!(
+                !clip.info.notes.iter().any(|x| x.contains(n)),
+                "{file}: a note contains {n:?}: {:?}",
+                clip.info.notes
+            );
+        }
         // The files stand upright in the rest pose: Y up, nothing mirrored,
         // and every canonical point finite on every frame.
         assert_eq!(clip.info.up_axis, 'Y', "{file}");
@@ -98,7 +106,8 @@ fn full_bodies_map_joint_by_joint() {
 /// FOOT_FACTOR hl from the ankle.
 #[test]
 fn synthesised_toes_point_forward() {
-    let clip = load("axis_neuron.bvh", &LoadOptions::default()).unwrap();
+    // Its feet end in zero-length End Sites and have no toe joint.
+    let clip = load("no_neck_no_toes.bvh", &LoadOptions::default()).unwrap();
     let fr = &clip.motion.frames[0];
     let j = |n: &str| {
         let i = pgmotion_core::canonical::Joint::ALL
@@ -138,6 +147,34 @@ fn partial_bodies_are_refused_clearly() {
         checked += 1;
     }
     assert!(checked >= 2);
+}
+
+/// A rig the rules do not know loads with its mapping file, joint by joint
+/// as the manifest says (the same files the CLI tests and tests/load use).
+#[test]
+fn mapping_files_load_unusual_rigs() {
+    let mut checked = 0;
+    for r in manifest() {
+        let Some(file) = r.get("mapping").and_then(Value::as_str) else {
+            continue;
+        };
+        let bvh = r["file"].as_str().unwrap();
+        let m = SkeletonMapping::from_path(&corpus().join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
+        let opts = LoadOptions {
+            mapping: Some(m),
+            ..LoadOptions::default()
+        };
+        let clip = load(bvh, &opts).unwrap_or_else(|e| panic!("{bvh} with {file}: {e}"));
+        assert_eq!(clip.info.mapping, "user", "{bvh}");
+        let expect = r["expect_with_mapping"].as_object().expect("expect_with_mapping");
+        assert_eq!(clip.info.mapped.len(), expect.len(), "{bvh}");
+        for (canon, got) in &clip.info.mapped {
+            assert_eq!(Some(got.as_str()), expect[canon].as_str(), "{bvh}: {canon}");
+        }
+        assert_eq!(clip.motion.frames.len(), 24, "{bvh}");
+        checked += 1;
+    }
+    assert!(checked >= 1);
 }
 
 /// A mapping completes what the rules cannot find: the upper body loads

@@ -182,6 +182,13 @@ fn auto_base(name: &str) -> &str {
     b
 }
 
+/// `a` and `b` equal ignoring ASCII case, with `' '` and `'_'` taken as
+/// the same byte.
+fn same_name(a: &str, b: &str) -> bool {
+    let norm = |c: u8| if c == b' ' { b'_' } else { c.to_ascii_lowercase() };
+    a.len() == b.len() && a.bytes().zip(b.bytes()).all(|(x, y)| norm(x) == norm(y))
+}
+
 impl<'a> Names<'a> {
     fn new(rig: &'a Rig) -> Names<'a> {
         let bases: Vec<&str> = rig.points.iter().map(|p| auto_base(&p.name)).collect();
@@ -189,13 +196,15 @@ impl<'a> Names<'a> {
         Names { rig, bases, lens }
     }
 
-    /// The first point whose matching name is `name` (any case).
+    /// The first point whose matching name is `name` (any case; a space
+    /// and an underscore count as the same character, so 3ds Max's
+    /// `Bip01 L Thigh` matches as `L_Thigh`).
     fn find(&self, name: &str) -> Option<usize> {
         let want = base_name(name);
         self.lens
             .iter()
             .zip(&self.bases)
-            .position(|(&l, b)| l == want.len() && b.eq_ignore_ascii_case(want))
+            .position(|(&l, b)| l == want.len() && same_name(b, want))
     }
 
     /// The first of `names` that the rig has.
@@ -231,11 +240,13 @@ const HIP_NAMES: &[&str] = &[
     "{Side}Thigh",
     "{S}_Thigh",
     "{Side}Hip",
-    "{s}Thigh",   // CMU Daz-friendly
-    "thigh_{s}",  // Unreal
-    "{side}_hip", // SMPL/SMPL-X (smpl2bvh)
-    "{S}_Hip",    // SMPL joint names
-    "{s}hip",     // MakeHuman
+    "{s}Thigh",       // CMU Daz-friendly
+    "thigh_{s}",      // Unreal
+    "{side}_hip",     // SMPL/SMPL-X (smpl2bvh)
+    "{S}_Hip",        // SMPL joint names
+    "{s}hip",         // lower-case rigs
+    "upperleg01.{S}", // MakeHuman default rig
+    "thigh.{S}",      // MHX
 ];
 const KNEE_NAMES: &[&str] = &[
     "{Side}Leg",
@@ -250,6 +261,8 @@ const KNEE_NAMES: &[&str] = &[
     "{side}_knee",
     "{S}_Knee",
     "{s}knee",
+    "lowerleg01.{S}", // MakeHuman default rig
+    "shin.{S}",       // MHX
 ];
 const ANKLE_NAMES: &[&str] = &[
     "{Side}Foot",
@@ -262,6 +275,7 @@ const ANKLE_NAMES: &[&str] = &[
     "foot_{s}",
     "{side}_ankle",
     "{s}ankle",
+    "foot.{S}", // MakeHuman, MHX
 ];
 const TOE_TIP_NAMES: &[&str] = &[
     "{Side}Toe_End",
@@ -271,7 +285,9 @@ const TOE_TIP_NAMES: &[&str] = &[
     "{Side}ToeTip",
     "{S}_Toe0Nub", // Biped (after its Bip01_ prefix)
 ];
-const TOE_TIP_PARENTS: &[&str] = &["CC_Base_{S}_MidToe1"];
+/// Joints whose End Site is the toe tip: iClone's middle toe, MakeHuman's
+/// last phalanx of the middle toe.
+const TOE_TIP_PARENTS: &[&str] = &["CC_Base_{S}_MidToe1", "toe3-3.{S}"];
 const TOE_BASE_NAMES: &[&str] = &[
     "{Side}ToeBase",
     "Toes_{S}",
@@ -284,6 +300,8 @@ const TOE_BASE_NAMES: &[&str] = &[
     "{S}_Foot",    // SMPL joint names (only below the ankle, see toes_source)
     "{S}_Toe0",    // Biped
     "{s}Toe",
+    "toe.{S}",    // MHX
+    "toe3-1.{S}", // MakeHuman: the middle toe
 ];
 const SHOULDER_NAMES: &[&str] = &[
     "{Side}Arm",
@@ -293,6 +311,8 @@ const SHOULDER_NAMES: &[&str] = &[
     "{S}_Upperarm",
     "{s}Shldr",
     "upperarm_{s}",
+    "upperarm01.{S}", // MakeHuman default rig
+    "upper_arm.{S}",  // MHX
 ];
 const ELBOW_NAMES: &[&str] = &[
     "{Side}ForeArm",
@@ -306,6 +326,8 @@ const ELBOW_NAMES: &[&str] = &[
     "{side}_elbow",
     "{S}_Elbow",
     "{s}elbow",
+    "lowerarm01.{S}", // MakeHuman default rig
+    "forearm.{S}",    // MHX
 ];
 const WRIST_NAMES: &[&str] = &[
     "{Side}Hand",
@@ -318,6 +340,8 @@ const WRIST_NAMES: &[&str] = &[
     "{side}_wrist",
     "{S}_Wrist",
     "{s}wrist",
+    "wrist.{S}", // MakeHuman default rig
+    "hand.{S}",  // MHX
 ];
 const FINGER_NAMES: &[&str] = &[
     "{Side}HandMiddle1",
@@ -326,9 +350,18 @@ const FINGER_NAMES: &[&str] = &[
     "middle_01_{s}",
     "{side}_middle1",
     "{S}_Finger2",
+    "finger3-1.{S}",   // MakeHuman: the middle finger's first phalanx
+    "f_middle.01.{S}", // MHX
 ];
-const ROOT_NAMES: &[&str] = &["Hips", "CC_Base_Hip", "Hip", "Pelvis"];
-const NECK_NAMES: &[&str] = &["Neck", "CC_Base_NeckTwist01", "Neck1", "neck_01"];
+/// `spine05` is MakeHuman's lowest spine bone: its head is the pelvis joint,
+/// where the legs' `pelvis.L`/`pelvis.R` start; the default rig's `root`
+/// bone starts some 7 cm behind it.
+const ROOT_NAMES: &[&str] = &["Hips", "CC_Base_Hip", "Hip", "Pelvis", "spine05"];
+/// MHX's pelvis; tried after [`ROOT_NAMES`] and only when it lies within a
+/// hip width of the hips' midpoint (Unreal's and Rigify's `root` lie on the
+/// ground).
+const ROOT_IF_AT_HIPS: &str = "root";
+const NECK_NAMES: &[&str] = &["Neck", "CC_Base_NeckTwist01", "Neck1", "neck_01", "neck01"];
 const HEAD_NAMES: &[&str] = &["Head", "CC_Base_Head"];
 const CHEST_NAMES: &[&str] = &["Chest", "Spine2", "CC_Base_Spine02"];
 const HEADTOP_NAMES: &[&str] = &["HeadTop_End", "Head_End", "HeadEnd", "HeadNub", "head_end"];
@@ -380,6 +413,8 @@ fn family(names: &Names<'_>) -> &'static str {
         || has("LeftHandMiddle1") && !has("LeftInHandMiddle")
     {
         "mixamo"
+    } else if is_canonical(names) {
+        "canonical"
     } else if rig.points.iter().any(|p| {
         BIPED_PREFIXES
             .iter()
@@ -400,7 +435,7 @@ fn family(names: &Names<'_>) -> &'static str {
         "rokoko"
     } else if has("LeftCollar") && (has("LeftWrist") || has("LeftUpArm")) {
         "biovision"
-    } else if has("metacarpal1.L") || has("lhip") && has("lshoulder") {
+    } else if has("metacarpal1.L") || has("upperleg01.L") || has("thigh.L") && has("shin.L") {
         "makehuman"
     } else if has("LHipJoint") && has("LowerBack") {
         "cmu-cgspeed"
@@ -409,6 +444,34 @@ fn family(names: &Names<'_>) -> &'static str {
     } else {
         "generic-bvh"
     }
+}
+
+/// The canonical names of the twelve limb joints, L then R: hip, knee,
+/// ankle, shoulder, elbow, wrist.
+const CANONICAL_LIMBS: [[Joint; 6]; 2] = [
+    [
+        Joint::LHip,
+        Joint::LKnee,
+        Joint::LAnkle,
+        Joint::LShoulder,
+        Joint::LElbow,
+        Joint::LWrist,
+    ],
+    [
+        Joint::RHip,
+        Joint::RKnee,
+        Joint::RAnkle,
+        Joint::RShoulder,
+        Joint::RElbow,
+        Joint::RWrist,
+    ],
+];
+
+/// A BVH rig whose joints carry the canonical names themselves (`lhip`,
+/// `lknee`, …, `features.md` §1), at least all twelve limb joints: each
+/// canonical joint is then the joint of its own name, when there is one.
+fn is_canonical(names: &Names<'_>) -> bool {
+    names.rig.kind == RigKind::Bvh && CANONICAL_LIMBS.iter().flatten().all(|j| names.has(j.name()))
 }
 
 /// Frame-1 world positions of all rig points (for the distance rules).
@@ -423,6 +486,8 @@ struct Plan {
     arms: [Option<[usize; 3]>; 2],
     /// Points closer than this on frame 1 count as one place.
     eps: f64,
+    /// The rig names its joints canonically ([`is_canonical`]).
+    canonical: bool,
 }
 
 fn side_index(side: Side) -> usize {
@@ -507,6 +572,23 @@ impl Plan {
         let eps = if ext.is_finite() && ext > 0.0 { ext * 1e-6 } else { 0.0 };
         let mut legs = [None, None];
         let mut arms = [None, None];
+        let canonical = is_canonical(names);
+        if canonical {
+            // The joints of the canonical names, when each limb is one chain.
+            let rig = names.rig;
+            let chain = |js: &[Joint]| -> Option<[usize; 3]> {
+                let p = [
+                    names.find(js[0].name())?,
+                    names.find(js[1].name())?,
+                    names.find(js[2].name())?,
+                ];
+                (rig.is_ancestor(p[0], p[1]) && rig.is_ancestor(p[1], p[2])).then_some(p)
+            };
+            for (k, limbs) in CANONICAL_LIMBS.iter().enumerate() {
+                legs[k] = chain(&limbs[..3]);
+                arms[k] = chain(&limbs[3..]);
+            }
+        }
         if names.rig.kind == RigKind::Bvh {
             for side in [Side::L, Side::R] {
                 let (h, k, a, s, e, w) = if side == Side::L {
@@ -516,27 +598,37 @@ impl Plan {
                     use Joint::*;
                     (RHip, RKnee, RAnkle, RShoulder, RElbow, RWrist)
                 };
-                legs[side_index(side)] = limb(
-                    names,
-                    first,
-                    side,
-                    [HIP_NAMES, KNEE_NAMES, ANKLE_NAMES],
-                    eps,
-                    notes,
-                    [h, k, a],
-                );
-                arms[side_index(side)] = limb(
-                    names,
-                    first,
-                    side,
-                    [SHOULDER_NAMES, ELBOW_NAMES, WRIST_NAMES],
-                    eps,
-                    notes,
-                    [s, e, w],
-                );
+                let i = side_index(side);
+                if legs[i].is_none() {
+                    legs[i] = limb(
+                        names,
+                        first,
+                        side,
+                        [HIP_NAMES, KNEE_NAMES, ANKLE_NAMES],
+                        eps,
+                        notes,
+                        [h, k, a],
+                    );
+                }
+                if arms[i].is_none() {
+                    arms[i] = limb(
+                        names,
+                        first,
+                        side,
+                        [SHOULDER_NAMES, ELBOW_NAMES, WRIST_NAMES],
+                        eps,
+                        notes,
+                        [s, e, w],
+                    );
+                }
             }
         }
-        Plan { legs, arms, eps }
+        Plan {
+            legs,
+            arms,
+            eps,
+            canonical,
+        }
     }
 }
 
@@ -571,10 +663,33 @@ fn auto_source(
     };
     let leg = plan.legs[side_index(side)];
     let arm = plan.arms[side_index(side)];
+    let is_limb = CANONICAL_LIMBS.iter().flatten().any(|&l| l == j);
+    if plan.canonical && !is_limb {
+        // A canonically named rig: the joint of the canonical name (limbs
+        // come from the plan, which took them by these names).
+        if let Some(i) = names.find(j.name()) {
+            return Some(Source::Point(i));
+        }
+    }
     match j {
         Joint::Root => {
             if let Some(r) = names.first(ROOT_NAMES) {
                 return Some(Source::Point(r));
+            }
+            if let Some(r) = names.find(ROOT_IF_AT_HIPS) {
+                let at_hips = match (plan.legs[0], plan.legs[1]) {
+                    (Some(l), Some(rr)) => match (first.get(l[0]), first.get(rr[0]), first.get(r)) {
+                        (Some(&a), Some(&b), Some(&p)) => {
+                            let mid = [(a[0] + b[0]) * 0.5, (a[1] + b[1]) * 0.5, (a[2] + b[2]) * 0.5];
+                            norm(sub(p, mid)) <= norm(sub(a, b))
+                        }
+                        _ => false,
+                    },
+                    _ => true,
+                };
+                if at_hips {
+                    return Some(Source::Point(r));
+                }
             }
             // The joint both legs hang from.
             let (l, r) = (plan.legs[0]?[0], plan.legs[1]?[0]);
@@ -1249,6 +1364,36 @@ mod tests {
             auto_source(&names, &first, &plan, Joint::Belly, &partial, &mut notes),
             Some(Source::Point(2))
         );
+    }
+
+    /// A joint named `root` is the root only at the hips (MHX), not on the
+    /// ground (Unreal, Rigify): there the legs' common parent is.
+    #[test]
+    fn a_root_on_the_ground_is_not_the_pelvis() {
+        let rig_with = |root_y: f64| {
+            let pts = vec![
+                pt("root", None, [0.0, root_y, 0.0]),
+                pt("hub", Some(0), [0.0, 95.0 - root_y, 0.0]),
+                pt("LeftUpLeg", Some(1), [9.0, -5.0, 0.0]),
+                pt("LeftLeg", Some(2), [0.0, -42.0, 0.0]),
+                pt("LeftFoot", Some(3), [0.0, -42.0, 0.0]),
+                pt("RightUpLeg", Some(1), [-9.0, -5.0, 0.0]),
+                pt("RightLeg", Some(5), [0.0, -42.0, 0.0]),
+                pt("RightFoot", Some(6), [0.0, -42.0, 0.0]),
+            ];
+            let rig = Rig {
+                kind: RigKind::Bvh,
+                points: pts,
+            };
+            let mut first: Vec<Vec3> = Vec::new();
+            for p in &rig.points {
+                let base = p.parent.map(|i| first[i]).unwrap_or([0.0; 3]);
+                first.push([base[0] + p.offset[0], base[1] + p.offset[1], base[2] + p.offset[2]]);
+            }
+            attempt(&rig, &first, None).partial[Joint::Root.index()]
+        };
+        assert_eq!(rig_with(0.0), Some(Source::Point(1)), "ground root");
+        assert_eq!(rig_with(92.0), Some(Source::Point(0)), "root at the hips");
     }
 
     #[test]

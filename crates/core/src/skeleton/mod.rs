@@ -18,7 +18,14 @@
 //! # Automatic mapping
 //!
 //! Names are compared after stripping any namespace prefix up to the last
-//! `:` (`mixamorig:Hips`, `mixamorig1:Hips` → `Hips`), ignoring ASCII case.
+//! `:` (`mixamorig:Hips`, `mixamorig1:Hips` → `Hips`) and a 3ds Max Biped
+//! prefix (`Bip01 `, `Bip01_`), ignoring ASCII case, with a space and an
+//! underscore taken as the same character (`Bip01 L Thigh` is `L_Thigh`).
+//!
+//! A rig whose joints carry the canonical names themselves (`lhip`, `lknee`,
+//! …, all twelve limb joints at least) is the `canonical` family: each
+//! canonical joint is the joint of its name when the rig has it, and only
+//! the joints it lacks follow the rules below.
 //! Each canonical joint has a list of candidate names, tried in order; the
 //! lists cover generic/Mixamo BVH (`Hips`, `LeftUpLeg`, `LeftArm`, …), the
 //! Bandai Namco rig (`UpperLeg_L`, `UpperArm_L`, …), the iClone
@@ -26,7 +33,9 @@
 //! `features.md` §4 and the choices of `reference-poses.md`:
 //!
 //! * **root** is `Hips` (Bandai: *not* `joint_Root`, a constant reference
-//!   node), `CC_Base_Hip` (iClone; `RL_BoneRoot` is ignored), or the ASF root.
+//!   node), `CC_Base_Hip` (iClone; `RL_BoneRoot` is ignored), `Pelvis`,
+//!   MakeHuman's `spine05` (the pelvis joint; the default rig's `root` bone
+//!   starts 7 cm behind it), MHX's `root`, or the ASF root.
 //! * **hips, knees, ankles** are the thigh, shin and foot joints (`LeftUpLeg`,
 //!   `LeftLeg`, `LeftFoot`; `UpperLeg_L`, `LowerLeg_L`, `Foot_L`;
 //!   `CC_Base_L_Thigh`, `_Calf`, `_Foot`). ASF: the ends of `lhipjoint`,
