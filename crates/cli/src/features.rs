@@ -1,7 +1,7 @@
 //! `pgmotion features`: the 39 features of motion files, one pose per frame.
 //!
 //! ```text
-//! pgmotion features clip.bvh                      # text: frame and bits per line
+//! pgmotion features clip.bvh                      # text: a header, "# note:" lines, frame and bits per line
 //! pgmotion features --format json a.bvh b.bvh     # one JSON object per file
 //! pgmotion features --format csv *.bvh            # file,frame,pose,bits (the reference CSV layout)
 //! pgmotion features --values clip.bvh             # also every feature's continuous value
@@ -27,9 +27,10 @@ use pgmotion_core::skeleton::SkeletonMapping;
 /// Output format of `pgmotion features`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Format {
-    /// `# file` header, then `frame<TAB>bits` per frame (F1 leftmost).
+    /// `# file` header, `# note: …` lines (the clip's mapping notes), then
+    /// `frame<TAB>bits` per frame (F1 leftmost).
     Text,
-    /// One JSON object per file.
+    /// One JSON object per file (with the mapping and its `notes`).
     Json,
     /// `file,frame,pose,bits`, the layout of `poses-reference.csv`.
     Csv,
@@ -96,6 +97,11 @@ pub fn run(args: Args) -> Result<(), String> {
                     clip.motion.frame_rate,
                     clip.info.mapping
                 );
+                // How joints were derived (features.md section 4 and the
+                // README's rigs section), one comment line each.
+                for n in &clip.info.notes {
+                    let _ = writeln!(stdout, "# note: {n}");
+                }
                 for (t, p) in tr.poses.iter().enumerate() {
                     let _ = write!(stdout, "{}\t{p}", t + 1);
                     if args.names {
@@ -145,6 +151,7 @@ pub fn run(args: Args) -> Result<(), String> {
                     "frames": clip.motion.len(),
                     "frame_rate": clip.motion.frame_rate,
                     "mapping": clip.info.mapping,
+                    "notes": clip.info.notes,
                     "measures": {"hl": m.hl_r, "hlL": m.hl_l, "sw": m.sw, "hw": m.hw, "cl": m.cl, "bl": m.bl},
                     "feature_names": FEATURE_NAMES.to_vec(),
                     "poses": poses,
