@@ -11,7 +11,12 @@
 #      reports the bad one (escaping binary garbage) and exits non-zero;
 #      with --keep-going it exits 0; a folder of only bad files fails even
 #      with --keep-going;
-#   3. if ../shared/data/bandai-namco-1/labels.csv exists: loads it and
+#   3. a rig whose joint names no rule knows (tests/rigs/custom_names.bvh):
+#      refused without a mapping (non-zero exit, nothing loaded, the error
+#      names the file and the missing joints), loaded with --mapping
+#      tests/rigs/custom_names.mapping.json (its poses equal `pgmotion
+#      features --mapping`);
+#   4. if ../shared/data/bandai-namco-1/labels.csv exists: loads it and
 #      checks the same things.
 # Exits non-zero on any failure; prints "N passed, N failed". The cluster
 # is stopped at the end (PGMOTION_KEEP_CLUSTER=1 keeps it).
@@ -128,7 +133,21 @@ grep -qi "refused" "$TMP/conn.err" && ok "the connection error names its cause" 
 grep -q "nan.bvh" "$TMP/allbad.err" && ok "its bad file is reported" || bad "not reported: $(cat "$TMP/allbad.err")"
 "$PGM" load --dry-run --quiet "$TMP/synth" 2>"$TMP/dry.err" && grep -q "parsed $n_clips clips" "$TMP/dry.err" && ok "--dry-run parses without a database" || bad "--dry-run: $(cat "$TMP/dry.err")"
 
-# 3. Real data, when present.
+# 3. A rig that needs a mapping: refused without one, loaded with it.
+mkdir -p "$TMP/custom"
+cp "$ROOT/tests/rigs/custom_names.bvh" "$TMP/custom/"
+MAP="$ROOT/tests/rigs/custom_names.mapping.json"
+"$PGM" load --quiet --db "$URL" --table custom "$TMP/custom" 2>"$TMP/custom1.err" \
+  && bad "a rig no rule knows, without --mapping, exits 0" || ok "a rig no rule knows, without --mapping, exits non-zero"
+grep -q "custom_names.bvh" "$TMP/custom1.err" && grep -q "could not find canonical joints" "$TMP/custom1.err" \
+  && ok "the refusal names the file and the missing joints" || bad "refusal: $(cat "$TMP/custom1.err")"
+check "custom: nothing loaded without the mapping" "$(q 'SELECT count(*) FROM custom')" "0"
+if "$PGM" load --quiet --db "$URL" --table custom --mapping "$MAP" "$TMP/custom" 2>"$TMP/custom2.err"; then ok "load --mapping FILE.json"; else bad "load --mapping: $(cat "$TMP/custom2.err")"; fi
+check "custom: one row with the mapping" "$(q 'SELECT count(*) FROM custom')" "1"
+check "custom: cardinality(poses) = frame_count = 24" "$(q "SELECT cardinality(poses) || ',' || frame_count FROM custom")" "24,24"
+if same_poses custom "$TMP/custom/custom_names.bvh" --mapping "$MAP"; then ok "custom: poses equal pgmotion features --mapping"; else bad "custom: poses differ from pgmotion features --mapping"; fi
+
+# 4. Real data, when present.
 BANDAI="$ROOT/../shared/data/bandai-namco-1/labels.csv"
 if [ -f "$BANDAI" ]; then
   n=$(tail -n +2 "$BANDAI" | grep -c .)
