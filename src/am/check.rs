@@ -12,7 +12,8 @@
 //!   postings reach the node;
 //! * every page is a known kind; pages of the current generation are on its
 //!   chains (pages of another generation are leftovers of an interrupted
-//!   merge, counted, and freed by VACUUM); every pending item is a
+//!   merge, counted, and freed by VACUUM); every pending page is on the
+//!   pending chain from the metapage, and every pending item is a
 //!   well-formed entry;
 //! * every clip points into the table: a TID inside the heap whose tuple
 //!   (any version, following HOT) has the clip's key and exactly the clip's
@@ -164,6 +165,7 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
         let chains: HashSet<u32> = generation.iter().flat_map(|g| g.blocks.iter().copied()).collect();
         let mut entries = Vec::new();
         let mut leftover_pages = 0;
+        let mut pending_pages = HashSet::new();
         for (blk, b) in pages::<Share>(t.index, false) {
             let page = b.page();
             match page.kind() {
@@ -179,11 +181,23 @@ fn motion_index_check(index: pgrx::PgRelation) -> String {
                         leftover_pages += 1;
                     }
                 }
-                Some(PageKind::Pending) => entries.extend(page_entries(&name, blk, page)),
+                Some(PageKind::Pending) => {
+                    pending_pages.insert(blk);
+                    entries.extend(page_entries(&name, blk, page));
+                }
                 Some(PageKind::Deleted) => {}
                 None if page.is_new() => leftover_pages += 1, // extended, never written (crash)
                 _ => fail(&name, format!("block {blk} has page kind {}", page.raw_kind())),
             }
+        }
+        // Every pending page is on the pending chain (readers see only
+        // those), and the chain holds only pending pages.
+        let mut on_chain = HashSet::new();
+        super::pending::for_each_pending_page(t.index, false, |blk, _| {
+            on_chain.insert(blk);
+        });
+        if let Some(blk) = pending_pages.difference(&on_chain).min() {
+            fail(&name, format!("pending block {blk} is not on the pending chain"));
         }
         let pending = group_clips(entries.into_iter());
         let opts = options::of(t.index);

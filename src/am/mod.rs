@@ -101,7 +101,10 @@
 //!   under the index's sampling options: an index created on an empty table
 //!   builds its first tree from these) — as varints, poses delta-coded. A
 //!   search descends them through the tree; `VACUUM` merges them into the
-//!   next generation.
+//!   next generation. The pending pages form one chain, newest first: the
+//!   metapage's `insert_target` is its head and each page's `next` the page
+//!   that was the target before it, so a search reads the pending pages
+//!   without a pass over the whole index ([`pending`]).
 //! * **Deleted pages** (kind `Deleted`): free, recorded in the free-space
 //!   map, reused before the index grows.
 //!
@@ -117,9 +120,12 @@
 //! and finishes the record (or aborts it when dropped unfinished, e.g. when
 //! an error unwinds). Buffers are locked exclusively before they are
 //! registered and released after the record is finished. Lock order: the
-//! metapage before any other page; no one holds two pending pages at once.
+//! metapage before any other page; pending pages in chain order (readers
+//! and `VACUUM`'s sweep hold a page until the next is locked; inserts hold
+//! one pending page at a time).
 //!
-//! Readers take share locks one page at a time. A search reads the metapage,
+//! Readers take share locks one page at a time (on the pending chain, a
+//! page until the next one is locked). A search reads the metapage,
 //! then the generation it names (checking every page's kind and generation
 //! number), then the pending pages, then the metapage again, and starts over
 //! when the generation changed meanwhile (on a standby, where replay does

@@ -492,6 +492,17 @@ impl PageWriter {
         self.buffers[slot.0].0.block()
     }
 
+    /// Writes the record and keeps the page of `slot` locked (the others
+    /// are released): for walking a chain page by page.
+    pub fn finish_keeping(mut self, slot: Slot) -> Locked<Exclusive> {
+        let state = std::mem::replace(&mut self.state, std::ptr::null_mut());
+        // SAFETY: the record was started and not finished.
+        unsafe { pg_sys::GenericXLogFinish(state) };
+        let mut buffers = std::mem::take(&mut self.buffers);
+        buffers.swap_remove(slot.0).0
+        // the other buffers drop here: unlocked and released
+    }
+
     /// Writes the record.
     pub fn finish(mut self) {
         let state = std::mem::replace(&mut self.state, std::ptr::null_mut());

@@ -35,8 +35,8 @@ use super::generation::read_generation;
 use super::heap::rel_name;
 use super::meta::{read_meta, MetaData};
 use super::options;
-use super::page::{blocks, corrupt, nblocks, Locked, PageKind, Share, META_BLOCK};
-use super::pending::page_entries;
+use super::page::{corrupt, nblocks, META_BLOCK};
+use super::pending::{for_each_pending_page, page_entries};
 use crate::pose::raise;
 
 /// An index as read into memory.
@@ -146,15 +146,7 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
             // Pending pages: reuse decoded entries of pages whose LSN is unchanged.
             let mut signature = Vec::new();
             let mut pending: HashMap<u32, (u64, Rc<Vec<ClipEntry>>)> = HashMap::new();
-            for blk in blocks(index, false) {
-                // No page is locked here: a cancel or statement_timeout
-                // stops a long first read.
-                pg_sys::check_for_interrupts!();
-                let b = Locked::<Share>::read(index, blk);
-                let page = b.page();
-                if page.kind() != Some(PageKind::Pending) {
-                    continue;
-                }
+            for_each_pending_page(index, false, |blk, page| {
                 let lsn = if cacheable { page.lsn() } else { 0 };
                 let entries = match c.pages.get(&blk) {
                     Some((l, e)) if cacheable && *l == lsn && lsn != 0 => e.clone(),
@@ -162,7 +154,7 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
                 };
                 signature.push((blk, lsn));
                 pending.insert(blk, (lsn, entries));
-            }
+            });
             if read_meta(index).generation != meta.generation {
                 continue;
             }

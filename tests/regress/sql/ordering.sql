@@ -36,22 +36,38 @@ CREATE FUNCTION ord_query(q bigint, k int, filter text) RETURNS text LANGUAGE sq
 -- by rank scores, each clip's own score, the number of rows, duplicates;
 -- and, when the plan is an ordered scan of ord_motion (ties by key, as the
 -- exhaustive ranking), rank by rank ids. A sort over <=> orders ties as it
--- likes.
-CREATE FUNCTION ord_disagreements(q bigint, k int, filter text) RETURNS bigint LANGUAGE plpgsql AS $$
-DECLARE n bigint; exact boolean;
+-- likes. With sorts_off the operator query runs with enable_sort off (the
+-- exhaustive side never does).
+CREATE FUNCTION ord_disagreements(q bigint, k int, filter text, sorts_off boolean DEFAULT false)
+RETURNS bigint LANGUAGE plpgsql AS $$
+DECLARE n bigint; exact boolean; ids bigint[]; ss float8[]; saved text := current_setting('enable_sort');
 BEGIN
+  IF sorts_off THEN PERFORM set_config('enable_sort', 'off', true); END IF;
   exact := ord_plan(ord_query(q, k, filter)) ~ 'Index Scan using ord_motion';
+  EXECUTE format('SELECT array_agg(id ORDER BY n), array_agg(s ORDER BY n)
+                    FROM (SELECT row_number() OVER () AS n, id, s FROM (%s) y) x', ord_query(q, k, filter)) INTO ids, ss;
+  PERFORM set_config('enable_sort', saved, true);
   EXECUTE format($f$
-    WITH a AS (SELECT row_number() OVER () AS n, id, s FROM (%4$s) x),
+    WITH a AS (SELECT n, id, s FROM unnest($1::bigint[], $2::float8[]) WITH ORDINALITY u(id, s, n)),
          e AS (SELECT c.id, motion_score('ord_motion', (SELECT poses FROM ord_clips WHERE id = %1$s), c.poses) AS s
                  FROM ord_clips c JOIN ord_assets a ON a.clip_id = c.id WHERE %3$s),
          b AS (SELECT row_number() OVER (ORDER BY round(s::numeric, 12), id) AS n, id, s FROM e ORDER BY n LIMIT %2$s)
     SELECT (SELECT count(*) FROM a FULL JOIN b ON a.n = b.n WHERE NOT abs(a.s - b.s) <= 1e-9)
          + (SELECT count(*) FROM a LEFT JOIN e ON e.id = a.id WHERE NOT abs(a.s - e.s) <= 1e-9)
          + (SELECT count(*) - count(DISTINCT id) FROM a)
-         + CASE WHEN %5$L THEN (SELECT count(*) FROM a FULL JOIN b ON a.n = b.n WHERE a.id IS DISTINCT FROM b.id)
-                ELSE 0 END $f$, q, k, filter, ord_query(q, k, filter), exact) INTO n;
+         + CASE WHEN %4$L THEN (SELECT count(*) FROM a FULL JOIN b ON a.n = b.n WHERE a.id IS DISTINCT FROM b.id)
+                ELSE 0 END $f$, q, k, filter, exact) USING ids, ss INTO n;
   RETURN n;
+END $$;
+-- Whether the operator query, with enable_sort off, is an ordered scan of
+-- ord_motion.
+CREATE FUNCTION ord_through_index(q bigint, k int, filter text) RETURNS boolean LANGUAGE plpgsql AS $$
+DECLARE r boolean; saved text := current_setting('enable_sort');
+BEGIN
+  PERFORM set_config('enable_sort', 'off', true);
+  r := ord_plan(ord_query(q, k, filter)) ~ 'Index Scan using ord_motion';
+  PERFORM set_config('enable_sort', saved, true);
+  RETURN r;
 END $$;
 -- The scan nodes of a query's plan, outermost first.
 CREATE FUNCTION ord_plan(q text) RETURNS text LANGUAGE plpgsql AS $$
@@ -74,14 +90,12 @@ CREATE VIEW ord_oracle AS
 -- id by id), however many rows the filter is estimated to keep.
 CREATE VIEW ord_oracle_through_index AS
   SELECT count(*) AS cases,
-         count(*) FILTER (WHERE ord_plan(ord_query(q, k, filter)) ~ 'Index Scan using ord_motion') AS through_index,
-         sum(ord_disagreements(q, k, filter)) AS disagreements
+         count(*) FILTER (WHERE ord_through_index(q, k, filter)) AS through_index,
+         sum(ord_disagreements(q, k, filter, true)) AS disagreements
     FROM ord_cases;
 
 SELECT * FROM ord_oracle;
-SET enable_sort = off;
 SELECT * FROM ord_oracle_through_index;
-RESET enable_sort;
 SELECT ord_plan('SELECT id FROM ord_clips ORDER BY poses <=> (SELECT poses FROM ord_clips WHERE id = 3) LIMIT 20') AS plain;
 SELECT ord_plan('SELECT id FROM ord_clips WHERE id > 20 ORDER BY poses <=> (SELECT poses FROM ord_clips WHERE id = 3) LIMIT 20') AS filtered;
 -- the index scan keeps going while the executor asks: a filter that keeps
@@ -93,15 +107,11 @@ SELECT count(*) AS north_rows FROM (
 -- pending clips
 INSERT INTO ord_clips SELECT g, ord_clip(g) FROM generate_series(301, 420) g;
 SELECT * FROM ord_oracle;
-SET enable_sort = off;
 SELECT * FROM ord_oracle_through_index;
-RESET enable_sort;
 -- deleted clips still in the index: clip 17's twins and every fifth clip
 DELETE FROM ord_clips WHERE (id % 97 = 17 AND id <> 17) OR id % 5 = 0;
 SELECT * FROM ord_oracle;
-SET enable_sort = off;
 SELECT * FROM ord_oracle_through_index;
-RESET enable_sort;
 -- a rolled-back insert of clip 3's twins
 BEGIN;
 INSERT INTO ord_clips SELECT g, ord_clip(3) FROM generate_series(1000, 1020) g;
@@ -111,9 +121,7 @@ SELECT count(*) AS rolled_back_found FROM (
 -- after VACUUM
 VACUUM ord_clips;
 SELECT * FROM ord_oracle;
-SET enable_sort = off;
 SELECT * FROM ord_oracle_through_index;
-RESET enable_sort;
 
 -- a parameter, as a driver sends it
 PREPARE ord_near(pose[]) AS SELECT array_agg(id) FROM (SELECT id FROM ord_clips ORDER BY poses <=> $1 LIMIT 8) x;
