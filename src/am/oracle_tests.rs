@@ -210,6 +210,32 @@ mod tests {
         .unwrap();
     }
 
+    /// Runs `check(table, index, stage)` on 300 synthetic clips with a
+    /// fresh index, then with 120 pending clips, after deletes that make the
+    /// first k of the index invisible (query 17's duplicates, same id mod 97),
+    /// and after REINDEX with pending clips. `extra` runs after the index is
+    /// created.
+    fn stages(table: &str, extra: &str, check: fn(&str, &str, &str)) {
+        let index = format!("{table}_idx");
+        Spi::run(&format!("CREATE TABLE {table} (id bigint PRIMARY KEY, poses pose[])")).unwrap();
+        synthetic_clips(table, 1, 300);
+        Spi::run(&format!("CREATE INDEX {index} ON {table} USING vocabtree (poses)")).unwrap();
+        if !extra.is_empty() {
+            Spi::run(extra).unwrap();
+        }
+        check(table, &index, "fresh index");
+        synthetic_clips(table, 301, 420);
+        check(table, &index, "with 120 pending clips");
+        Spi::run(&format!(
+            "DELETE FROM {table} WHERE id % 97 = 17 AND id <> 17 OR id % 5 = 0"
+        ))
+        .unwrap();
+        check(table, &index, "after deletes");
+        Spi::run(&format!("REINDEX INDEX {index}")).unwrap();
+        synthetic_clips(table, 2000, 2040);
+        check(table, &index, "after REINDEX, with pending clips");
+    }
+
     /// k = 0, 1, 10, 100 and more than the clips, by poses and by key,
     /// against exhaustive motion_score: on a fresh index, with pending
     /// clips, with deleted clips still in the index (the search must skip
@@ -218,19 +244,7 @@ mod tests {
     /// tests/regress/sql/topk.sql).
     #[pg_test]
     fn oracle_top_k() {
-        Spi::run("CREATE TABLE topk (id bigint PRIMARY KEY, poses pose[])").unwrap();
-        synthetic_clips("topk", 1, 300);
-        Spi::run("CREATE INDEX topk_idx ON topk USING vocabtree (poses)").unwrap();
-        check_top_k("topk", "topk_idx", "fresh index");
-        synthetic_clips("topk", 301, 420);
-        check_top_k("topk", "topk_idx", "with 120 pending clips");
-        // The best clips of query 17 are its duplicates (same id mod 97):
-        // deleting them makes the first k of the index invisible.
-        Spi::run("DELETE FROM topk WHERE id % 97 = 17 AND id <> 17 OR id % 5 = 0").unwrap();
-        check_top_k("topk", "topk_idx", "after deletes");
-        Spi::run("REINDEX INDEX topk_idx").unwrap();
-        synthetic_clips("topk", 2000, 2040);
-        check_top_k("topk", "topk_idx", "after REINDEX, with pending clips");
+        stages("topk", "", check_top_k);
     }
 
     #[pg_test(error = "motion_similar: k must be at least 0 (or NULL for every clip), not -1")]
@@ -345,23 +359,13 @@ mod tests {
     /// The ordering operator, at the stages of [`oracle_top_k`].
     #[pg_test]
     fn oracle_operator() {
-        Spi::run("CREATE TABLE opk (id bigint PRIMARY KEY, poses pose[])").unwrap();
-        synthetic_clips("opk", 1, 300);
-        Spi::run("CREATE INDEX opk_idx ON opk USING vocabtree (poses)").unwrap();
-        Spi::run(
+        stages(
+            "opk",
             "CREATE TABLE opk_assets (clip_id bigint PRIMARY KEY, studio text);
              INSERT INTO opk_assets SELECT g, CASE WHEN g % 3 = 1 THEN 'north' ELSE 'south' END
                FROM generate_series(1, 3000) g;
              ANALYZE opk; ANALYZE opk_assets;",
-        )
-        .unwrap();
-        check_operator("opk", "opk_idx", "fresh index");
-        synthetic_clips("opk", 301, 420);
-        check_operator("opk", "opk_idx", "with 120 pending clips");
-        Spi::run("DELETE FROM opk WHERE id % 97 = 17 AND id <> 17 OR id % 5 = 0").unwrap();
-        check_operator("opk", "opk_idx", "after deletes");
-        Spi::run("REINDEX INDEX opk_idx").unwrap();
-        synthetic_clips("opk", 2000, 2040);
-        check_operator("opk", "opk_idx", "after REINDEX, with pending clips");
+            check_operator,
+        );
     }
 }
