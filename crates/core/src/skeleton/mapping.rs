@@ -350,8 +350,7 @@ const FINGER_NAMES: &[&str] = &[
     "middle_01_{s}",
     "{side}_middle1",
     "{S}_Finger2",
-    "finger3-1.{S}",   // MakeHuman: the middle finger's first phalanx
-    "f_middle.01.{S}", // MHX
+    "f_middle.01.{S}", // MHX (MakeHuman's finger3-1: found by the distance rule)
 ];
 /// `spine05` is MakeHuman's lowest spine bone: its head is the pelvis joint,
 /// where the legs' `pelvis.L`/`pelvis.R` start; the default rig's `root`
