@@ -94,7 +94,12 @@ INSERT INTO takes2 (id, bvh, rig) SELECT 1, raw, NULL FROM rigfiles WHERE file =
 INSERT INTO takes2 (id, bvh, rig) SELECT 2, raw, 'upper_body' FROM rigfiles WHERE file = 'partial_upper_body.bvh';
 INSERT INTO takes2 (id, bvh, rig) SELECT 3, raw, NULL FROM rigfiles WHERE file = 'partial_upper_body.bvh';
 SELECT id, cardinality(poses) AS poses, dur FROM takes2 ORDER BY id;
--- changing only the mapping column parses again
+-- changing only the mapping column parses again (poses cut to one frame
+-- behind the trigger first: a parse gives back every frame)
+ALTER TABLE takes2 DISABLE TRIGGER takes2_poses;
+UPDATE takes2 SET poses = poses[1:1] WHERE id = 2;
+ALTER TABLE takes2 ENABLE TRIGGER takes2_poses;
+SELECT id, cardinality(poses) AS cut_to FROM takes2 WHERE id = 2;
 UPDATE takes2 SET rig = '{"lhip": "Spine", "rhip": "Spine", "lknee": "Spine1", "rknee": "Spine1", "lankle": "Neck",
   "rankle": "Neck", "ltoes": "Head", "rtoes": "Head"}' WHERE id = 2;
 SELECT id, cardinality(poses) AS poses FROM takes2 WHERE id = 2;
