@@ -145,13 +145,7 @@ fn motion_locate(
             "motion_locate: the query clip is NULL",
         )
     };
-    let poses = crate::pose::array_poses(query, "motion_locate");
-    if poses.is_empty() {
-        raise(
-            PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
-            "motion_locate: the query clip has no poses",
-        );
-    }
+    let poses = super::ranking::query_poses(query, "motion_locate");
     if k < 1 {
         raise(
             PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,

@@ -13,6 +13,18 @@ use pgrx::pg_sys;
 
 use super::reader::Contents;
 
+/// The poses of the query argument, checked.
+pub fn query_poses(query: pgrx::prelude::Array<crate::pose::Pose>, caller: &str) -> Vec<CorePose> {
+    let poses = crate::pose::array_poses(query, caller);
+    if poses.is_empty() {
+        crate::pose::raise(
+            pgrx::PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+            format!("{caller}: the query clip has no poses"),
+        );
+    }
+    poses
+}
+
 /// One ranked clip: ordered by score on the core's 1e-12 grid, then clip
 /// key, then heap TID.
 #[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]

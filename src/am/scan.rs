@@ -27,7 +27,7 @@ use pgrx::prelude::*;
 use pgrx::{PgMemoryContexts, PgSqlErrorCode};
 
 use super::heap::item_pointer;
-use super::ranking::Candidates;
+use super::ranking::{query_poses, Candidates};
 use super::reader::read_contents;
 use crate::pose::{raise, Pose};
 
@@ -91,14 +91,7 @@ pub unsafe extern "C-unwind" fn amrescan(
                     "<=>: the query clip is NULL",
                 )
             };
-            let poses = crate::pose::array_poses(array, "<=>");
-            if poses.is_empty() {
-                raise(
-                    PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
-                    "<=>: the query clip has no poses",
-                );
-            }
-            s.query = Some(poses);
+            s.query = Some(query_poses(array, "<=>"));
         }
     }
 }

@@ -20,21 +20,9 @@ use pgrx::PgSqlErrorCode;
 
 use super::heap::{open_target, rls_keys, sql_names, KeyFetcher, Target};
 use super::meta::read_meta;
-use super::ranking::Candidates;
+use super::ranking::{query_poses, Candidates};
 use super::reader::{read_contents, Interlock};
 use crate::pose::{raise, Pose};
-
-/// The poses of the query argument, checked.
-fn query_poses(query: Array<Pose>, caller: &str) -> Vec<CorePose> {
-    let poses = crate::pose::array_poses(query, caller);
-    if poses.is_empty() {
-        raise(
-            PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
-            format!("{caller}: the query clip has no poses"),
-        );
-    }
-    poses
-}
 
 // ---------------------------------------------------------------------------
 // motion_similar
@@ -150,6 +138,14 @@ fn top_k(k: Option<i32>) -> Option<usize> {
     }
 }
 
+/// A planner support function's request, when it is of the node type
+/// `tag` (a support function answers NULL to any other).
+fn support_request<T>(request: pgrx::datum::Internal, tag: pg_sys::NodeTag) -> Option<*mut T> {
+    let node = request.unwrap()?.cast_mut_ptr::<pg_sys::Node>();
+    // SAFETY: the planner passes a node (or NULL).
+    (!node.is_null() && unsafe { (*node).type_ } == tag).then(|| node.cast::<T>())
+}
+
 /// The planner's row estimate for `motion_similar` (its support function,
 /// `SupportRequestRows`): `k` when it is a constant; otherwise the clips of
 /// the named index or table (its `reltuples`, kept by CREATE INDEX and
@@ -158,13 +154,10 @@ fn top_k(k: Option<i32>) -> Option<usize> {
 #[pg_extern(immutable, parallel_safe)]
 fn motion_similar_support(request: pgrx::datum::Internal) -> pgrx::datum::Internal {
     let none = pgrx::datum::Internal::from(Some(pg_sys::Datum::from(0usize)));
-    let Some(req) = request.unwrap() else { return none };
+    let Some(r) = support_request::<pg_sys::SupportRequestRows>(request, pg_sys::NodeTag::T_SupportRequestRows) else {
+        return none;
+    };
     unsafe {
-        let node = req.cast_mut_ptr::<pg_sys::Node>();
-        if node.is_null() || (*node).type_ != pg_sys::NodeTag::T_SupportRequestRows {
-            return none;
-        }
-        let r = node.cast::<pg_sys::SupportRequestRows>();
         let f = (*r).node;
         if f.is_null() || (*f).type_ != pg_sys::NodeTag::T_FuncExpr {
             return none;
@@ -407,13 +400,11 @@ unsafe fn right_argument(expr: *mut pg_sys::Node) -> *mut pg_sys::Node {
 #[pg_extern(immutable, parallel_safe)]
 fn motion_score_support(request: pgrx::datum::Internal) -> pgrx::datum::Internal {
     let none = pgrx::datum::Internal::from(Some(pg_sys::Datum::from(0usize)));
-    let Some(req) = request.unwrap() else { return none };
+    let Some(r) = support_request::<pg_sys::SupportRequestSimplify>(request, pg_sys::NodeTag::T_SupportRequestSimplify)
+    else {
+        return none;
+    };
     unsafe {
-        let node = req.cast_mut_ptr::<pg_sys::Node>();
-        if node.is_null() || (*node).type_ != pg_sys::NodeTag::T_SupportRequestSimplify {
-            return none;
-        }
-        let r = node.cast::<pg_sys::SupportRequestSimplify>();
         let (root, f) = ((*r).root, (*r).fcall);
         if root.is_null() || f.is_null() || (*root).parse.is_null() {
             return none;
@@ -511,7 +502,15 @@ unsafe fn operator_index(fcinfo: pg_sys::FunctionCallInfo) -> pg_sys::Oid {
     }
     let flinfo = (*fcinfo).flinfo;
     if !flinfo.is_null() {
+        // The call site's expression does not change: its index is kept in
+        // fn_extra (the call's memory) after the first row.
+        if !(*flinfo).fn_extra.is_null() {
+            return *(*flinfo).fn_extra.cast::<pg_sys::Oid>();
+        }
         if let Some(oid) = query_index(right_argument((*flinfo).fn_expr)) {
+            let slot = pg_sys::MemoryContextAlloc((*flinfo).fn_mcxt, std::mem::size_of::<pg_sys::Oid>());
+            *slot.cast::<pg_sys::Oid>() = oid;
+            (*flinfo).fn_extra = slot;
             return oid;
         }
     }
