@@ -9,7 +9,8 @@
 
 use pgmotion_core::dataset::{read_labels, resolve};
 use pgmotion_core::enhanced::{EnhancedParams, Tf, CHANNELS};
-use pgmotion_core::enhanced_eval::IndexSize;
+use pgmotion_core::enhanced_eval::{IndexSize, LearnedFold};
+use pgmotion_core::enhanced_learn::WeightGrid;
 use pgmotion_core::eval::{EvalClip, EvalConfig, EvalReport};
 use pgmotion_core::motion_cues::{frame_cues, CueParams};
 use std::path::Path;
@@ -61,6 +62,11 @@ pub struct ScoringArgs {
     /// Enhanced: speed (leg lengths/s) from which a frame travels fast.
     #[arg(long)]
     pub cue_fast: Option<f64>,
+    /// Enhanced: learn the channel weights and β from the labels by K-fold
+    /// cross-validation (each fold's queries scored with weights chosen on
+    /// the other folds; `--weights` and `--dtw-weight` are then ignored).
+    #[arg(long)]
+    pub learn_weights: Option<usize>,
 }
 
 impl ScoringArgs {
@@ -162,6 +168,14 @@ pub fn load_cues(labels: &Path, clips: &[EvalClip], cp: &CueParams) -> Result<Ve
         .collect()
 }
 
+/// What the enhanced mode adds to the report: the index's size and, with
+/// `--learn-weights`, the weights learned per fold.
+#[derive(Clone, Debug)]
+pub struct EnhancedInfo {
+    pub size: IndexSize,
+    pub learned: Option<(WeightGrid, Vec<LearnedFold>)>,
+}
+
 /// The evaluation in the chosen scoring mode, with the enhanced index's
 /// size (`None` for the thesis mode).
 pub fn evaluate(
@@ -169,7 +183,7 @@ pub fn evaluate(
     labels: &Path,
     clips: &[EvalClip],
     cfg: &EvalConfig,
-) -> Result<(EvalReport, Option<IndexSize>), String> {
+) -> Result<(EvalReport, Option<EnhancedInfo>), String> {
     if args.scoring == "thesis" {
         return Ok((pgmotion_core::eval::evaluate(clips, cfg), None));
     }
@@ -177,41 +191,67 @@ pub fn evaluate(
         return Err("--scoring enhanced counts frames: it does not take --segmented".into());
     }
     let p = args.params()?;
+    if let Some(k) = args.learn_weights {
+        if k < 2 {
+            return Err("--learn-weights needs at least 2 folds".into());
+        }
+        let grid = WeightGrid::default();
+        let cues = load_cues(labels, clips, &args.cue_params())?;
+        let (r, size, folds) = pgmotion_core::enhanced_eval::evaluate_enhanced_cv(clips, &cues, cfg, &p, k, &grid);
+        return Ok((
+            r,
+            Some(EnhancedInfo {
+                size,
+                learned: Some((grid, folds)),
+            }),
+        ));
+    }
     let cues = if p.weights[2] > 0.0 {
         load_cues(labels, clips, &args.cue_params())?
     } else {
         vec![Vec::new(); clips.len()]
     };
     let (r, size) = pgmotion_core::enhanced_eval::evaluate_enhanced_with_stats(clips, &cues, cfg, &p);
-    Ok((r, Some(size)))
+    Ok((r, Some(EnhancedInfo { size, learned: None })))
 }
 
-/// The report as JSON, with `enhanced` (parameters and index size) added
-/// in the enhanced mode.
-pub fn json(args: &ScoringArgs, r: &EvalReport, size: &Option<IndexSize>) -> Result<String, String> {
+/// The report as JSON, with `enhanced` (parameters, index size, learned
+/// weights) added in the enhanced mode.
+pub fn json(args: &ScoringArgs, r: &EvalReport, info: &Option<EnhancedInfo>) -> Result<String, String> {
     let mut v = serde_json::to_value(r).map_err(|e| e.to_string())?;
-    if let (Some(s), serde_json::Value::Object(m)) = (size, &mut v) {
-        m.insert(
-            "enhanced".into(),
-            serde_json::json!({"params": args.params()?, "cues": args.cue_params(), "index": s}),
-        );
+    if let (Some(e), serde_json::Value::Object(m)) = (info, &mut v) {
+        let mut o = serde_json::json!({"params": args.params()?, "cues": args.cue_params(), "index": e.size});
+        if let Some((grid, folds)) = &e.learned {
+            o["learned"] = serde_json::json!({"grid": grid, "folds": folds});
+        }
+        m.insert("enhanced".into(), o);
     }
     serde_json::to_string_pretty(&v).map_err(|e| e.to_string())
 }
 
-/// The table's extra line in the enhanced mode.
-pub fn table_note(size: &Option<IndexSize>) -> String {
-    match size {
+/// The table's extra lines in the enhanced mode.
+pub fn table_note(info: &Option<EnhancedInfo>) -> String {
+    match info {
         None => String::new(),
-        Some(s) => {
+        Some(e) => {
+            let s = &e.size;
             let parts: Vec<String> = (0..s.channels.len())
                 .map(|c| format!("{} {} words / {} postings", s.channels[c], s.words[c], s.postings[c]))
                 .collect();
-            format!(
+            let mut out = format!(
                 "enhanced index: {}; {} alignment poses\n",
                 parts.join(", "),
                 s.sequence_poses
-            )
+            );
+            if let Some((_, folds)) = &e.learned {
+                for f in folds {
+                    out.push_str(&format!(
+                        "fold {}: {} queries, weights {:?} dtw {} (learned on {} queries, train mAP {:.3})\n",
+                        f.fold, f.queries, f.weights, f.dtw_weight, f.train_queries, f.train_map
+                    ));
+                }
+            }
+            out
         }
     }
 }

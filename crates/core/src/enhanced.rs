@@ -157,7 +157,7 @@ impl Default for EnhancedParams {
             phase_depth: 2,
             phase_bins: 3,
             dtw_weight: 0.0,
-            dtw_len: 64,
+            dtw_len: 16,
         }
     }
 }
@@ -183,24 +183,43 @@ pub fn resample(poses: &[Pose], len: usize) -> Vec<Pose> {
 /// Dynamic time warping of two pose sequences with the Hamming distance / 39
 /// as the local cost (steps (1,0), (0,1), (1,1)), divided by n + m: 0 for
 /// equal sequences, at most 1. Empty against non-empty: 1; both empty: 0.
+///
+/// The path cost is summed in integers (Hamming distances) and divided
+/// once, so the value is exact and the same wherever it is computed.
 pub fn dtw(a: &[Pose], b: &[Pose]) -> f64 {
     if a.is_empty() || b.is_empty() {
         return if a.len() == b.len() { 0.0 } else { 1.0 };
     }
+    const STACK: usize = 64;
     let m = b.len();
-    let mut prev = vec![f64::INFINITY; m + 1];
-    let mut cur = vec![f64::INFINITY; m + 1];
-    prev[0] = 0.0;
+    let cost = if m <= STACK {
+        let mut prev = [0u32; STACK + 1];
+        let mut cur = [0u32; STACK + 1];
+        dtw_cost(a, b, &mut prev[..=m], &mut cur[..=m])
+    } else {
+        dtw_cost(a, b, &mut vec![0; m + 1], &mut vec![0; m + 1])
+    };
+    cost as f64 / (39.0 * (a.len() + m) as f64)
+}
+
+/// The DTW path cost in Hamming units (`prev`, `cur`: b.len() + 1 each).
+fn dtw_cost(a: &[Pose], b: &[Pose], prev: &mut [u32], cur: &mut [u32]) -> u32 {
+    const INF: u32 = u32::MAX / 2;
+    let m = b.len();
+    prev.fill(INF);
+    prev[0] = 0;
+    let (mut prev, mut cur) = (prev, cur);
     for &x in a {
-        cur[0] = f64::INFINITY;
+        cur[0] = INF;
+        let mut left = INF;
         for j in 1..=m {
-            let c = x.hamming(b[j - 1]) as f64 / 39.0;
-            let best = prev[j - 1].min(prev[j]).min(cur[j - 1]);
-            cur[j] = c + best;
+            let best = prev[j - 1].min(prev[j]).min(left);
+            left = x.hamming(b[j - 1]) + best;
+            cur[j] = left;
         }
         std::mem::swap(&mut prev, &mut cur);
     }
-    prev[m] / (a.len() + m) as f64
+    prev[m]
 }
 
 /// The node on a path at `depth` (its last node when the path is shorter).
@@ -289,6 +308,23 @@ impl Channel {
             .get(&key)
             .map_or(0, |&i| self.postings[i as usize].len() as u64)
     }
+}
+
+/// The score from its parts ([`EnhancedIndex::score_parts`]): Σ_c α_c s_c
+/// over the channels with α_c ≠ 0, in channel order, then + β·D when β ≠ 0
+/// (the order [`EnhancedIndex::scores`] adds them in).
+#[inline]
+pub fn combine(weights: &[f64; CHANNELS], dtw_weight: f64, parts: &[f64; CHANNELS + 1]) -> f64 {
+    let mut s = 0.0;
+    for c in 0..CHANNELS {
+        if weights[c] != 0.0 {
+            s += weights[c] * parts[c];
+        }
+    }
+    if dtw_weight != 0.0 {
+        s += dtw_weight * parts[CHANNELS];
+    }
+    s
 }
 
 /// An in-memory index of the enhanced scoring: per channel a word
@@ -402,13 +438,56 @@ impl EnhancedIndex {
         t
     }
 
-    /// The score of every clip slot for a query (deleted slots: +∞), over
-    /// the posting lists of the query's words only: per channel,
+    /// The channel weights α and the alignment's β the index scores with.
+    pub fn weights(&self) -> ([f64; CHANNELS], f64) {
+        (self.weights, self.dtw_weight)
+    }
+
+    /// Scores with other weights from now on. A channel (or the alignment)
+    /// can only be turned on if the clips' words were computed with it on:
+    /// each channel's score depends on its own words and statistics only, so
+    /// an index built with every channel on and reweighted scores exactly as
+    /// one built with the new weights.
+    pub fn set_weights(&mut self, weights: [f64; CHANNELS], dtw_weight: f64) {
+        self.weights = weights;
+        self.dtw_weight = dtw_weight;
+    }
+
+    /// s_c of channel `c` for every clip slot (deleted slots: their stale
+    /// value), over the posting lists of the query's words only:
     /// Σ min(q̂_w, d̂_w) accumulates for the clips sharing a weighted word,
-    /// and s_c = ‖q̂‖₁ + ‖d̂‖₁ − 2 Σ min.
+    /// and s_c = ‖q̂‖₁ + ‖d̂‖₁ − 2 Σ min. `out` must be zero on entry.
+    fn channel_scores(&self, c: usize, q: &ClipWords, out: &mut [f64]) {
+        let big_n = self.num_clips;
+        let ch = &self.channels[c];
+        let mut qs: Vec<(u32, f64, f64)> = Vec::with_capacity(q.channels[c].len());
+        let mut qnorm = 0.0;
+        for &(k, n) in &q.channels[c] {
+            let Some(&i) = ch.ids.get(&k) else { continue };
+            let w = idf(big_n, ch.postings[i as usize].len() as u64);
+            if w > 0.0 && n > 0.0 {
+                qnorm += n * w;
+                qs.push((i, n * w, w));
+            }
+        }
+        if qnorm > 0.0 {
+            for &(i, qv, w) in &qs {
+                let qh = qv / qnorm;
+                for &(d, m) in &ch.postings[i as usize] {
+                    let dh = m * w / self.norms[d as usize][c];
+                    out[d as usize] += if qh < dh { qh } else { dh };
+                }
+            }
+        }
+        for (d, x) in out.iter_mut().enumerate() {
+            *x = score_from_parts(qnorm > 0.0, self.norms[d][c] > 0.0, *x);
+        }
+    }
+
+    /// The score of every clip slot for a query (deleted slots: +∞):
+    /// [`combine`] of the channel scores and the alignment.
     pub fn scores(&self, q: &ClipWords) -> Vec<f64> {
         let slots = self.clips.len();
-        let big_n = self.num_clips;
         let mut total = vec![0.0; slots];
         let mut acc = vec![0.0; slots];
         for c in 0..CHANNELS {
@@ -416,29 +495,9 @@ impl EnhancedIndex {
             if a == 0.0 {
                 continue;
             }
-            let ch = &self.channels[c];
-            let mut qs: Vec<(u32, f64, f64)> = Vec::with_capacity(q.channels[c].len());
-            let mut qnorm = 0.0;
-            for &(k, n) in &q.channels[c] {
-                let Some(&i) = ch.ids.get(&k) else { continue };
-                let w = idf(big_n, ch.postings[i as usize].len() as u64);
-                if w > 0.0 && n > 0.0 {
-                    qnorm += n * w;
-                    qs.push((i, n * w, w));
-                }
-            }
-            if qnorm > 0.0 {
-                for &(i, qv, w) in &qs {
-                    let qh = qv / qnorm;
-                    for &(d, m) in &ch.postings[i as usize] {
-                        let dh = m * w / self.norms[d as usize][c];
-                        acc[d as usize] += if qh < dh { qh } else { dh };
-                    }
-                }
-            }
+            self.channel_scores(c, q, &mut acc);
             for d in 0..slots {
-                let nz = self.norms[d][c] > 0.0;
-                total[d] += a * score_from_parts(qnorm > 0.0, nz, acc[d]);
+                total[d] += a * acc[d];
                 acc[d] = 0.0;
             }
         }
@@ -450,6 +509,35 @@ impl EnhancedIndex {
             }
         }
         total
+    }
+
+    /// Every clip slot's unweighted parts: s_c of each channel whose weight
+    /// is not 0 (else 0) and, last, the alignment D (when β is not 0, else
+    /// 0); deleted slots: +∞ everywhere. [`combine`] of a slot's parts with
+    /// the index's weights is its entry of [`EnhancedIndex::scores`], to the
+    /// bit; with other weights, the score an index with those weights gives.
+    pub fn score_parts(&self, q: &ClipWords) -> Vec<[f64; CHANNELS + 1]> {
+        let slots = self.clips.len();
+        let mut parts = vec![[0.0; CHANNELS + 1]; slots];
+        let mut acc = vec![0.0; slots];
+        for c in 0..CHANNELS {
+            if self.weights[c] == 0.0 {
+                continue;
+            }
+            self.channel_scores(c, q, &mut acc);
+            for (x, a) in parts.iter_mut().zip(acc.iter_mut()) {
+                x[c] = *a;
+                *a = 0.0;
+            }
+        }
+        for (d, x) in parts.iter_mut().enumerate() {
+            match &self.clips[d] {
+                None => *x = [f64::INFINITY; CHANNELS + 1],
+                Some(w) if self.dtw_weight != 0.0 => x[CHANNELS] = dtw(&q.sequence, &w.sequence),
+                Some(_) => {}
+            }
+        }
+        parts
     }
 
     /// The ranking of the live clips for a query: `(clip, score)` by score
@@ -631,6 +719,93 @@ mod tests {
             let q = ix.clip_words(0).unwrap().clone();
             let s = ix.scores(&q);
             assert!(s.iter().filter(|x| x.is_finite()).any(|&x| x > 0.1));
+        }
+    }
+
+    /// The old floating-point DTW, as a reference.
+    fn dtw_reference(a: &[Pose], b: &[Pose]) -> f64 {
+        if a.is_empty() || b.is_empty() {
+            return if a.len() == b.len() { 0.0 } else { 1.0 };
+        }
+        let (n, m) = (a.len(), b.len());
+        let mut d = vec![vec![f64::INFINITY; m + 1]; n + 1];
+        d[0][0] = 0.0;
+        for i in 1..=n {
+            for j in 1..=m {
+                let c = a[i - 1].hamming(b[j - 1]) as f64;
+                d[i][j] = c + d[i - 1][j - 1].min(d[i - 1][j]).min(d[i][j - 1]);
+            }
+        }
+        d[n][m] / (39.0 * (n + m) as f64)
+    }
+
+    #[test]
+    fn dtw_is_the_textbook_recursion() {
+        let c = corpus(12, 5);
+        for x in &c {
+            for y in &c {
+                for (a, b) in [(&x.0[..], &y.0[..]), (&x.0[..7], &y.0[..]), (&x.0[..], &y.0[..1])] {
+                    assert_eq!(dtw(a, b), dtw_reference(a, b));
+                }
+            }
+            assert_eq!(dtw(&x.0, &x.0), 0.0);
+        }
+        let long: Vec<Pose> = c.iter().flat_map(|x| x.0.clone()).take(100).collect();
+        assert_eq!(dtw(&long, &c[0].0), dtw_reference(&long, &c[0].0));
+        assert_eq!(dtw(&c[0].0, &long), dtw_reference(&c[0].0, &long));
+        assert_eq!(dtw(&[], &[]), 0.0);
+        assert_eq!(dtw(&[], &c[0].0), 1.0);
+    }
+
+    #[test]
+    fn reweighted_parts_are_the_scores_of_an_index_with_those_weights() {
+        let c = corpus(26, 6);
+        let tree = tree_of(&c);
+        let all = EnhancedParams {
+            weights: [1.0; CHANNELS],
+            dtw_weight: 1.0,
+            ..EnhancedParams::default()
+        };
+        let mut ix_all = index(&tree, &c, &all);
+        assert!(ix_all.remove(5));
+        ix_all.refresh();
+        let choices: [([f64; CHANNELS], f64); 5] = [
+            ([1.0, 0.0, 0.0, 0.0], 0.0),
+            ([1.0, 0.0, 2.0, 0.5], 0.0),
+            ([0.0, 0.5, 8.0, 0.0], 20.0),
+            ([1.0, 1.0, 1.0, 1.0], 5.0),
+            ([0.0, 0.0, 0.0, 0.0], 40.0),
+        ];
+        for (w, b) in choices {
+            let p = EnhancedParams {
+                weights: w,
+                dtw_weight: b,
+                ..EnhancedParams::default()
+            };
+            let mut ix = index(&tree, &c, &p);
+            assert!(ix.remove(5));
+            ix.refresh();
+            ix_all.set_weights(w, b);
+            for (poses, cues) in c.iter().step_by(3) {
+                let q_all = clip_words(&tree, poses, cues, &all);
+                let q = clip_words(&tree, poses, cues, &p);
+                let parts = ix_all.score_parts(&q_all);
+                let want = ix.scores(&q);
+                let reweighted = ix_all.scores(&q);
+                for d in 0..want.len() {
+                    let from_parts = combine(&w, b, &parts[d]);
+                    if want[d].is_infinite() {
+                        assert!(d == 5 && reweighted[d].is_infinite());
+                        continue;
+                    }
+                    // bit for bit: each channel depends on its own words only
+                    assert_eq!(from_parts, want[d], "{w:?} {b}: slot {d}");
+                    assert_eq!(reweighted[d], want[d], "{w:?} {b}: slot {d}");
+                    let pair = ix.pair_score(&q, ix.clip_words(d as ClipId).unwrap());
+                    assert!((pair - want[d]).abs() < 1e-9);
+                }
+                assert_eq!(ix.rank(&q), ix_all.rank(&q));
+            }
         }
     }
 

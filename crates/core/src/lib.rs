@@ -25,6 +25,7 @@ pub mod canonical;
 pub mod dataset;
 pub mod enhanced;
 pub mod enhanced_eval;
+pub mod enhanced_learn;
 pub mod eval;
 pub mod excerpt;
 pub mod features;
