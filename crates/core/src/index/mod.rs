@@ -19,6 +19,7 @@ pub mod entry;
 pub mod generation;
 pub mod segment;
 pub mod tid;
+pub mod topk;
 pub mod tree;
 pub mod varint;
 
