@@ -173,6 +173,38 @@ fn run_tree(args: &Args) -> Result<(), String> {
         }
     });
     let query_cpu_ms = query_cpu_s * 1e3 / clips.len().max(1) as f64;
+    // The best 20 by exact pruning (index::topk), checked against the full ranking.
+    let mut topk_times = Vec::with_capacity(clips.len());
+    let mut evaluated = 0usize;
+    let mut declined = 0usize;
+    for c in &clips {
+        let t = Instant::now();
+        let q = node_counts(&tree, &units(c, false));
+        let mut src = pgmotion_core::index::topk::MemClips {
+            index: &index,
+            tree: &tree,
+        };
+        let r = pgmotion_core::index::topk::top_k(&mut src, &tree, &q, 20, &[], || {});
+        topk_times.push(t.elapsed().as_secs_f64() * 1e3);
+        match r {
+            Some((found, stats)) => {
+                evaluated += stats.evaluated;
+                let full = scorer.rank(&index, &q, &live);
+                let same = found
+                    .iter()
+                    .zip(&full)
+                    .all(|(f, g)| f.clip == g.0 && f.score_bits == g.1.to_bits());
+                if !same {
+                    return Err("top-k by pruning differs from the full ranking".into());
+                }
+            }
+            None => declined += 1,
+        }
+    }
+    topk_times.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let topk_p50 = topk_times.get(topk_times.len() / 2).copied().unwrap_or(0.0);
+    let topk_p95 = topk_times.get(topk_times.len() * 95 / 100).copied().unwrap_or(0.0);
+    let evaluated_share = evaluated as f64 / (clips.len().max(1) * db.len().max(1)) as f64;
     times.sort_by(|a, b| a.partial_cmp(b).unwrap());
     let mean_ms = times.iter().sum::<f64>() / times.len().max(1) as f64;
     let p50 = times.get(times.len() / 2).copied().unwrap_or(0.0);
@@ -206,6 +238,10 @@ fn run_tree(args: &Args) -> Result<(), String> {
         "query_ms_p95": p95,
         "query_ms_max": max,
         "ranking": "full ranking of every indexed clip",
+        "topk20_ms_p50": topk_p50,
+        "topk20_ms_p95": topk_p95,
+        "topk20_evaluated_share": evaluated_share,
+        "topk20_declined": declined,
     });
     if args.format == "json" {
         println!("{}", serde_json::to_string_pretty(&out).map_err(|e| e.to_string())?);
@@ -227,6 +263,7 @@ fn run_tree(args: &Args) -> Result<(), String> {
             index.total_postings()
         );
         println!("| query (full ranking), {} queries | {query_cpu_ms:.3} ms CPU per query; wall: mean {mean_ms:.3} ms, p50 {p50:.3}, p95 {p95:.3}, max {max:.3} |", times.len());
+        println!("| best 20 by exact pruning (index::topk, equal to the full ranking) | wall p50 {topk_p50:.3} ms, p95 {topk_p95:.3}; {:.1} % of clips evaluated; {declined} queries declined |", evaluated_share * 100.0);
     }
     Ok(())
 }
