@@ -247,6 +247,21 @@ mod tests {
         stages("topk", "", check_top_k);
     }
 
+    /// k = 100 through the pruned search too (a ranking prunes while k is
+    /// at most 1/8 of the clips): 1,000 clips, then 200 pending, then
+    /// deletes of a tenth.
+    #[pg_test]
+    fn oracle_top_k_pruned() {
+        Spi::run("CREATE TABLE topkp (id bigint PRIMARY KEY, poses pose[])").unwrap();
+        synthetic_clips("topkp", 1, 1000);
+        Spi::run("CREATE INDEX topkp_idx ON topkp USING vocabtree (poses)").unwrap();
+        check_top_k("topkp", "topkp_idx", "1,000 clips");
+        synthetic_clips("topkp", 1001, 1200);
+        check_top_k("topkp", "topkp_idx", "with 200 pending clips");
+        Spi::run("DELETE FROM topkp WHERE id % 10 = 3 AND id <> 3").unwrap();
+        check_top_k("topkp", "topkp_idx", "after deletes");
+    }
+
     #[pg_test(error = "motion_similar: k must be at least 0 (or NULL for every clip), not -1")]
     fn top_k_negative() {
         Spi::run("CREATE TABLE topk_neg (id bigint PRIMARY KEY, poses pose[])").unwrap();

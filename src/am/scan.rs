@@ -1,13 +1,13 @@
 //! The ordered index scan: `ORDER BY poses <=> q` through a vocabtree
 //! index (`ambeginscan`, `amrescan`, `amgettuple`, `amendscan`).
 //!
-//! On its first tuple the scan scores every clip of the index against the
-//! query exactly as `motion_similar` does ([`super::ranking`]), then hands
-//! the clips out best first, in batches that double (32 clips, then 64,
-//! ... up to 65,536), each taken by a partial selection and sorted alone:
-//! the executor may ask for as many as it needs — a `LIMIT` after a `WHERE`
-//! on other columns or a join keeps asking until it has its rows — and only
-//! what it asked for is ordered. The score of each clip goes out as the
+//! On its first tuple the scan reads the index and ranks its clips against
+//! the query exactly as `motion_similar` does ([`super::ranking`]: the
+//! first batches by exact pruning, later ones from every clip scored),
+//! handing the clips out best first, in batches that double (32 clips,
+//! then 64, ... up to 65,536): the executor may ask for as many as it
+//! needs — a `LIMIT` after a `WHERE` on other columns or a join keeps
+//! asking until it has its rows — and only what it asked for is ordered. The score of each clip goes out as the
 //! ORDER BY value, exact (`xs_recheckorderby` is false).
 //!
 //! The executor fetches every returned TID from the heap with the query's
@@ -27,7 +27,7 @@ use pgrx::prelude::*;
 use pgrx::{PgMemoryContexts, PgSqlErrorCode};
 
 use super::heap::item_pointer;
-use super::ranking::{query_poses, Candidates};
+use super::ranking::{query_poses, RankedClip, Ranking};
 use super::reader::read_contents;
 use crate::pose::{raise, Pose};
 
@@ -39,10 +39,11 @@ const LAST_BATCH: usize = 65_536;
 struct ScanState {
     /// The query's poses; `None` for a scan without a query.
     query: Option<Vec<CorePose>>,
-    /// Every clip scored, once the first tuple was asked for.
-    candidates: Option<Candidates>,
-    /// The clips of the current batch not returned yet.
-    batch: std::ops::Range<usize>,
+    /// The ranking, once the first tuple was asked for.
+    ranking: Option<Ranking>,
+    /// The clips of the current batch not returned yet (reversed: the
+    /// next is last).
+    batch: Vec<RankedClip>,
     next_batch: usize,
 }
 
@@ -61,8 +62,8 @@ pub unsafe extern "C-unwind" fn ambeginscan(
     }
     let state = PgMemoryContexts::CurrentMemoryContext.leak_and_drop_on_delete(ScanState {
         query: None,
-        candidates: None,
-        batch: 0..0,
+        ranking: None,
+        batch: Vec::new(),
         next_batch: FIRST_BATCH,
     });
     (*scan).opaque = state.cast();
@@ -78,8 +79,8 @@ pub unsafe extern "C-unwind" fn amrescan(
     norderbys: std::ffi::c_int,
 ) {
     let s = &mut *((*scan).opaque as *mut ScanState);
-    s.candidates = None;
-    s.batch = 0..0;
+    s.ranking = None;
+    s.batch = Vec::new();
     s.next_batch = FIRST_BATCH;
     s.query = None;
     if norderbys > 0 && !orderbys.is_null() {
@@ -102,25 +103,21 @@ pub unsafe extern "C-unwind" fn amgettuple(
     _direction: pg_sys::ScanDirection::Type,
 ) -> bool {
     let s = &mut *((*scan).opaque as *mut ScanState);
-    let candidates = s.candidates.get_or_insert_with(|| {
+    let ranking = s.ranking.get_or_insert_with(|| {
         let index = (*scan).indexRelation;
         let contents = read_contents(index);
         super::options::check_features(index, &contents.meta);
-        match &s.query {
-            Some(q) => Candidates::score(&contents, q),
-            None => Candidates::unscored(&contents),
-        }
+        Ranking::new(contents, s.query.as_deref())
     });
     if s.batch.is_empty() {
-        if candidates.remaining() == 0 {
-            return false;
-        }
         pg_sys::check_for_interrupts!();
-        s.batch = candidates.take_best(s.next_batch);
+        s.batch = ranking.next(s.next_batch);
+        s.batch.reverse();
         s.next_batch = (s.next_batch * 2).min(LAST_BATCH);
     }
-    let c = candidates.clips[s.batch.start];
-    s.batch.start += 1;
+    let Some(c) = s.batch.pop() else {
+        return false;
+    };
     (*scan).xs_heaptid = item_pointer(c.tid);
     (*scan).xs_recheck = false;
     (*scan).xs_recheckorderby = false;
@@ -141,6 +138,7 @@ pub unsafe extern "C-unwind" fn amendscan(scan: pg_sys::IndexScanDesc) {
     // The state itself goes with the scan's memory context; its scores
     // can go now.
     let s = &mut *((*scan).opaque as *mut ScanState);
-    s.candidates = None;
+    s.ranking = None;
+    s.batch = Vec::new();
     s.query = None;
 }

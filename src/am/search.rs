@@ -20,7 +20,7 @@ use pgrx::PgSqlErrorCode;
 
 use super::heap::{open_target, rls_keys, sql_names, KeyFetcher, Target};
 use super::meta::read_meta;
-use super::ranking::{query_poses, Candidates};
+use super::ranking::{query_poses, Ranking};
 use super::reader::{read_contents, Interlock};
 use crate::pose::{raise, Pose};
 
@@ -43,13 +43,14 @@ impl Iterator for Ranked {
 /// Ranks the clips of the index against the query and returns the best
 /// `k` visible ones (all of them for `None`), best first.
 ///
-/// Every clip present is scored (the core's `FastScorer` touches only the
-/// clips the query's nodes reach; the others score ‖q̂‖₁ + ‖d̂‖₁), but only
-/// the best are ordered: a partial selection takes the `k` best, sorts
-/// those, and verifies them against the heap; when some of them turn out
-/// invisible to the snapshot (deleted, rolled back, not yet committed) or
-/// hidden by row-level security, the next best are selected, as many as
-/// are still missing, until `k` visible clips are found or none is left.
+/// The clips come from a [`Ranking`]: for a small `k` the best by exact
+/// pruning (only the clips the posting lists of the query's most
+/// selective nodes reach are scored), otherwise every clip scored and the
+/// best taken by a partial selection. The `k` best are verified against
+/// the heap; when some of them turn out invisible to the snapshot
+/// (deleted, rolled back, not yet committed) or hidden by row-level
+/// security, the next best are taken, as many as are still missing,
+/// until `k` visible clips are found or none is left.
 /// So the heap is visited for the clips returned plus those found
 /// invisible, and nothing else.
 ///
@@ -74,24 +75,26 @@ pub fn rank(t: &Target, query: &[CorePose], k: Option<usize>) -> Ranked {
         let t0 = std::time::Instant::now();
         let contents = read_contents(t.index);
         let t1 = t0.elapsed();
-        let mut candidates = Candidates::score(&contents, query);
-        let t2 = t0.elapsed();
-        let meta = contents.meta;
-        drop(contents);
+        let mut ranking = Ranking::new(contents, Some(query));
+        let meta = ranking.contents().meta;
         let want = k.unwrap_or(usize::MAX);
         let allowed = rls_keys(t, meta.pk_attnum);
         let mut rows = std::collections::VecDeque::new();
         let mut visited = 0usize;
+        let mut t2 = None;
         let heap = t.heap;
         let snapshot = pg_sys::GetActiveSnapshot();
         let mut vmbuf: pg_sys::Buffer = pg_sys::InvalidBuffer as pg_sys::Buffer;
         {
             let mut f = KeyFetcher::new(heap, meta.pk_attnum, pg_sys::Oid::from(meta.pk_type));
-            while rows.len() < want && candidates.remaining() > 0 {
+            while rows.len() < want {
                 pg_sys::check_for_interrupts!();
-                let missing = (want - rows.len()).min(candidates.remaining());
-                for i in candidates.take_best(missing) {
-                    let c = candidates.clips[i];
+                let batch = ranking.next(want - rows.len());
+                t2.get_or_insert_with(|| t0.elapsed());
+                if batch.is_empty() {
+                    break;
+                }
+                for c in batch {
                     if allowed.as_ref().is_some_and(|a| !a.contains(&c.key)) {
                         continue;
                     }
@@ -114,10 +117,12 @@ pub fn rank(t: &Target, query: &[CorePose], k: Option<usize>) -> Ranked {
             pg_sys::ReleaseBuffer(vmbuf);
         }
         interlock.release();
+        let t2 = t2.unwrap_or_else(|| t0.elapsed());
         pgrx::debug1!(
-            "motion_similar: index read in {:.3} ms, {} clips scored in {:.3} ms, {} selected and verified ({} heap visits) in {:.3} ms",
+            "motion_similar: index read in {:.3} ms, {} of {} clips scored in {:.3} ms, {} selected and verified ({} heap visits) in {:.3} ms",
             t1.as_secs_f64() * 1e3,
-            candidates.clips.len(),
+            ranking.scored,
+            ranking.contents().clips.len(),
             (t2 - t1).as_secs_f64() * 1e3,
             rows.len(),
             visited,
