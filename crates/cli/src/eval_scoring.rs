@@ -8,7 +8,7 @@
 //! [`pgmotion_core::enhanced_eval::evaluate_enhanced`].
 
 use pgmotion_core::dataset::{read_labels, resolve};
-use pgmotion_core::enhanced::{EnhancedParams, Tf, CHANNELS};
+use pgmotion_core::enhanced::{EnhancedParams, Tf, CHANNELS, CHANNEL_NAMES};
 use pgmotion_core::enhanced_eval::{IndexSize, LearnedFold};
 use pgmotion_core::enhanced_learn::WeightGrid;
 use pgmotion_core::eval::{EvalClip, EvalConfig, EvalReport};
@@ -67,6 +67,14 @@ pub struct ScoringArgs {
     /// the other folds; `--weights` and `--dtw-weight` are then ignored).
     #[arg(long)]
     pub learn_weights: Option<usize>,
+    /// Enhanced, with --learn-weights: the channels the learner may turn on
+    /// (of nodes,ngrams,cues,phases,dtw; the others stay 0).
+    #[arg(long, default_value = "nodes,ngrams,cues,phases,dtw")]
+    pub learn_channels: String,
+    /// Enhanced, with --learn-weights: 0 deals each label's clips into the
+    /// folds in file order, another value in an order shuffled by it.
+    #[arg(long, default_value_t = 0)]
+    pub learn_seed: u64,
 }
 
 impl ScoringArgs {
@@ -117,6 +125,27 @@ impl ScoringArgs {
             p.phase_bins = b;
         }
         Ok(p)
+    }
+
+    /// The learner's grid: the default grid with the channels not in
+    /// `--learn-channels` fixed at 0.
+    pub fn grid(&self) -> Result<WeightGrid, String> {
+        let mut g = WeightGrid::default();
+        let on: Vec<&str> = self.learn_channels.split(',').map(|x| x.trim()).collect();
+        for x in &on {
+            if !CHANNEL_NAMES.contains(x) && *x != "dtw" {
+                return Err(format!("--learn-channels: unknown channel {x:?}"));
+            }
+        }
+        for (c, name) in CHANNEL_NAMES.iter().enumerate() {
+            if !on.contains(name) {
+                g.channels[c] = vec![0.0];
+            }
+        }
+        if !on.contains(&"dtw") {
+            g.dtw = vec![0.0];
+        }
+        Ok(g)
     }
 
     /// The cue thresholds: the defaults with the options given.
@@ -192,12 +221,13 @@ pub fn evaluate(
     }
     let p = args.params()?;
     if let Some(k) = args.learn_weights {
-        if k < 2 {
-            return Err("--learn-weights needs at least 2 folds".into());
+        if k < 1 {
+            return Err("--learn-weights needs at least 1 fold (1: learn on all, in-sample)".into());
         }
-        let grid = WeightGrid::default();
+        let grid = args.grid()?;
         let cues = load_cues(labels, clips, &args.cue_params())?;
-        let (r, size, folds) = pgmotion_core::enhanced_eval::evaluate_enhanced_cv(clips, &cues, cfg, &p, k, &grid);
+        let (r, size, folds) =
+            pgmotion_core::enhanced_eval::evaluate_enhanced_cv(clips, &cues, cfg, &p, k, args.learn_seed, &grid);
         return Ok((
             r,
             Some(EnhancedInfo {
@@ -246,8 +276,8 @@ pub fn table_note(info: &Option<EnhancedInfo>) -> String {
             if let Some((_, folds)) = &e.learned {
                 for f in folds {
                     out.push_str(&format!(
-                        "fold {}: {} queries, weights {:?} dtw {} (learned on {} queries, train mAP {:.3})\n",
-                        f.fold, f.queries, f.weights, f.dtw_weight, f.train_queries, f.train_map
+                        "fold {}: {} queries, weights {:?} dtw {} (learned on {} queries, train mAP {:.3}), query ms {:.3}\n",
+                        f.fold, f.queries, f.weights, f.dtw_weight, f.train_queries, f.train_map, f.query_ms
                     ));
                 }
             }

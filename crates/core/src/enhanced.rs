@@ -67,6 +67,47 @@ use crate::pose::Pose;
 use crate::scoring::{idf, rank_key, score_from_parts, ClipId};
 use crate::vocabtree::VocabTree;
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// A multiply-rotate hasher for the integer keys of the word maps (the
+/// standard SipHash is several times slower on them; the keys come from
+/// the clips, and no map here is exposed to untrusted key choices beyond
+/// their size).
+#[derive(Default, Clone, Copy)]
+struct WordHasher(u64);
+
+impl Hasher for WordHasher {
+    #[inline]
+    fn finish(&self) -> u64 {
+        // the high half (which every input bit reaches) into the low bits
+        // the table indexes with
+        self.0 ^ (self.0 >> 32)
+    }
+    #[inline]
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+    #[inline]
+    fn write_u8(&mut self, x: u8) {
+        self.write_u64(x as u64);
+    }
+    #[inline]
+    fn write_u32(&mut self, x: u32) {
+        self.write_u64(x as u64);
+    }
+    #[inline]
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+    #[inline]
+    fn write_usize(&mut self, x: usize) {
+        self.write_u64(x as u64);
+    }
+}
+
+type WordMap<K, V> = HashMap<K, V, BuildHasherDefault<WordHasher>>;
 
 /// Number of channels (nodes, n-grams, cues, phases).
 pub const CHANNELS: usize = 4;
@@ -190,11 +231,10 @@ pub fn dtw(a: &[Pose], b: &[Pose]) -> f64 {
     if a.is_empty() || b.is_empty() {
         return if a.len() == b.len() { 0.0 } else { 1.0 };
     }
-    const STACK: usize = 64;
     let m = b.len();
-    let cost = if m <= STACK {
-        let mut prev = [0u32; STACK + 1];
-        let mut cur = [0u32; STACK + 1];
+    let cost = if m <= DTW_STACK {
+        let mut prev = [0u32; DTW_STACK + 1];
+        let mut cur = [0u32; DTW_STACK + 1];
         dtw_cost(a, b, &mut prev[..=m], &mut cur[..=m])
     } else {
         dtw_cost(a, b, &mut vec![0; m + 1], &mut vec![0; m + 1])
@@ -202,24 +242,96 @@ pub fn dtw(a: &[Pose], b: &[Pose]) -> f64 {
     cost as f64 / (39.0 * (a.len() + m) as f64)
 }
 
-/// The DTW path cost in Hamming units (`prev`, `cur`: b.len() + 1 each).
+/// The DTW path cost in Hamming units (`prev`, `cur`: b.len() + 1 each),
+/// with the CPU's popcount instruction when it has one (the build's baseline
+/// target does not assume it); the same integers either way.
 fn dtw_cost(a: &[Pose], b: &[Pose], prev: &mut [u32], cur: &mut [u32]) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("popcnt") {
+        // SAFETY: the CPU has the instruction the function is compiled for.
+        return unsafe { dtw_cost_popcnt(a, b, prev, cur) };
+    }
+    dtw_cost_body(a, b, prev, cur)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "popcnt")]
+unsafe fn dtw_cost_popcnt(a: &[Pose], b: &[Pose], prev: &mut [u32], cur: &mut [u32]) -> u32 {
+    dtw_cost_body(a, b, prev, cur)
+}
+
+#[inline(always)]
+fn dtw_cost_body(a: &[Pose], b: &[Pose], prev: &mut [u32], cur: &mut [u32]) -> u32 {
     const INF: u32 = u32::MAX / 2;
     let m = b.len();
+    let (mut prev, mut cur) = (&mut prev[..=m], &mut cur[..=m]);
     prev.fill(INF);
     prev[0] = 0;
-    let (mut prev, mut cur) = (prev, cur);
     for &x in a {
         cur[0] = INF;
         let mut left = INF;
-        for j in 1..=m {
-            let best = prev[j - 1].min(prev[j]).min(left);
-            left = x.hamming(b[j - 1]) + best;
-            cur[j] = left;
+        let mut diag = prev[0];
+        for ((c, &up), &y) in cur[1..].iter_mut().zip(&prev[1..]).zip(b) {
+            let best = diag.min(up).min(left);
+            diag = up;
+            left = (x.bits() ^ y.bits()).count_ones() + best;
+            *c = left;
         }
         std::mem::swap(&mut prev, &mut cur);
     }
     prev[m]
+}
+
+/// Sequences up to this length are aligned without allocating.
+const DTW_STACK: usize = 64;
+
+/// Clips aligned at once by the index (their sequences of equal length).
+pub const LANES: usize = 8;
+
+/// [`dtw_cost`] of `a` against [`LANES`] sequences of one length at once
+/// (`b[j][l]`: pose j of sequence l, as bits; 1 ≤ b.len() ≤ 64): the same
+/// integers, the lanes independent so the CPU runs them side by side.
+fn dtw_cost_lanes(a: &[Pose], b: &[[u64; LANES]]) -> [u32; LANES] {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("popcnt") {
+        // SAFETY: the CPU has the instructions the function is compiled for.
+        return unsafe { dtw_cost_lanes_avx2(a, b) };
+    }
+    dtw_cost_lanes_body(a, b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+unsafe fn dtw_cost_lanes_avx2(a: &[Pose], b: &[[u64; LANES]]) -> [u32; LANES] {
+    dtw_cost_lanes_body(a, b)
+}
+
+#[inline(always)]
+fn dtw_cost_lanes_body(a: &[Pose], b: &[[u64; LANES]]) -> [u32; LANES] {
+    const INF: u32 = u32::MAX / 2;
+    let m = b.len();
+    assert!((1..=DTW_STACK).contains(&m));
+    let mut rows = [[[INF; LANES]; DTW_STACK + 1]; 2];
+    rows[0][0] = [0; LANES];
+    let (mut p, mut c) = (0, 1);
+    for &x in a {
+        let x = x.bits();
+        let [r0, r1] = &mut rows;
+        let (prev, cur) = if p == 0 { (&*r0, r1) } else { (&*r1, r0) };
+        cur[0] = [INF; LANES];
+        let mut left = [INF; LANES];
+        let mut diag = prev[0];
+        for ((cell, up), y) in cur[1..=m].iter_mut().zip(&prev[1..=m]).zip(b) {
+            for l in 0..LANES {
+                let best = diag[l].min(up[l]).min(left[l]);
+                left[l] = (x ^ y[l]).count_ones() + best;
+            }
+            diag = *up;
+            *cell = left;
+        }
+        std::mem::swap(&mut p, &mut c);
+    }
+    rows[p][m]
 }
 
 /// The node on a path at `depth` (its last node when the path is shorter).
@@ -235,7 +347,7 @@ pub fn clip_words(tree: &VocabTree, poses: &[Pose], cues: &[u8], p: &EnhancedPar
     // Frames grouped by (pose, cue, phase) first: one hash update per frame,
     // then one descent and the channel words per distinct group.
     let bins = p.phase_bins.clamp(1, 8) as usize;
-    let mut groups: HashMap<(u64, u8, u8), u64> = HashMap::new();
+    let mut groups: WordMap<(u64, u8, u8), u64> = WordMap::default();
     for (t, &pose) in poses.iter().enumerate() {
         let c = if cues.is_empty() || p.weights[2] == 0.0 {
             0
@@ -250,8 +362,8 @@ pub fn clip_words(tree: &VocabTree, poses: &[Pose], cues: &[u8], p: &EnhancedPar
         };
         *groups.entry((pose.bits(), c, bin)).or_insert(0) += 1;
     }
-    let mut paths: HashMap<u64, Vec<u32>> = HashMap::new();
-    let mut counts: [HashMap<u64, u64>; CHANNELS] = Default::default();
+    let mut paths: WordMap<u64, Vec<u32>> = WordMap::default();
+    let mut counts: [WordMap<u64, u64>; CHANNELS] = Default::default();
     for (&(bits, c, bin), &n) in &groups {
         let pose = Pose::from_bits_truncate(bits);
         let path = paths.entry(bits).or_insert_with(|| tree.path(pose));
@@ -298,7 +410,7 @@ pub fn clip_words(tree: &VocabTree, poses: &[Pose], cues: &[u8], p: &EnhancedPar
 
 #[derive(Clone, Debug, Default)]
 struct Channel {
-    ids: HashMap<u64, u32>,
+    ids: WordMap<u64, u32>,
     postings: Vec<Vec<(ClipId, f64)>>,
 }
 
@@ -337,6 +449,18 @@ pub struct EnhancedIndex {
     clips: Vec<Option<ClipWords>>,
     norms: Vec<[f64; CHANNELS]>,
     num_clips: u64,
+    /// The live clips' alignment sequences in batches of [`LANES`] of equal
+    /// length, transposed (built by [`EnhancedIndex::refresh`]).
+    batches: Vec<Batch>,
+    /// Live clips with a sequence outside the batches.
+    unbatched: Vec<ClipId>,
+}
+
+/// [`LANES`] clips' alignment sequences of one length, transposed.
+#[derive(Clone, Debug)]
+struct Batch {
+    clips: [ClipId; LANES],
+    bits: Vec<[u64; LANES]>,
 }
 
 impl EnhancedIndex {
@@ -349,6 +473,8 @@ impl EnhancedIndex {
             clips: Vec::new(),
             norms: Vec::new(),
             num_clips: 0,
+            batches: Vec::new(),
+            unbatched: Vec::new(),
         }
     }
 
@@ -401,6 +527,52 @@ impl EnhancedIndex {
             }
             self.norms[d] = nrm;
         }
+        self.batches.clear();
+        self.unbatched.clear();
+        let mut by_len: std::collections::BTreeMap<usize, Vec<ClipId>> = Default::default();
+        for (d, w) in self.clips.iter().enumerate() {
+            if let Some(w) = w {
+                by_len.entry(w.sequence.len()).or_default().push(d as ClipId);
+            }
+        }
+        for (len, ids) in by_len {
+            let mut chunks = ids.chunks_exact(LANES);
+            if (1..=DTW_STACK).contains(&len) {
+                for ch in &mut chunks {
+                    let clips: [ClipId; LANES] = ch.try_into().unwrap();
+                    let bits = (0..len)
+                        .map(|j| clips.map(|c| self.clips[c as usize].as_ref().unwrap().sequence[j].bits()))
+                        .collect();
+                    self.batches.push(Batch { clips, bits });
+                }
+                self.unbatched.extend_from_slice(chunks.remainder());
+            } else {
+                self.unbatched.extend_from_slice(&ids);
+            }
+        }
+    }
+
+    /// D(q, d) of every live clip slot (deleted slots: 0), as [`dtw`]
+    /// computes it (the same integers, [`LANES`] clips at a time).
+    fn alignments(&self, q: &[Pose]) -> Vec<f64> {
+        let mut out = vec![0.0; self.clips.len()];
+        let seq = |c: ClipId| &self.clips[c as usize].as_ref().unwrap().sequence;
+        for &c in &self.unbatched {
+            out[c as usize] = dtw(q, seq(c));
+        }
+        for b in &self.batches {
+            if q.is_empty() {
+                for &c in &b.clips {
+                    out[c as usize] = dtw(q, seq(c));
+                }
+                continue;
+            }
+            let cost = dtw_cost_lanes(q, &b.bits);
+            for (l, &c) in b.clips.iter().enumerate() {
+                out[c as usize] = cost[l] as f64 / (39.0 * (q.len() + b.bits.len()) as f64);
+            }
+        }
+        out
     }
 
     /// Ids of the live clips, ascending.
@@ -501,10 +673,15 @@ impl EnhancedIndex {
                 acc[d] = 0.0;
             }
         }
+        let align = if self.dtw_weight != 0.0 {
+            self.alignments(&q.sequence)
+        } else {
+            Vec::new()
+        };
         for (d, s) in total.iter_mut().enumerate() {
             match &self.clips[d] {
                 None => *s = f64::INFINITY,
-                Some(w) if self.dtw_weight != 0.0 => *s += self.dtw_weight * dtw(&q.sequence, &w.sequence),
+                Some(_) if self.dtw_weight != 0.0 => *s += self.dtw_weight * align[d],
                 Some(_) => {}
             }
         }
@@ -530,10 +707,15 @@ impl EnhancedIndex {
                 *a = 0.0;
             }
         }
+        let align = if self.dtw_weight != 0.0 {
+            self.alignments(&q.sequence)
+        } else {
+            Vec::new()
+        };
         for (d, x) in parts.iter_mut().enumerate() {
             match &self.clips[d] {
                 None => *x = [f64::INFINITY; CHANNELS + 1],
-                Some(w) if self.dtw_weight != 0.0 => x[CHANNELS] = dtw(&q.sequence, &w.sequence),
+                Some(_) if self.dtw_weight != 0.0 => x[CHANNELS] = align[d],
                 Some(_) => {}
             }
         }
@@ -755,6 +937,42 @@ mod tests {
         assert_eq!(dtw(&c[0].0, &long), dtw_reference(&c[0].0, &long));
         assert_eq!(dtw(&[], &[]), 0.0);
         assert_eq!(dtw(&[], &c[0].0), 1.0);
+    }
+
+    #[test]
+    fn lanes_align_as_the_scalar_dtw() {
+        let c = corpus(40, 8);
+        for m in [1usize, 5, 16, 40] {
+            let seqs: Vec<Vec<Pose>> = c.iter().map(|x| resample(&x.0, m)).collect();
+            for group in seqs.chunks_exact(LANES) {
+                let bits: Vec<[u64; LANES]> = (0..m).map(|j| std::array::from_fn(|l| group[l][j].bits())).collect();
+                for q in c.iter().step_by(7) {
+                    for qn in [1usize, 3, 16, 40] {
+                        let qs = resample(&q.0, qn);
+                        let cost = dtw_cost_lanes(&qs, &bits);
+                        for l in 0..LANES {
+                            let want = dtw(&qs, &group[l]);
+                            assert_eq!(cost[l] as f64 / (39.0 * (qs.len() + m) as f64), want);
+                        }
+                    }
+                }
+            }
+        }
+        // and through the index, with clips of mixed lengths (batched and not)
+        let p = EnhancedParams {
+            dtw_weight: 1.0,
+            dtw_len: 50,
+            ..EnhancedParams::default()
+        };
+        let ix = index(&tree_of(&c), &c, &p);
+        assert!(!ix.batches.is_empty() && !ix.unbatched.is_empty());
+        for d in ix.live_clips() {
+            let q = &ix.clip_words(d).unwrap().sequence;
+            let a = ix.alignments(q);
+            for e in ix.live_clips() {
+                assert_eq!(a[e as usize], dtw(q, &ix.clip_words(e).unwrap().sequence));
+            }
+        }
     }
 
     #[test]

@@ -123,7 +123,7 @@ impl Prepared<'_> {
         include_self: bool,
         per_label: &mut BTreeMap<String, Vec<(f64, f64, f64, f64)>>,
         skipped: &mut usize,
-    ) {
+    ) -> f64 {
         let exclude = if include_self { None } else { self.slot_of[qi] };
         let t = Instant::now();
         let q = clip_words(&self.tree, &self.frames[qi], &self.cue_frames[qi], p);
@@ -140,6 +140,7 @@ impl Prepared<'_> {
             .map(|&c| self.labels[self.populate[c as usize]] == label)
             .collect();
         record_query(per_label, label, &relevant, ms, skipped);
+        ms
     }
 
     fn report(
@@ -182,7 +183,7 @@ pub fn evaluate_enhanced_with_stats(
     let mut per_label = BTreeMap::new();
     let mut skipped = 0usize;
     for &qi in &prep.queries {
-        prep.query(&index, p, qi, cfg.include_self, &mut per_label, &mut skipped);
+        let _ = prep.query(&index, p, qi, cfg.include_self, &mut per_label, &mut skipped);
     }
     (prep.report(cfg, &index, &per_label, skipped, build_ms), size)
 }
@@ -200,11 +201,14 @@ pub struct LearnedFold {
     /// mAP (mean over labels) of the training queries among the training
     /// clips with these weights.
     pub train_map: f64,
+    /// Mean query time of the fold's queries (ms).
+    pub query_ms: f64,
 }
 
 /// The enhanced evaluation with **learned channel weights**, by k-fold
 /// cross-validation over the labels ([`crate::enhanced_learn`]): the clips
-/// are dealt into `folds` folds per label; for each fold the weights
+/// are dealt into `folds` folds per label (in file order, or shuffled by
+/// `fold_seed` ≠ 0); for each fold the weights
 /// (α per channel and β) are chosen from `grid` on the *other* folds only
 /// (their clips query the index restricted to their clips, leave-one-out,
 /// mAP averaged over labels), and the fold's own queries are then ranked
@@ -213,24 +217,31 @@ pub struct LearnedFold {
 ///
 /// Everything else is `p` (tf, depths, phases, dtw_len) and the index is the
 /// one [`evaluate_enhanced`] builds (tree and statistics never see labels).
+/// With `folds` = 1 the weights are learned on all the clips and the clips
+/// are scored with them: in-sample, for learning weights to use elsewhere.
 pub fn evaluate_enhanced_cv(
     clips: &[EvalClip],
     cues: &[Vec<u8>],
     cfg: &EvalConfig,
     p: &EnhancedParams,
     folds: usize,
+    fold_seed: u64,
     grid: &WeightGrid,
 ) -> (EvalReport, IndexSize, Vec<LearnedFold>) {
-    assert!(folds >= 2, "cross-validation needs at least 2 folds");
+    assert!(folds >= 1, "at least one fold");
+    // One fold: the weights are learned on every labelled clip and the same
+    // clips are then scored with them — in-sample, not an evaluation; it is
+    // how weights are learned for use on other data.
+    let trains = |fold: usize, f: usize| folds == 1 || fold != f;
     let t0 = Instant::now();
     let prep = prepare(clips, cues, cfg);
     // Every channel the grid can turn on is indexed (weight 1 for now).
     let mut p_all = p.clone();
     p_all.weights = grid.channels_on();
     p_all.dtw_weight = if grid.dtw_on() { 1.0 } else { 0.0 };
-    let (mut index, size) = prep.index(&p_all);
+    let (index, size) = prep.index(&p_all);
     let build_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let fold_of = stratified_folds(&prep.labels, folds);
+    let fold_of = stratified_folds(&prep.labels, folds, fold_seed);
     // Unweighted parts of every query against every slot.
     let parts: Vec<Vec<[f64; CHANNELS + 1]>> = prep
         .queries
@@ -250,22 +261,27 @@ pub fn evaluate_enhanced_cv(
                 .queries
                 .iter()
                 .enumerate()
-                .filter(|&(_, &qi)| fold_of[qi] != f)
+                .filter(|&(_, &qi)| trains(fold_of[qi], f))
                 .map(|(k, &qi)| (prep.labels[qi], prep.slot_of[qi], &parts[k][..]))
                 .collect(),
             slots: slot_clip
                 .iter()
-                .map(|&c| (fold_of[c] != f).then_some(prep.labels[c]))
+                .map(|&c| trains(fold_of[c], f).then_some(prep.labels[c]))
                 .collect(),
         };
         let (w, beta, train_map) = learn_weights(&problem, grid);
-        index.set_weights(w, beta);
         let mut pf = p.clone();
         pf.weights = w;
         pf.dtw_weight = beta;
+        // The fold's queries go to an index built with the learned weights,
+        // as an index created with them would be (its rankings are those of
+        // the reweighted index, to the bit: see the enhanced tests; its
+        // query times are those of the deployed index).
+        let (index, _) = prep.index(&pf);
         let mut n = 0;
+        let mut ms = 0.0;
         for &qi in prep.queries.iter().filter(|&&qi| fold_of[qi] == f) {
-            prep.query(&index, &pf, qi, cfg.include_self, &mut per_label, &mut skipped);
+            ms += prep.query(&index, &pf, qi, cfg.include_self, &mut per_label, &mut skipped);
             n += 1;
         }
         learned.push(LearnedFold {
@@ -275,6 +291,7 @@ pub fn evaluate_enhanced_cv(
             weights: w,
             dtw_weight: beta,
             train_map,
+            query_ms: ms / n.max(1) as f64,
         });
     }
     (prep.report(cfg, &index, &per_label, skipped, build_ms), size, learned)
@@ -340,7 +357,7 @@ mod tests {
             ngram_depth: 30,
             ..EnhancedParams::default()
         };
-        let (cv, _, folds) = evaluate_enhanced_cv(&clips, &cues, &cfg, &base, 4, &grid);
+        let (cv, _, folds) = evaluate_enhanced_cv(&clips, &cues, &cfg, &base, 4, 0, &grid);
         assert_eq!(folds.len(), 4);
         assert_eq!(folds.iter().map(|f| f.queries).sum::<usize>(), clips.len());
         assert_eq!(cv.query_average.queries, clips.len());

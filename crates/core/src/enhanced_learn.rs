@@ -138,19 +138,31 @@ pub fn learn_weights(pr: &LearnProblem, grid: &WeightGrid) -> ([f64; CHANNELS], 
     best
 }
 
-/// Each clip's fold: the i-th clip of a label (in the given order) goes to
-/// fold i mod k, so every label is spread evenly over the folds.
-pub fn stratified_folds(labels: &[&str], k: usize) -> Vec<usize> {
+/// Each clip's fold: the i-th clip of a label (in the given order, or, with
+/// a `seed` other than 0, in an order shuffled by it) goes to fold i mod k,
+/// so every label is spread evenly over the folds.
+pub fn stratified_folds(labels: &[&str], k: usize, seed: u64) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..labels.len()).collect();
+    if seed != 0 {
+        // Fisher–Yates with splitmix64.
+        let mut state = seed;
+        for i in (1..order.len()).rev() {
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^= z >> 31;
+            order.swap(i, (z % (i as u64 + 1)) as usize);
+        }
+    }
     let mut seen: HashMap<&str, usize> = HashMap::new();
-    labels
-        .iter()
-        .map(|l| {
-            let c = seen.entry(l).or_insert(0);
-            let f = *c % k.max(1);
-            *c += 1;
-            f
-        })
-        .collect()
+    let mut out = vec![0; labels.len()];
+    for i in order {
+        let c = seen.entry(labels[i]).or_insert(0);
+        out[i] = *c % k.max(1);
+        *c += 1;
+    }
+    out
 }
 
 #[cfg(test)]
@@ -164,7 +176,17 @@ mod tests {
         assert_eq!(pts.len(), 2 * 3 * 7 * 4 * 5 - 1);
         assert!(pts.iter().all(|(w, b)| *b != 0.0 || w.iter().any(|&x| x != 0.0)));
         assert_eq!(g.channels_on(), [1.0; CHANNELS]);
-        assert_eq!(stratified_folds(&["a", "b", "a", "a", "b"], 2), vec![0, 0, 1, 0, 1]);
+        let labels = ["a", "b", "a", "a", "b", "a", "b", "c"];
+        assert_eq!(stratified_folds(&labels, 2, 0), vec![0, 0, 1, 0, 1, 1, 0, 0]);
+        for seed in [1, 2, 3] {
+            let f = stratified_folds(&labels, 2, seed);
+            for l in ["a", "b"] {
+                let n0 = (0..8).filter(|&i| labels[i] == l && f[i] == 0).count();
+                let n = (0..8).filter(|&i| labels[i] == l).count();
+                assert_eq!(n0, n.div_ceil(2), "{l} {f:?}");
+            }
+        }
+        assert_ne!(stratified_folds(&labels, 2, 1), stratified_folds(&labels, 2, 2));
     }
 
     #[test]
