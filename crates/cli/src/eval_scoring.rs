@@ -9,7 +9,7 @@
 
 use pgmotion_core::dataset::{read_labels, resolve};
 use pgmotion_core::enhanced::{EnhancedParams, Tf, CHANNELS, CHANNEL_NAMES};
-use pgmotion_core::enhanced_eval::{IndexSize, LearnedFold};
+use pgmotion_core::enhanced_eval::{IndexSize, LearnConfig, LearnedFold};
 use pgmotion_core::enhanced_learn::WeightGrid;
 use pgmotion_core::eval::{EvalClip, EvalConfig, EvalReport};
 use pgmotion_core::motion_cues::{frame_cues, CueParams};
@@ -75,6 +75,11 @@ pub struct ScoringArgs {
     /// folds in file order, another value in an order shuffled by it.
     #[arg(long, default_value_t = 0)]
     pub learn_seed: u64,
+    /// Enhanced, with --learn-weights: keep the grid point with the fewest
+    /// channels on among those within this much of the best training mAP
+    /// (0: the best).
+    #[arg(long, default_value_t = 0.0)]
+    pub learn_tolerance: f64,
 }
 
 impl ScoringArgs {
@@ -226,8 +231,13 @@ pub fn evaluate(
         }
         let grid = args.grid()?;
         let cues = load_cues(labels, clips, &args.cue_params())?;
-        let (r, size, folds) =
-            pgmotion_core::enhanced_eval::evaluate_enhanced_cv(clips, &cues, cfg, &p, k, args.learn_seed, &grid);
+        let lc = LearnConfig {
+            folds: k,
+            fold_seed: args.learn_seed,
+            grid: grid.clone(),
+            tolerance: args.learn_tolerance,
+        };
+        let (r, size, folds) = pgmotion_core::enhanced_eval::evaluate_enhanced_cv(clips, &cues, cfg, &p, &lc);
         return Ok((
             r,
             Some(EnhancedInfo {

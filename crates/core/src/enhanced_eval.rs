@@ -5,7 +5,7 @@
 //! include-self, the same metrics and averages.
 
 use crate::enhanced::{clip_words, EnhancedIndex, EnhancedParams, CHANNELS, CHANNEL_NAMES};
-use crate::enhanced_learn::{learn_weights, stratified_folds, LearnProblem, WeightGrid};
+use crate::enhanced_learn::{learn_weights_parsimonious, stratified_folds, LearnProblem, WeightGrid};
 use crate::eval::{record_query, summarise, BuildFrom, EvalClip, EvalConfig, EvalReport};
 use crate::pose::Pose;
 use crate::scoring::ClipId;
@@ -205,6 +205,30 @@ pub struct LearnedFold {
     pub query_ms: f64,
 }
 
+/// How [`evaluate_enhanced_cv`] learns.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LearnConfig {
+    /// Folds (1: learn on all the clips, in-sample).
+    pub folds: usize,
+    /// 0: each label's clips dealt into the folds in order; else shuffled.
+    pub fold_seed: u64,
+    pub grid: WeightGrid,
+    /// Parsimony tolerance of the learner (0: the best point).
+    pub tolerance: f64,
+}
+
+impl Default for LearnConfig {
+    /// 5 folds in file order, the default grid, no tolerance.
+    fn default() -> Self {
+        LearnConfig {
+            folds: 5,
+            fold_seed: 0,
+            grid: WeightGrid::default(),
+            tolerance: 0.0,
+        }
+    }
+}
+
 /// The enhanced evaluation with **learned channel weights**, by k-fold
 /// cross-validation over the labels ([`crate::enhanced_learn`]): the clips
 /// are dealt into `folds` folds per label (in file order, or shuffled by
@@ -217,6 +241,9 @@ pub struct LearnedFold {
 ///
 /// Everything else is `p` (tf, depths, phases, dtw_len) and the index is the
 /// one [`evaluate_enhanced`] builds (tree and statistics never see labels).
+/// With `tolerance` > 0 the learner keeps the grid point with the fewest
+/// channels on among those within `tolerance` of the best training mAP
+/// ([`crate::enhanced_learn::learn_weights_parsimonious`]).
 /// With `folds` = 1 the weights are learned on all the clips and the clips
 /// are scored with them: in-sample, for learning weights to use elsewhere.
 pub fn evaluate_enhanced_cv(
@@ -224,10 +251,9 @@ pub fn evaluate_enhanced_cv(
     cues: &[Vec<u8>],
     cfg: &EvalConfig,
     p: &EnhancedParams,
-    folds: usize,
-    fold_seed: u64,
-    grid: &WeightGrid,
+    lc: &LearnConfig,
 ) -> (EvalReport, IndexSize, Vec<LearnedFold>) {
+    let (folds, fold_seed, grid, tolerance) = (lc.folds, lc.fold_seed, &lc.grid, lc.tolerance);
     assert!(folds >= 1, "at least one fold");
     // One fold: the weights are learned on every labelled clip and the same
     // clips are then scored with them — in-sample, not an evaluation; it is
@@ -269,7 +295,7 @@ pub fn evaluate_enhanced_cv(
                 .map(|&c| trains(fold_of[c], f).then_some(prep.labels[c]))
                 .collect(),
         };
-        let (w, beta, train_map) = learn_weights(&problem, grid);
+        let (w, beta, train_map) = learn_weights_parsimonious(&problem, grid, tolerance);
         let mut pf = p.clone();
         pf.weights = w;
         pf.dtw_weight = beta;
@@ -357,7 +383,17 @@ mod tests {
             ngram_depth: 30,
             ..EnhancedParams::default()
         };
-        let (cv, _, folds) = evaluate_enhanced_cv(&clips, &cues, &cfg, &base, 4, 0, &grid);
+        let (cv, _, folds) = evaluate_enhanced_cv(
+            &clips,
+            &cues,
+            &cfg,
+            &base,
+            &LearnConfig {
+                folds: 4,
+                grid,
+                ..LearnConfig::default()
+            },
+        );
         assert_eq!(folds.len(), 4);
         assert_eq!(folds.iter().map(|f| f.queries).sum::<usize>(), clips.len());
         assert_eq!(cv.query_average.queries, clips.len());

@@ -128,14 +128,37 @@ pub fn objective(pr: &LearnProblem, w: &[f64; CHANNELS], b: f64) -> f64 {
 /// The grid point with the best [`objective`] (the first of equals):
 /// `(α, β, mAP)`.
 pub fn learn_weights(pr: &LearnProblem, grid: &WeightGrid) -> ([f64; CHANNELS], f64, f64) {
-    let mut best = ([0.0; CHANNELS], 0.0, f64::NEG_INFINITY);
-    for (w, b) in grid.points() {
-        let m = objective(pr, &w, b);
-        if m > best.2 + 1e-12 {
-            best = (w, b, m);
+    learn_weights_parsimonious(pr, grid, 0.0)
+}
+
+/// Like [`learn_weights`], but among the grid points within `tolerance`
+/// of the best mAP the one with the fewest channels on (the first of
+/// those) is kept: a parsimony rule against small training sets' noise.
+pub fn learn_weights_parsimonious(pr: &LearnProblem, grid: &WeightGrid, tolerance: f64) -> ([f64; CHANNELS], f64, f64) {
+    let scored: Vec<([f64; CHANNELS], f64, f64)> = grid
+        .points()
+        .into_iter()
+        .map(|(w, b)| (w, b, objective(pr, &w, b)))
+        .collect();
+    let none = ([0.0; CHANNELS], 0.0, f64::NEG_INFINITY);
+    // The first of the best (equal to 1e-12).
+    let mut best = none;
+    for &x in &scored {
+        if x.2 > best.2 + 1e-12 {
+            best = x;
         }
     }
-    best
+    if tolerance <= 0.0 {
+        return best;
+    }
+    let on = |x: &([f64; CHANNELS], f64, f64)| x.0.iter().filter(|&&a| a != 0.0).count() + (x.1 != 0.0) as usize;
+    let mut pick = best;
+    for &x in &scored {
+        if x.2 >= best.2 - tolerance - 1e-12 && on(&x) < on(&pick) {
+            pick = x;
+        }
+    }
+    pick
 }
 
 /// Each clip's fold: the i-th clip of a label (in the given order, or, with
@@ -208,5 +231,12 @@ mod tests {
         assert!((m - 1.0).abs() < 1e-12, "{m}");
         assert!(w[2] > 0.0);
         assert!(objective(&pr, &[1.0, 0.0, 0.0, 0.0], 0.0) < 1.0);
+        // Parsimony: with everything within tolerance, one channel on.
+        let (w, b, _) = learn_weights_parsimonious(&pr, &WeightGrid::default(), 10.0);
+        assert_eq!(w.iter().filter(|&&x| x != 0.0).count() + (b != 0.0) as usize, 1);
+        assert_eq!(
+            learn_weights_parsimonious(&pr, &WeightGrid::default(), 0.0).0,
+            learn_weights(&pr, &WeightGrid::default()).0
+        );
     }
 }
