@@ -32,8 +32,14 @@
 //! w_w   = ln(N / N_w)
 //! q_w   = f(n_w) w_w,   d_w = f(m_w) w_w
 //! s_c   = ‖ q/‖q‖₁ − d/‖d‖₁ ‖₁            (0 … 2; a zero vector is left at 0)
-//! s     = Σ_c α_c s_c                      (α: the channel weights)
+//! s     = Σ_c α_c s_c + β·D               (α: the channel weights)
 //! ```
+//!
+//! D is the optional alignment term ([`dtw`] of the clips' poses resampled
+//! to at most `dtw_len`, β = `dtw_weight`, 0: off). The weights are fixed
+//! parameters of the score; they can be learned from labelled clips in an
+//! explicit step ([`crate::enhanced_learn`]) and are then given to the index
+//! like any other parameter.
 //!
 //! Each channel is the thesis's score on its own vocabulary; the nodes
 //! channel with α = 1, raw counts and the other channels off **is** the
