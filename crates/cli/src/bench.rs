@@ -184,7 +184,7 @@ fn run_tree(args: &Args) -> Result<(), String> {
             index: &index,
             tree: &tree,
         };
-        let r = pgmotion_core::index::topk::top_k(&mut src, &tree, &q, 20, &[], || {});
+        let r = pgmotion_core::index::topk::top_k(&mut src, &tree, &q, 20, &[], usize::MAX, || {});
         topk_times.push(t.elapsed().as_secs_f64() * 1e3);
         match r {
             Some((found, stats)) => {

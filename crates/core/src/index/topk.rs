@@ -185,13 +185,16 @@ pub const MARGIN: f64 = 1e-9;
 /// The best `k` clips for the query's node counts, best first, exactly as
 /// the full ranking orders them; `always`: clips to evaluate whatever
 /// the lists say (pending clips, which the source's lists do not hold).
-/// `None` when the bound does not apply (see the module documentation).
+/// `None` when the bound does not apply (see the module documentation),
+/// or when more than `budget` clips would have to be evaluated (where
+/// pruning costs more than scoring every clip by its postings).
 pub fn top_k<S: ClipSource + ?Sized>(
     src: &mut S,
     tree: &VocabTree,
     query: &[(u32, u64)],
     k: usize,
     always: &[u32],
+    budget: usize,
     mut interrupt: impl FnMut(),
 ) -> Option<(Vec<Found>, TopKStats)> {
     let num_clips = src.num_clips();
@@ -274,6 +277,9 @@ pub fn top_k<S: ClipSource + ?Sized>(
                     stats.lists += 1;
                     for &c in &leaf_clips {
                         evaluate(src, c, &mut heap, &mut stats);
+                    }
+                    if stats.evaluated > budget {
+                        return None;
                     }
                 }
             } else {
@@ -405,7 +411,7 @@ mod tests {
                         skip_from,
                     };
                     let below_two = full.iter().filter(|f| f.grid < rank_key(2.0)).count();
-                    let Some((got, _)) = top_k(&mut src, &tree, &qc, k, &always, || {}) else {
+                    let Some((got, _)) = top_k(&mut src, &tree, &qc, k, &always, usize::MAX, || {}) else {
                         assert!(below_two < k, "declined for query {qn}, k {k}");
                         continue;
                     };
@@ -431,9 +437,21 @@ mod tests {
             index: &idx,
             tree: &tree,
         };
-        let (got, stats) = top_k(&mut src, &tree, &qc, 10, &[], || {}).expect("applies");
+        let (got, stats) = top_k(&mut src, &tree, &qc, 10, &[], usize::MAX, || {}).expect("applies");
         assert_eq!(got[0].clip, 3);
         assert!(stats.evaluated < 2000, "{stats:?}");
+    }
+
+    #[test]
+    fn gives_up_past_its_budget() {
+        let (tree, idx, all) = corpus(5, 2000);
+        let qc = node_counts(&tree, &all[3]);
+        let mut src = MemClips {
+            index: &idx,
+            tree: &tree,
+        };
+        let (_, stats) = top_k(&mut src, &tree, &qc, 200, &[], usize::MAX, || {}).expect("applies");
+        assert!(top_k(&mut src, &tree, &qc, 200, &[], stats.evaluated / 2, || {}).is_none());
     }
 
     #[test]
@@ -444,6 +462,6 @@ mod tests {
             tree: &tree,
         };
         // The root only: w = 0.
-        assert!(top_k(&mut src, &tree, &[(0, 5)], 10, &[], || {}).is_none());
+        assert!(top_k(&mut src, &tree, &[(0, 5)], 10, &[], usize::MAX, || {}).is_none());
     }
 }
