@@ -36,9 +36,12 @@ pub struct GenerationClip {
 pub struct GenerationPlan {
     /// The directory: (TID number, key) ascending.
     pub directory: Vec<(u64, u64)>,
-    /// Every leaf's posting list, (TID number, frames) ascending; empty for
-    /// inner nodes.
+    /// Every leaf's posting list, (clip ordinal + 1, frames) ascending
+    /// (see `clips`); empty for inner nodes.
     pub lists: Vec<Vec<(u64, u64)>>,
+    /// The forward records' stream, and where each clip's starts.
+    pub forward: Vec<u8>,
+    pub forward_starts: Vec<usize>,
     /// N_i of every node; `posting_block` still [`NO_BLOCK`].
     pub stats: Vec<NodeStats>,
 }
@@ -58,7 +61,7 @@ pub fn plan_generation(tree: &VocabTree, clips: &[GenerationClip]) -> Generation
     let mut last_clip = vec![usize::MAX; n];
     for (k, c) in clips.iter().enumerate() {
         for &(leaf, m) in &c.leaves {
-            lists[leaf as usize].push((c.tid.number(), m));
+            lists[leaf as usize].push((k as u64 + 1, m));
             for i in tree.ancestors(leaf) {
                 if last_clip[i as usize] != k {
                     last_clip[i as usize] = k;
@@ -67,9 +70,12 @@ pub fn plan_generation(tree: &VocabTree, clips: &[GenerationClip]) -> Generation
             }
         }
     }
+    let (forward, forward_starts) = super::clips::forward_stream(clips.iter().map(|c| c.leaves.clone()));
     GenerationPlan {
         directory,
         lists,
+        forward,
+        forward_starts,
         stats,
     }
 }
@@ -207,18 +213,19 @@ impl GenerationDecoder {
                 0
             }
         };
-        for (tid, m) in pairs {
-            if tid <= prev {
-                return Err(format!("{}: leaf {leaf}'s TIDs are not ascending", at()));
+        for (ord, m) in pairs {
+            if ord <= prev {
+                return Err(format!("{}: leaf {leaf}'s clips are not ascending", at()));
             }
-            prev = tid;
-            let t = HeapTid::from_number(tid);
-            let Ok(k) = self.clips.binary_search_by(|c| c.tid.cmp(&t)) else {
+            prev = ord;
+            let k = (ord - 1) as usize;
+            if k >= self.clips.len() {
                 return Err(format!(
-                    "{}: leaf {leaf} lists {t}, which is not in the directory",
-                    at()
+                    "{}: leaf {leaf} lists clip {k}, the directory has {}",
+                    at(),
+                    self.clips.len()
                 ));
-            };
+            }
             self.leaves[k].push((leaf, m));
         }
         self.cur = Some((leaf, prev));

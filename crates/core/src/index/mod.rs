@@ -9,12 +9,15 @@
 //! * [`entry`]: pending clip entries ([`ClipEntry`], [`Unit`]), their
 //!   parts and their grouping into clips.
 //! * [`tree`]: the tree pages' bytes, leaf and node counts.
+//! * [`clips`]: the clip table and forward records (one clip read alone).
+//! * [`topk`]: the best k clips by exact pruning.
 //! * [`generation`]: a generation's lists and N_i, decoding and checking
 //!   one, build points, the combined posting source, merge planning.
 //!
 //! Every decoder returns `None` or `Err` on malformed bytes, never panics
 //! (property tests here, and the `index_items` fuzz target).
 
+pub mod clips;
 pub mod entry;
 pub mod generation;
 pub mod segment;
@@ -23,6 +26,7 @@ pub mod topk;
 pub mod tree;
 pub mod varint;
 
+pub use clips::{records_per_page, ClipRecord, CLIP_RECORD_BYTES};
 pub use entry::{aggregate_units, group_clips, split_entry, ClipEntry, PendingClip, TooManyParts, Unit, PART_BYTES};
 pub use generation::{
     build_points, build_tree, plan_generation, plan_merge, ClipRef, Generation, GenerationClip, GenerationDecoder,
