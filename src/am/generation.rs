@@ -1,8 +1,12 @@
-//! Reading and writing a generation: its tree, directory and posting
-//! chains. What the pages hold is worked out and checked by the core's
+//! Reading and writing a generation: its tree, directory, posting, clip
+//! table and forward chains. What the pages hold is worked out and checked by the core's
 //! `index::generation`; this module follows and writes the chains.
 
-use pgmotion_core::index::{plan_generation, Generation, GenerationClip, GenerationDecoder, DIRECTORY_TAG, NODE_BYTES};
+use pgmotion_core::index::clips::verify_clip_table;
+use pgmotion_core::index::{
+    plan_generation, records_per_page, ClipRecord, Generation, GenerationClip, GenerationDecoder, CLIP_RECORD_BYTES,
+    DIRECTORY_TAG, NODE_BYTES,
+};
 use pgmotion_core::vocabtree::VocabTree;
 use pgrx::pg_sys;
 
@@ -88,7 +92,32 @@ pub unsafe fn read_generation(index: pg_sys::Relation, meta: &MetaData) -> Resul
         &mut blocks,
         |blk, page| page.items().try_for_each(|(off, item)| d.posting_item(blk, off, item)),
     )?;
-    d.finish(blocks)
+    let mut table = Vec::new();
+    let mut chain = Vec::new();
+    read_chain(index, meta, meta.clips_head, PageKind::Clips, &mut chain, |_, page| {
+        table.push(page.contents().to_vec());
+        Ok(())
+    })?;
+    blocks.extend(chain);
+    let mut forward = Vec::new();
+    let mut chain = Vec::new();
+    read_chain(
+        index,
+        meta,
+        meta.forward_head,
+        PageKind::Forward,
+        &mut chain,
+        |blk, page| {
+            forward.push((blk, page.contents().to_vec()));
+            Ok(())
+        },
+    )?;
+    blocks.extend(chain);
+    let g = d.finish(blocks)?;
+    let table: Vec<&[u8]> = table.iter().map(|t| t.as_slice()).collect();
+    let forward: Vec<(u32, &[u8])> = forward.iter().map(|(b, f)| (*b, f.as_slice())).collect();
+    verify_clip_table(&g, &table, &forward)?;
+    Ok(g)
 }
 
 /// Where a written generation is.
@@ -97,6 +126,8 @@ pub struct GenerationHeads {
     pub tree_head: u32,
     pub posting_head: u32,
     pub directory_head: u32,
+    pub clips_head: u32,
+    pub forward_head: u32,
     pub clips: u64,
     pub blocks: Vec<pg_sys::BlockNumber>,
 }
@@ -111,6 +142,8 @@ impl GenerationHeads {
         m.tree_nodes = tree.nodes.len() as u32;
         m.posting_head = self.posting_head;
         m.directory_head = self.directory_head;
+        m.clips_head = self.clips_head;
+        m.forward_head = self.forward_head;
         m.generation_clips = self.clips;
         if new_tree {
             m.tree_version += 1;
@@ -151,6 +184,33 @@ pub unsafe fn write_generation(
     }
     let (posting_head, b, free) = w.finish();
     blocks.extend(b);
+    // Forward records: the stream cut into whole pages.
+    let cap = page_capacity();
+    let mut w = ChainWriter::new(index, PageKind::Forward, generation).with_free(free);
+    for chunk in plan.forward.chunks(cap) {
+        w.add_contents(chunk);
+    }
+    let (forward_head, forward_blocks, free) = w.finish();
+    // The clip table: fixed records, whole records to a page.
+    let per_page = records_per_page(cap);
+    let mut w = ChainWriter::new(index, PageKind::Clips, generation).with_free(free);
+    for (n, chunk) in clips.chunks(per_page).enumerate() {
+        let mut bytes = Vec::with_capacity(chunk.len() * CLIP_RECORD_BYTES);
+        for (j, c) in chunk.iter().enumerate() {
+            let start = plan.forward_starts[n * per_page + j];
+            ClipRecord {
+                tid: c.tid,
+                key: c.key,
+                forward_block: forward_blocks[start / cap],
+                forward_offset: (start % cap) as u16,
+            }
+            .encode(&mut bytes);
+        }
+        w.add_contents(&bytes);
+    }
+    let (clips_head, b, free) = w.finish();
+    blocks.extend(forward_blocks);
+    blocks.extend(b);
     // Tree.
     let bytes = pgmotion_core::index::encode_tree(tree, &stats);
     let cap = page_capacity() / NODE_BYTES * NODE_BYTES;
@@ -165,6 +225,8 @@ pub unsafe fn write_generation(
         tree_head,
         posting_head,
         directory_head,
+        clips_head,
+        forward_head,
         clips: clips.len() as u64,
         blocks,
     }

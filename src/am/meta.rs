@@ -14,8 +14,9 @@ use crate::pose::raise;
 /// Magic of the metapage contents.
 pub const META_MAGIC: u32 = 0x564F_4354; // "VOCT"
 /// On-disk format version. 3: the page id in the last two bytes of the
-/// special space.
-pub const VERSION: u32 = 3;
+/// special space. 4: posting lists by clip ordinal, a clip table and
+/// forward records per generation (a search reads single clips).
+pub const VERSION: u32 = 4;
 
 /// Metapage contents (right after the page header, `pd_lower` just past
 /// them).
@@ -49,9 +50,12 @@ pub struct MetaData {
     /// The features the index keeps (bit i−1 = F_i; the `features` option
     /// at build time): every pose is projected onto them first.
     pub features: u64,
+    /// The generation's clip table and forward records.
+    pub clips_head: u32,
+    pub forward_head: u32,
 }
 
-const _: () = assert!(std::mem::size_of::<MetaData>() == 72);
+const _: () = assert!(std::mem::size_of::<MetaData>() == 80);
 const _: () = assert!(std::mem::offset_of!(MetaData, version) == 4);
 const _: () = assert!(std::mem::size_of::<MetaData>() <= super::page::page_capacity());
 
@@ -76,6 +80,8 @@ impl MetaData {
             generation_clips: 0,
             tree_frames: 0,
             features: features.mask(),
+            clips_head: INVALID_BLOCK,
+            forward_head: INVALID_BLOCK,
         }
     }
 

@@ -47,7 +47,7 @@
 //! `InvalidBlockNumber` at the end), the generation number on the pages of
 //! a generation, 4 reserved bytes, the [`page::PageKind`] (u16) and, in the
 //! last two bytes, the magic [`page::PAGE_ID`] `0xB0C5` (where contrib/bloom,
-//! pgvector and pg_filedump look for a page id). This is format version 3
+//! pgvector and pg_filedump look for a page id). This is format version 4
 //! ([`meta::VERSION`]); an index of an older version gives an ERROR that
 //! says to REINDEX it.
 //!
@@ -62,7 +62,7 @@
 //!   the page header, `pd_lower` just past them) are a [`meta::MetaData`]:
 //!   magic, format version, the heap's primary-key column (attribute number
 //!   and type), whether clips are segmented, the current `generation` (0
-//!   while the index has no tree) with the heads of its three page chains
+//!   while the index has no tree) with the heads of its five page chains
 //!   and its number of clips, the highest generation number ever started, a
 //!   `tree_version` that changes whenever a new tree is adopted, the build
 //!   frames of the tree, the pending page inserts go to
@@ -82,8 +82,9 @@
 //! * **Posting pages** (kind `Posting`), a chain from `posting_head`: the
 //!   posting list of every leaf, leaf after leaf in node order. Items are
 //!   posting segments (`pgmotion_core::index::segment`): the leaf's node
-//!   number, then (heap TID, frames of the clip that reach the leaf — runs,
-//!   when segmented) pairs ascending by TID, delta-coded varints. A long
+//!   number, then (clip ordinal + 1 — the clip's place in the directory and
+//!   the clip table —, frames of the clip that reach the leaf — runs, when
+//!   segmented) pairs ascending, delta-coded varints. A long
 //!   list spans several segments, each independently decodable; segments
 //!   are cut to fill pages. The (node, m_i) counts of inner nodes are the
 //!   sums over their leaves, so only leaves store postings.
@@ -91,6 +92,18 @@
 //!   `directory_head`: the per-clip data, one (heap TID, primary key) pair
 //!   per clip of the generation, ascending by TID, in segments of the same
 //!   form (tag `u32::MAX`, keys as zigzag deltas).
+//! * **Clip table pages** (kind `Clips`), a chain from `clips_head`: one
+//!   24-byte record per clip, in directory order, 339 to a page (so clip k
+//!   is record k mod 339 of the chain's page k / 339): heap TID (u64),
+//!   primary key (i64), the block (u32) and byte offset (u16) where the
+//!   clip's forward record starts, 2 zero bytes
+//!   (`pgmotion_core::index::clips`).
+//! * **Forward pages** (kind `Forward`), a chain from `forward_head`: the
+//!   forward records as one byte stream over the pages' whole contents (a
+//!   record may go on at the start of the next page): per clip, the number
+//!   of leaves it reaches, then (leaf as a delta, frames) pairs, varints —
+//!   the transpose of the posting lists, so that a search scores one clip
+//!   by reading its record alone ([`view`]).
 //! * **Pending pages** (kind `Pending`): items are clip entries
 //!   (`pgmotion_core::index::entry`), one per row inserted since the
 //!   generation was written (or several *parts* for a clip with very many
@@ -125,8 +138,12 @@
 //! one pending page at a time).
 //!
 //! Readers take share locks one page at a time (on the pending chain, a
-//! page until the next one is locked). A search reads the metapage,
-//! then the generation it names (checking every page's kind and generation
+//! page until the next one is locked). A search for the best few clips
+//! reads only the tree, the posting lists of the query's most selective
+//! leaves and the records of the clips they name, in place ([`view`],
+//! which gives up when a page turns out not to be the generation's, and
+//! the search goes on as below). A search that reads the index whole
+//! reads the metapage, then the generation it names (checking every page's kind and generation
 //! number), then the pending pages, then the metapage again, and starts over
 //! when the generation changed meanwhile (on a standby, where replay does
 //! not wait for readers). A clip can briefly be both in the generation and
@@ -154,6 +171,7 @@ pub mod reader;
 pub mod scan;
 pub mod search;
 pub mod vacuum;
+pub mod view;
 
 use pgrx::PgSqlErrorCode;
 
@@ -199,20 +217,20 @@ mod tests {
              CREATE INDEX old_fmt_idx ON old_fmt USING vocabtree (poses);",
         )
         .unwrap();
-        assert_eq!(VERSION, 3);
-        set_version("old_fmt_idx", 2);
+        assert_eq!(VERSION, 4);
+        set_version("old_fmt_idx", 3);
     }
 
-    /// An index of format version 2 (before the page id moved to the end
-    /// of the special space) is refused with an ERROR naming REINDEX, by a
+    /// An index of format version 3 (posting lists by heap TID, no clip
+    /// table) is refused with an ERROR naming REINDEX, by a
     /// search, an insert and VACUUM's merge; REINDEX makes it usable again.
-    #[pg_test(error = "vocabtree index \"old_fmt_idx\" has format version 2, this pgmotion reads 3: REINDEX it")]
+    #[pg_test(error = "vocabtree index \"old_fmt_idx\" has format version 3, this pgmotion reads 4: REINDEX it")]
     fn old_format_search_asks_for_reindex() {
         old_format_index();
         Spi::run("SELECT * FROM motion_similar(1::bigint, 'old_fmt_idx'::regclass)").unwrap();
     }
 
-    #[pg_test(error = "vocabtree index \"old_fmt_idx\" has format version 2, this pgmotion reads 3: REINDEX it")]
+    #[pg_test(error = "vocabtree index \"old_fmt_idx\" has format version 3, this pgmotion reads 4: REINDEX it")]
     fn old_format_insert_asks_for_reindex() {
         old_format_index();
         Spi::run("INSERT INTO old_fmt VALUES (1000, ARRAY[1::bigint::bit(39)::pose])").unwrap();

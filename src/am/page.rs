@@ -52,6 +52,10 @@ pub enum PageKind {
     Posting = 16,
     /// Directory segments, a chain per generation.
     Directory = 32,
+    /// The clip table (fixed-size clip records), a chain per generation.
+    Clips = 64,
+    /// The forward records' byte stream, a chain per generation.
+    Forward = 128,
 }
 
 impl PageKind {
@@ -63,13 +67,18 @@ impl PageKind {
             8 => PageKind::Deleted,
             16 => PageKind::Posting,
             32 => PageKind::Directory,
+            64 => PageKind::Clips,
+            128 => PageKind::Forward,
             _ => return None,
         })
     }
 
     /// Whether pages of this kind belong to a generation.
     pub fn in_generation(self) -> bool {
-        matches!(self, PageKind::Tree | PageKind::Posting | PageKind::Directory)
+        matches!(
+            self,
+            PageKind::Tree | PageKind::Posting | PageKind::Directory | PageKind::Clips | PageKind::Forward
+        )
     }
 
     pub fn name(self) -> &'static str {
@@ -80,6 +89,8 @@ impl PageKind {
             PageKind::Deleted => "deleted",
             PageKind::Posting => "posting",
             PageKind::Directory => "directory",
+            PageKind::Clips => "clip table",
+            PageKind::Forward => "forward",
         }
     }
 }

@@ -161,98 +161,161 @@ impl ClipSource for PrunedSource<'_> {
 }
 
 /// The share of the index beyond which a ranking scores every clip rather
-/// than prune: when a caller has asked for more than 1/8 of the clips.
-const PRUNED_SHARE: usize = 8;
+/// than prune: when a caller has asked for more than 1/8 of the clips, or
+/// pruning would evaluate more than 1/8 of them (but at least
+/// [`PRUNED_BUDGET_MIN`]).
+pub const PRUNED_SHARE: usize = 8;
+pub const PRUNED_BUDGET_MIN: usize = 1000;
+
+/// The most clips a pruned search of an index of `n` clips evaluates.
+pub fn pruned_budget(n: u64) -> usize {
+    ((n / PRUNED_SHARE as u64) as usize).max(PRUNED_BUDGET_MIN)
+}
 
 /// The clips of an index in rank order, handed out on demand (see the
 /// module documentation).
 pub struct Ranking {
-    contents: Rc<Contents>,
-    /// The query's (node, n_i); `None` for a ranking without a query.
-    query: Option<Vec<(u32, u64)>>,
-    /// The best clips by pruning, in rank order, and how many were asked.
+    index: pg_sys::Relation,
+    /// The query's poses; `None` for a ranking without a query.
+    query: Option<Vec<CorePose>>,
+    /// The index read whole, once a ranking needs it.
+    contents: Option<Rc<Contents>>,
+    /// The best clips by pruning, in rank order, and the next to hand out.
     pruned: Vec<RankedClip>,
+    pruned_next: usize,
     /// Every clip, once pruning stopped serving.
     full: Option<Candidates>,
-    /// Clips handed out so far.
-    handed: usize,
-    /// Clips scored in all (for the log).
+    /// The clips handed out, by TID: a ranking that switches sources (to
+    /// more pruned clips, or to every clip) after the index changed never
+    /// hands a clip out twice.
+    handed: std::collections::HashSet<HeapTid>,
+    /// Clips scored in all, and by which path (for the log).
     pub scored: usize,
+    pub path: &'static str,
 }
 
 impl Ranking {
-    /// A ranking of the clips of `contents` against the query's poses
+    /// A ranking of the clips of the index against the query's poses
     /// (every clip, unscored and in key order, for `None`).
-    pub fn new(contents: Rc<Contents>, query: Option<&[CorePose]>) -> Ranking {
-        let query = query.map(|q| contents.query_counts(q));
+    ///
+    /// # Safety
+    /// `index` must be an open vocabtree index relation, open as long as
+    /// the ranking is used.
+    pub unsafe fn new(index: pg_sys::Relation, query: Option<&[CorePose]>) -> Ranking {
         Ranking {
-            contents,
-            query,
+            index,
+            query: query.map(|q| q.to_vec()),
+            contents: None,
             pruned: Vec::new(),
+            pruned_next: 0,
             full: None,
-            handed: 0,
+            handed: std::collections::HashSet::new(),
             scored: 0,
+            path: "none",
         }
+    }
+
+    /// The index read whole (from the backend's cache when unchanged).
+    pub fn contents(&mut self) -> Rc<Contents> {
+        // SAFETY: the index is open (see `new`).
+        self.contents
+            .get_or_insert_with(|| unsafe { super::reader::read_contents(self.index) })
+            .clone()
+    }
+
+    /// The best `k` by pruning: in place first ([`super::view::best`]),
+    /// else over the index read whole.
+    fn prune(&mut self, k: usize) -> Option<Vec<RankedClip>> {
+        let query = self.query.clone()?;
+        if self.contents.is_none() {
+            // SAFETY: the index is open (see `new`).
+            if let Some((found, stats)) = unsafe { super::view::best(self.index, &query, k, PRUNED_SHARE) } {
+                self.scored += stats.evaluated;
+                self.path = "pruned, in place";
+                return Some(found);
+            }
+        }
+        let contents = self.contents();
+        if k.saturating_mul(PRUNED_SHARE) > contents.clips.len() {
+            return None;
+        }
+        let q = contents.query_counts(&query);
+        let mut src = PrunedSource(&contents);
+        let budget = pruned_budget(contents.clips.len() as u64);
+        let (found, stats) = top_k(&mut src, &contents.tree, &q, k, &[], budget, || {
+            // SAFETY: called from a backend, outside any critical section.
+            pg_sys::check_for_interrupts!();
+        })?;
+        self.scored += stats.evaluated;
+        self.path = "pruned, index read whole";
+        Some(
+            found
+                .iter()
+                .map(|f| {
+                    let c = &contents.clips[f.clip as usize];
+                    RankedClip {
+                        grid: f.grid,
+                        key: c.key,
+                        tid: c.tid,
+                        score_bits: f.score_bits,
+                    }
+                })
+                .collect(),
+        )
     }
 
     /// The next best `n` clips (fewer at the end), best first.
     pub fn next(&mut self, n: usize) -> Vec<RankedClip> {
-        let want = self.handed.saturating_add(n);
-        if self.full.is_none() && want > self.pruned.len() {
-            if let Some(q) = self
-                .query
-                .as_ref()
-                .filter(|_| want.saturating_mul(PRUNED_SHARE) <= self.contents.clips.len())
-            {
-                // Twice what was asked before, so that a scan asking in
-                // growing batches prunes a few times, not once per batch.
-                let k = want.max(self.pruned.len() * 2);
-                let mut src = PrunedSource(&self.contents);
-                let found = top_k(&mut src, &self.contents.tree, q, k, &[], || {
-                    // SAFETY: called from a backend, outside any critical section.
-                    pg_sys::check_for_interrupts!();
-                });
-                if let Some((found, stats)) = found {
-                    self.scored += stats.evaluated;
-                    self.pruned = found
-                        .iter()
-                        .map(|f| {
-                            let c = &self.contents.clips[f.clip as usize];
-                            RankedClip {
-                                grid: f.grid,
-                                key: c.key,
-                                tid: c.tid,
-                                score_bits: f.score_bits,
-                            }
-                        })
-                        .collect();
+        let mut out = Vec::new();
+        while out.len() < n {
+            if self.full.is_none() && self.pruned_next == self.pruned.len() {
+                // More clips than pruned so far: at least twice as many, so
+                // that a scan asking in growing batches prunes a few times.
+                let want = (self.handed.len() + (n - out.len())).max(self.pruned.len() * 2);
+                match self.prune(want).filter(|f| f.len() > self.handed.len()) {
+                    Some(found) => {
+                        self.pruned = found;
+                        self.pruned_next = 0;
+                    }
+                    None => {
+                        let contents = self.contents();
+                        let full = match self.query.as_deref() {
+                            Some(q) => Candidates::score_counts(&contents, &contents.query_counts(q)),
+                            None => Candidates::unscored(&contents),
+                        };
+                        self.scored += full.clips.len();
+                        self.path = if self.query.is_some() {
+                            "every clip scored"
+                        } else {
+                            "unscored"
+                        };
+                        self.full = Some(full);
+                    }
+                }
+            }
+            match &mut self.full {
+                Some(full) => {
+                    let r = full.take_best(n - out.len());
+                    if r.is_empty() {
+                        break;
+                    }
+                    for c in &full.clips[r] {
+                        if self.handed.insert(c.tid) {
+                            out.push(*c);
+                        }
+                    }
+                }
+                None => {
+                    while out.len() < n && self.pruned_next < self.pruned.len() {
+                        let c = self.pruned[self.pruned_next];
+                        self.pruned_next += 1;
+                        if self.handed.insert(c.tid) {
+                            out.push(c);
+                        }
+                    }
                 }
             }
         }
-        if self.full.is_none() && want > self.pruned.len() {
-            // Every clip, from where the pruned ranking left off (the same
-            // order: its first `handed` are the ones handed out).
-            let mut full = match self.query.as_deref() {
-                Some(q) => Candidates::score_counts(&self.contents, q),
-                None => Candidates::unscored(&self.contents),
-            };
-            self.scored += full.clips.len();
-            full.take_best(self.handed);
-            self.full = Some(full);
-        }
-        let out = match &mut self.full {
-            Some(full) => {
-                let r = full.take_best(n);
-                full.clips[r].to_vec()
-            }
-            None => self.pruned[self.handed..want].to_vec(),
-        };
-        self.handed += out.len();
         out
-    }
-
-    /// The index as read.
-    pub fn contents(&self) -> &Contents {
-        &self.contents
     }
 }

@@ -55,20 +55,26 @@ pub struct Contents {
 
 impl Contents {
     /// The (node, count) list of a clip's poses (n_i of a query, m_i of a
-    /// clip).
-    /// The query is projected onto the index's features first.
+    /// clip), as [`query_counts`] gives it.
     pub fn query_counts(&self, query: &[Pose]) -> Vec<(u32, u64)> {
-        let features = self.meta.features();
-        // A whole-body index keeps every feature: no copy of the query.
-        let projected;
-        let query = if features.is_whole_body() {
-            query
-        } else {
-            projected = features.project_all(query);
-            &projected
-        };
-        node_counts(&*self.tree, &pgmotion_core::segment::units(query, self.segmentation))
+        query_counts(&self.tree, &self.meta, query)
     }
+}
+
+/// The (node, count) list of a clip's poses under an index's tree and
+/// settings: the poses projected onto the index's features first, made
+/// units with its segmentation setting.
+pub fn query_counts(tree: &VocabTree, meta: &MetaData, query: &[Pose]) -> Vec<(u32, u64)> {
+    let features = meta.features();
+    // A whole-body index keeps every feature: no copy of the query.
+    let projected;
+    let query = if features.is_whole_body() {
+        query
+    } else {
+        projected = features.project_all(query);
+        &projected
+    };
+    node_counts(tree, &pgmotion_core::segment::units(query, meta.segmented()))
 }
 
 #[derive(Default)]

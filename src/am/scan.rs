@@ -28,7 +28,6 @@ use pgrx::{PgMemoryContexts, PgSqlErrorCode};
 
 use super::heap::item_pointer;
 use super::ranking::{query_poses, RankedClip, Ranking};
-use super::reader::read_contents;
 use crate::pose::{raise, Pose};
 
 /// First batch of clips handed out; each next one doubles, up to the last.
@@ -105,9 +104,8 @@ pub unsafe extern "C-unwind" fn amgettuple(
     let s = &mut *((*scan).opaque as *mut ScanState);
     let ranking = s.ranking.get_or_insert_with(|| {
         let index = (*scan).indexRelation;
-        let contents = read_contents(index);
-        super::options::check_features(index, &contents.meta);
-        Ranking::new(contents, s.query.as_deref())
+        super::options::check_features(index, &super::meta::read_meta(index));
+        Ranking::new(index, s.query.as_deref())
     });
     if s.batch.is_empty() {
         pg_sys::check_for_interrupts!();

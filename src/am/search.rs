@@ -73,10 +73,9 @@ pub fn rank(t: &Target, query: &[CorePose], k: Option<usize>) -> Ranked {
     unsafe {
         let mut interlock = Interlock::take(t.index);
         let t0 = std::time::Instant::now();
-        let contents = read_contents(t.index);
+        let meta = read_meta(t.index);
         let t1 = t0.elapsed();
-        let mut ranking = Ranking::new(contents, Some(query));
-        let meta = ranking.contents().meta;
+        let mut ranking = Ranking::new(t.index, Some(query));
         let want = k.unwrap_or(usize::MAX);
         let allowed = rls_keys(t, meta.pk_attnum);
         let mut rows = std::collections::VecDeque::new();
@@ -119,10 +118,10 @@ pub fn rank(t: &Target, query: &[CorePose], k: Option<usize>) -> Ranked {
         interlock.release();
         let t2 = t2.unwrap_or_else(|| t0.elapsed());
         pgrx::debug1!(
-            "motion_similar: index read in {:.3} ms, {} of {} clips scored in {:.3} ms, {} selected and verified ({} heap visits) in {:.3} ms",
+            "motion_similar: metapage read in {:.3} ms, {} clips scored ({}) in {:.3} ms, {} selected and verified ({} heap visits) in {:.3} ms",
             t1.as_secs_f64() * 1e3,
             ranking.scored,
-            ranking.contents().clips.len(),
+            ranking.path,
             (t2 - t1).as_secs_f64() * 1e3,
             rows.len(),
             visited,
