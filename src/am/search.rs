@@ -13,7 +13,6 @@
 //! table (or on its key and pose columns); with row-level security on, the
 //! keys the caller may see are read through SQL, so policies apply.
 
-use pgmotion_core::scoring::PostingSource;
 use pgmotion_core::Pose as CorePose;
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
@@ -21,7 +20,8 @@ use pgrx::PgSqlErrorCode;
 use super::heap::{open_target, rls_keys, sql_names, KeyFetcher, Target};
 use super::meta::read_meta;
 use super::ranking::{query_poses, Ranking};
-use super::reader::{read_contents, Interlock};
+use super::reader::Interlock;
+use super::view::IndexStatistics;
 use crate::pose::{raise, Pose};
 
 // ---------------------------------------------------------------------------
@@ -341,10 +341,11 @@ fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, cli
         );
     }
     let t = open_target(Some(index.oid()), None, "motion_score");
-    let c = unsafe { read_contents(t.index) };
+    // SAFETY: an open index.
+    let c = unsafe { IndexStatistics::of(t.index) };
     Some(pgmotion_core::scoring::pair_score(
-        c.postings.num_clips(),
-        |i| c.postings.node_clips(i),
+        c.num_clips(),
+        |i| c.node_clips(i),
         &c.query_counts(&q),
         &c.query_counts(&d),
     ))
@@ -530,14 +531,14 @@ unsafe fn operator_index(fcinfo: pg_sys::FunctionCallInfo) -> pg_sys::Oid {
     oid
 }
 
-/// What `<=>` keeps between calls of one statement: the index's contents
-/// and the counts of the last right-hand argument (the query of `poses <=>
+/// What `<=>` keeps between calls of one statement: the index's
+/// statistics (N, N_i, the tree) and the counts of the last right-hand argument (the query of `poses <=>
 /// q`, the same on every row).
 struct OperatorCache {
     /// (index, local transaction, snapshot xmin, xmax, command): nothing
     /// committed, and no command of this transaction ran, since.
     key: (pg_sys::Oid, u32, u32, u32, u32),
-    contents: std::rc::Rc<super::reader::Contents>,
+    statistics: IndexStatistics,
     query: Vec<CorePose>,
     query_weights: pgmotion_core::scoring::Weighted,
 }
@@ -589,22 +590,18 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
         if cache.as_ref().is_none_or(|c| c.key != key) {
             let t = open_target(Some(key.0), None, "<=>");
             // SAFETY: an open index.
-            let contents = unsafe { read_contents(t.index) };
+            let statistics = unsafe { IndexStatistics::of(t.index) };
             *cache = Some(OperatorCache {
                 key,
-                contents,
+                statistics,
                 query: Vec::new(),
                 query_weights: Default::default(),
             });
         }
         let c = cache.as_mut().unwrap();
-        let contents = &c.contents;
+        let s = &c.statistics;
         let weigh = |poses: &[CorePose]| {
-            pgmotion_core::scoring::Weighted::new(
-                contents.postings.num_clips(),
-                |i| contents.postings.node_clips(i),
-                &contents.query_counts(poses),
-            )
+            pgmotion_core::scoring::Weighted::new(s.num_clips(), |i| s.node_clips(i), &s.query_counts(poses))
         };
         if c.query != q {
             c.query_weights = weigh(&q);

@@ -343,21 +343,33 @@ impl ClipSource for PageSource<'_> {
     }
 }
 
-/// The best `k` clips of the index for the query's poses, best first,
-/// read in place (see the module documentation), or `None` when that does
-/// not apply: the index has no stored tree yet, `k` is more than
-/// `1/share` of its clips, the core's pruning declines, or the index
-/// changed while it was read. The ranking is the one of
-/// [`super::ranking::Candidates`] over the index read whole, bit for bit.
+/// N and N_i of an index as a search sees them (the generation's and the
+/// pending clips'), with its tree: what scoring one pair needs.
+pub struct Statistics {
+    pub meta: MetaData,
+    pub view: Rc<View>,
+    pub pending: Rc<PendingSet>,
+}
+
+impl Statistics {
+    pub fn num_clips(&self) -> u64 {
+        self.view.clips + self.pending.clips.len() as u64
+    }
+    pub fn node_clips(&self, node: u32) -> u64 {
+        self.view.stats[node as usize].clips as u64 + self.pending.node_clips[node as usize]
+    }
+    pub fn query_counts(&self, poses: &[CorePose]) -> Vec<(u32, u64)> {
+        super::reader::query_counts(&self.view.tree, &self.meta, poses)
+    }
+}
+
+/// The statistics of the index as it stands, read in place (from the
+/// backend's cache when unchanged); `None` when the index has no stored
+/// tree yet, or changed while it was read (the caller reads it whole).
 ///
 /// # Safety
 /// `index` must be an open vocabtree index relation.
-pub unsafe fn best(
-    index: pg_sys::Relation,
-    query: &[CorePose],
-    k: usize,
-    share: usize,
-) -> Option<(Vec<RankedClip>, TopKStats)> {
+pub unsafe fn statistics(index: pg_sys::Relation) -> Option<Statistics> {
     let meta = read_meta(index);
     if meta.generation == 0 {
         return None;
@@ -395,6 +407,64 @@ pub unsafe fn best(
     if read_meta(index).generation != meta.generation {
         return None;
     }
+    Some(Statistics { meta, view, pending })
+}
+
+/// N, N_i and the tree of an index: in place, else from the index read
+/// whole (an index without a stored tree yet, or one that changed while
+/// read in place).
+pub enum IndexStatistics {
+    InPlace(Statistics),
+    Whole(Rc<super::reader::Contents>),
+}
+
+impl IndexStatistics {
+    /// # Safety
+    /// `index` must be an open vocabtree index relation.
+    pub unsafe fn of(index: pg_sys::Relation) -> IndexStatistics {
+        match statistics(index) {
+            Some(s) => IndexStatistics::InPlace(s),
+            None => IndexStatistics::Whole(super::reader::read_contents(index)),
+        }
+    }
+    pub fn num_clips(&self) -> u64 {
+        use pgmotion_core::scoring::PostingSource;
+        match self {
+            IndexStatistics::InPlace(s) => s.num_clips(),
+            IndexStatistics::Whole(c) => c.postings.num_clips(),
+        }
+    }
+    pub fn node_clips(&self, node: u32) -> u64 {
+        use pgmotion_core::scoring::PostingSource;
+        match self {
+            IndexStatistics::InPlace(s) => s.node_clips(node),
+            IndexStatistics::Whole(c) => c.postings.node_clips(node),
+        }
+    }
+    pub fn query_counts(&self, poses: &[CorePose]) -> Vec<(u32, u64)> {
+        match self {
+            IndexStatistics::InPlace(s) => s.query_counts(poses),
+            IndexStatistics::Whole(c) => c.query_counts(poses),
+        }
+    }
+}
+
+/// The best `k` clips of the index for the query's poses, best first,
+/// read in place (see the module documentation), or `None` when that does
+/// not apply: the index has no stored tree yet, `k` is more than
+/// `1/share` of its clips, the core's pruning declines or gives up, or
+/// the index changed while it was read. The ranking is the one of
+/// [`super::ranking::Candidates`] over the index read whole, bit for bit.
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation.
+pub unsafe fn best(
+    index: pg_sys::Relation,
+    query: &[CorePose],
+    k: usize,
+    share: usize,
+) -> Option<(Vec<RankedClip>, TopKStats)> {
+    let Statistics { meta, view, pending } = statistics(index)?;
     let n = view.clips + pending.clips.len() as u64;
     if (k as u64).saturating_mul(share as u64) > n {
         return None;
