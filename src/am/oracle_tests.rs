@@ -262,6 +262,34 @@ mod tests {
         check_top_k("topkp", "topkp_idx", "after deletes");
     }
 
+    /// More than 65,536 clips: clip ordinals past 16 bits in the posting
+    /// lists (a number a heap TID of offset 0 would have), in place and
+    /// read whole, checked by motion_index_check.
+    #[pg_test]
+    fn oracle_many_clips() {
+        Spi::run(
+            "CREATE TABLE many (id bigint PRIMARY KEY, poses pose[]);
+             INSERT INTO many SELECT g, ARRAY[(abs(hashint8(g)) % 3000)::bigint::bit(39)::pose,
+                                             (abs(hashint8(g + 1)) % 3000)::bigint::bit(39)::pose]
+               FROM generate_series(1, 70000) g;
+             CREATE INDEX many_idx ON many USING vocabtree (poses);",
+        )
+        .unwrap();
+        for qid in [5i64, 69_999] {
+            let query = format!("SELECT poses FROM many WHERE id = {qid}");
+            let want = exhaustive("many", "many_idx", &query);
+            let got = similar(&format!(
+                "SELECT clip_id, score FROM motion_similar(({query}), 'many_idx', k => 10)"
+            ));
+            assert_eq!(
+                got.iter().map(|g| g.0).collect::<Vec<_>>(),
+                want[..10].iter().map(|w| w.0).collect::<Vec<_>>(),
+                "query {qid}"
+            );
+        }
+        Spi::run("SELECT motion_index_check('many_idx')").unwrap();
+    }
+
     #[pg_test(error = "motion_similar: k must be at least 0 (or NULL for every clip), not -1")]
     fn top_k_negative() {
         Spi::run("CREATE TABLE topk_neg (id bigint PRIMARY KEY, poses pose[])").unwrap();

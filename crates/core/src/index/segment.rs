@@ -1,8 +1,10 @@
-//! Posting and directory segments: a tag and (TID, value) pairs ascending
-//! by TID, delta-coded varints. A posting segment's tag is its leaf and its
-//! values are the frames (or runs) of the clip that reach the leaf; a
-//! directory segment's tag is [`DIRECTORY_TAG`] and its values are clip
-//! keys, as zigzag deltas. Every segment decodes on its own.
+//! Posting and directory segments: a tag and (number, value) pairs
+//! ascending by number, delta-coded varints. A posting segment's tag is
+//! its leaf, its numbers are clip ordinals + 1 (see `clips`) and its values
+//! the frames (or runs) of the clip that reach the leaf; a directory
+//! segment's tag is [`DIRECTORY_TAG`], its numbers heap TIDs
+//! ([`super::HeapTid::number`]) and its values clip keys, as zigzag deltas.
+//! Every segment decodes on its own.
 
 use super::varint::{get_varint, put_varint, unzigzag, varint_len, zigzag};
 
@@ -124,7 +126,9 @@ pub fn decode_segment(b: &[u8]) -> Option<(u32, Vec<(u64, u64)>)> {
             return None;
         }
         tid = tid.checked_add(d)?;
-        if tid >> 48 != 0 || tid & 0xFFFF == 0 {
+        // Directory segments hold heap TIDs (offset 0 is none); posting
+        // segments clip ordinals + 1, any number from 1.
+        if tid >> 48 != 0 || tid == 0 || (directory && tid & 0xFFFF == 0) {
             return None;
         }
         value = if directory {
@@ -166,6 +170,11 @@ mod tests {
         assert!(decode_segment(&b[..b.len() - 1]).is_none());
         assert!(decode_segment(&[b.as_slice(), &[0]].concat()).is_none());
         assert!(decode_segment(&encode_segment(1, &[(5, 1), (9, 0)])).is_none());
+        // Posting segments hold clip ordinals: 65,536 is one (not a TID of
+        // offset 0, which a directory segment refuses).
+        let ords = vec![(65_535u64, 1u64), (65_536, 2), (131_072, 3)];
+        assert_eq!(decode_segment(&encode_segment(1, &ords)), Some((1, ords.clone())));
+        assert!(decode_segment(&encode_segment(DIRECTORY_TAG, &ords)).is_none());
         let mut e = SegmentEncoder::new(1);
         assert!(e.try_push((9, 1), usize::MAX));
         let mut bad = e.finish();
