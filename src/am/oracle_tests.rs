@@ -263,8 +263,9 @@ mod tests {
     }
 
     /// More than 65,536 clips: clip ordinals past 16 bits in the posting
-    /// lists (a number a heap TID of offset 0 would have), in place and
-    /// read whole, checked by motion_index_check.
+    /// lists (a number a heap TID of offset 0 would have), with pending
+    /// clips (searched in place: 1/16 of 70,000 clips is the budget),
+    /// checked by motion_index_check.
     #[pg_test]
     fn oracle_many_clips() {
         Spi::run(
@@ -275,18 +276,30 @@ mod tests {
              CREATE INDEX many_idx ON many USING vocabtree (poses);",
         )
         .unwrap();
-        for qid in [5i64, 69_999] {
-            let query = format!("SELECT poses FROM many WHERE id = {qid}");
-            let want = exhaustive("many", "many_idx", &query);
-            let got = similar(&format!(
-                "SELECT clip_id, score FROM motion_similar(({query}), 'many_idx', k => 10)"
-            ));
-            assert_eq!(
-                got.iter().map(|g| g.0).collect::<Vec<_>>(),
-                want[..10].iter().map(|w| w.0).collect::<Vec<_>>(),
-                "query {qid}"
-            );
-        }
+        let check = |stage: &str| {
+            for qid in [5i64, 69_999, 70_050] {
+                let query = format!("SELECT poses FROM many WHERE id = {qid}");
+                if Spi::get_one::<i64>(&format!("SELECT count(*) FROM many WHERE id = {qid}")).unwrap() == Some(0) {
+                    continue;
+                }
+                let want = exhaustive("many", "many_idx", &query);
+                let got = similar(&format!(
+                    "SELECT clip_id, score FROM motion_similar(({query}), 'many_idx', k => 10)"
+                ));
+                assert_eq!(
+                    got.iter().map(|g| g.0).collect::<Vec<_>>(),
+                    want[..10].iter().map(|w| w.0).collect::<Vec<_>>(),
+                    "{stage}: query {qid}"
+                );
+            }
+        };
+        check("70,000 clips");
+        // Then 100 pending copies of clip 5 (query 70,050 is one).
+        Spi::run(
+            "INSERT INTO many SELECT g, (SELECT poses FROM many WHERE id = 5) FROM generate_series(70001, 70100) g",
+        )
+        .unwrap();
+        check("with 100 pending clips");
         Spi::run("SELECT motion_index_check('many_idx')").unwrap();
     }
 

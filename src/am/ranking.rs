@@ -2,16 +2,27 @@
 //! ([`super::search`]) and the ordered index scan ([`super::scan`]) share.
 //!
 //! A [`Ranking`] hands out the clips best first, as many at a time as its
-//! caller asks. While it has handed out few, it takes the best by the
-//! core's exact pruning (`index::topk`: only the clips the posting lists
-//! of the query's most selective nodes reach are scored, until no other
-//! clip can enter); when that does not apply (see `topk`) or the caller
-//! wants a large share of the index, every clip present is scored by the
-//! core's `FastScorer` ([`Candidates`]) and the best are taken in growing
-//! batches by a partial selection that sorts only what it takes. Both give
-//! the same ranking, bit for bit: the pruned one is a prefix of the full
-//! one, so a ranking can switch between them without skipping or
-//! repeating a clip.
+//! caller asks. While it has handed out few (at most 1/8 of the clips), it
+//! takes the best by the core's exact pruning (`index::topk`: only the
+//! clips the posting lists of the query's most selective leaves reach are
+//! scored, until no other clip can enter):
+//!
+//! * over the index as this backend already holds it, read whole, when it
+//!   holds it and nothing changed ([`super::reader::cached_contents`]);
+//! * otherwise in place ([`super::view::best`]: posting pages and single
+//!   clip records read from shared buffers, nothing decoded into the
+//!   backend but the tree), as long as pruning evaluates at most 1/16 of
+//!   the clips ([`pruned_budget`]);
+//! * otherwise over the index read whole (and then held by the backend,
+//!   so that the next searches take the first way).
+//!
+//! When pruning does not apply (see `topk`) or the caller wants a large
+//! share of the index, every clip present is scored by the core's
+//! `FastScorer` ([`Candidates`]) and the best are taken in growing batches
+//! by a partial selection that sorts only what it takes. All give the
+//! same ranking, bit for bit, so a ranking can switch between them; a
+//! clip is never handed out twice (by TID), even when the index changed
+//! between two switches.
 
 use std::rc::Rc;
 
@@ -160,16 +171,16 @@ impl ClipSource for PrunedSource<'_> {
     }
 }
 
-/// The share of the index beyond which a ranking scores every clip rather
-/// than prune: when a caller has asked for more than 1/8 of the clips, or
-/// pruning would evaluate more than 1/8 of them (but at least
-/// [`PRUNED_BUDGET_MIN`]).
+/// A ranking prunes only while its caller has asked for at most 1/8 of
+/// the clips.
 pub const PRUNED_SHARE: usize = 8;
-pub const PRUNED_BUDGET_MIN: usize = 1000;
 
-/// The most clips a pruned search of an index of `n` clips evaluates.
-pub fn pruned_budget(n: u64) -> usize {
-    ((n / PRUNED_SHARE as u64) as usize).max(PRUNED_BUDGET_MIN)
+/// The most clips a pruned search of an index of `n` clips evaluates
+/// before it gives up: in place 1/16 of them, over the index held in
+/// memory 1/64 (where scoring every clip by its postings costs about
+/// what evaluating 1/10 of them one by one does); at least 32.
+pub fn pruned_budget(n: u64, in_place: bool) -> usize {
+    ((n / if in_place { 16 } else { 64 }) as usize).max(32)
 }
 
 /// The clips of an index in rank order, handed out on demand (see the
@@ -229,6 +240,10 @@ impl Ranking {
         let query = self.query.clone()?;
         if self.contents.is_none() {
             // SAFETY: the index is open (see `new`).
+            self.contents = unsafe { super::reader::cached_contents(self.index) };
+        }
+        if self.contents.is_none() {
+            // SAFETY: the index is open (see `new`).
             if let Some((found, stats)) = unsafe { super::view::best(self.index, &query, k, PRUNED_SHARE) } {
                 self.scored += stats.evaluated;
                 self.path = "pruned, in place";
@@ -241,7 +256,7 @@ impl Ranking {
         }
         let q = contents.query_counts(&query);
         let mut src = PrunedSource(&contents);
-        let budget = pruned_budget(contents.clips.len() as u64);
+        let budget = pruned_budget(contents.clips.len() as u64, false);
         let (found, stats) = top_k(&mut src, &contents.tree, &q, k, &[], budget, || {
             // SAFETY: called from a backend, outside any critical section.
             pg_sys::check_for_interrupts!();

@@ -225,6 +225,31 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
     })
 }
 
+/// The index's contents when this backend already holds them and nothing
+/// changed since (same generation, same pending pages by LSN); `None`
+/// otherwise, without reading anything but the metapage and the pending
+/// pages' headers.
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation.
+pub unsafe fn cached_contents(index: pg_sys::Relation) -> Option<Rc<Contents>> {
+    let oid = (*index).rd_id.to_u32();
+    let relnode = (*index).rd_node.relNode.to_u32();
+    let (contents, signature) = CACHE.with(|cache| {
+        let cache = cache.borrow();
+        let c = cache.get(&oid).filter(|c| c.relnode == relnode)?;
+        Some((c.contents.clone()?, c.signature.clone()))
+    })?;
+    let meta = read_meta(index);
+    if meta.generation != contents.generation.as_ref().map_or(0, |g| g.number) || meta.generation == 0 {
+        return None;
+    }
+    let mut now = Vec::with_capacity(signature.len());
+    for_each_pending_page(index, false, |blk, page| now.push((blk, page.lsn())));
+    (now == signature && !now.iter().any(|s| s.1 == 0) && read_meta(index).generation == meta.generation)
+        .then_some(contents)
+}
+
 // ---------------------------------------------------------------------------
 // The reader interlock
 

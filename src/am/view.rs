@@ -62,6 +62,8 @@ pub struct PendingSet {
     generation: u32,
     pub clips: Vec<PendingCounts>,
     pub node_clips: Vec<u64>,
+    /// w_i of every node under these statistics, once a search needed them.
+    weights: std::cell::OnceCell<Rc<Vec<f64>>>,
 }
 
 #[derive(Default)]
@@ -217,6 +219,7 @@ unsafe fn read_pending(
         generation: view.number,
         clips,
         node_clips,
+        weights: std::cell::OnceCell::new(),
     }))
 }
 
@@ -246,13 +249,20 @@ impl PageSource<'_> {
         loop {
             let b = generation_page(self.index, blk, PageKind::Forward, self.view.number, self.limit)?;
             let contents = b.page().contents();
-            if first {
-                bytes.extend_from_slice(contents.get(rec.forward_offset as usize..)?);
+            let decoded = if first {
                 first = false;
+                // Most records lie within one page: decoded where they are.
+                let here = contents.get(rec.forward_offset as usize..)?;
+                let d = decode_forward(here, nodes).ok()?;
+                if d.is_none() {
+                    bytes.extend_from_slice(here);
+                }
+                d
             } else {
                 bytes.extend_from_slice(contents);
-            }
-            if let Some(leaves) = decode_forward(&bytes, nodes).ok()? {
+                decode_forward(&bytes, nodes).ok()?
+            };
+            if let Some(leaves) = decoded {
                 let tree = &self.view.tree;
                 return leaves
                     .iter()
@@ -289,7 +299,8 @@ impl ClipSource for PageSource<'_> {
                 };
                 let mut goes_on = false;
                 for (_, item) in b.page().items() {
-                    let Some((tag, pairs)) = decode_segment(item) else {
+                    // The tag first: other leaves' segments are not decoded.
+                    let Some(tag) = item.get(..4).map(|t| u32::from_le_bytes(t.try_into().unwrap())) else {
                         self.failed = true;
                         return;
                     };
@@ -298,6 +309,10 @@ impl ClipSource for PageSource<'_> {
                         break;
                     }
                     if tag == leaf {
+                        let Some((_, pairs)) = decode_segment(item) else {
+                            self.failed = true;
+                            return;
+                        };
                         for (ord, _) in pairs {
                             if ord == 0 || ord > self.view.clips {
                                 self.failed = true;
@@ -340,6 +355,15 @@ impl ClipSource for PageSource<'_> {
         }
         out.extend(node_counts_of_leaves(&self.view.tree, &leaves, &mut self.scratch));
         (rec.key, rec.tid.number())
+    }
+    fn weights(&self) -> Option<Rc<Vec<f64>>> {
+        let nodes = self.view.tree.nodes.len();
+        Some(
+            self.pending
+                .weights
+                .get_or_init(|| Rc::new(pgmotion_core::index::topk::node_weights(self, nodes)))
+                .clone(),
+        )
     }
 }
 
@@ -486,7 +510,7 @@ pub unsafe fn best(
         &q,
         k,
         &always,
-        super::ranking::pruned_budget(n),
+        super::ranking::pruned_budget(n, true),
         || {
             // SAFETY: called from a backend, outside any critical section.
             pg_sys::check_for_interrupts!();

@@ -62,6 +62,17 @@ pub trait ClipSource {
     /// into `out` (cleared first), and its tie-break key (ascending keys
     /// rank first among equal scores).
     fn clip(&mut self, clip: u32, out: &mut Vec<(u32, u64)>) -> (i64, u64);
+    /// w_i = ln(N/N_i) of every node, when the source keeps them (they
+    /// change only with N and N_i); computed per search otherwise.
+    fn weights(&self) -> Option<std::rc::Rc<Vec<f64>>> {
+        None
+    }
+}
+
+/// w_i = ln(N/N_i) of every node of a source.
+pub fn node_weights<S: ClipSource + ?Sized>(src: &S, num_nodes: usize) -> Vec<f64> {
+    let n = src.num_clips();
+    (0..num_nodes as u32).map(|i| idf(n, src.node_clips(i))).collect()
 }
 
 /// One clip found: ordered by score grid, then tie-break key.
@@ -94,7 +105,7 @@ pub struct TopKStats {
 /// The query's weights, per node (what one search computes once).
 pub struct QueryWeights {
     /// w_i of every node under the current N and N_i.
-    pub w: Vec<f64>,
+    pub w: std::rc::Rc<Vec<f64>>,
     /// q̂_i of every node (0 outside Q).
     pub qh: Vec<f64>,
     /// Q: (node, q̂_i), ascending by node.
@@ -105,8 +116,10 @@ impl QueryWeights {
     /// As `FastScorer::query` weighs a query: q_i = n_i w_i over the
     /// query's nodes ascending, skipping w_i = 0, q̂_i = q_i / Σ q_j.
     pub fn new<S: ClipSource + ?Sized>(src: &S, num_nodes: usize, query: &[(u32, u64)]) -> QueryWeights {
-        let n = src.num_clips();
-        let w: Vec<f64> = (0..num_nodes as u32).map(|i| idf(n, src.node_clips(i))).collect();
+        let w = src
+            .weights()
+            .filter(|w| w.len() == num_nodes)
+            .unwrap_or_else(|| std::rc::Rc::new(node_weights(src, num_nodes)));
         let mut qs = Vec::with_capacity(query.len());
         let mut qnorm = 0.0;
         for &(i, c) in query {

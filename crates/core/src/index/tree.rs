@@ -98,20 +98,43 @@ pub fn leaf_counts(tree: &VocabTree, units: &[Unit]) -> Vec<(u32, u64)> {
 /// leaf counts: each leaf's frames count at the leaf and every ancestor.
 /// `scratch` has one zero per node and is left so.
 pub fn node_counts_of_leaves(tree: &VocabTree, leaves: &[(u32, u64)], scratch: &mut [u64]) -> Vec<(u32, u64)> {
-    let mut touched = Vec::with_capacity(leaves.len() * 4);
+    if !leaves.windows(2).all(|w| w[0].0 < w[1].0) || leaves.iter().any(|l| l.1 == 0) {
+        let mut sorted: Vec<(u32, u64)> = leaves.iter().copied().filter(|l| l.1 > 0).collect();
+        sorted.sort_unstable();
+        let mut merged: Vec<(u32, u64)> = Vec::with_capacity(sorted.len());
+        for (l, m) in sorted {
+            match merged.last_mut() {
+                Some(last) if last.0 == l => last.1 += m,
+                _ => merged.push((l, m)),
+            }
+        }
+        return node_counts_of_leaves(tree, &merged, scratch);
+    }
+    // The leaves are ascending already: only their ancestors (far fewer)
+    // need sorting, then the two lists merge.
+    let mut inner = Vec::with_capacity(leaves.len());
     for &(leaf, m) in leaves {
-        for i in tree.ancestors(leaf) {
+        for i in tree.ancestors(leaf).skip(1) {
             if scratch[i as usize] == 0 {
-                touched.push(i);
+                inner.push(i);
             }
             scratch[i as usize] += m;
         }
     }
-    touched.sort_unstable();
-    touched
-        .into_iter()
-        .map(|i| (i, std::mem::take(&mut scratch[i as usize])))
-        .collect()
+    inner.sort_unstable();
+    let mut out = Vec::with_capacity(leaves.len() + inner.len());
+    let (mut a, mut b) = (0, 0);
+    while a < leaves.len() || b < inner.len() {
+        if b == inner.len() || (a < leaves.len() && leaves[a].0 < inner[b]) {
+            out.push(leaves[a]);
+            a += 1;
+        } else {
+            let i = inner[b];
+            out.push((i, std::mem::take(&mut scratch[i as usize])));
+            b += 1;
+        }
+    }
+    out
 }
 
 #[cfg(test)]
