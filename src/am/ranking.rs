@@ -169,6 +169,15 @@ impl ClipSource for PrunedSource<'_> {
         let c = &self.0.clips[clip as usize];
         (c.key, c.tid.number())
     }
+    fn weights(&self) -> Option<Rc<Vec<f64>>> {
+        let nodes = self.0.tree.nodes.len();
+        Some(
+            self.0
+                .weights
+                .get_or_init(|| Rc::new(pgmotion_core::index::topk::node_weights(self, nodes)))
+                .clone(),
+        )
+    }
 }
 
 /// A ranking prunes only while its caller has asked for at most 1/8 of

@@ -51,6 +51,8 @@ pub struct Contents {
     pub segmentation: bool,
     pub meta: MetaData,
     pub pages: usize,
+    /// w_i of every node under these statistics, once a search needed them.
+    pub weights: std::cell::OnceCell<Rc<Vec<f64>>>,
 }
 
 impl Contents {
@@ -214,6 +216,7 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
             segmentation: meta.segmented(),
             meta,
             pages: nblocks as usize,
+            weights: std::cell::OnceCell::new(),
         });
         if cacheable {
             c.generation = generation;
