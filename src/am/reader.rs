@@ -1,5 +1,8 @@
 //! Reading a vocabtree index into memory, with each backend's cache, and
-//! the reader interlock between searches and `VACUUM`.
+//! the reader interlock between searches and `VACUUM`. (A search for the
+//! best few clips reads in place instead, [`super::view`]; this is the
+//! reader of the searches that rank every clip, of VACUUM's merge and of
+//! `motion_index_check`.)
 //!
 //! The index is read page by page (share locks, one page at a time; see
 //! the protocol in the module `am`'s documentation): the generation's tree
