@@ -1,5 +1,6 @@
 //! Reading and writing a generation: its tree, directory, posting, clip
-//! table and forward chains. What the pages hold is worked out and checked by the core's
+//! table and forward chains. What the pages hold is worked out and checked
+//! by the core's
 //! `index::generation`; this module follows and writes the chains.
 
 use pgmotion_core::index::clips::verify_clip_table;

@@ -7,8 +7,9 @@
 //! handing the clips out best first, in batches that double (32 clips,
 //! then 64, ... up to 65,536): the executor may ask for as many as it
 //! needs — a `LIMIT` after a `WHERE` on other columns or a join keeps
-//! asking until it has its rows — and only what it asked for is ordered. The score of each clip goes out as the
-//! ORDER BY value, exact (`xs_recheckorderby` is false).
+//! asking until it has its rows — and only what it asked for is ordered.
+//! The score of each clip goes out as the ORDER BY value, exact
+//! (`xs_recheckorderby` is false).
 //!
 //! The executor fetches every returned TID from the heap with the query's
 //! snapshot and drops what the snapshot does not see (rolled back, deleted,

@@ -59,6 +59,9 @@ pub type PendingCounts = (i64, HeapTid, Vec<(u32, u64)>);
 /// each node.
 pub struct PendingSet {
     signature: Vec<(u32, u64)>,
+    /// Whether the signature identifies the pending pages (permanent
+    /// index, every page with an LSN).
+    reusable: bool,
     generation: u32,
     pub clips: Vec<PendingCounts>,
     pub node_clips: Vec<u64>,
@@ -187,9 +190,17 @@ unsafe fn read_pending(
     cacheable: bool,
 ) -> Option<Rc<PendingSet>> {
     let name = rel_name(index);
+    // First the pages' LSNs alone: an unchanged pending list is not
+    // decoded again.
+    if let Some(c) = cached.filter(|c| cacheable && c.reusable && c.generation == view.number) {
+        let mut signature = Vec::with_capacity(c.signature.len());
+        for_each_pending_page(index, false, |blk, page: PageRef| signature.push((blk, page.lsn())));
+        if signature == c.signature {
+            return Some(c.clone());
+        }
+    }
     let mut signature = Vec::new();
     let mut pages: Vec<(u32, Vec<pgmotion_core::index::ClipEntry>)> = Vec::new();
-    let reuse = cached.filter(|c| cacheable && c.generation == view.number);
     let mut lsns_known = true;
     for_each_pending_page(index, false, |blk, page: PageRef| {
         let lsn = if cacheable { page.lsn() } else { 0 };
@@ -197,9 +208,6 @@ unsafe fn read_pending(
         signature.push((blk, lsn));
         pages.push((blk, page_entries(&name, blk, page)));
     });
-    if let Some(c) = reuse.filter(|c| lsns_known && c.signature == signature) {
-        return Some(c.clone());
-    }
     pages.sort_unstable_by_key(|p| p.0);
     let limit = nblocks(index);
     let mut clips = Vec::new();
@@ -215,7 +223,8 @@ unsafe fn read_pending(
         clips.push((p.key, p.tid, counts));
     }
     Some(Rc::new(PendingSet {
-        signature: if lsns_known { signature } else { Vec::new() },
+        signature,
+        reusable: cacheable && lsns_known,
         generation: view.number,
         clips,
         node_clips,
@@ -236,12 +245,11 @@ struct PageSource<'a> {
 }
 
 impl PageSource<'_> {
-    /// A clip's leaf counts from its forward record.
+    /// A clip's leaf counts from the forward record its clip record names.
     ///
     /// # Safety
     /// `index` must be an open vocabtree index relation.
-    unsafe fn leaves(&mut self, k: u64) -> Option<Vec<(u32, u64)>> {
-        let rec = clip_record(self.index, self.view, k, self.limit)?;
+    unsafe fn leaves(&mut self, rec: &ClipRecord) -> Option<Vec<(u32, u64)>> {
         let nodes = self.view.tree.nodes.len();
         let mut blk = rec.forward_block;
         let mut bytes = Vec::new();
@@ -341,14 +349,11 @@ impl ClipSource for PageSource<'_> {
             return (*key, tid.number());
         }
         // SAFETY: a search runs in a backend with the index open.
-        let (rec, leaves) = unsafe {
-            match (clip_record(self.index, self.view, clip, self.limit), self.leaves(clip)) {
-                (Some(r), Some(l)) => (r, l),
-                _ => {
-                    self.failed = true;
-                    return (0, 0);
-                }
-            }
+        let found =
+            unsafe { clip_record(self.index, self.view, clip, self.limit).and_then(|r| Some((r, self.leaves(&r)?))) };
+        let Some((rec, leaves)) = found else {
+            self.failed = true;
+            return (0, 0);
         };
         if self.scratch.len() != self.view.tree.nodes.len() {
             self.scratch = vec![0; self.view.tree.nodes.len()];

@@ -9,7 +9,9 @@
 //! * **query**: an in-memory index of ≈1,000,000 frames (the clips copied
 //!   ten times, odd copies mirrored left↔right, each copy rotated in time
 //!   by a different offset, so that copies are not identical), queried by
-//!   every original clip: time from the query's frames to its full ranking.
+//!   every original clip: time from the query's frames to its full ranking,
+//!   and to its best 20 by exact pruning (`index::topk`), which must equal
+//!   the full ranking's first 20 (the bench fails otherwise).
 
 use pgmotion_core::scoring::{node_counts, FastScorer, MemIndex};
 use pgmotion_core::segment::units;
