@@ -11,7 +11,7 @@
 COMMENT ON CAST (pose AS bit) IS 'bit(39), F1 leftmost (as the text form)';
 COMMENT ON CAST (bit AS pose) IS 'from bit(39), F1 leftmost; another length is an error';
 COMMENT ON CAST (pose AS bigint) IS 'the packed value: F_i is the bit of value 2^(i-1), F1 least significant (unlike pose::bit(39)::bigint)';
-COMMENT ON CAST (bigint AS pose) IS 'from the packed value: F_i is the bit of value 2^(i-1); 0 .. 2^39-1';
+COMMENT ON CAST (bigint AS pose) IS 'from the packed value: F_i is the bit of value 2^(i-1) (0 .. 2^39-1), and a motion cue code + 1 in bits 39-45';
 
 -- motion_bvh_excerpt (src/excerpt.rs): frames start..end of a BVH as a BVH.
 CREATE FUNCTION "motion_bvh_excerpt_utf8"("bvh" bytea, "start_frame" INT, "end_frame" INT) RETURNS bytea
@@ -230,3 +230,31 @@ ALTER OPERATOR FAMILY pose_array_ops USING vocabtree ADD
     OPERATOR 1 <=> (pose[], pose[]) FOR ORDER BY pg_catalog.float_ops;
 COMMENT ON ACCESS METHOD vocabtree IS
   'vocabulary tree of poses over pose[] clips, searched with motion_similar() or ORDER BY poses <=> query';
+
+-- Poses carrying each frame's motion cue (src/motion.rs), read by a vocabtree
+-- index WITH (scoring = 'enhanced'); the pose type's functions keep the cue.
+CREATE FUNCTION "motion_cued_poses_from_bvh"(
+	"bvh" bytea,
+	"frame_rate" double precision DEFAULT NULL,
+	"mapping" jsonb DEFAULT NULL
+) RETURNS pose[]
+IMMUTABLE PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_cued_poses_from_bvh_bytea_wrapper';
+CREATE FUNCTION "motion_cued_poses_from_amc"(
+	"asf" bytea,
+	"amc" bytea,
+	"frame_rate" double precision DEFAULT NULL,
+	"mapping" jsonb DEFAULT NULL
+) RETURNS pose[]
+IMMUTABLE PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_cued_poses_from_amc_bytea_wrapper';
+CREATE FUNCTION motion_cued_poses_from_bvh(bvh text, frame_rate double precision DEFAULT NULL, mapping jsonb DEFAULT NULL)
+    RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT @extschema@.motion_cued_poses_from_bvh(pg_catalog.convert_to(bvh, 'UTF8'), frame_rate, mapping) $$;
+CREATE FUNCTION motion_cued_poses_from_amc(asf text, amc text, frame_rate double precision DEFAULT NULL,
+    mapping jsonb DEFAULT NULL)
+    RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT @extschema@.motion_cued_poses_from_amc(pg_catalog.convert_to(asf, 'UTF8'), pg_catalog.convert_to(amc, 'UTF8'),
+                                                       frame_rate, mapping) $$;

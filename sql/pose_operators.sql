@@ -66,4 +66,4 @@ CREATE CAST (bigint AS pose) WITH FUNCTION pose_from_int8(bigint);
 COMMENT ON CAST (pose AS bit) IS 'bit(39), F1 leftmost (as the text form)';
 COMMENT ON CAST (bit AS pose) IS 'from bit(39), F1 leftmost; another length is an error';
 COMMENT ON CAST (pose AS bigint) IS 'the packed value: F_i is the bit of value 2^(i-1), F1 least significant (unlike pose::bit(39)::bigint)';
-COMMENT ON CAST (bigint AS pose) IS 'from the packed value: F_i is the bit of value 2^(i-1); 0 .. 2^39-1';
+COMMENT ON CAST (bigint AS pose) IS 'from the packed value: F_i is the bit of value 2^(i-1) (0 .. 2^39-1), and a motion cue code + 1 in bits 39-45';

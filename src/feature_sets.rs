@@ -80,5 +80,5 @@ fn motion_feature_set(
 /// The pose with every feature outside the set cleared.
 #[pg_extern(immutable, parallel_safe, strict)]
 fn pose_project(pose: Pose, features: &str) -> Pose {
-    Pose(parse_feature_set(features).project(pose.0))
+    Pose(parse_feature_set(features).project(pose.0), pose.1)
 }

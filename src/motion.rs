@@ -112,9 +112,24 @@ pub(crate) fn read_asf_amc(asf: &[u8], amc: &[u8], opts: &LoadOptions) -> Clip {
 pub(crate) fn clip_poses(clip: &Clip, what: &str) -> Vec<Pose> {
     match pgmotion_core::features::try_extract_poses(&clip.motion) {
         // (In place: a Vec of the same layout.)
-        Ok(p) => p.into_iter().map(Pose).collect(),
+        Ok(p) => p.into_iter().map(Pose::plain).collect(),
         Err(e) => motion_error(what, e),
     }
+}
+
+/// One pose per frame of a clip, each carrying its frame's motion cue
+/// (travel direction and turning, `pgmotion_core::motion_cues` with its
+/// default thresholds): what a vocabtree index `WITH (scoring = enhanced)`
+/// reads beside the features.
+pub(crate) fn clip_cued_poses(clip: &Clip, what: &str) -> Vec<Pose> {
+    let poses = clip_poses(clip, what);
+    let cues = pgmotion_core::motion_cues::frame_cues(&clip.motion, &pgmotion_core::motion_cues::CueParams::default());
+    debug_assert_eq!(cues.len(), poses.len());
+    poses
+        .into_iter()
+        .zip(cues)
+        .map(|(p, c)| Pose(p.0, crate::pose::Cue::of(c)))
+        .collect()
 }
 
 /// Makes the core's parsers, forward kinematics and feature extraction
@@ -181,6 +196,32 @@ fn motion_poses_from_amc_bytea(
     ))
 }
 
+/// [`motion_poses_from_bvh_bytea`] with each frame's motion cue in its pose.
+#[pg_extern(immutable, parallel_safe, name = "motion_cued_poses_from_bvh")]
+fn motion_cued_poses_from_bvh_bytea(
+    bvh: Option<&[u8]>,
+    frame_rate: default!(Option<f64>, "NULL"),
+    mapping: default!(Option<JsonText>, "NULL"),
+) -> Option<Vec<Pose>> {
+    let bvh = bvh?;
+    Some(clip_cued_poses(&read_bvh(bvh, &options(frame_rate, mapping)), "BVH"))
+}
+
+/// [`motion_poses_from_amc_bytea`] with each frame's motion cue in its pose.
+#[pg_extern(immutable, parallel_safe, name = "motion_cued_poses_from_amc")]
+fn motion_cued_poses_from_amc_bytea(
+    asf: Option<&[u8]>,
+    amc: Option<&[u8]>,
+    frame_rate: default!(Option<f64>, "NULL"),
+    mapping: default!(Option<JsonText>, "NULL"),
+) -> Option<Vec<Pose>> {
+    let (asf, amc) = (asf?, amc?);
+    Some(clip_cued_poses(
+        &read_asf_amc(asf, amc, &options(frame_rate, mapping)),
+        "ASF/AMC",
+    ))
+}
+
 // The text forms take the file in the database encoding (UTF-8, LATIN1,
 // SQL_ASCII, ...): convert_to hands the parsers its bytes in UTF-8 (from
 // SQL_ASCII: the bytes as they are). Names are qualified and search_path
@@ -195,9 +236,22 @@ CREATE FUNCTION motion_poses_from_amc(asf text, amc text, frame_rate double prec
     RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
     AS $$ SELECT @extschema@.motion_poses_from_amc(pg_catalog.convert_to(asf, 'UTF8'), pg_catalog.convert_to(amc, 'UTF8'),
                                                   frame_rate, mapping) $$;
+CREATE FUNCTION motion_cued_poses_from_bvh(bvh text, frame_rate double precision DEFAULT NULL, mapping jsonb DEFAULT NULL)
+    RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT @extschema@.motion_cued_poses_from_bvh(pg_catalog.convert_to(bvh, 'UTF8'), frame_rate, mapping) $$;
+CREATE FUNCTION motion_cued_poses_from_amc(asf text, amc text, frame_rate double precision DEFAULT NULL,
+    mapping jsonb DEFAULT NULL)
+    RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
+    AS $$ SELECT @extschema@.motion_cued_poses_from_amc(pg_catalog.convert_to(asf, 'UTF8'), pg_catalog.convert_to(amc, 'UTF8'),
+                                                       frame_rate, mapping) $$;
 "#,
     name = "motion_poses_text",
-    requires = [motion_poses_from_bvh_bytea, motion_poses_from_amc_bytea]
+    requires = [
+        motion_poses_from_bvh_bytea,
+        motion_poses_from_amc_bytea,
+        motion_cued_poses_from_bvh_bytea,
+        motion_cued_poses_from_amc_bytea
+    ]
 );
 
 // ---------------------------------------------------------------------------
@@ -209,5 +263,5 @@ CREATE FUNCTION motion_poses_from_amc(asf text, amc text, frame_rate double prec
 fn motion_segments(poses: Array<Pose>) -> TableIterator<'static, (name!(pose, Pose), name!(frames, i32))> {
     let poses = crate::pose::array_poses(poses, "motion_segments");
     let segs = pgmotion_core::segment::segment(&poses);
-    TableIterator::new(segs.into_iter().map(|s| (Pose(s.pose), s.frames as i32)))
+    TableIterator::new(segs.into_iter().map(|s| (Pose::plain(s.pose), s.frames as i32)))
 }

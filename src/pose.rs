@@ -19,6 +19,7 @@
 //! `#[pg_extern]`s take `Pose`, `Array<Pose>` and return `Vec<Pose>`.
 
 use core::ffi::CStr;
+use pgmotion_core::motion_cues::CUE_CODES;
 use pgmotion_core::pose::{PoseError, FEATURE_COUNT};
 use pgrx::callconv::{Arg, ArgAbi, BoxRet, FcInfo};
 use pgrx::datum::Datum as BorrowedDatum;
@@ -30,17 +31,80 @@ use pgrx::prelude::*;
 
 pgrx::extension_sql_file!("../sql/pose_type.sql", name = "pose_type", bootstrap);
 
-/// A pose as PostgreSQL sees it.
-#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
-#[repr(transparent)]
-pub struct Pose(pub pgmotion_core::Pose);
+/// A pose as PostgreSQL sees it: the 39 features and, optionally, the
+/// frame's motion cue (its travel and turning,
+/// `pgmotion_core::motion_cues`), which the `enhanced` scoring of a
+/// vocabtree index reads and everything else ignores.
+///
+/// The datum is the features in bits 0–38 (F_k in the bit of value
+/// 2^(k-1)) and, in bits 39–45, the cue code + 1 (0: no cue). The text form
+/// of a pose with a cue is its 39 characters, `/` and the code (`…0101/17`).
+/// Equality, ordering and hashing take the cue into account (features
+/// first, then the cue; a pose without a cue sorts first); the bitwise
+/// operators, the Hamming distance, the `bit(39)` cast and every feature
+/// function act on the features alone, and the bitwise operators' results
+/// carry no cue.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug, PartialOrd, Ord)]
+pub struct Pose(pub pgmotion_core::Pose, pub Cue);
+
+/// A frame's motion cue as a pose carries it: 0 for none, else code + 1.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug, Default, PartialOrd, Ord)]
+pub struct Cue(u8);
+
+impl Cue {
+    /// No cue.
+    pub const NONE: Cue = Cue(0);
+
+    /// The cue of code `code` (`0 .. CUE_CODES`).
+    pub fn of(code: u8) -> Cue {
+        debug_assert!(code < CUE_CODES);
+        Cue(code + 1)
+    }
+
+    /// The code, if the pose carries one.
+    pub fn code(self) -> Option<u8> {
+        self.0.checked_sub(1)
+    }
+}
+
+/// Where the cue sits in the datum.
+const CUE_SHIFT: u32 = 39;
 
 impl Pose {
+    /// A pose without a cue.
+    pub fn plain(p: pgmotion_core::Pose) -> Pose {
+        Pose(p, Cue::NONE)
+    }
+
+    /// The stored value: features, and the cue above them.
+    pub fn datum_bits(self) -> u64 {
+        self.0.bits() | (self.1 .0 as u64) << CUE_SHIFT
+    }
+
+    /// The pose of a stored value; an ERROR for bits no pose has.
+    pub fn from_datum_bits(v: u64) -> Pose {
+        let cue = v >> CUE_SHIFT;
+        if cue > CUE_CODES as u64 {
+            raise(
+                PgSqlErrorCode::ERRCODE_NUMERIC_VALUE_OUT_OF_RANGE,
+                format!(
+                    "pose value {v} is out of range: bits 0-38 hold the features, bits 39-45 a cue code + 1 (at most {CUE_CODES}), higher bits must be 0"
+                ),
+            );
+        }
+        Pose(pgmotion_core::Pose::from_bits_truncate(v), Cue(cue as u8))
+    }
+
     #[inline]
     fn from_datum_value(datum: pg_sys::Datum) -> Pose {
-        // Only 39 bits are ever stored; mask anyway so a corrupt datum cannot
-        // produce a pose with bits the operators do not expect.
-        Pose(pgmotion_core::Pose::from_bits_truncate(datum.value() as u64))
+        // Mask anyway, so that a corrupt datum cannot produce a pose with
+        // bits the operators do not expect.
+        let v = datum.value() as u64;
+        let cue = ((v >> CUE_SHIFT) & 0x7f) as u8;
+        Pose(
+            pgmotion_core::Pose::from_bits_truncate(v),
+            if cue > CUE_CODES { Cue::NONE } else { Cue(cue) },
+        )
     }
 }
 
@@ -59,6 +123,24 @@ pub(crate) fn pose_error(err: PoseError) -> ! {
 
 /// The poses of a `pose[]`; a NULL element is an error naming `what`.
 pub(crate) fn array_poses(a: Array<Pose>, what: &str) -> Vec<pgmotion_core::Pose> {
+    array_cued_poses(a, what).into_iter().map(|p| p.0).collect()
+}
+
+/// The poses of a `pose[]` and their cue codes: one per pose when every
+/// pose carries a cue, else none (a clip is scored with cues only when all
+/// its frames have one). A NULL element is an error naming `what`.
+pub(crate) fn array_poses_and_cues(a: Array<Pose>, what: &str) -> (Vec<pgmotion_core::Pose>, Vec<u8>) {
+    split_cues(&array_cued_poses(a, what))
+}
+
+/// The features of poses, and their cue codes when every one has a cue.
+pub(crate) fn split_cues(poses: &[Pose]) -> (Vec<pgmotion_core::Pose>, Vec<u8>) {
+    let cues: Option<Vec<u8>> = poses.iter().map(|p| p.1.code()).collect();
+    (poses.iter().map(|p| p.0).collect(), cues.unwrap_or_default())
+}
+
+/// The poses of a `pose[]` with their cues; a NULL element is an error.
+pub(crate) fn array_cued_poses(a: Array<Pose>, what: &str) -> Vec<Pose> {
     // A clip is a list of frames: an array of two or more dimensions
     // (which iterating would flatten) is an error.
     let raw = a.into_array_type();
@@ -75,7 +157,7 @@ pub(crate) fn array_poses(a: Array<Pose>, what: &str) -> Vec<pgmotion_core::Pose
     let Some(a) = a else { return Vec::new() };
     a.iter()
         .map(|p| match p {
-            Some(p) => p.0,
+            Some(p) => p,
             None => raise(
                 PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED,
                 format!("{what}: pose arrays must not contain NULL"),
@@ -123,7 +205,7 @@ impl FromDatum for Pose {
 impl IntoDatum for Pose {
     #[inline]
     fn into_datum(self) -> Option<pg_sys::Datum> {
-        Some(pg_sys::Datum::from(self.0.bits()))
+        Some(pg_sys::Datum::from(self.datum_bits()))
     }
 
     fn type_oid() -> pg_sys::Oid {
@@ -143,7 +225,7 @@ unsafe impl<'fcx> ArgAbi<'fcx> for Pose {
 
 unsafe impl BoxRet for Pose {
     unsafe fn box_into<'fcx>(self, fcinfo: &mut FcInfo<'fcx>) -> BorrowedDatum<'fcx> {
-        unsafe { fcinfo.return_raw_datum(pg_sys::Datum::from(self.0.bits())) }
+        unsafe { fcinfo.return_raw_datum(pg_sys::Datum::from(self.datum_bits())) }
     }
 }
 
@@ -260,15 +342,34 @@ fn pose_in(input: &CStr) -> Pose {
             "pose text must be 39 characters of 0 and 1",
         ),
     };
-    match pgmotion_core::Pose::parse(text.trim()) {
-        Ok(p) => Pose(p),
+    let text = text.trim();
+    let (features, cue) = match text.split_once('/') {
+        None => (text, Cue::NONE),
+        Some((f, c)) => match c.trim().parse::<u8>() {
+            Ok(code) if code < CUE_CODES => (f.trim_end(), Cue::of(code)),
+            _ => raise(
+                PgSqlErrorCode::ERRCODE_INVALID_TEXT_REPRESENTATION,
+                format!(
+                    "pose text: the cue after \"/\" must be a code from 0 to {}, got \"{}\"",
+                    CUE_CODES - 1,
+                    c.trim()
+                ),
+            ),
+        },
+    };
+    match pgmotion_core::Pose::parse(features) {
+        Ok(p) => Pose(p, cue),
         Err(e) => pose_error(e),
     }
 }
 
 #[pg_extern(sql = false, immutable, parallel_safe)]
 fn pose_out(pose: Pose) -> pgrx::ffi::CString {
-    pgrx::ffi::CString::new(pose.0.to_string()).expect("no NUL in a pose")
+    let text = match pose.1.code() {
+        None => pose.0.to_string(),
+        Some(c) => format!("{}/{c}", pose.0),
+    };
+    pgrx::ffi::CString::new(text).expect("no NUL in a pose")
 }
 
 /// Binary form: the packed integer as an int8 in network byte order.
@@ -289,15 +390,12 @@ fn pose_recv(internal: pgrx::datum::Internal) -> Pose {
         );
     }
     let v = unsafe { pg_sys::pq_getmsgint64(buf as *const _ as *mut _) } as u64;
-    match pgmotion_core::Pose::from_bits(v) {
-        Ok(p) => Pose(p),
-        Err(e) => pose_error(e),
-    }
+    Pose::from_datum_bits(v)
 }
 
 #[pg_extern(sql = false, immutable, parallel_safe)]
 fn pose_send(pose: Pose) -> Vec<u8> {
-    pose.0.bits().to_be_bytes().to_vec()
+    pose.datum_bits().to_be_bytes().to_vec()
 }
 
 // ---------------------------------------------------------------------------
@@ -405,7 +503,7 @@ impl TryFrom<&BitString> for Pose {
             return Err(PoseError::WrongLength(b.len));
         }
         let key = b.bytes.iter().fold(0u64, |acc, &x| acc << 8 | x as u64) >> 1;
-        Ok(Pose(pgmotion_core::Pose::from_bit_string_key(key)))
+        Ok(Pose::plain(pgmotion_core::Pose::from_bit_string_key(key)))
     }
 }
 
@@ -421,19 +519,24 @@ fn pose_from_bit(bits: BitString) -> Pose {
     Pose::try_from(&bits).unwrap_or_else(|e| pose_error(e))
 }
 
-/// `pose::bigint`: the packed value, F_k in the bit of value 2^(k-1).
+/// `pose::bigint`: the packed value, F_k in the bit of value 2^(k-1) (and
+/// the cue + 1 from bit 39 up, for a pose that carries one).
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_to_int8(pose: Pose) -> i64 {
-    pose.0.bits() as i64
+    pose.datum_bits() as i64
 }
 
-/// `bigint::pose`: from the packed value; outside 0 … 2^39 - 1 is an error.
+/// `bigint::pose`: from the packed value (features in 0 … 2^39 - 1, a cue
+/// + 1 above them); other values are an error.
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_from_int8(v: i64) -> Pose {
-    match pgmotion_core::Pose::from_bits(v as u64) {
-        Ok(p) => Pose(p),
-        Err(e) => pose_error(e),
+    if v < 0 {
+        raise(
+            PgSqlErrorCode::ERRCODE_NUMERIC_VALUE_OUT_OF_RANGE,
+            format!("pose value {v} is out of range: a pose is not negative"),
+        );
     }
+    Pose::from_datum_bits(v as u64)
 }
 
 // ---------------------------------------------------------------------------
@@ -447,22 +550,22 @@ fn pose_hamming(a: Pose, b: Pose) -> i32 {
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_xor(a: Pose, b: Pose) -> Pose {
-    Pose(a.0 ^ b.0)
+    Pose::plain(a.0 ^ b.0)
 }
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_and(a: Pose, b: Pose) -> Pose {
-    Pose(a.0 & b.0)
+    Pose::plain(a.0 & b.0)
 }
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_or(a: Pose, b: Pose) -> Pose {
-    Pose(a.0 | b.0)
+    Pose::plain(a.0 | b.0)
 }
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_not(a: Pose) -> Pose {
-    Pose(!a.0)
+    Pose::plain(!a.0)
 }
 
 #[pg_extern(immutable, strict, parallel_safe)]
@@ -477,27 +580,27 @@ fn pose_ne(a: Pose, b: Pose) -> bool {
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_lt(a: Pose, b: Pose) -> bool {
-    a.0 < b.0
+    a < b
 }
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_le(a: Pose, b: Pose) -> bool {
-    a.0 <= b.0
+    a <= b
 }
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_gt(a: Pose, b: Pose) -> bool {
-    a.0 > b.0
+    a > b
 }
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_ge(a: Pose, b: Pose) -> bool {
-    a.0 >= b.0
+    a >= b
 }
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_smaller(a: Pose, b: Pose) -> Pose {
-    if b.0 < a.0 {
+    if b < a {
         b
     } else {
         a
@@ -506,17 +609,17 @@ fn pose_smaller(a: Pose, b: Pose) -> Pose {
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_larger(a: Pose, b: Pose) -> Pose {
-    if b.0 > a.0 {
+    if b > a {
         b
     } else {
         a
     }
 }
 
-/// btree support: the order of the `bit(39)` form.
+/// btree support: the order of the `bit(39)` form, then the cue.
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_cmp(a: Pose, b: Pose) -> i32 {
-    a.0.cmp(&b.0) as i32
+    a.cmp(&b) as i32
 }
 
 /// A 64-bit mix (splitmix64's finaliser), fixed so that hash partitioning by
@@ -529,12 +632,12 @@ fn mix64(mut z: u64) -> u64 {
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_hash(a: Pose) -> i32 {
-    mix64(a.0.bits()) as u32 as i32
+    mix64(a.datum_bits()) as u32 as i32
 }
 
 #[pg_extern(immutable, strict, parallel_safe)]
 fn pose_hash_extended(a: Pose, seed: i64) -> i64 {
-    mix64(a.0.bits() ^ mix64(seed as u64)) as i64
+    mix64(a.datum_bits() ^ mix64(seed as u64)) as i64
 }
 
 // ---------------------------------------------------------------------------
@@ -575,7 +678,7 @@ fn pose_from_features(names: Array<&str>) -> Pose {
         }
     }
     match pgmotion_core::Pose::from_feature_names(&list) {
-        Ok(p) => Pose(p),
+        Ok(p) => Pose::plain(p),
         Err(e) => pose_error(e),
     }
 }

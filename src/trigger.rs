@@ -10,7 +10,7 @@ use pgmotion_core::formats::{self, Clip, LoadOptions};
 use pgmotion_core::skeleton::SkeletonMapping;
 
 use crate::mapping::mapping_from_text;
-use crate::motion::{clip_poses, motion_error, JsonText};
+use crate::motion::{clip_cued_poses, clip_poses, motion_error, JsonText};
 use crate::pose::{pose_type_oid, raise};
 
 /// Reads a text, varchar or bytea datum's bytes (detoasted).
@@ -73,11 +73,13 @@ struct TriggerConfig {
     mapping: MappingSpec,
     /// (fact, attribute, type) of each fact column.
     facts: Vec<(Fact, i32, pg_sys::Oid)>,
+    /// Each pose carries its frame's motion cue (`cues=on`).
+    cues: bool,
 }
 
 const USAGE: &str = "expected motion_extract_poses(bvh_column, poses_column [, option ...]) or \
                      motion_extract_poses(asf_column, amc_column, poses_column [, option ...]) with options \
-                     mapping=NAME|{json}, mapping_column=COLUMN, frames=COLUMN, frame_rate=COLUMN, duration=COLUMN";
+                     mapping=NAME|{json}, mapping_column=COLUMN, frames=COLUMN, frame_rate=COLUMN, duration=COLUMN, cues=on|off";
 
 unsafe fn trigger_config(tupdesc: pg_sys::TupleDesc, table: &str, args: &[String]) -> TriggerConfig {
     let (positional, opts): (Vec<&String>, Vec<&String>) = args.iter().partition(|a| !a.contains('='));
@@ -115,6 +117,7 @@ unsafe fn trigger_config(tupdesc: pg_sys::TupleDesc, table: &str, args: &[String
     }
     let mut mapping = MappingSpec::Auto;
     let mut facts = Vec::new();
+    let mut cues = false;
     for o in opts {
         let (k, v) = o.split_once('=').unwrap_or((o.as_str(), ""));
         let (k, v) = (k.trim(), v.trim());
@@ -133,6 +136,17 @@ unsafe fn trigger_config(tupdesc: pg_sys::TupleDesc, table: &str, args: &[String
                     "jsonb, json or text",
                 );
                 mapping = MappingSpec::Column(a, t);
+                continue;
+            }
+            "cues" => {
+                cues = match v {
+                    "on" | "true" | "yes" | "1" => true,
+                    "off" | "false" | "no" | "0" => false,
+                    _ => raise(
+                        PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+                        format!("motion_extract_poses: cues must be on or off, got \"{v}\""),
+                    ),
+                };
                 continue;
             }
             "frames" => Fact::Frames,
@@ -166,6 +180,7 @@ unsafe fn trigger_config(tupdesc: pg_sys::TupleDesc, table: &str, args: &[String
         target,
         mapping,
         facts,
+        cues,
     }
 }
 
@@ -382,7 +397,12 @@ pub unsafe extern "C-unwind" fn motion_extract_poses_wrapper(fcinfo: pg_sys::Fun
         Ok(c) => c,
         Err(e) => motion_error(&what, e),
     };
-    let datum = match clip_poses(&clip, &what).into_datum() {
+    let poses = if cfg.cues {
+        clip_cued_poses(&clip, &what)
+    } else {
+        clip_poses(&clip, &what)
+    };
+    let datum = match poses.into_datum() {
         Some(d) => d,
         None => raise(
             PgSqlErrorCode::ERRCODE_INTERNAL_ERROR,

@@ -47,6 +47,8 @@ __version__ = "0.2.0"
 #: Number of features in a pose.
 FEATURE_COUNT = 39
 _MASK = (1 << FEATURE_COUNT) - 1
+#: Number of motion cue codes (``motion_cued_poses_from_bvh``): 0 … 98.
+CUE_CODES = 99
 
 
 class Pose:
@@ -55,21 +57,54 @@ class Pose:
     ``Pose(bits)`` takes the packed integer (bit ``i - 1`` = feature F_i);
     :meth:`parse` takes the 39-character text form (F1 first).
     Poses are immutable and hashable; ``p[n]`` is feature ``n`` (1 … 39).
+    A pose may carry its frame's motion cue (``cue``, 0 … 98, or ``None``),
+    which the SQL type keeps for the enhanced scoring: text form
+    ``…0101/17``; on the wire the code + 1 sits in bits 39 to 45. The cue
+    counts in ``==`` and ``hash``, not in the feature methods.
     """
 
-    __slots__ = ("_bits",)
+    __slots__ = ("_bits", "_cue")
 
-    def __init__(self, bits: int = 0) -> None:
+    def __init__(self, bits: int = 0, cue: Optional[int] = None) -> None:
         if not isinstance(bits, int) or isinstance(bits, bool):
             raise TypeError(f"Pose bits must be an int, not {type(bits).__name__}")
         if bits < 0 or bits > _MASK:
             raise ValueError(f"Pose bits out of range: {bits} (0 … 2^39 - 1)")
+        if cue is not None and (not isinstance(cue, int) or isinstance(cue, bool) or not 0 <= cue < CUE_CODES):
+            raise ValueError(f"Pose cue out of range: {cue!r} (0 … {CUE_CODES - 1} or None)")
         self._bits = bits
+        self._cue = cue
+
+    @classmethod
+    def from_packed(cls, value: int) -> "Pose":
+        """The pose of the stored value (``pose::bigint``, the binary form):
+        features in bits 0 … 38, the cue code + 1 (0: none) above them."""
+        cue = value >> FEATURE_COUNT
+        if value < 0 or cue > CUE_CODES:
+            raise ValueError(f"pose value out of range: {value}")
+        return cls(value & _MASK, cue - 1 if cue else None)
+
+    @property
+    def packed(self) -> int:
+        """The stored value: :attr:`bits` and the cue code + 1 above them."""
+        return self._bits | ((self._cue + 1) << FEATURE_COUNT if self._cue is not None else 0)
+
+    @property
+    def cue(self) -> Optional[int]:
+        """The frame's motion cue code, or ``None``."""
+        return self._cue
 
     @classmethod
     def parse(cls, text: str) -> "Pose":
-        """The pose of a text form: 39 characters ``0``/``1``, F1 first."""
-        t = text.strip()
+        """The pose of a text form: 39 characters ``0``/``1``, F1 first,
+        optionally ``/`` and a cue code."""
+        t, _, c = text.strip().partition("/")
+        t = t.strip()
+        cue = None
+        if _:
+            if not c.strip().isdigit() or int(c) >= CUE_CODES:
+                raise ValueError(f"pose text: the cue after '/' must be a code from 0 to {CUE_CODES - 1}, got {c.strip()!r}")
+            cue = int(c)
         if len(t) != FEATURE_COUNT:
             raise ValueError(f"pose text must be {FEATURE_COUNT} characters of 0 and 1, got {len(t)}")
         bits = 0
@@ -78,7 +113,7 @@ class Pose:
                 bits |= 1 << i
             elif ch != "0":
                 raise ValueError(f"pose text: character {i + 1} is {ch!r}, expected 0 or 1")
-        return cls(bits)
+        return cls(bits, cue)
 
     @classmethod
     def from_features(cls, numbers: Iterable[int]) -> "Pose":
@@ -113,16 +148,19 @@ class Pose:
         return bin(self._bits ^ other._bits).count("1")
 
     def __str__(self) -> str:
-        return "".join("1" if self._bits >> i & 1 else "0" for i in range(FEATURE_COUNT))
+        text = "".join("1" if self._bits >> i & 1 else "0" for i in range(FEATURE_COUNT))
+        return text if self._cue is None else f"{text}/{self._cue}"
 
     def __repr__(self) -> str:
         return f"Pose('{self}')"
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, Pose) and other._bits == self._bits
+        return isinstance(other, Pose) and other._bits == self._bits and other._cue == self._cue
 
     def __hash__(self) -> int:
-        return hash(("pgmotion.Pose", self._bits))
+        if self._cue is None:
+            return hash(("pgmotion.Pose", self._bits))
+        return hash(("pgmotion.Pose", self._bits, self._cue))
 
 
 # ---------------------------------------------------------------------------
@@ -140,7 +178,7 @@ class _PoseBinaryDumper(Dumper):
     format = Format.BINARY
 
     def dump(self, obj: Pose) -> bytes:
-        return obj.bits.to_bytes(8, "big")
+        return obj.packed.to_bytes(8, "big")
 
 
 class _PoseTextLoader(Loader):
@@ -157,7 +195,10 @@ class _PoseBinaryLoader(Loader):
         b = bytes(data)
         if len(b) != 8:
             raise psycopg.DataError(f"binary pose needs 8 bytes, got {len(b)}")
-        return Pose(int.from_bytes(b, "big"))
+        try:
+            return Pose.from_packed(int.from_bytes(b, "big"))
+        except ValueError as e:
+            raise psycopg.DataError(str(e)) from e
 
 
 def register(context: Union[psycopg.Connection, psycopg.Cursor]) -> TypeInfo:

@@ -155,6 +155,7 @@
 pub mod build;
 pub mod check;
 pub mod cost;
+pub mod enhanced;
 mod feature_tests;
 pub mod generation;
 pub mod handler;

@@ -13,6 +13,14 @@
 //! | `segmentation` | off | count runs of identical poses once (adaptive segmentation) |
 //! | `autobuild_pages` | 16 | an index without a tree builds and stores one at the insert that takes it past this many pages; 0 = only `VACUUM` builds it |
 //! | `features` | `whole_body` | the features the index keeps: a named set or a list (`upper_body`, `F15-F26,F31`; `pgmotion_core::features::sets`); every pose is projected onto them first |
+//! | `scoring` | `thesis` | `thesis` (the founding thesis's score) or `enhanced` (`pgmotion_core::enhanced`: more channels of words, motion cues, optional alignment) |
+//! | `weights` | `1,0,1,1` | `enhanced` only: the channel weights α of nodes, n-grams, cues and phases |
+//! | `dtw_weight` | 0 | `enhanced` only: β of the alignment term (0: off) |
+//! | `tf` | `sqrt` | `enhanced` only: the term-frequency transform (`raw`, `sqrt`, `log`) |
+//!
+//! The `enhanced` options are read by every search (nothing the index
+//! stores depends on them, see [`super::enhanced`]), so `ALTER INDEX ...
+//! SET (weights = ...)` takes effect at the next search, without REINDEX.
 //!
 //! `max_points` is at most 5000: affinity propagation holds five
 //! `max_points²` matrices of f32 (20 bytes × max_points², 500 MB at 5000),
@@ -26,6 +34,7 @@
 //! mismatch every search reports as an error naming REINDEX
 //! ([`check_features`]).
 
+use pgmotion_core::enhanced::{EnhancedParams, Tf, CHANNELS, CHANNEL_NAMES};
 use pgmotion_core::features::sets::FeatureSet;
 use pgmotion_core::vocabtree::{Sampling, TreeParams};
 use pgrx::pg_sys;
@@ -48,6 +57,11 @@ pub struct VocabtreeOptions {
     /// Offset of the `features` string from the start of the options, 0
     /// when it was not given (`build_reloptions`' layout of a string).
     features: i32,
+    /// Offsets of the `scoring`, `weights` and `tf` strings (0: not given).
+    scoring: i32,
+    weights: i32,
+    tf: i32,
+    pub dtw_weight: f64,
 }
 
 impl Default for VocabtreeOptions {
@@ -66,6 +80,10 @@ impl Default for VocabtreeOptions {
             segmentation: false,
             autobuild_pages: AUTOBUILD_PAGES,
             features: 0,
+            scoring: 0,
+            weights: 0,
+            tf: 0,
+            dtw_weight: 0.0,
         }
     }
 }
@@ -99,7 +117,7 @@ pub const MAX_POINTS_LIMIT: i32 = 5000;
 
 static mut KIND: pg_sys::relopt_kind::Type = 0;
 
-const NAMES: [&CStr; 10] = [
+const NAMES: [&CStr; 14] = [
     c"min_children",
     c"max_children",
     c"leaf_size",
@@ -110,6 +128,10 @@ const NAMES: [&CStr; 10] = [
     c"segmentation",
     c"autobuild_pages",
     c"features",
+    c"scoring",
+    c"weights",
+    c"tf",
+    c"dtw_weight",
 ];
 
 /// Registers the options (from `_PG_init`).
@@ -185,6 +207,133 @@ pub unsafe fn register() {
         Some(validate_features),
         lock,
     );
+    pg_sys::add_string_reloption(
+        KIND,
+        NAMES[10].as_ptr(),
+        c"thesis (the founding thesis's score) or enhanced".as_ptr(),
+        std::ptr::null(),
+        Some(validate_scoring),
+        lock,
+    );
+    pg_sys::add_string_reloption(
+        KIND,
+        NAMES[11].as_ptr(),
+        c"enhanced scoring: the weights of the nodes, n-grams, cues and phases channels".as_ptr(),
+        std::ptr::null(),
+        Some(validate_weights),
+        lock,
+    );
+    pg_sys::add_string_reloption(
+        KIND,
+        NAMES[12].as_ptr(),
+        c"enhanced scoring: the term-frequency transform (raw, sqrt, log)".as_ptr(),
+        std::ptr::null(),
+        Some(validate_tf),
+        lock,
+    );
+    pg_sys::add_real_reloption(
+        KIND,
+        NAMES[13].as_ptr(),
+        c"enhanced scoring: the weight of the alignment term, 0 for none".as_ptr(),
+        0.0,
+        0.0,
+        1000.0,
+        lock,
+    );
+}
+
+/// The `scoring` validator.
+#[pgrx::pg_guard]
+unsafe extern "C-unwind" fn validate_scoring(value: *const c_char) {
+    if !value.is_null() {
+        parse_scoring(&CStr::from_ptr(value).to_string_lossy());
+    }
+}
+
+/// The `weights` validator.
+#[pgrx::pg_guard]
+unsafe extern "C-unwind" fn validate_weights(value: *const c_char) {
+    if !value.is_null() {
+        parse_weights(&CStr::from_ptr(value).to_string_lossy());
+    }
+}
+
+/// The `tf` validator.
+#[pgrx::pg_guard]
+unsafe extern "C-unwind" fn validate_tf(value: *const c_char) {
+    if !value.is_null() {
+        parse_tf(&CStr::from_ptr(value).to_string_lossy());
+    }
+}
+
+fn invalid(message: String) -> ! {
+    crate::pose::raise(pgrx::PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE, message)
+}
+
+/// `true` for `enhanced`, `false` for `thesis`.
+fn parse_scoring(text: &str) -> bool {
+    match text.trim() {
+        "thesis" => false,
+        "enhanced" => true,
+        other => invalid(format!("vocabtree: invalid scoring \"{other}\": thesis or enhanced")),
+    }
+}
+
+fn parse_weights(text: &str) -> [f64; CHANNELS] {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let mut w = [0.0; CHANNELS];
+    if parts.len() != CHANNELS {
+        invalid(format!(
+            "vocabtree: invalid weights \"{text}\": {CHANNELS} numbers, the weights of {}",
+            CHANNEL_NAMES.join(", ")
+        ));
+    }
+    for (x, p) in w.iter_mut().zip(&parts) {
+        *x = match p.parse::<f64>() {
+            Ok(v) if v.is_finite() && (0.0..=1000.0).contains(&v) => v,
+            _ => invalid(format!(
+                "vocabtree: invalid weights \"{text}\": \"{p}\" is not a number from 0 to 1000"
+            )),
+        };
+    }
+    w
+}
+
+fn parse_tf(text: &str) -> Tf {
+    Tf::parse(text.trim()).unwrap_or_else(|e| invalid(format!("vocabtree: invalid tf: {e}")))
+}
+
+/// The index's scoring parameters: `None` for the thesis's score, else the
+/// `enhanced` parameters its options give (the core's defaults for what
+/// they leave out).
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation.
+pub unsafe fn enhanced(index: pg_sys::Relation) -> Option<EnhancedParams> {
+    let p = (*index).rd_options as *const u8;
+    if p.is_null() {
+        return None;
+    }
+    let o = &*(p as *const VocabtreeOptions);
+    let text = |off: i32| (off > 0).then(|| CStr::from_ptr(p.add(off as usize) as *const c_char).to_string_lossy());
+    if !text(o.scoring).is_some_and(|s| parse_scoring(&s)) {
+        return None;
+    }
+    let mut e = EnhancedParams::default();
+    if let Some(w) = text(o.weights) {
+        e.weights = parse_weights(&w);
+    }
+    if let Some(t) = text(o.tf) {
+        e.tf = parse_tf(&t);
+    }
+    e.dtw_weight = o.dtw_weight;
+    if e.weights.iter().all(|&w| w == 0.0) && e.dtw_weight == 0.0 {
+        invalid(format!(
+            "vocabtree index \"{}\": enhanced scoring with every weight 0 and dtw_weight 0 scores nothing",
+            super::heap::rel_name(index)
+        ));
+    }
+    Some(e)
 }
 
 /// The `features` validator: a set `FeatureSet::parse` takes, else an
@@ -209,7 +358,7 @@ fn parse(text: &str) -> FeatureSet {
 #[pgrx::pg_guard]
 pub unsafe extern "C-unwind" fn amoptions(reloptions: pg_sys::Datum, validate: bool) -> *mut pg_sys::bytea {
     let off = |f: usize| f as i32;
-    let tab: [pg_sys::relopt_parse_elt; 10] = [
+    let tab: [pg_sys::relopt_parse_elt; 14] = [
         elt(
             NAMES[0],
             pg_sys::relopt_type::RELOPT_TYPE_INT,
@@ -259,6 +408,26 @@ pub unsafe extern "C-unwind" fn amoptions(reloptions: pg_sys::Datum, validate: b
             NAMES[9],
             pg_sys::relopt_type::RELOPT_TYPE_STRING,
             off(std::mem::offset_of!(VocabtreeOptions, features)),
+        ),
+        elt(
+            NAMES[10],
+            pg_sys::relopt_type::RELOPT_TYPE_STRING,
+            off(std::mem::offset_of!(VocabtreeOptions, scoring)),
+        ),
+        elt(
+            NAMES[11],
+            pg_sys::relopt_type::RELOPT_TYPE_STRING,
+            off(std::mem::offset_of!(VocabtreeOptions, weights)),
+        ),
+        elt(
+            NAMES[12],
+            pg_sys::relopt_type::RELOPT_TYPE_STRING,
+            off(std::mem::offset_of!(VocabtreeOptions, tf)),
+        ),
+        elt(
+            NAMES[13],
+            pg_sys::relopt_type::RELOPT_TYPE_REAL,
+            off(std::mem::offset_of!(VocabtreeOptions, dtw_weight)),
         ),
     ];
     let r = pg_sys::build_reloptions(

@@ -216,6 +216,11 @@ mod tests {
     /// and after REINDEX with pending clips. `extra` runs after the index is
     /// created.
     fn stages(table: &str, extra: &str, check: fn(&str, &str, &str)) {
+        stages_of(table, extra, synthetic_clips, check)
+    }
+
+    /// [`stages`] with clips inserted by `insert(table, from, to)`.
+    fn stages_of(table: &str, extra: &str, synthetic_clips: fn(&str, i64, i64), check: fn(&str, &str, &str)) {
         let index = format!("{table}_idx");
         Spi::run(&format!("CREATE TABLE {table} (id bigint PRIMARY KEY, poses pose[])")).unwrap();
         synthetic_clips(table, 1, 300);
@@ -423,5 +428,136 @@ mod tests {
              ANALYZE opk; ANALYZE opk_assets;",
             check_operator,
         );
+    }
+
+    /// Synthetic clips whose poses carry motion cues (as
+    /// `motion_cued_poses_from_bvh` gives them): the poses of
+    /// [`synthetic_clips`], each frame with a cue code of its own.
+    fn cued_clips(table: &str, from: i64, to: i64) {
+        Spi::run(&format!(
+            "INSERT INTO {table} SELECT g, ARRAY(SELECT ((abs(hashint8(g % 97 * 1000 + f)) % 400)::bigint
+                                                  | ((abs(hashint8(g % 97 * 7 + f / 3)) % 99 + 1)::bigint << 39))::pose
+                                                 FROM generate_series(1, 6 + (g % 11)::int) f ORDER BY f)
+               FROM generate_series({from}, {to}) g"
+        ))
+        .unwrap();
+    }
+
+    /// The enhanced options of [`oracle_enhanced`].
+    fn enhanced_params() -> pgmotion_core::enhanced::EnhancedParams {
+        pgmotion_core::enhanced::EnhancedParams {
+            weights: [1.0, 0.5, 1.0, 1.0],
+            dtw_weight: 2.0,
+            ..Default::default()
+        }
+    }
+
+    /// An index with `enhanced` scoring: motion_similar (k and no k, by
+    /// poses and by key) and the operator against the exhaustive
+    /// motion_score, and — while no row is deleted — the scores against the
+    /// core's `EnhancedIndex` built here from the rows with the index's own
+    /// tree, so that a search quietly scoring as the thesis (or dropping
+    /// the cues, the order of the frames, or the alignment) fails.
+    fn check_enhanced(table: &str, index: &str, stage: &str) {
+        check_top_k(table, index, stage);
+        check_operator(table, index, stage);
+        if stage.contains("delete") || stage.contains("REINDEX") {
+            return;
+        }
+        let oid = Spi::get_one::<pg_sys::Oid>(&format!("SELECT '{index}'::regclass::oid"))
+            .unwrap()
+            .unwrap();
+        let tree = unsafe {
+            let rel = pg_sys::index_open(oid, pg_sys::AccessShareLock as i32);
+            let c = crate::am::reader::read_contents(rel);
+            pg_sys::index_close(rel, pg_sys::AccessShareLock as i32);
+            c.tree.clone()
+        };
+        let rows: Vec<(i64, Vec<i64>)> = Spi::connect(|c| {
+            c.select(
+                &format!(
+                    "SELECT id, ARRAY(SELECT p::bigint FROM unnest(poses) WITH ORDINALITY u(p, o) ORDER BY o)
+                       FROM {table} ORDER BY id"
+                ),
+                None,
+                &[],
+            )
+            .unwrap()
+            .map(|r| {
+                (
+                    r.get::<i64>(1).unwrap().unwrap(),
+                    r.get::<Vec<i64>>(2).unwrap().unwrap(),
+                )
+            })
+            .collect()
+        });
+        let p = enhanced_params();
+        let frames = |bits: &[i64]| -> (Vec<Pose>, Vec<u8>) {
+            let poses = bits.iter().map(|&b| Pose::from_bits_truncate(b as u64)).collect();
+            let cues = bits.iter().map(|&b| ((b as u64 >> 39) - 1) as u8).collect();
+            (poses, cues)
+        };
+        let mut core = pgmotion_core::enhanced::EnhancedIndex::new(&p);
+        for (_, bits) in &rows {
+            let (poses, cues) = frames(bits);
+            core.insert(pgmotion_core::enhanced::clip_words(&tree, &poses, &cues, &p));
+        }
+        core.refresh();
+        for qid in [3i64, 41] {
+            let (_, qbits) = rows.iter().find(|r| r.0 == qid).unwrap();
+            let (poses, cues) = frames(qbits);
+            let want = core.scores(&pgmotion_core::enhanced::clip_words(&tree, &poses, &cues, &p));
+            let got = similar(&format!("SELECT clip_id, score FROM motion_similar({qid}, '{index}')"));
+            assert_eq!(got.len(), rows.len(), "{stage}: query {qid}: every clip ranked");
+            for (id, score) in got {
+                let d = rows.iter().position(|r| r.0 == id).unwrap();
+                let w = crate::am::ranking::returned_enhanced_score(want[d]);
+                assert!(
+                    (score - w).abs() < 1e-9,
+                    "{stage}: query {qid}: clip {id}: SQL {score} vs the core's enhanced score {w}"
+                );
+            }
+        }
+    }
+
+    /// `WITH (scoring = 'enhanced')`, set by ALTER INDEX after the build
+    /// (the enhanced options take effect at the next search), at the stages
+    /// of [`oracle_top_k`]: motion_similar, the operator and motion_score
+    /// agree, and match the core's enhanced score.
+    #[pg_test]
+    fn oracle_enhanced() {
+        stages_of(
+            "enh",
+            "ALTER INDEX enh_idx SET (scoring = 'enhanced', weights = '1,0.5,1,1', dtw_weight = 2);
+             CREATE TABLE enh_assets (clip_id bigint PRIMARY KEY, studio text);
+             INSERT INTO enh_assets SELECT g, CASE WHEN g % 3 = 1 THEN 'north' ELSE 'south' END
+               FROM generate_series(1, 3000) g;
+             ANALYZE enh; ANALYZE enh_assets;",
+            cued_clips,
+            check_enhanced,
+        );
+    }
+
+    /// A thesis index set to enhanced scores otherwise, and set back to
+    /// thesis scores as before (bad options: tests/regress/sql/enhanced.sql).
+    #[pg_test]
+    fn enhanced_options() {
+        Spi::run("CREATE TABLE eo (id bigint PRIMARY KEY, poses pose[])").unwrap();
+        cued_clips("eo", 1, 60);
+        Spi::run("CREATE INDEX eo_idx ON eo USING vocabtree (poses)").unwrap();
+        let score = || {
+            Spi::get_one::<f64>("SELECT motion_score('eo_idx', (SELECT poses FROM eo WHERE id = 3), (SELECT poses FROM eo WHERE id = 5))")
+                .unwrap()
+                .unwrap()
+        };
+        let thesis = score();
+        Spi::run("ALTER INDEX eo_idx SET (scoring = 'enhanced')").unwrap();
+        let enhanced = score();
+        assert!(
+            (thesis - enhanced).abs() > 1e-6,
+            "enhanced scoring changes the score ({thesis})"
+        );
+        Spi::run("ALTER INDEX eo_idx SET (scoring = 'thesis')").unwrap();
+        assert_eq!(score(), thesis);
     }
 }

@@ -34,14 +34,35 @@ use pgrx::pg_sys;
 
 use super::reader::Contents;
 
+/// A query clip: its poses and, when every pose carries one, their motion
+/// cues (which only the `enhanced` scoring reads).
+#[derive(Clone, Debug, PartialEq)]
+pub struct QueryClip {
+    pub poses: Vec<CorePose>,
+    pub cues: Vec<u8>,
+}
+
+/// The query argument, checked (as [`query_poses`]), with its cues.
+pub fn query_clip(query: pgrx::prelude::Array<crate::pose::Pose>, caller: &str) -> QueryClip {
+    let (poses, cues) = crate::pose::array_poses_and_cues(query, caller);
+    if poses.is_empty() {
+        no_poses(caller);
+    }
+    QueryClip { poses, cues }
+}
+
+fn no_poses(caller: &str) -> ! {
+    crate::pose::raise(
+        pgrx::PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+        format!("{caller}: the query clip has no poses"),
+    );
+}
+
 /// The poses of the query argument, checked.
 pub fn query_poses(query: pgrx::prelude::Array<crate::pose::Pose>, caller: &str) -> Vec<CorePose> {
     let poses = crate::pose::array_poses(query, caller);
     if poses.is_empty() {
-        crate::pose::raise(
-            pgrx::PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
-            format!("{caller}: the query clip has no poses"),
-        );
+        no_poses(caller);
     }
     poses
 }
@@ -73,6 +94,16 @@ pub fn returned_score(score: f64) -> f64 {
     }
 }
 
+/// An `enhanced` score as returned: 0 up to rounding for a clip against
+/// itself, never negative; its upper bound is 2 Σ α + β, not 2.
+pub fn returned_enhanced_score(score: f64) -> f64 {
+    if score.abs() < 1e-12 {
+        0.0
+    } else {
+        score.max(0.0)
+    }
+}
+
 /// Every clip of an index scored against a query, not yet ordered; the
 /// clips before `taken` have been handed out, best first.
 pub struct Candidates {
@@ -81,6 +112,11 @@ pub struct Candidates {
 }
 
 impl Candidates {
+    /// Clips already scored, in any order.
+    pub fn new(clips: Vec<RankedClip>) -> Candidates {
+        Candidates { clips, taken: 0 }
+    }
+
     /// Scores every clip of `contents` against the query's (node, n_i).
     pub fn score_counts(contents: &Contents, q: &[(u32, u64)]) -> Candidates {
         let r = FastScorer::new().query(&contents.postings, q);
@@ -196,8 +232,10 @@ pub fn pruned_budget(n: u64, in_place: bool) -> usize {
 /// module documentation).
 pub struct Ranking {
     index: pg_sys::Relation,
-    /// The query's poses; `None` for a ranking without a query.
-    query: Option<Vec<CorePose>>,
+    /// The query; `None` for a ranking without a query.
+    query: Option<QueryClip>,
+    /// The index's `enhanced` scoring parameters (`None`: the thesis's).
+    enhanced: Option<pgmotion_core::enhanced::EnhancedParams>,
     /// The index read whole, once a ranking needs it.
     contents: Option<Rc<Contents>>,
     /// The best clips by pruning, in rank order, and the next to hand out.
@@ -221,10 +259,11 @@ impl Ranking {
     /// # Safety
     /// `index` must be an open vocabtree index relation, open as long as
     /// the ranking is used.
-    pub unsafe fn new(index: pg_sys::Relation, query: Option<&[CorePose]>) -> Ranking {
+    pub unsafe fn new(index: pg_sys::Relation, query: Option<&QueryClip>) -> Ranking {
         Ranking {
             index,
-            query: query.map(|q| q.to_vec()),
+            query: query.cloned(),
+            enhanced: super::options::enhanced(index),
             contents: None,
             pruned: Vec::new(),
             pruned_next: 0,
@@ -246,7 +285,10 @@ impl Ranking {
     /// The best `k` by pruning: in place first ([`super::view::best`]),
     /// else over the index read whole.
     fn prune(&mut self, k: usize) -> Option<Vec<RankedClip>> {
-        let query = self.query.clone()?;
+        if self.enhanced.is_some() {
+            return None;
+        }
+        let query = self.query.clone()?.poses;
         if self.contents.is_none() {
             // SAFETY: the index is open (see `new`).
             self.contents = unsafe { super::reader::cached_contents(self.index) };
@@ -288,6 +330,15 @@ impl Ranking {
         )
     }
 
+    /// A handed-out clip's score as returned.
+    pub fn score_of(&self, c: &RankedClip) -> f64 {
+        if self.enhanced.is_some() {
+            returned_enhanced_score(f64::from_bits(c.score_bits))
+        } else {
+            c.score()
+        }
+    }
+
     /// The next best `n` clips (fewer at the end), best first.
     pub fn next(&mut self, n: usize) -> Vec<RankedClip> {
         let mut out = Vec::new();
@@ -303,12 +354,20 @@ impl Ranking {
                     }
                     None => {
                         let contents = self.contents();
-                        let full = match self.query.as_deref() {
-                            Some(q) => Candidates::score_counts(&contents, &contents.query_counts(q)),
-                            None => Candidates::unscored(&contents),
+                        let full = match (&self.query, &self.enhanced) {
+                            (Some(q), Some(params)) => {
+                                // SAFETY: the index is open (see `new`).
+                                let words = unsafe { super::enhanced::words(self.index, params) };
+                                let frames = super::enhanced::project(q.poses.clone(), q.cues.clone(), &contents);
+                                words.candidates(&words.query(&frames))
+                            }
+                            (Some(q), None) => Candidates::score_counts(&contents, &contents.query_counts(&q.poses)),
+                            (None, _) => Candidates::unscored(&contents),
                         };
                         self.scored += full.clips.len();
-                        self.path = if self.query.is_some() {
+                        self.path = if self.query.is_some() && self.enhanced.is_some() {
+                            "every clip scored (enhanced)"
+                        } else if self.query.is_some() {
                             "every clip scored"
                         } else {
                             "unscored"

@@ -23,12 +23,11 @@
 //! index whose predicate the query implies) or with a NULL query returns
 //! every clip, in no particular order, with a NULL ORDER BY value.
 
-use pgmotion_core::Pose as CorePose;
 use pgrx::prelude::*;
 use pgrx::{PgMemoryContexts, PgSqlErrorCode};
 
 use super::heap::item_pointer;
-use super::ranking::{query_poses, RankedClip, Ranking};
+use super::ranking::{query_clip, QueryClip, RankedClip, Ranking};
 use crate::pose::{raise, Pose};
 
 /// First batch of clips handed out; each next one doubles, up to the last.
@@ -37,8 +36,8 @@ const LAST_BATCH: usize = 65_536;
 
 /// A scan's state, owned by the scan's memory context.
 struct ScanState {
-    /// The query's poses; `None` for a scan without a query.
-    query: Option<Vec<CorePose>>,
+    /// The query; `None` for a scan without a query.
+    query: Option<QueryClip>,
     /// The ranking, once the first tuple was asked for.
     ranking: Option<Ranking>,
     /// The clips of the current batch not returned yet (reversed: the
@@ -92,7 +91,7 @@ pub unsafe extern "C-unwind" fn amrescan(
                     "<=>: the query clip is NULL",
                 )
             };
-            s.query = Some(query_poses(array, "<=>"));
+            s.query = Some(query_clip(array, "<=>"));
         }
     }
 }
@@ -106,7 +105,7 @@ pub unsafe extern "C-unwind" fn amgettuple(
     let ranking = s.ranking.get_or_insert_with(|| {
         let index = (*scan).indexRelation;
         super::options::check_features(index, &super::meta::read_meta(index));
-        Ranking::new(index, s.query.as_deref())
+        Ranking::new(index, s.query.as_ref())
     });
     if s.batch.is_empty() {
         pg_sys::check_for_interrupts!();
@@ -126,7 +125,7 @@ pub unsafe extern "C-unwind" fn amgettuple(
         *(*scan).xs_orderbyvals = if null {
             pg_sys::Datum::from(0usize)
         } else {
-            c.score().into_datum().unwrap()
+            ranking.score_of(&c).into_datum().unwrap()
         };
     }
     true

@@ -19,7 +19,7 @@ use pgrx::PgSqlErrorCode;
 
 use super::heap::{open_target, rls_keys, sql_names, KeyFetcher, Target};
 use super::meta::read_meta;
-use super::ranking::{query_poses, Ranking};
+use super::ranking::{query_clip, QueryClip, Ranking};
 use super::reader::Interlock;
 use super::view::IndexStatistics;
 use crate::pose::{raise, Pose};
@@ -69,7 +69,7 @@ impl Iterator for Ranked {
 /// locks, and may replay a VACUUM and a later insert that reuses a TID while
 /// a search verifies), so there every clip is fetched from the heap and its
 /// key compared, and the visibility map is not used.
-pub fn rank(t: &Target, query: &[CorePose], k: Option<usize>) -> Ranked {
+pub fn rank(t: &Target, query: &QueryClip, k: Option<usize>) -> Ranked {
     unsafe {
         let mut interlock = Interlock::take(t.index);
         let t0 = std::time::Instant::now();
@@ -107,7 +107,7 @@ pub fn rank(t: &Target, query: &[CorePose], k: Option<usize>) -> Ranked {
                             & pg_sys::VISIBILITYMAP_ALL_VISIBLE as u8
                             != 0;
                     if all_visible || f.key(c.tid, snapshot) == Some(c.key) {
-                        rows.push_back((c.key, c.score()));
+                        rows.push_back((c.key, ranking.score_of(&c)));
                     }
                 }
             }
@@ -224,10 +224,10 @@ fn motion_similar_poses_k(
         )
     };
     let k = top_k(k);
-    let poses = query_poses(query, "motion_similar");
+    let query = query_clip(query, "motion_similar");
     let features = features.map(|f| crate::feature_sets::parse_features_argument(f, "motion_similar"));
     let t = open_target(index.map(|r| r.oid()), features, "motion_similar");
-    TableIterator::new(rank(&t, &poses, k))
+    TableIterator::new(rank(&t, &query, k))
 }
 
 /// The same, for the clip with this key in the index's table.
@@ -247,8 +247,8 @@ fn motion_similar_key_k(
     let k = top_k(k);
     let features = features.map(|f| crate::feature_sets::parse_features_argument(f, "motion_similar"));
     let t = open_target(index.map(|r| r.oid()), features, "motion_similar");
-    let poses = unsafe { clip_poses_by_key(&t, key, "motion_similar") };
-    TableIterator::new(rank(&t, &poses, k))
+    let query = unsafe { clip_poses_by_key(&t, key, "motion_similar") };
+    TableIterator::new(rank(&t, &query, k))
 }
 
 // The 0.1.0 forms, without k, under their old C symbols: the functions a
@@ -273,7 +273,7 @@ fn motion_similar_key(
 
 /// The poses of the row with this key (read through SQL, so privileges and
 /// row-level security apply).
-unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> Vec<CorePose> {
+unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> QueryClip {
     let meta = read_meta(t.index);
     let pose_att = t.pose_attnum();
     if pose_att <= 0 {
@@ -302,10 +302,10 @@ unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> Vec<CorePose>
             format!("{caller}: no clip with key {key} in table {table}"),
         )
     };
-    let poses: Vec<CorePose> = poses
+    let poses: Vec<Pose> = poses
         .into_iter()
         .map(|p| {
-            p.map(|p| p.0).unwrap_or_else(|| {
+            p.unwrap_or_else(|| {
                 raise(
                     PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED,
                     format!("{caller}: clip {key} has a NULL pose"),
@@ -319,7 +319,8 @@ unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> Vec<CorePose>
             format!("{caller}: clip {key} has no poses"),
         );
     }
-    poses
+    let (poses, cues) = crate::pose::split_cues(&poses);
+    QueryClip { poses, cues }
 }
 
 /// The score of one clip against a query, computed from scratch with the
@@ -329,8 +330,8 @@ unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> Vec<CorePose>
 fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, clip: Option<Array<Pose>>) -> Option<f64> {
     let index = index?;
     let (query, clip) = (query?, clip?);
-    let q = crate::pose::array_poses(query, "motion_score");
-    let d = crate::pose::array_poses(clip, "motion_score");
+    let (q, q_cues) = crate::pose::array_poses_and_cues(query, "motion_score");
+    let (d, d_cues) = crate::pose::array_poses_and_cues(clip, "motion_score");
     if q.is_empty() || d.is_empty() {
         raise(
             PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
@@ -341,6 +342,10 @@ fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, cli
         );
     }
     let t = open_target(Some(index.oid()), None, "motion_score");
+    // SAFETY: an open index, its table open and locked.
+    if let Some(params) = unsafe { super::options::enhanced(t.index) } {
+        return Some(unsafe { enhanced_pair(&t, &params, (q, q_cues), (d, d_cues)) });
+    }
     // SAFETY: an open index.
     let c = unsafe { IndexStatistics::of(t.index) };
     Some(pgmotion_core::scoring::pair_score(
@@ -349,6 +354,24 @@ fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, cli
         &c.query_counts(&q),
         &c.query_counts(&d),
     ))
+}
+
+/// `motion_score` of an index with `enhanced` scoring.
+///
+/// # Safety
+/// `t` must be an open target.
+unsafe fn enhanced_pair(
+    t: &Target,
+    params: &pgmotion_core::enhanced::EnhancedParams,
+    q: (Vec<CorePose>, Vec<u8>),
+    d: (Vec<CorePose>, Vec<u8>),
+) -> f64 {
+    super::options::check_features(t.index, &read_meta(t.index));
+    let words = super::enhanced::words(t.index, params);
+    let contents = super::reader::read_contents(t.index);
+    let q = super::enhanced::project(q.0, q.1, &contents);
+    let d = super::enhanced::project(d.0, d.1, &contents);
+    words.pair_score(&q, &d)
 }
 
 // ---------------------------------------------------------------------------
@@ -541,6 +564,10 @@ struct OperatorCache {
     statistics: IndexStatistics,
     query: Vec<CorePose>,
     query_weights: pgmotion_core::scoring::Weighted,
+    /// For an index with `enhanced` scoring: its words, and the last
+    /// right-hand argument with its words.
+    enhanced: Option<std::rc::Rc<super::enhanced::Words>>,
+    enhanced_query: Option<(Vec<Pose>, pgmotion_core::enhanced::ClipWords)>,
 }
 
 thread_local! {
@@ -563,8 +590,9 @@ thread_local! {
 fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_sys::FunctionCallInfo) -> Option<f64> {
     let (a, b) = (a?, b?);
     // motion_score(index, a, b), b kept descended between calls.
-    let d = crate::pose::array_poses(a, "<=>");
-    let q = crate::pose::array_poses(b, "<=>");
+    let (d, d_cues) = crate::pose::array_poses_and_cues(a, "<=>");
+    let b = crate::pose::array_cued_poses(b, "<=>");
+    let (q, _) = crate::pose::split_cues(&b);
     if q.is_empty() || d.is_empty() {
         raise(
             PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
@@ -591,14 +619,32 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
             let t = open_target(Some(key.0), None, "<=>");
             // SAFETY: an open index.
             let statistics = unsafe { IndexStatistics::of(t.index) };
+            // SAFETY: an open index, its table open and locked.
+            let enhanced = unsafe {
+                super::options::enhanced(t.index).map(|p| {
+                    super::options::check_features(t.index, &read_meta(t.index));
+                    super::enhanced::words(t.index, &p)
+                })
+            };
             *cache = Some(OperatorCache {
                 key,
                 statistics,
                 query: Vec::new(),
                 query_weights: Default::default(),
+                enhanced,
+                enhanced_query: None,
             });
         }
         let c = cache.as_mut().unwrap();
+        if let Some(words) = &c.enhanced {
+            let project = |(p, cues): (Vec<CorePose>, Vec<u8>)| words.project(p, cues);
+            if c.enhanced_query.as_ref().is_none_or(|(p, _)| *p != b) {
+                let qw = words.query(&project(crate::pose::split_cues(&b)));
+                c.enhanced_query = Some((b, qw));
+            }
+            let (_, qw) = c.enhanced_query.as_ref().unwrap();
+            return Some(words.index.pair_score(qw, &words.query(&project((d, d_cues)))));
+        }
         let s = &c.statistics;
         let weigh = |poses: &[CorePose]| {
             pgmotion_core::scoring::Weighted::new(s.num_clips(), |i| s.node_clips(i), &s.query_counts(poses))

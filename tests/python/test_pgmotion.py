@@ -88,6 +88,32 @@ def test_text_and_binary_agree_with_the_server(conn):
         assert got == (p, str(p))
 
 
+def test_pose_with_a_cue():
+    p = Pose.parse("1" + "0" * 38 + "/17")
+    assert (p.bits, p.cue, str(p), p.packed) == (1, 17, "1" + "0" * 38 + "/17", 1 | 18 << 39)
+    assert Pose.from_packed(p.packed) == p and p != Pose(1) and len({p, Pose(1, 17), Pose(1)}) == 2
+    assert p.count() == 1 and p.hamming(Pose(1)) == 0
+    for bad in ("1" + "0" * 38 + "/99", "1" + "0" * 38 + "/x", "1" + "0" * 38 + "/"):
+        with pytest.raises(ValueError):
+            Pose.parse(bad)
+    with pytest.raises(ValueError):
+        Pose(1, 99)
+    with pytest.raises(ValueError):
+        Pose.from_packed(1 << 46)
+
+
+@needs_db
+def test_cued_poses_travel_both_ways(conn):
+    poses = [Pose(b, c) for b, c in zip((1, 5, 1 << 38, 0), (0, 17, 98, None))]
+    for binary in (False, True):
+        row = conn.execute(
+            "SELECT %s::pose[], ARRAY(SELECT p::bigint FROM unnest(%s::pose[]) p), ARRAY(SELECT p::text FROM unnest(%s::pose[]) p)",
+            (poses, poses, poses),
+            binary=binary,
+        ).fetchone()
+        assert row == (poses, [p.packed for p in poses], [str(p) for p in poses]), binary
+
+
 @needs_db
 def test_pose_arrays_text_and_binary(conn):
     poses = random_poses(500, 2)

@@ -83,6 +83,11 @@ pub struct Args {
     /// that old scripts still run.
     #[arg(long, hide = true, conflicts_with = "keep_going")]
     pub strict: bool,
+    /// Store each frame's motion cue (travel and turning) in its pose, as
+    /// `motion_cued_poses_from_bvh` does: what a vocabtree index `WITH
+    /// (scoring = 'enhanced')` reads beside the features.
+    #[arg(long)]
+    pub cues: bool,
     /// Parse and compute poses only; no database.
     #[arg(long)]
     pub dry_run: bool,
@@ -107,6 +112,8 @@ struct Row {
     source_path: String,
     frame_rate: f64,
     poses: Vec<Pose>,
+    /// One cue code per pose, or none.
+    cues: Vec<u8>,
 }
 
 /// Runs `pgmotion load`.
@@ -166,7 +173,7 @@ pub fn run(args: Args) -> Result<(), String> {
     let mut bad: Vec<(PathBuf, String)> = Vec::new();
     let (mut loaded, mut frames) = (0usize, 0usize);
     for chunk in todo.chunks(batch) {
-        let results = parse_parallel(chunk, &opts, threads);
+        let results = parse_parallel(chunk, &opts, args.cues, threads);
         let mut rows = Vec::with_capacity(chunk.len());
         for (item, r) in chunk.iter().zip(results) {
             match r {
@@ -283,13 +290,23 @@ fn copy_text(out: &mut String, s: Option<&str>) {
 
 /// The text form of a pose[]: `{0101…,…}`.
 pub fn pose_array_text(poses: &[Pose]) -> String {
-    let mut s = String::with_capacity(poses.len() * 40 + 2);
+    cued_pose_array_text(poses, &[])
+}
+
+/// The text form of a pose[] whose poses carry these cue codes (one per
+/// pose, or none): `{0101…/17,…}`.
+pub fn cued_pose_array_text(poses: &[Pose], cues: &[u8]) -> String {
+    let mut s = String::with_capacity(poses.len() * 43 + 2);
     s.push('{');
     for (i, p) in poses.iter().enumerate() {
         if i > 0 {
             s.push(',');
         }
         s.push_str(&p.to_string());
+        if let Some(c) = cues.get(i) {
+            s.push('/');
+            s.push_str(&c.to_string());
+        }
     }
     s.push('}');
     s
@@ -308,7 +325,7 @@ fn copy_batch(c: &mut postgres::Client, table: &str, rows: &[Row]) -> Result<(),
         buf.push('\t');
         buf.push_str(&r.poses.len().to_string());
         buf.push('\t');
-        buf.push_str(&pose_array_text(&r.poses));
+        buf.push_str(&cued_pose_array_text(&r.poses, &r.cues));
         buf.push('\n');
     }
     let mut tx = c.transaction().map_err(|e| db_err("BEGIN", e))?;
@@ -325,7 +342,7 @@ fn copy_batch(c: &mut postgres::Client, table: &str, rows: &[Row]) -> Result<(),
 }
 
 /// Parses `items` on `threads` threads, results in input order.
-fn parse_parallel(items: &[Item], opts: &LoadOptions, threads: usize) -> Vec<Result<Row, String>> {
+fn parse_parallel(items: &[Item], opts: &LoadOptions, cues: bool, threads: usize) -> Vec<Result<Row, String>> {
     let next = AtomicUsize::new(0);
     let mut out: Vec<Option<Result<Row, String>>> = (0..items.len()).map(|_| None).collect();
     let results = std::sync::Mutex::new(&mut out);
@@ -336,7 +353,7 @@ fn parse_parallel(items: &[Item], opts: &LoadOptions, threads: usize) -> Vec<Res
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(item) = items.get(i) else { break };
-                    let r = parse_one(item, opts, &mut fx);
+                    let r = parse_one(item, opts, cues, &mut fx);
                     if let Ok(mut g) = results.lock() {
                         g[i] = Some(r);
                     }
@@ -349,7 +366,7 @@ fn parse_parallel(items: &[Item], opts: &LoadOptions, threads: usize) -> Vec<Res
         .collect()
 }
 
-fn parse_one(item: &Item, opts: &LoadOptions, fx: &mut FeatureExtractor) -> Result<Row, String> {
+fn parse_one(item: &Item, opts: &LoadOptions, cues: bool, fx: &mut FeatureExtractor) -> Result<Row, String> {
     let is_amc = ext_is(&item.path, "amc");
     if is_amc && item.skeleton.is_none() {
         return Err("no ASF skeleton found for this AMC file (name it in a labels CSV or pass --skeleton)".into());
@@ -360,6 +377,11 @@ fn parse_one(item: &Item, opts: &LoadOptions, fx: &mut FeatureExtractor) -> Resu
     .map_err(|_| "internal error (panic) while parsing".to_string())?
     .map_err(|e| e.to_string())?;
     let poses = fx.poses(&clip.motion);
+    let cues = if cues {
+        pgmotion_core::motion_cues::frame_cues(&clip.motion, &pgmotion_core::motion_cues::CueParams::default())
+    } else {
+        Vec::new()
+    };
     Ok(Row {
         name: item
             .path
@@ -370,6 +392,7 @@ fn parse_one(item: &Item, opts: &LoadOptions, fx: &mut FeatureExtractor) -> Resu
         source_path: item.source_path.clone(),
         frame_rate: clip.info.frame_rate,
         poses,
+        cues,
     })
 }
 

@@ -36,7 +36,8 @@ SELECT '100000000000000000000000000000000000000'::pose::bigint AS f1_is_1,
        '000000000000000000000000000000000000001'::pose::bigint AS f39_is_2_pow_38;
 SELECT 5::bigint::pose;
 SELECT (549755813887)::bigint::pose AS all_set;
-SELECT (549755813888)::bigint::pose;
+SELECT (549755813888)::bigint::pose AS cue_0;  -- bit 39 up: a motion cue + 1 (tests/regress/sql/enhanced.sql)
+SELECT (70368744177664)::bigint::pose;
 SELECT (-1)::bigint::pose;
 
 -- Binary send/receive.
@@ -50,8 +51,8 @@ CREATE TABLE pose_copy2 (LIKE pose_copy);
 COPY pose_copy2 FROM '/tmp/pgmotion_regress_pose.bin' (FORMAT binary);
 SELECT * FROM pose_copy2;
 SELECT count(*) AS same FROM pose_copy a JOIN pose_copy2 b ON a.p = b.p AND a.ps = b.ps;
--- A binary int8 with bits above the 39 features is refused.
-COPY (SELECT 549755813888::bigint) TO '/tmp/pgmotion_regress_pose.bin' (FORMAT binary);
+-- A binary int8 with bits above the features and the cue is refused.
+COPY (SELECT 70368744177664::bigint) TO '/tmp/pgmotion_regress_pose.bin' (FORMAT binary);
 COPY pose_copy2 (p) FROM '/tmp/pgmotion_regress_pose.bin' (FORMAT binary);
 DROP TABLE pose_copy, pose_copy2;
 
