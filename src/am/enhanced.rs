@@ -67,12 +67,52 @@ pub struct Words {
     pub index: EnhancedIndex,
     /// The clip of each core clip id.
     pub clips: Vec<ClipRef>,
+    /// Core clip ids by a hash of their frames, and each clip's frames (as
+    /// [`Frames::packed`]): the operator `<=>`, computed row by row on the
+    /// rows an index scan returns, finds a row's words here instead of
+    /// computing them again.
+    by_frames: HashMap<u64, Vec<u32>>,
+    frames: Vec<Vec<u64>>,
+}
+
+impl Frames {
+    /// Pose bits with the cue code + 1 above them (0: none).
+    fn packed(&self) -> Vec<u64> {
+        self.poses
+            .iter()
+            .enumerate()
+            .map(|(i, p)| p.bits() | self.cues.get(i).map_or(0, |&c| (c as u64 + 1) << 39))
+            .collect()
+    }
+}
+
+/// FNV-1a over the packed frames.
+fn frames_hash(packed: &[u64]) -> u64 {
+    packed.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &x| {
+        (h ^ x).wrapping_mul(0x0000_0100_0000_01b3)
+    })
 }
 
 impl Words {
     /// The words of a query clip under the index's tree and options.
     pub fn query(&self, frames: &Frames) -> ClipWords {
         words_of(&self.contents.tree, frames, &self.params)
+    }
+
+    /// The words of a clip: those the index holds for a clip with exactly
+    /// these frames, else computed.
+    pub fn clip(&self, frames: &Frames) -> std::borrow::Cow<'_, ClipWords> {
+        let packed = frames.packed();
+        if let Some(ids) = self.by_frames.get(&frames_hash(&packed)) {
+            for &id in ids {
+                if self.frames[id as usize] == packed {
+                    if let Some(w) = self.index.clip_words(id) {
+                        return std::borrow::Cow::Borrowed(w);
+                    }
+                }
+            }
+        }
+        std::borrow::Cow::Owned(self.query(frames))
     }
 
     /// Frames of a clip or query with their poses projected onto the
@@ -174,6 +214,8 @@ unsafe fn compute(index: pg_sys::Relation, contents: Rc<Contents>, params: &Enha
     let mut fetcher = KeyFetcher::new(heap, meta.pk_attnum, pg_sys::Oid::from(meta.pk_type));
     let mut core = EnhancedIndex::new(params);
     let mut clips = Vec::with_capacity(contents.clips.len());
+    let mut by_frames: HashMap<u64, Vec<u32>> = HashMap::new();
+    let mut all_frames = Vec::with_capacity(contents.clips.len());
     for (n, c) in contents.clips.iter().enumerate() {
         if n % 256 == 0 {
             pg_sys::check_for_interrupts!();
@@ -196,7 +238,10 @@ unsafe fn compute(index: pg_sys::Relation, contents: Rc<Contents>, params: &Enha
         if frames.poses.is_empty() {
             continue;
         }
-        core.insert(words_of(&contents.tree, &frames, params));
+        let id = core.insert(words_of(&contents.tree, &frames, params));
+        let packed = frames.packed();
+        by_frames.entry(frames_hash(&packed)).or_default().push(id);
+        all_frames.push(packed);
         clips.push(*c);
     }
     drop(fetcher);
@@ -207,5 +252,7 @@ unsafe fn compute(index: pg_sys::Relation, contents: Rc<Contents>, params: &Enha
         params: params.clone(),
         index: core,
         clips,
+        by_frames,
+        frames: all_frames,
     }
 }

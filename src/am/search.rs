@@ -639,11 +639,11 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
         if let Some(words) = &c.enhanced {
             let project = |(p, cues): (Vec<CorePose>, Vec<u8>)| words.project(p, cues);
             if c.enhanced_query.as_ref().is_none_or(|(p, _)| *p != b) {
-                let qw = words.query(&project(crate::pose::split_cues(&b)));
+                let qw = words.clip(&project(crate::pose::split_cues(&b))).into_owned();
                 c.enhanced_query = Some((b, qw));
             }
             let (_, qw) = c.enhanced_query.as_ref().unwrap();
-            return Some(words.index.pair_score(qw, &words.query(&project((d, d_cues)))));
+            return Some(words.index.pair_score(qw, &words.clip(&project((d, d_cues)))));
         }
         let s = &c.statistics;
         let weigh = |poses: &[CorePose]| {

@@ -749,32 +749,42 @@ impl EnhancedIndex {
                 continue;
             }
             let ch = &self.channels[c];
-            let weigh = |v: &[(u64, f64)]| -> (HashMap<u64, f64>, f64) {
-                let mut m = HashMap::new();
+            // Both sides' words are ascending by key: one merge over the
+            // union, in key order (the sums in the order a dense map over
+            // the sorted union gives them).
+            let weigh = |v: &[(u64, f64)]| -> (Vec<f64>, f64) {
                 let mut norm = 0.0;
-                for &(k, n) in v {
-                    let x = n * idf(big_n, ch.node_clips(k));
-                    norm += x;
-                    m.insert(k, x);
-                }
-                (m, norm)
+                let x: Vec<f64> = v
+                    .iter()
+                    .map(|&(k, n)| {
+                        let x = n * idf(big_n, ch.node_clips(k));
+                        norm += x;
+                        x
+                    })
+                    .collect();
+                (x, norm)
             };
-            let (qv, qn) = weigh(&q.channels[c]);
-            let (dv, dn) = weigh(&d.channels[c]);
-            let mut keys: Vec<u64> = qv.keys().chain(dv.keys()).copied().collect();
-            keys.sort_unstable();
-            keys.dedup();
+            let (qk, dk) = (&q.channels[c], &d.channels[c]);
+            let (qv, qn) = weigh(qk);
+            let (dv, dn) = weigh(dk);
+            let part = |v: f64, norm: f64| if norm > 0.0 { v / norm } else { 0.0 };
+            let (mut i, mut j) = (0, 0);
             let mut sc = 0.0;
-            for k in keys {
-                let x = if qn > 0.0 {
-                    qv.get(&k).copied().unwrap_or(0.0) / qn
-                } else {
-                    0.0
-                };
-                let y = if dn > 0.0 {
-                    dv.get(&k).copied().unwrap_or(0.0) / dn
-                } else {
-                    0.0
+            while i < qk.len() || j < dk.len() {
+                let (x, y) = match (qk.get(i), dk.get(j)) {
+                    (Some(a), Some(b)) if a.0 == b.0 => {
+                        i += 1;
+                        j += 1;
+                        (part(qv[i - 1], qn), part(dv[j - 1], dn))
+                    }
+                    (Some(a), b) if b.is_none_or(|b| a.0 < b.0) => {
+                        i += 1;
+                        (part(qv[i - 1], qn), 0.0)
+                    }
+                    _ => {
+                        j += 1;
+                        (0.0, part(dv[j - 1], dn))
+                    }
                 };
                 sc += (x - y).abs();
             }
