@@ -258,3 +258,59 @@ CREATE FUNCTION motion_cued_poses_from_amc(asf text, amc text, frame_rate double
     RETURNS pose[] LANGUAGE sql IMMUTABLE PARALLEL SAFE SET search_path = pg_catalog, pg_temp
     AS $$ SELECT @extschema@.motion_cued_poses_from_amc(pg_catalog.convert_to(asf, 'UTF8'), pg_catalog.convert_to(amc, 'UTF8'),
                                                        frame_rate, mapping) $$;
+
+-- Named vocabularies (src/vocabulary.rs): built once, stored in motion_vocabulary,
+-- exported and imported as bytes, shared by indexes created WITH (tree = name).
+CREATE  FUNCTION "motion_vocabulary_check"(
+	"vocabulary" bytea
+) RETURNS bool
+IMMUTABLE STRICT PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_vocabulary_check_wrapper';
+CREATE TABLE motion_vocabulary (
+    name text PRIMARY KEY,
+    vocabulary bytea NOT NULL CHECK (@extschema@.motion_vocabulary_check(vocabulary)),
+    features text NOT NULL,
+    nodes integer NOT NULL,
+    build_frames bigint NOT NULL,
+    created timestamptz NOT NULL DEFAULT pg_catalog.now()
+);
+COMMENT ON TABLE motion_vocabulary IS
+  'Named vocabulary trees (motion_tree_build, motion_tree_import), shared by vocabtree indexes created WITH (tree = name)';
+SELECT pg_catalog.pg_extension_config_dump('motion_vocabulary', '');
+GRANT SELECT ON motion_vocabulary TO PUBLIC;
+CREATE  FUNCTION "motion_tree_build"(
+	"name" TEXT,
+	"query" TEXT,
+	"features" TEXT DEFAULT NULL,
+	"min_children" INT DEFAULT 5,
+	"max_children" INT DEFAULT 20,
+	"leaf_size" INT DEFAULT 20,
+	"max_points" INT DEFAULT 1000,
+	"sample_stride" INT DEFAULT 10,
+	"sample_min" INT DEFAULT 20
+) RETURNS INT
+VOLATILE PARALLEL UNSAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_tree_build_wrapper';
+
+CREATE  FUNCTION "motion_tree_export"(
+	"name" TEXT
+) RETURNS bytea
+STRICT STABLE PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_tree_export_wrapper';
+
+CREATE  FUNCTION "motion_tree_import"(
+	"name" TEXT,
+	"vocabulary" bytea
+) RETURNS INT
+STRICT VOLATILE PARALLEL UNSAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_tree_import_wrapper';
+CREATE  FUNCTION "motion_index_vocabulary"(
+	"index" regclass
+) RETURNS bytea
+STRICT STABLE PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_index_vocabulary_wrapper';

@@ -19,6 +19,7 @@ pub mod mapping;
 pub mod motion;
 pub mod pose;
 pub mod trigger;
+pub mod vocabulary;
 
 /// Registers the vocabtree reloptions when the library is loaded.
 #[pgrx::pg_guard]

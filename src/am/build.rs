@@ -217,16 +217,22 @@ pub unsafe extern "C-unwind" fn ambuild(
         st.clips.iter().map(|c| c.2.as_slice()),
         opts.build_clips.max(0) as usize,
     );
-    let (fits, need) = options::clustering_fits(points.len(), opts.max_points);
-    if !fits {
-        clustering_too_large(&name, points.len(), opts.max_points, need);
-    }
-    let tree = (!points.is_empty()).then(|| {
-        VocabTree::build_weighted(points, &opts.tree_params(), &mut |done, total| {
-            progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_TOTAL, total as i64);
-            progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_DONE, done as i64);
-        })
-    });
+    // A named vocabulary's tree (WITH (tree = name)), else one built here.
+    let tree = match crate::vocabulary::index_tree(index) {
+        Some(tree) => Some(tree),
+        None => {
+            let (fits, need) = options::clustering_fits(points.len(), opts.max_points);
+            if !fits {
+                clustering_too_large(&name, points.len(), opts.max_points, need);
+            }
+            (!points.is_empty()).then(|| {
+                VocabTree::build_weighted(points, &opts.tree_params(), &mut |done, total| {
+                    progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_TOTAL, total as i64);
+                    progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_DONE, done as i64);
+                })
+            })
+        }
+    };
     progress(pg_sys::PROGRESS_CREATEIDX_SUBPHASE, PHASE_POPULATING);
     progress(pg_sys::PROGRESS_CREATEIDX_TUPLES_TOTAL, st.clips.len() as i64);
     let rows = st.clips.len();

@@ -17,6 +17,7 @@
 //! | `weights` | `1,0,1,1` | `enhanced` only: the channel weights α of nodes, n-grams, cues and phases |
 //! | `dtw_weight` | 0 | `enhanced` only: β of the alignment term (0: off) |
 //! | `tf` | `sqrt` | `enhanced` only: the term-frequency transform (`raw`, `sqrt`, `log`) |
+//! | `tree` | none | a named vocabulary (`motion_tree_build`, table `motion_vocabulary`): the build takes its tree, and the index never builds one of its own |
 //!
 //! The `enhanced` options are read by every search (nothing the index
 //! stores depends on them, see [`super::enhanced`]), so `ALTER INDEX ...
@@ -62,6 +63,8 @@ pub struct VocabtreeOptions {
     weights: i32,
     tf: i32,
     pub dtw_weight: f64,
+    /// Offset of the `tree` string (0: not given).
+    tree: i32,
 }
 
 impl Default for VocabtreeOptions {
@@ -84,6 +87,7 @@ impl Default for VocabtreeOptions {
             weights: 0,
             tf: 0,
             dtw_weight: 0.0,
+            tree: 0,
         }
     }
 }
@@ -117,7 +121,7 @@ pub const MAX_POINTS_LIMIT: i32 = 5000;
 
 static mut KIND: pg_sys::relopt_kind::Type = 0;
 
-const NAMES: [&CStr; 14] = [
+const NAMES: [&CStr; 15] = [
     c"min_children",
     c"max_children",
     c"leaf_size",
@@ -132,6 +136,7 @@ const NAMES: [&CStr; 14] = [
     c"weights",
     c"tf",
     c"dtw_weight",
+    c"tree",
 ];
 
 /// Registers the options (from `_PG_init`).
@@ -231,6 +236,14 @@ pub unsafe fn register() {
         Some(validate_tf),
         lock,
     );
+    pg_sys::add_string_reloption(
+        KIND,
+        NAMES[14].as_ptr(),
+        c"a named vocabulary (motion_tree_build) whose tree the index takes".as_ptr(),
+        std::ptr::null(),
+        Some(validate_tree),
+        lock,
+    );
     pg_sys::add_real_reloption(
         KIND,
         NAMES[13].as_ptr(),
@@ -256,6 +269,32 @@ unsafe extern "C-unwind" fn validate_weights(value: *const c_char) {
     if !value.is_null() {
         parse_weights(&CStr::from_ptr(value).to_string_lossy());
     }
+}
+
+/// The `tree` validator: a name (that it exists is checked by the build).
+#[pgrx::pg_guard]
+unsafe extern "C-unwind" fn validate_tree(value: *const c_char) {
+    if !value.is_null() && CStr::from_ptr(value).to_bytes().iter().all(u8::is_ascii_whitespace) {
+        invalid("vocabtree: tree must name a vocabulary (table motion_vocabulary)".into());
+    }
+}
+
+/// The index's `tree` option: the named vocabulary it takes its tree from.
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation.
+pub unsafe fn tree_name(index: pg_sys::Relation) -> Option<String> {
+    let p = (*index).rd_options as *const u8;
+    if p.is_null() {
+        return None;
+    }
+    let o = &*(p as *const VocabtreeOptions);
+    (o.tree > 0).then(|| {
+        CStr::from_ptr(p.add(o.tree as usize) as *const c_char)
+            .to_string_lossy()
+            .trim()
+            .to_string()
+    })
 }
 
 /// The `tf` validator.
@@ -358,7 +397,7 @@ fn parse(text: &str) -> FeatureSet {
 #[pgrx::pg_guard]
 pub unsafe extern "C-unwind" fn amoptions(reloptions: pg_sys::Datum, validate: bool) -> *mut pg_sys::bytea {
     let off = |f: usize| f as i32;
-    let tab: [pg_sys::relopt_parse_elt; 14] = [
+    let tab: [pg_sys::relopt_parse_elt; 15] = [
         elt(
             NAMES[0],
             pg_sys::relopt_type::RELOPT_TYPE_INT,
@@ -428,6 +467,11 @@ pub unsafe extern "C-unwind" fn amoptions(reloptions: pg_sys::Datum, validate: b
             NAMES[13],
             pg_sys::relopt_type::RELOPT_TYPE_REAL,
             off(std::mem::offset_of!(VocabtreeOptions, dtw_weight)),
+        ),
+        elt(
+            NAMES[14],
+            pg_sys::relopt_type::RELOPT_TYPE_STRING,
+            off(std::mem::offset_of!(VocabtreeOptions, tree)),
         ),
     ];
     let r = pg_sys::build_reloptions(

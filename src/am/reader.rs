@@ -187,6 +187,12 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
         let opts = options::of(index);
         let (tree, provisional) = match &generation {
             Some(g) => (g.tree.clone(), false),
+            // An index on a named vocabulary without its tree stored yet
+            // (an unlogged one after a crash): the vocabulary's.
+            None if options::tree_name(index).is_some() => (
+                Rc::new(crate::vocabulary::index_tree(index).expect("the tree option is set")),
+                true,
+            ),
             None => (
                 Rc::new(build_tree(
                     build_points(

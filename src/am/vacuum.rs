@@ -91,8 +91,16 @@ pub unsafe fn merge(index: pg_sys::Relation, dead: Option<DeadCallback>, build: 
     let mut calls = 0u64;
     let mut plan = plan_merge(old.as_ref(), &pending, |t| is_dead(dead, &mut calls, t));
     let mut result = Merged::default();
+    // An index on a named vocabulary whose tree is not stored (an unlogged
+    // index after a crash) takes the vocabulary's, never one of its own.
+    let mut named = if old.is_none() {
+        crate::vocabulary::index_tree(index)
+    } else {
+        None
+    };
     let tree = match &old {
         Some(g) => Some((g.tree.clone(), false)),
+        None if named.is_some() => named.take().map(|t| (std::rc::Rc::new(t), true)),
         None if build && !plan.incoming.is_empty() => {
             let points = build_points(
                 plan.incoming.iter().map(|&k| pending[k].units.as_slice()),

@@ -15,7 +15,9 @@
 #     in each; the index's reloptions survive; oracle equality in the copies;
 #     a second index over the upper body (WITH (features = 'upper_body'))
 #     keeps its set and gives the same results through features =>; a row
-#     of motion_mapping (an extension table marked for pg_dump) survives;
+#     of motion_mapping (an extension table marked for pg_dump) survives, and
+#     so does the named vocabulary the upper-body index is built on (WITH
+#     (tree = ...)), which the restored index takes again;
 #   * in each database: a role without SELECT on the table gets a
 #     permission-denied error from motion_similar (by poses and by key), as
 #     does a role with SELECT on other columns only; a role with SELECT on
@@ -57,7 +59,8 @@ q "SELECT setseed(0.125)" \
   "UPDATE clips SET poses = poses[3:cardinality(poses)], name = 'trimmed' WHERE id % 11 = 5 AND cardinality(poses) > 12" \
   "VACUUM clips" \
   "REINDEX INDEX clips_motion" \
-  "CREATE INDEX clips_upper ON clips USING vocabtree (poses) WITH (features = 'upper_body', sample_stride = 5)" \
+  "SELECT motion_tree_build('studio_upper', 'SELECT poses FROM clips', features => 'upper_body', sample_stride => 5)" \
+  "CREATE INDEX clips_upper ON clips USING vocabtree (poses) WITH (features = 'upper_body', sample_stride = 5, tree = 'studio_upper')" \
   "INSERT INTO motion_mapping (name, mapping) VALUES ('studio_rig', '{\"head\": \"Kopf\", \"lknee\": \"KnieL\"}')" \
   "CREATE TABLE queries AS SELECT g AS qid, stress_variant(1 + ((g * 7) % $NSRC)::int) AS poses FROM generate_series(1, 12) g" \
   >/dev/null || { bad "load, index, modify"; finish; }
@@ -149,8 +152,10 @@ createdb dumpp && psql -X -q -v ON_ERROR_STOP=1 -d dumpp -f "$WORK/dumpsrc.sql" 
 for db in dumpc dumpp; do
   check "$db: same rows" "$(DB=$db q "SELECT count(*), sum(id), sum(cardinality(poses)) FROM clips")" "$(q "SELECT count(*), sum(id), sum(cardinality(poses)) FROM clips")"
   check "$db: the index's reloptions survive" "$(DB=$db q "SELECT reloptions FROM pg_class WHERE relname = 'clips_motion'")" "$(q "SELECT reloptions FROM pg_class WHERE relname = 'clips_motion'")"
-  check "$db: the upper_body index keeps its features" "$(DB=$db q "SELECT reloptions FROM pg_class WHERE relname = 'clips_upper'" "SELECT substring(motion_index_check('clips_upper') FROM ', features [a-z_]*')")" "{features=upper_body,sample_stride=5}
+  check "$db: the upper_body index keeps its features" "$(DB=$db q "SELECT reloptions FROM pg_class WHERE relname = 'clips_upper'" "SELECT substring(motion_index_check('clips_upper') FROM ', features [a-z_]*')")" "{features=upper_body,sample_stride=5,tree=studio_upper}
 , features upper_body"
+  check "$db: a named vocabulary (motion_vocabulary) survives" "$(DB=$db q "SELECT name || ' ' || md5(motion_tree_export(name)) FROM motion_vocabulary ORDER BY name")" "$(q "SELECT name || ' ' || md5(motion_tree_export(name)) FROM motion_vocabulary ORDER BY name")"
+  check "$db: … and the index restored on it has its tree" "$(DB=$db q "SELECT motion_index_vocabulary('clips_upper') = motion_tree_export('studio_upper')")" "t"
   check "$db: a stored mapping (motion_mapping) survives" "$(DB=$db q "SELECT name || ' ' || mapping::text FROM motion_mapping ORDER BY name")" "$(q "SELECT name || ' ' || mapping::text FROM motion_mapping ORDER BY name")"
   check "$db: … and is the one stored" "$(DB=$db q "SELECT motion_mapping('studio_rig')->>'head'")" "Kopf"
   check "$db: the index is a vocabtree index" "$(DB=$db q "SELECT amname FROM pg_class c JOIN pg_am a ON a.oid = c.relam WHERE relname = 'clips_motion'")" "vocabtree"

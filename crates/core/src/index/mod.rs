@@ -11,6 +11,7 @@
 //! * [`tree`]: the tree pages' bytes, leaf and node counts.
 //! * [`clips`]: the clip table and forward records (one clip read alone).
 //! * [`topk`]: the best k clips by exact pruning.
+//! * [`vocabulary`]: a named vocabulary's bytes (export, import).
 //! * [`generation`]: a generation's lists and N_i, decoding and checking
 //!   one, build points, the combined posting source, merge planning.
 //!
@@ -25,6 +26,7 @@ pub mod tid;
 pub mod topk;
 pub mod tree;
 pub mod varint;
+pub mod vocabulary;
 
 pub use clips::{records_per_page, ClipRecord, CLIP_RECORD_BYTES};
 pub use entry::{aggregate_units, group_clips, split_entry, ClipEntry, PendingClip, TooManyParts, Unit, PART_BYTES};
