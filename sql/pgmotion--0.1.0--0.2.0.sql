@@ -159,7 +159,8 @@ AS 'MODULE_PATHNAME', 'pose_project_wrapper';
 
 -- motion_similar (src/am/search.rs) takes k: the best k visible clips
 -- (NULL: all), and features: of a table's indexes, the one over that
--- feature set (issue 14). A new trailing argument changes the signature, so the two
+-- feature set (issue 14), and statistics: scores with those N, N_i (issue 16).
+-- A new trailing argument changes the signature, so the two
 -- forms are replaced (new C symbols; the old ones stay for a database not
 -- yet updated); their planner support function gives the row estimate (k,
 -- or the index's clips).
@@ -173,7 +174,8 @@ CREATE FUNCTION "motion_similar"(
 	"clip_key" bigint,
 	"index" regclass DEFAULT NULL,
 	"k" INT DEFAULT NULL,
-	"features" TEXT DEFAULT NULL
+	"features" TEXT DEFAULT NULL,
+	"statistics" bytea DEFAULT NULL
 ) RETURNS TABLE (
 	"clip_id" bigint,
 	"score" double precision
@@ -185,7 +187,8 @@ CREATE FUNCTION "motion_similar"(
 	"query" pose[],
 	"index" regclass DEFAULT NULL,
 	"k" INT DEFAULT NULL,
-	"features" TEXT DEFAULT NULL
+	"features" TEXT DEFAULT NULL,
+	"statistics" bytea DEFAULT NULL
 ) RETURNS TABLE (
 	"clip_id" bigint,
 	"score" double precision
@@ -314,3 +317,46 @@ CREATE  FUNCTION "motion_index_vocabulary"(
 STRICT STABLE PARALLEL SAFE
 LANGUAGE c
 AS 'MODULE_PATHNAME', 'motion_index_vocabulary_wrapper';
+
+-- Global statistics (src/am/statistics.rs): an index's N and N_i as bytes, their sum
+-- over indexes on one vocabulary, and searches scoring with statistics passed in.
+CREATE  FUNCTION "motion_index_statistics"(
+	"index" regclass
+) RETURNS bytea
+STRICT STABLE PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_index_statistics_wrapper';
+CREATE  FUNCTION "motion_score"(
+	"index" regclass,
+	"query" pose[],
+	"clip" pose[],
+	"statistics" bytea
+) RETURNS double precision
+STABLE PARALLEL RESTRICTED 
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_score_with_statistics_wrapper';
+CREATE  FUNCTION "motion_statistics_add"(
+	"a" bytea,
+	"b" bytea
+) RETURNS bytea
+IMMUTABLE STRICT PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_statistics_add_wrapper';
+
+CREATE AGGREGATE motion_statistics_sum(bytea) (
+    SFUNC = motion_statistics_add, STYPE = bytea, COMBINEFUNC = motion_statistics_add, PARALLEL = SAFE
+);
+COMMENT ON AGGREGATE motion_statistics_sum(bytea) IS
+  'the sum of indexes'' statistics (motion_index_statistics) over one vocabulary: N and N_i of the union of their clips';
+
+CREATE  FUNCTION "motion_statistics_info"(
+	"statistics" bytea
+) RETURNS TABLE (
+	"clips" bigint, 
+	"nodes" INT, 
+	"tree" TEXT 
+)
+IMMUTABLE STRICT PARALLEL SAFE
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_statistics_info_wrapper';
+

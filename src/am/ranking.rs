@@ -236,6 +236,9 @@ pub struct Ranking {
     query: Option<QueryClip>,
     /// The index's `enhanced` scoring parameters (`None`: the thesis's).
     enhanced: Option<pgmotion_core::enhanced::EnhancedParams>,
+    /// Statistics to score with instead of the index's own
+    /// ([`super::statistics`]).
+    statistics: Option<pgmotion_core::index::statistics::Statistics>,
     /// The index read whole, once a ranking needs it.
     contents: Option<Rc<Contents>>,
     /// The best clips by pruning, in rank order, and the next to hand out.
@@ -264,6 +267,7 @@ impl Ranking {
             index,
             query: query.cloned(),
             enhanced: super::options::enhanced(index),
+            statistics: None,
             contents: None,
             pruned: Vec::new(),
             pruned_next: 0,
@@ -272,6 +276,24 @@ impl Ranking {
             scored: 0,
             path: "none",
         }
+    }
+
+    /// Scores with these statistics (checked against the index's tree)
+    /// instead of the index's own; the thesis's score only.
+    ///
+    /// # Safety
+    /// As [`Ranking::new`].
+    pub unsafe fn with_statistics(mut self, s: pgmotion_core::index::statistics::Statistics, what: &str) -> Ranking {
+        if self.enhanced.is_some() {
+            crate::pose::raise(
+                pgrx::PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
+                format!("{what}: statistics => applies to the thesis's scoring, not to an index WITH (scoring = 'enhanced')"),
+            );
+        }
+        let contents = self.contents();
+        super::statistics::check_tree(self.index, &contents.tree, &s, what);
+        self.statistics = Some(s);
+        self
     }
 
     /// The index read whole (from the backend's cache when unchanged).
@@ -285,7 +307,7 @@ impl Ranking {
     /// The best `k` by pruning: in place first ([`super::view::best`]),
     /// else over the index read whole.
     fn prune(&mut self, k: usize) -> Option<Vec<RankedClip>> {
-        if self.enhanced.is_some() {
+        if self.enhanced.is_some() || self.statistics.is_some() {
             return None;
         }
         let query = self.query.clone()?.poses;
@@ -355,6 +377,11 @@ impl Ranking {
                     None => {
                         let contents = self.contents();
                         let full = match (&self.query, &self.enhanced) {
+                            (Some(q), None) if self.statistics.is_some() => super::statistics::candidates(
+                                &contents,
+                                self.statistics.as_ref().unwrap(),
+                                &contents.query_counts(&q.poses),
+                            ),
                             (Some(q), Some(params)) => {
                                 // SAFETY: the index is open (see `new`).
                                 let words = unsafe { super::enhanced::words(self.index, params) };

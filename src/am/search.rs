@@ -69,13 +69,16 @@ impl Iterator for Ranked {
 /// locks, and may replay a VACUUM and a later insert that reuses a TID while
 /// a search verifies), so there every clip is fetched from the heap and its
 /// key compared, and the visibility map is not used.
-pub fn rank(t: &Target, query: &QueryClip, k: Option<usize>) -> Ranked {
+pub fn rank(t: &Target, query: &QueryClip, k: Option<usize>, statistics: Option<&[u8]>) -> Ranked {
     unsafe {
         let mut interlock = Interlock::take(t.index);
         let t0 = std::time::Instant::now();
         let meta = read_meta(t.index);
         let t1 = t0.elapsed();
         let mut ranking = Ranking::new(t.index, Some(query));
+        if let Some(s) = statistics {
+            ranking = ranking.with_statistics(super::statistics::decode(s, "motion_similar"), "motion_similar");
+        }
         let want = k.unwrap_or(usize::MAX);
         let allowed = rls_keys(t, meta.pk_attnum);
         let mut rows = std::collections::VecDeque::new();
@@ -216,6 +219,7 @@ fn motion_similar_poses_k(
     index: default!(Option<pgrx::PgRelation>, "NULL"),
     k: default!(Option<i32>, "NULL"),
     features: default!(Option<&str>, "NULL"),
+    statistics: default!(Option<&[u8]>, "NULL"),
 ) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
     let Some(query) = query else {
         raise(
@@ -227,7 +231,7 @@ fn motion_similar_poses_k(
     let query = query_clip(query, "motion_similar");
     let features = features.map(|f| crate::feature_sets::parse_features_argument(f, "motion_similar"));
     let t = open_target(index.map(|r| r.oid()), features, "motion_similar");
-    TableIterator::new(rank(&t, &query, k))
+    TableIterator::new(rank(&t, &query, k, statistics))
 }
 
 /// The same, for the clip with this key in the index's table.
@@ -237,6 +241,7 @@ fn motion_similar_key_k(
     index: default!(Option<pgrx::PgRelation>, "NULL"),
     k: default!(Option<i32>, "NULL"),
     features: default!(Option<&str>, "NULL"),
+    statistics: default!(Option<&[u8]>, "NULL"),
 ) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
     let Some(key) = clip_key else {
         raise(
@@ -248,7 +253,7 @@ fn motion_similar_key_k(
     let features = features.map(|f| crate::feature_sets::parse_features_argument(f, "motion_similar"));
     let t = open_target(index.map(|r| r.oid()), features, "motion_similar");
     let query = unsafe { clip_poses_by_key(&t, key, "motion_similar") };
-    TableIterator::new(rank(&t, &query, k))
+    TableIterator::new(rank(&t, &query, k, statistics))
 }
 
 // The 0.1.0 forms, without k, under their old C symbols: the functions a
@@ -260,7 +265,7 @@ fn motion_similar_poses(
     query: Option<Array<Pose>>,
     index: Option<pgrx::PgRelation>,
 ) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
-    motion_similar_poses_k(query, index, None, None)
+    motion_similar_poses_k(query, index, None, None, None)
 }
 
 #[pg_extern(sql = false)]
@@ -268,7 +273,7 @@ fn motion_similar_key(
     clip_key: Option<i64>,
     index: Option<pgrx::PgRelation>,
 ) -> TableIterator<'static, (name!(clip_id, i64), name!(score, f64))> {
-    motion_similar_key_k(clip_key, index, None, None)
+    motion_similar_key_k(clip_key, index, None, None, None)
 }
 
 /// The poses of the row with this key (read through SQL, so privileges and
@@ -354,6 +359,42 @@ fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, cli
         &c.query_counts(&q),
         &c.query_counts(&d),
     ))
+}
+
+/// `motion_score(index, query, clip, statistics)`: the score with the
+/// statistics given (`motion_index_statistics`, `motion_statistics_sum`)
+/// instead of the index's own, with the index's tree; what
+/// `motion_similar(…, statistics => s)` must agree with.
+#[pg_extern(stable, parallel_restricted, name = "motion_score")]
+fn motion_score_with_statistics(
+    index: Option<pgrx::PgRelation>,
+    query: Option<Array<Pose>>,
+    clip: Option<Array<Pose>>,
+    statistics: Option<&[u8]>,
+) -> Option<f64> {
+    let (index, query, clip, statistics) = (index?, query?, clip?, statistics?);
+    const WHAT: &str = "motion_score";
+    let q = super::ranking::query_clip(query, WHAT).poses;
+    let d = super::ranking::query_clip(clip, WHAT).poses;
+    let t = open_target(Some(index.oid()), None, WHAT);
+    let s = super::statistics::decode(statistics, WHAT);
+    // SAFETY: an open index.
+    unsafe {
+        if super::options::enhanced(t.index).is_some() {
+            raise(
+                PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
+                "motion_score: statistics apply to the thesis's scoring, not to an index WITH (scoring = 'enhanced')",
+            );
+        }
+        let c = IndexStatistics::of(t.index);
+        super::statistics::check_tree(t.index, c.tree(), &s, WHAT);
+        Some(pgmotion_core::scoring::pair_score(
+            s.clips,
+            |i| s.node_clips[i as usize],
+            &c.query_counts(&q),
+            &c.query_counts(&d),
+        ))
+    }
 }
 
 /// `motion_score` of an index with `enhanced` scoring.

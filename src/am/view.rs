@@ -476,6 +476,13 @@ impl IndexStatistics {
             IndexStatistics::Whole(c) => c.query_counts(poses),
         }
     }
+    /// The tree the statistics count over.
+    pub fn tree(&self) -> &VocabTree {
+        match self {
+            IndexStatistics::InPlace(s) => &s.view.tree,
+            IndexStatistics::Whole(c) => &c.tree,
+        }
+    }
 }
 
 /// The best `k` clips of the index for the query's poses, best first,

@@ -12,6 +12,7 @@
 //! * [`clips`]: the clip table and forward records (one clip read alone).
 //! * [`topk`]: the best k clips by exact pruning.
 //! * [`vocabulary`]: a named vocabulary's bytes (export, import).
+//! * [`statistics`]: an index's N and N_i as bytes, summed over indexes.
 //! * [`generation`]: a generation's lists and N_i, decoding and checking
 //!   one, build points, the combined posting source, merge planning.
 //!
@@ -22,6 +23,7 @@ pub mod clips;
 pub mod entry;
 pub mod generation;
 pub mod segment;
+pub mod statistics;
 pub mod tid;
 pub mod topk;
 pub mod tree;

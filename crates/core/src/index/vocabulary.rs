@@ -18,6 +18,7 @@
 //! [`decode`] checks every field and the tree's shape, and says what is
 //! wrong; it never panics on any input.
 
+use super::statistics::fnv64;
 use super::tree::{decode_tree, encode_tree, NodeStats, NODE_BYTES};
 use crate::vocabtree::VocabTree;
 
@@ -35,12 +36,6 @@ pub struct Vocabulary {
     /// The feature mask (`FeatureSet::mask`) of the poses it was built from.
     pub features: u64,
     pub build_frames: u64,
-}
-
-fn fnv64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
-        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
-    })
 }
 
 /// The vocabulary's bytes.

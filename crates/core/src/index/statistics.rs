@@ -1,0 +1,165 @@
+//! An index's statistics as bytes: N (the clips) and N_i (the clips
+//! through each node of its tree), with the fingerprint of the tree they
+//! count over. Statistics of indexes on one vocabulary add up (N and every
+//! N_i are sums over clips), so partitions or shards scored with the sum of
+//! their statistics score exactly as one index over the union.
+//!
+//! Layout, little-endian: magic `PGMS`, format version ([`FORMAT`], u32),
+//! the tree's fingerprint ([`tree_fingerprint`], u64), the number of nodes
+//! (u32), N (varint), then N_i of every node in arena order (varints), and
+//! an FNV-1a 64 checksum of everything before it.
+
+use super::tree::{encode_tree, NodeStats};
+use super::varint::{get_varint, put_varint};
+use crate::vocabtree::VocabTree;
+
+/// The statistics format this code writes and reads.
+pub const FORMAT: u32 = 1;
+
+const MAGIC: &[u8; 4] = b"PGMS";
+
+/// N and N_i over a tree.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Statistics {
+    pub tree: u64,
+    pub clips: u64,
+    pub node_clips: Vec<u64>,
+}
+
+pub(crate) fn fnv64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+/// A tree's fingerprint: FNV-1a 64 of its nodes as the tree pages hold them
+/// (without N_i): equal for the trees of indexes on one vocabulary.
+pub fn tree_fingerprint(tree: &VocabTree) -> u64 {
+    fnv64(&encode_tree(tree, &vec![NodeStats::default(); tree.nodes.len()]))
+}
+
+impl Statistics {
+    /// The bytes.
+    pub fn encode(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(24 + self.node_clips.len() * 2);
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&FORMAT.to_le_bytes());
+        out.extend_from_slice(&self.tree.to_le_bytes());
+        out.extend_from_slice(&(self.node_clips.len() as u32).to_le_bytes());
+        put_varint(&mut out, self.clips);
+        for &n in &self.node_clips {
+            put_varint(&mut out, n);
+        }
+        let sum = fnv64(&out);
+        out.extend_from_slice(&sum.to_le_bytes());
+        out
+    }
+
+    /// Statistics from their bytes, checked.
+    pub fn decode(b: &[u8]) -> Result<Statistics, String> {
+        if b.len() < 20 + 1 + 8 {
+            return Err(format!("{} bytes is too short for index statistics", b.len()));
+        }
+        if &b[0..4] != MAGIC {
+            return Err("not pgmotion index statistics (no PGMS magic)".into());
+        }
+        let (body, sum) = b.split_at(b.len() - 8);
+        if fnv64(body) != u64::from_le_bytes(sum.try_into().unwrap()) {
+            return Err("statistics checksum mismatch: the bytes were changed or cut".into());
+        }
+        let version = u32::from_le_bytes(b[4..8].try_into().unwrap());
+        if version != FORMAT {
+            return Err(format!(
+                "statistics format version {version}, this pgmotion reads version {FORMAT}"
+            ));
+        }
+        let tree = u64::from_le_bytes(b[8..16].try_into().unwrap());
+        let nodes = u32::from_le_bytes(b[16..20].try_into().unwrap()) as usize;
+        if nodes == 0 || nodes > body.len() {
+            return Err(format!("statistics of {nodes} nodes in {} bytes", b.len()));
+        }
+        let mut pos = 20;
+        let mut next = |what: &str| -> Result<u64, String> {
+            get_varint(body, &mut pos).ok_or_else(|| format!("statistics: {what} is cut"))
+        };
+        let clips = next("N")?;
+        let mut node_clips = Vec::with_capacity(nodes);
+        for _ in 0..nodes {
+            let n = next("N_i")?;
+            if n > clips {
+                return Err(format!("statistics: a node holds {n} clips of {clips}"));
+            }
+            node_clips.push(n);
+        }
+        if pos != body.len() {
+            return Err("statistics: bytes after the last node".into());
+        }
+        Ok(Statistics {
+            tree,
+            clips,
+            node_clips,
+        })
+    }
+
+    /// The statistics of the union of the clips of both (same tree).
+    pub fn add(&self, other: &Statistics) -> Result<Statistics, String> {
+        if self.tree != other.tree || self.node_clips.len() != other.node_clips.len() {
+            return Err(format!(
+                "statistics of different trees ({:016x}, {} nodes and {:016x}, {} nodes): only indexes on one vocabulary add up",
+                self.tree,
+                self.node_clips.len(),
+                other.tree,
+                other.node_clips.len()
+            ));
+        }
+        Ok(Statistics {
+            tree: self.tree,
+            clips: self.clips + other.clips,
+            node_clips: self
+                .node_clips
+                .iter()
+                .zip(&other.node_clips)
+                .map(|(a, b)| a + b)
+                .collect(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stats(tree: u64, clips: u64, n: &[u64]) -> Statistics {
+        Statistics {
+            tree,
+            clips,
+            node_clips: n.to_vec(),
+        }
+    }
+
+    #[test]
+    fn round_trip_and_sum() {
+        let a = stats(7, 10, &[10, 4, 6, 300_000 % 11]);
+        let b = stats(7, 1_000_000, &[1_000_000, 3, 999_990, 0]);
+        for s in [&a, &b] {
+            assert_eq!(&Statistics::decode(&s.encode()).unwrap(), s);
+        }
+        let c = a.add(&b).unwrap();
+        assert_eq!(c, stats(7, 1_000_010, &[1_000_010, 7, 999_996, 300_000 % 11]));
+        assert!(a.add(&stats(8, 1, &[1, 0, 0, 0])).is_err());
+        assert!(a.add(&stats(7, 1, &[1, 0, 0])).is_err());
+    }
+
+    #[test]
+    fn every_change_is_refused() {
+        let b = stats(7, 10, &[10, 4, 6, 2]).encode();
+        for i in 0..b.len() {
+            let mut c = b.clone();
+            c[i] ^= 0x41;
+            assert!(Statistics::decode(&c).is_err(), "byte {i}");
+        }
+        for n in 0..b.len() {
+            assert!(Statistics::decode(&b[..n]).is_err(), "cut at {n}");
+        }
+    }
+}

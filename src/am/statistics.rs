@@ -1,0 +1,129 @@
+//! Global statistics (issue 16): an index's N and N_i as bytes
+//! (`motion_index_statistics`), their sum over indexes on one vocabulary
+//! (`motion_statistics_sum`, an aggregate), and searches that score with
+//! statistics passed in (`motion_similar(…, statistics => s)`,
+//! `motion_score(index, q, clip, s)`), so that partitions or shards
+//! searched one by one with the sum of their statistics give exactly the
+//! scores of one index over all their clips.
+//!
+//! A search with statistics scores every clip of the index from its node
+//! counts under the given weights (w_i = ln(N/N_i) of the statistics; the
+//! clip norms with them too), so its cost grows with the index, not with
+//! the query (no pruning). Statistics of another tree are an ERROR: only
+//! indexes on one vocabulary (`WITH (tree = name)`) add up.
+
+use pgmotion_core::index::statistics::{tree_fingerprint, Statistics};
+use pgmotion_core::scoring::{rank_key, Weighted};
+use pgmotion_core::vocabtree::VocabTree;
+use pgrx::prelude::*;
+use pgrx::PgSqlErrorCode;
+
+use super::heap::{open_target, rel_name};
+use super::ranking::{Candidates, RankedClip};
+use super::reader::Contents;
+use super::view::IndexStatistics;
+use crate::pose::raise;
+
+/// Statistics from bytes, or an ERROR saying what is wrong.
+pub fn decode(bytes: &[u8], what: &str) -> Statistics {
+    Statistics::decode(bytes).unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_DATA_CORRUPTED, format!("{what}: {e}")))
+}
+
+/// Checks that statistics count over this index's tree.
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation.
+pub unsafe fn check_tree(index: pg_sys::Relation, tree: &VocabTree, s: &Statistics, what: &str) {
+    if s.tree != tree_fingerprint(tree) || s.node_clips.len() != tree.nodes.len() {
+        raise(
+            PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+            format!(
+                "{what}: the statistics count over another tree than index \"{}\"'s ({} nodes, {:016x}; the statistics: {} nodes, {:016x}); indexes share statistics when they share a vocabulary (WITH (tree = name))",
+                rel_name(index),
+                tree.nodes.len(),
+                tree_fingerprint(tree),
+                s.node_clips.len(),
+                s.tree
+            ),
+        );
+    }
+}
+
+/// The clip weights of a clip or query's node counts under statistics.
+fn weighted(s: &Statistics, counts: &[(u32, u64)]) -> Weighted {
+    Weighted::new(s.clips, |i| s.node_clips[i as usize], counts)
+}
+
+/// Every clip of `contents` scored against the query's node counts with
+/// the statistics `s` (checked by the caller).
+pub fn candidates(contents: &Contents, s: &Statistics, query: &[(u32, u64)]) -> Candidates {
+    let q = weighted(s, query);
+    let clips = contents
+        .clips
+        .iter()
+        .enumerate()
+        .map(|(d, c)| {
+            if d % 4096 == 0 {
+                // SAFETY: called from a backend, outside any critical section.
+                pg_sys::check_for_interrupts!();
+            }
+            let score = weighted(s, contents.postings.counts(d as u32)).score(&q);
+            RankedClip {
+                grid: rank_key(score),
+                key: c.key,
+                tid: c.tid,
+                score_bits: score.to_bits(),
+            }
+        })
+        .collect();
+    Candidates::new(clips)
+}
+
+/// The index's statistics: N, N_i of every node of its tree (the clips
+/// present, pending ones included, as its searches count them), and the
+/// tree's fingerprint, as bytes.
+#[pg_extern(stable, parallel_safe, strict)]
+fn motion_index_statistics(index: pgrx::PgRelation) -> Vec<u8> {
+    let t = open_target(Some(index.oid()), None, "motion_index_statistics");
+    // SAFETY: an open index.
+    let st = unsafe { IndexStatistics::of(t.index) };
+    let tree = st.tree();
+    Statistics {
+        tree: tree_fingerprint(tree),
+        clips: st.num_clips(),
+        node_clips: (0..tree.nodes.len() as u32).map(|i| st.node_clips(i)).collect(),
+    }
+    .encode()
+}
+
+/// The statistics of the union of two indexes' clips (same tree); the
+/// transition function of `motion_statistics_sum`.
+#[pg_extern(immutable, parallel_safe, strict)]
+fn motion_statistics_add(a: &[u8], b: &[u8]) -> Vec<u8> {
+    const WHAT: &str = "motion_statistics_sum";
+    decode(a, WHAT)
+        .add(&decode(b, WHAT))
+        .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE, format!("{WHAT}: {e}")))
+        .encode()
+}
+
+/// What statistics hold: N, the number of nodes, the tree's fingerprint.
+#[pg_extern(immutable, parallel_safe, strict)]
+fn motion_statistics_info(
+    statistics: &[u8],
+) -> TableIterator<'static, (name!(clips, i64), name!(nodes, i32), name!(tree, String))> {
+    let s = decode(statistics, "motion_statistics_info");
+    TableIterator::once((s.clips as i64, s.node_clips.len() as i32, format!("{:016x}", s.tree)))
+}
+
+pgrx::extension_sql!(
+    r#"
+CREATE AGGREGATE motion_statistics_sum(bytea) (
+    SFUNC = motion_statistics_add, STYPE = bytea, COMBINEFUNC = motion_statistics_add, PARALLEL = SAFE
+);
+COMMENT ON AGGREGATE motion_statistics_sum(bytea) IS
+  'the sum of indexes'' statistics (motion_index_statistics) over one vocabulary: N and N_i of the union of their clips';
+"#,
+    name = "motion_statistics_sum",
+    requires = [motion_statistics_add]
+);
