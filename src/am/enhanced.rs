@@ -223,17 +223,9 @@ unsafe fn compute(index: pg_sys::Relation, contents: Rc<Contents>, params: &Enha
         // Any version of the row: the index entry is there until VACUUM
         // removes it, and the indexed column is the same in every version
         // the TID reaches (a HOT chain never changes it).
-        let Some(slot) = fetcher.fetch_slot(c.tid, snapshot_any()) else {
+        let Some(d) = fetcher.clip_column(c.tid, c.key, pose_att, snapshot_any()) else {
             continue;
         };
-        if fetcher.slot_key(slot) != Some(c.key) {
-            continue;
-        }
-        let mut isnull = false;
-        let d = pg_sys::slot_getattr(slot, pose_att as i32, &mut isnull);
-        if isnull {
-            continue;
-        }
         let frames = datum_frames(d, "vocabtree", &contents);
         if frames.poses.is_empty() {
             continue;

@@ -122,6 +122,28 @@ impl KeyFetcher {
         (!isnull).then(|| key_of_datum(d, self.typ))
     }
 
+    /// The pose column (attribute `att`) of the tuple at `tid` visible to
+    /// `snapshot`, when its key is `key` and the column is not NULL (the
+    /// datum lives in the fetcher's slot until the next fetch).
+    ///
+    /// # Safety
+    /// `snapshot` must be a valid snapshot, `att` a column of the table.
+    pub unsafe fn clip_column(
+        &mut self,
+        tid: HeapTid,
+        key: i64,
+        att: i16,
+        snapshot: pg_sys::Snapshot,
+    ) -> Option<pg_sys::Datum> {
+        let slot = self.fetch_slot(tid, snapshot)?;
+        if self.slot_key(slot) != Some(key) {
+            return None;
+        }
+        let mut isnull = false;
+        let d = pg_sys::slot_getattr(slot, att as i32, &mut isnull);
+        (!isnull).then_some(d)
+    }
+
     /// Fetches the tuple at `tid` visible to `snapshot` into the slot.
     ///
     /// # Safety

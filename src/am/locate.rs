@@ -60,17 +60,9 @@ unsafe fn visible_clips(
         if allowed.as_ref().is_some_and(|a| !a.contains(&c.key)) {
             continue;
         }
-        let Some(slot) = fetcher.fetch_slot(c.tid, snapshot) else {
+        let Some(d) = fetcher.clip_column(c.tid, c.key, pose_att, snapshot) else {
             continue;
         };
-        if fetcher.slot_key(slot) != Some(c.key) {
-            continue;
-        }
-        let mut isnull = false;
-        let d = pg_sys::slot_getattr(slot, pose_att as i32, &mut isnull);
-        if isnull {
-            continue;
-        }
         let poses = datum_poses(d, "motion_locate", features);
         keys.push(c.key);
         seqs.push(ClipSeq::from_poses(tree, &poses, segmented));

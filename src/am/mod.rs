@@ -166,6 +166,7 @@ pub mod meta;
 pub mod options;
 mod oracle_tests;
 pub mod page;
+pub mod partitions;
 pub mod pending;
 pub mod ranking;
 pub mod reader;

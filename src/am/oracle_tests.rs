@@ -38,6 +38,19 @@ mod tests {
 
     use crate::pose::pose_array_sql as pose_array;
 
+    /// An index's own tree, read back from its pages.
+    fn index_tree(index: &str) -> std::rc::Rc<pgmotion_core::vocabtree::VocabTree> {
+        let oid = Spi::get_one::<pg_sys::Oid>(&format!("SELECT '{index}'::regclass::oid"))
+            .unwrap()
+            .unwrap();
+        unsafe {
+            let rel = pg_sys::index_open(oid, pg_sys::AccessShareLock as i32);
+            let c = crate::am::reader::read_contents(rel);
+            pg_sys::index_close(rel, pg_sys::AccessShareLock as i32);
+            c.tree.clone()
+        }
+    }
+
     fn check_dataset(name: &str, table: &str) {
         let Some(clips) = dataset(name) else {
             eprintln!("note: {} absent, oracle test on {name} skipped", data_dir().display());
@@ -48,16 +61,7 @@ mod tests {
             Spi::run(&format!("INSERT INTO {table} VALUES ({}, {})", i + 1, pose_array(c))).unwrap();
         }
         Spi::run(&format!("CREATE INDEX {table}_idx ON {table} USING vocabtree (poses)")).unwrap();
-        // The index's own tree, read back from its pages.
-        let oid = Spi::get_one::<pg_sys::Oid>(&format!("SELECT '{table}_idx'::regclass::oid"))
-            .unwrap()
-            .unwrap();
-        let tree = unsafe {
-            let rel = pg_sys::index_open(oid, pg_sys::AccessShareLock as i32);
-            let c = crate::am::reader::read_contents(rel);
-            pg_sys::index_close(rel, pg_sys::AccessShareLock as i32);
-            c.tree.clone()
-        };
+        let tree = index_tree(&format!("{table}_idx"));
         let db: Vec<Option<Vec<(Pose, u32)>>> = clips.iter().map(|c| Some(units(c, false))).collect();
         let step = (clips.len() / 40).max(1);
         for q in (0..clips.len()).step_by(step) {
@@ -464,15 +468,7 @@ mod tests {
         if stage.contains("delete") || stage.contains("REINDEX") {
             return;
         }
-        let oid = Spi::get_one::<pg_sys::Oid>(&format!("SELECT '{index}'::regclass::oid"))
-            .unwrap()
-            .unwrap();
-        let tree = unsafe {
-            let rel = pg_sys::index_open(oid, pg_sys::AccessShareLock as i32);
-            let c = crate::am::reader::read_contents(rel);
-            pg_sys::index_close(rel, pg_sys::AccessShareLock as i32);
-            c.tree.clone()
-        };
+        let tree = index_tree(index);
         let rows: Vec<(i64, Vec<i64>)> = Spi::connect(|c| {
             c.select(
                 &format!(

@@ -230,6 +230,14 @@ fn motion_similar_poses_k(
     let k = top_k(k);
     let query = query_clip(query, "motion_similar");
     let features = features.map(|f| crate::feature_sets::parse_features_argument(f, "motion_similar"));
+    if let Some(parent) = index
+        .as_ref()
+        .map(|r| r.oid())
+        .filter(|&o| super::partitions::is_partitioned(o))
+    {
+        let lib = super::partitions::open(parent, features, "motion_similar");
+        return TableIterator::new(lib.rank(&query, k, statistics));
+    }
     let t = open_target(index.map(|r| r.oid()), features, "motion_similar");
     TableIterator::new(rank(&t, &query, k, statistics))
 }
@@ -251,8 +259,18 @@ fn motion_similar_key_k(
     };
     let k = top_k(k);
     let features = features.map(|f| crate::feature_sets::parse_features_argument(f, "motion_similar"));
+    if let Some(parent) = index
+        .as_ref()
+        .map(|r| r.oid())
+        .filter(|&o| super::partitions::is_partitioned(o))
+    {
+        let lib = super::partitions::open(parent, features, "motion_similar");
+        // SAFETY: open targets; the key is looked up through the parent.
+        let query = unsafe { clip_poses_by_key(&lib.parts[0], key, Some(parent), "motion_similar") };
+        return TableIterator::new(lib.rank(&query, k, statistics));
+    }
     let t = open_target(index.map(|r| r.oid()), features, "motion_similar");
-    let query = unsafe { clip_poses_by_key(&t, key, "motion_similar") };
+    let query = unsafe { clip_poses_by_key(&t, key, None, "motion_similar") };
     TableIterator::new(rank(&t, &query, k, statistics))
 }
 
@@ -277,8 +295,9 @@ fn motion_similar_key(
 }
 
 /// The poses of the row with this key (read through SQL, so privileges and
-/// row-level security apply).
-unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> QueryClip {
+/// row-level security apply), in `t`'s table or, with `parent`, in that
+/// partitioned table (the columns named as in `t`'s table, a partition).
+unsafe fn clip_poses_by_key(t: &Target, key: i64, parent: Option<pg_sys::Oid>, caller: &str) -> QueryClip {
     let meta = read_meta(t.index);
     let pose_att = t.pose_attnum();
     if pose_att <= 0 {
@@ -289,6 +308,14 @@ unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> QueryClip {
     }
     let (table, pk) = sql_names(t.heap, meta.pk_attnum);
     let (_, col) = sql_names(t.heap, pose_att);
+    let table = match parent {
+        None => table,
+        Some(p) => {
+            let nsp = pg_sys::get_namespace_name(pg_sys::get_rel_namespace(p));
+            let q = pg_sys::quote_qualified_identifier(nsp, pg_sys::get_rel_name(p));
+            std::ffi::CStr::from_ptr(q).to_string_lossy().into_owned()
+        }
+    };
     let poses: Option<Vec<Option<Pose>>> = Spi::connect(|c| {
         let mut r = c.select(
             &format!("SELECT {col} FROM {table} WHERE {pk} OPERATOR(pg_catalog.=) $1"),
@@ -335,6 +362,12 @@ unsafe fn clip_poses_by_key(t: &Target, key: i64, caller: &str) -> QueryClip {
 fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, clip: Option<Array<Pose>>) -> Option<f64> {
     let index = index?;
     let (query, clip) = (query?, clip?);
+    if super::partitions::is_partitioned(index.oid()) {
+        let lib = super::partitions::open(index.oid(), None, "motion_score");
+        let s = lib.statistics.encode();
+        drop(lib);
+        return motion_score_with_statistics(Some(index), Some(query), Some(clip), Some(&s));
+    }
     let (q, q_cues) = crate::pose::array_poses_and_cues(query, "motion_score");
     let (d, d_cues) = crate::pose::array_poses_and_cues(clip, "motion_score");
     if q.is_empty() || d.is_empty() {
@@ -376,7 +409,12 @@ fn motion_score_with_statistics(
     const WHAT: &str = "motion_score";
     let q = super::ranking::query_clip(query, WHAT).poses;
     let d = super::ranking::query_clip(clip, WHAT).poses;
-    let t = open_target(Some(index.oid()), None, WHAT);
+    // A partitioned table: its first partition's index (they share a tree).
+    let t = if super::partitions::is_partitioned(index.oid()) {
+        super::partitions::open(index.oid(), None, WHAT).parts.swap_remove(0)
+    } else {
+        open_target(Some(index.oid()), None, WHAT)
+    };
     let s = super::statistics::decode(statistics, WHAT);
     // SAFETY: an open index.
     unsafe {

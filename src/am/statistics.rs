@@ -79,21 +79,28 @@ pub fn candidates(contents: &Contents, s: &Statistics, query: &[(u32, u64)]) -> 
     Candidates::new(clips)
 }
 
-/// The index's statistics: N, N_i of every node of its tree (the clips
+/// An index's statistics: N, N_i of every node of its tree (the clips
 /// present, pending ones included, as its searches count them), and the
-/// tree's fingerprint, as bytes.
-#[pg_extern(stable, parallel_safe, strict)]
-fn motion_index_statistics(index: pgrx::PgRelation) -> Vec<u8> {
-    let t = open_target(Some(index.oid()), None, "motion_index_statistics");
-    // SAFETY: an open index.
-    let st = unsafe { IndexStatistics::of(t.index) };
+/// tree's fingerprint.
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation.
+pub unsafe fn of_index(index: pg_sys::Relation) -> Statistics {
+    let st = IndexStatistics::of(index);
     let tree = st.tree();
     Statistics {
         tree: tree_fingerprint(tree),
         clips: st.num_clips(),
         node_clips: (0..tree.nodes.len() as u32).map(|i| st.node_clips(i)).collect(),
     }
-    .encode()
+}
+
+/// The index's statistics ([`of_index`]) as bytes.
+#[pg_extern(stable, parallel_safe, strict)]
+fn motion_index_statistics(index: pgrx::PgRelation) -> Vec<u8> {
+    let t = open_target(Some(index.oid()), None, "motion_index_statistics");
+    // SAFETY: an open index.
+    unsafe { of_index(t.index) }.encode()
 }
 
 /// The statistics of the union of two indexes' clips (same tree); the
