@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! pgmotion eval --locate --labels DATA/labels.csv [--poses-csv …] [--frame-step 4] [--segmented]
-//!               [--min-clips 8 --max-clips 15 --take-seed 0 --blend 0] [--k 50] [--len-lo 0.5 --len-hi 2]
+//!               [--min-clips 8 --max-clips 15 --take-seed 0 --blend 0] [--k 50] [--len-lo 0.75 --len-hi 1.33]
+//!               [--stats units|clips|windows] [--parts]
 //!               [--oracle-every 1] [--format table|json]
 //! ```
 //!
@@ -37,7 +38,7 @@
 use crate::eval::Args as EvalArgs;
 use crate::takes::{assemble, Take, TakeSpec};
 use pgmotion_core::eval::evaluate;
-use pgmotion_core::locate::{iou, Interval, LocateIndex, Space};
+use pgmotion_core::locate::{iou, Interval, LocateIndex, Space, Statistics};
 use pgmotion_core::scoring::{node_counts, FastScorer};
 use pgmotion_core::segment::units;
 use pgmotion_core::vocabtree::{sample_build_frames, sample_build_segments, VocabTree};
@@ -53,10 +54,10 @@ pub struct Opts {
     #[arg(long, default_value_t = 50)]
     pub k: usize,
     /// Shortest interval, in query lengths.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.75)]
     pub len_lo: f64,
     /// Longest interval, in query lengths.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 1.33)]
     pub len_hi: f64,
     /// Run the oracle on every N-th query (0: never).
     #[arg(long, default_value_t = 1)]
@@ -69,6 +70,22 @@ pub struct Opts {
     /// Query with at most this many intervals, spread evenly (0: all).
     #[arg(long, default_value_t = 0)]
     pub max_queries: usize,
+    /// Where w_i comes from: `units` (U/U_i over the takes' frames or
+    /// segments), `clips` (N/N_i over the takes: the whole-take score is
+    /// motion_similar's), or `windows` (N/N_i over windows of
+    /// `--stats-window` frames every `--stats-stride`).
+    #[arg(long, default_value = "units")]
+    pub stats: String,
+    /// Frames per window of `--stats windows`.
+    #[arg(long, default_value_t = 30)]
+    pub stats_window: u32,
+    /// Stride of those windows (0: half the window).
+    #[arg(long, default_value_t = 0)]
+    pub stats_stride: u32,
+    /// Also rank the ground-truth intervals by interval score (a
+    /// diagnostic: located retrieval with perfect boundaries).
+    #[arg(long)]
+    pub parts: bool,
 }
 
 /// Metrics of one method over some queries.
@@ -238,6 +255,19 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
     let pts: Vec<(Pose, u64)> = build.iter().flatten().map(|&p| (p, 1)).collect();
     let tree = VocabTree::build(&pts, &cfg.tree);
     let mut idx = LocateIndex::new(tree, cfg.segmented);
+    idx.statistics = match opts.stats.as_str() {
+        "units" => Statistics::Units,
+        "clips" => Statistics::Clips,
+        "windows" => Statistics::Windows {
+            window: opts.stats_window.max(1),
+            stride: if opts.stats_stride > 0 {
+                opts.stats_stride
+            } else {
+                (opts.stats_window / 2).max(1)
+            },
+        },
+        x => return Err(format!("--stats {x}: expected units, clips or windows")),
+    };
     for t in &takes {
         idx.insert(&t.poses);
     }
@@ -257,6 +287,7 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
     let mut fast: BTreeMap<String, Acc> = BTreeMap::new();
     let mut orac: BTreeMap<String, Acc> = BTreeMap::new();
     let mut wtake: BTreeMap<String, Acc> = BTreeMap::new();
+    let mut parts: BTreeMap<String, Acc> = BTreeMap::new();
     let mut report = Report {
         takes: takes.len(),
         take_frames: takes.iter().map(|t| t.poses.len()).sum(),
@@ -326,10 +357,45 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
                 .collect();
             let m = score_results(&as_intervals, &takes, (ti, pi), &p.label, r);
             wtake.entry(p.label.clone()).or_default().push(m, ms);
+            if opts.parts {
+                // Diagnostic: the ground-truth intervals ranked by interval score.
+                let all_parts: Vec<(u32, u32, u32)> = takes
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(c, t)| t.parts.iter().map(move |x| (c as u32, x.start, x.end)))
+                    .collect();
+                let sc = idx.interval_scores(q, &all_parts)?;
+                let mut iv: Vec<Interval> = all_parts
+                    .iter()
+                    .zip(&sc)
+                    .map(|(&(c, s0, e0), &score)| Interval {
+                        clip: c,
+                        start: s0,
+                        end: e0,
+                        score,
+                    })
+                    .collect();
+                iv.sort_by(|a, b| a.score.partial_cmp(&b.score).unwrap());
+                iv.truncate(k);
+                let m = score_results(&iv, &takes, (ti, pi), &p.label, r);
+                parts.entry(p.label.clone()).or_default().push(m, 0.0);
+            }
             qn += 1;
         }
     }
     report.oracle_windows_note = "the oracle scores every window of the space".into();
+    if opts.parts {
+        let v: Vec<Figures> = parts.values().map(|a| a.figures()).collect();
+        let n = v.len().max(1) as f64;
+        eprintln!(
+            "ground-truth intervals ranked: mAP {:.3} P@10 {:.3}",
+            v.iter().map(|x| x.map).sum::<f64>() / n,
+            v.iter().map(|x| x.p_at_10).sum::<f64>() / n
+        );
+        for (l, a) in &parts {
+            eprintln!("  parts {l}: mAP {:.3}", a.figures().map);
+        }
+    }
     for (l, a) in &fast {
         let wc = whole.labels.get(l).cloned().unwrap_or_default();
         report.labels.insert(

@@ -210,6 +210,90 @@ pub fn weights<S: PostingSource>(src: &S, num_nodes: usize) -> Vec<f64> {
     (0..num_nodes as u32).map(|i| idf(n, src.node_clips(i))).collect()
 }
 
+/// w_i = ln(U / U_i) with the **unit statistics** of an index: U units in
+/// all (frames unsegmented, segments segmented) and U_i of them through
+/// node i (U_i = Σ m_i over node i's postings, U = U_root; node 0 is the
+/// root). The same formula as [`weights`] with units in place of clips;
+/// it is [`window_weights`] with one-frame windows when unsegmented.
+pub fn unit_weights<S: PostingSource>(src: &S, num_nodes: usize) -> Vec<f64> {
+    let count = |i: u32| {
+        let mut m = 0u64;
+        src.for_each_posting(i, |_, x| m += x);
+        m
+    };
+    if num_nodes == 0 {
+        return Vec::new();
+    }
+    let u = count(0);
+    (0..num_nodes as u32).map(|i| idf(u, count(i))).collect()
+}
+
+/// Which statistics give the weights w_i of an in-memory [`LocateIndex`]
+/// (a documented choice of the index: the interval score of a whole clip is
+/// the clip score computed with the same w_i).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Statistics {
+    /// N and N_i of the clips ([`weights`]): the interval score of a whole
+    /// clip is `motion_similar`'s clip score.
+    Clips,
+    /// U and U_i of the units ([`unit_weights`]): what `pgmotion eval
+    /// --locate` uses by default (see docs/locate-report.md).
+    Units,
+    /// Windows of `window` frames every `stride` frames ([`window_weights`]).
+    Windows {
+        /// Frames per window.
+        window: u32,
+        /// Frames between window starts.
+        stride: u32,
+    },
+}
+
+/// w_i = ln(N / N_i) over the fixed-length windows of the clips: every clip
+/// is cut into windows of `window` frames starting every `stride` frames
+/// (the last one ends at the clip's end; a clip shorter than `window` is
+/// one window), N is the number of windows and N_i the number of windows
+/// holding a unit whose path passes through node i (a unit belongs to a
+/// window when they share a frame).
+pub fn window_weights(clips: &[(ClipId, &ClipSeq)], paths: &PathTable, window: u32, stride: u32) -> Vec<f64> {
+    let window = window.max(1);
+    let stride = stride.max(1);
+    let nn = paths.len();
+    let mut ni = vec![0u64; nn];
+    let mut stamp = vec![u64::MAX; nn];
+    let mut n = 0u64;
+    for &(_, seq) in clips {
+        if seq.units() == 0 {
+            continue;
+        }
+        let mut starts = Vec::new();
+        if seq.frames <= window {
+            starts.push(0);
+        } else {
+            let mut s = 0u32;
+            while s + window < seq.frames {
+                starts.push(s);
+                s += stride;
+            }
+            starts.push(seq.frames - window);
+        }
+        for s in starts {
+            let e = (s + window).min(seq.frames);
+            let ua = seq.unit_of_frame(s);
+            let ub = seq.unit_of_frame(e - 1);
+            for u in ua..=ub {
+                paths.for_each_on_path(seq.leaves[u], |i| {
+                    if stamp[i as usize] != n {
+                        stamp[i as usize] = n;
+                        ni[i as usize] += 1;
+                    }
+                });
+            }
+            n += 1;
+        }
+    }
+    ni.iter().map(|&c| idf(n, c)).collect()
+}
+
 /// A clip as its units: the leaf each unit reached, its count and its first
 /// frame (0-based); `frames` is the clip's length.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -807,6 +891,9 @@ pub struct LocateIndex {
     clips: Vec<ClipSeq>,
     mem: MemIndex,
     weights: Vec<f64>,
+    /// Where w_i comes from (set before [`LocateIndex::refresh`];
+    /// [`Statistics::Clips`] after [`LocateIndex::new`]).
+    pub statistics: Statistics,
 }
 
 impl LocateIndex {
@@ -820,6 +907,7 @@ impl LocateIndex {
             clips: Vec::new(),
             mem: MemIndex::new(n),
             weights: Vec::new(),
+            statistics: Statistics::Clips,
         }
     }
 
@@ -832,10 +920,15 @@ impl LocateIndex {
         id
     }
 
-    /// Recomputes N_i, w_i and the clip norms.
+    /// Recomputes N_i, the clip norms and w_i (from [`LocateIndex::statistics`]).
     pub fn refresh(&mut self) {
         self.mem.refresh();
-        self.weights = weights(&self.mem, self.tree.nodes.len());
+        let nn = self.tree.nodes.len();
+        self.weights = match self.statistics {
+            Statistics::Clips => weights(&self.mem, nn),
+            Statistics::Units => unit_weights(&self.mem, nn),
+            Statistics::Windows { window, stride } => window_weights(&self.all(), &self.paths, window, stride),
+        };
     }
 
     /// The whole-clip statistics.
@@ -898,6 +991,31 @@ impl LocateIndex {
     pub fn oracle(&self, poses: &[Pose], k: usize, space: &Space) -> Result<Vec<Interval>, LocateError> {
         let q = self.query(poses)?;
         oracle(&self.all(), &self.paths, &self.weights, &q, k, space)
+    }
+
+    /// The scores of many intervals `(clip, start, end)` (frames 1-based
+    /// inclusive; valid ones only), each clip prepared once.
+    pub fn interval_scores(&self, poses: &[Pose], intervals: &[(ClipId, u32, u32)]) -> Result<Vec<f64>, String> {
+        let q = self.query(poses).map_err(|e| e.to_string())?;
+        let mut cache = LeafCache::new(&self.paths, &self.weights, &q);
+        let mut prepared: Vec<Option<Prepared>> = (0..self.clips.len()).map(|_| None).collect();
+        let mut out = Vec::with_capacity(intervals.len());
+        for &(c, start, end) in intervals {
+            let seq = self.clips.get(c as usize).ok_or_else(|| format!("no clip {c}"))?;
+            if start == 0 || start > end || end > seq.frames {
+                return Err(format!(
+                    "frames {start}..{end} are not within 1..{} of clip {c}",
+                    seq.frames
+                ));
+            }
+            let p = prepared[c as usize].get_or_insert_with(|| {
+                let mut p = Prepared::new(seq, &q, &mut cache, seq.units().max(1));
+                p.fill(&mut cache);
+                p
+            });
+            out.push(p.score(&q, seq.unit_of_frame(start - 1), seq.unit_of_frame(end - 1)));
+        }
+        Ok(out)
     }
 
     /// The score of one interval (frames 1-based inclusive) of a clip; in

@@ -5,7 +5,10 @@
 //! score 0, bad arguments are errors.
 
 use pgmotion_core::ap::ApParams;
-use pgmotion_core::locate::{iou, nms, reference_interval_score, Interval, LocateError, LocateIndex, Space};
+use pgmotion_core::locate::{
+    iou, nms, reference_interval_score, unit_weights, window_weights, Interval, LocateError, LocateIndex, PathTable,
+    Space, Statistics,
+};
 use pgmotion_core::scoring::{node_counts, FastScorer, PostingSource};
 use pgmotion_core::segment::units;
 use pgmotion_core::vocabtree::{Sampling, TreeParams, VocabTree};
@@ -45,6 +48,10 @@ fn small_params() -> TreeParams {
 }
 
 fn index(clips: &[Vec<Pose>], segmented: bool) -> LocateIndex {
+    index_with(clips, segmented, Statistics::Clips)
+}
+
+fn index_with(clips: &[Vec<Pose>], segmented: bool, statistics: Statistics) -> LocateIndex {
     let seqs: Vec<&[Pose]> = clips.iter().map(|c| c.as_slice()).collect();
     let tree = VocabTree::build_from_clips(
         seqs.iter().copied(),
@@ -55,6 +62,7 @@ fn index(clips: &[Vec<Pose>], segmented: bool) -> LocateIndex {
         &small_params(),
     );
     let mut idx = LocateIndex::new(tree, segmented);
+    idx.statistics = statistics;
     for c in clips {
         idx.insert(c);
     }
@@ -147,6 +155,57 @@ proptest! {
     }
 }
 
+fn stats_strategy() -> impl Strategy<Value = Statistics> {
+    prop_oneof![
+        Just(Statistics::Clips),
+        Just(Statistics::Units),
+        (1u32..20, 1u32..10).prop_map(|(window, stride)| Statistics::Windows { window, stride }),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 30, .. ProptestConfig::default() })]
+
+    /// Under every choice of statistics: the fast search is the oracle, the
+    /// interval score is the dense definition with those weights, and the
+    /// whole clip's interval score is the clip score with those weights.
+    #[test]
+    fn statistics_keep_the_definitions(
+        clips in prop::collection::vec(clip_strategy(5, 60), 1..5),
+        query in clip_strategy(1, 25),
+        segmented in any::<bool>(),
+        stats in stats_strategy(),
+        k in 1usize..8,
+        pick in any::<prop::sample::Index>(),
+    ) {
+        let idx = index_with(&clips, segmented, stats);
+        let space = Space::around(query.len(), 0.75, 1.33);
+        let o = idx.oracle(&query, k, &space).unwrap();
+        let (f, _) = idx.locate_with(&query, k, &space, 0).unwrap();
+        same(&f, &o);
+        let c = pick.index(clips.len());
+        let len = clips[c].len() as u32;
+        let whole = idx.interval_score(&query, c as u32, 1, len).unwrap();
+        let want = reference_interval_score(&idx.tree, idx.weights(), &units(&query, segmented), &units(&clips[c], segmented));
+        prop_assert!((whole - want).abs() < 1e-9, "{whole} vs {want}");
+    }
+
+    /// Unit statistics are one-frame windows when unsegmented.
+    #[test]
+    fn unit_weights_are_one_frame_windows(clips in prop::collection::vec(clip_strategy(1, 40), 1..5)) {
+        let idx = index_with(&clips, false, Statistics::Units);
+        let seqs: Vec<_> = (0..clips.len() as u32).map(|i| (i, idx.clip(i))).collect();
+        let paths = PathTable::from_tree(&idx.tree);
+        let w1 = window_weights(&seqs, &paths, 1, 1);
+        let wu = unit_weights(idx.mem(), idx.tree.nodes.len());
+        prop_assert_eq!(wu.len(), w1.len());
+        for (a, b) in wu.iter().zip(&w1) {
+            prop_assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        }
+        prop_assert_eq!(idx.weights(), &wu[..]);
+    }
+}
+
 /// Takes made of distinct motions; a query cut from one finds itself at its
 /// own frames with score 0, first.
 #[test]
@@ -168,17 +227,19 @@ fn a_cut_finds_itself_at_its_frames() {
             .collect();
         takes.push(take);
     }
-    let idx = index(&takes, false);
-    for &(t, s, e) in &[(0usize, 40usize, 79usize), (2, 101, 160), (3, 1, 30), (1, 250, 300)] {
-        let q = takes[t][s - 1..e].to_vec();
-        let r = idx.locate(&q, 5, &Space::around(q.len(), 0.5, 2.0)).unwrap();
-        assert_eq!(
-            (r[0].clip as usize, r[0].start as usize, r[0].end as usize),
-            (t, s, e),
-            "{r:?}"
-        );
-        assert!(r[0].score.abs() < 1e-9, "{r:?}");
-        same(&r, &idx.oracle(&q, 5, &Space::around(q.len(), 0.5, 2.0)).unwrap());
+    for stats in [Statistics::Clips, Statistics::Units] {
+        let idx = index_with(&takes, false, stats);
+        for &(t, s, e) in &[(0usize, 40usize, 79usize), (2, 101, 160), (3, 1, 30), (1, 250, 300)] {
+            let q = takes[t][s - 1..e].to_vec();
+            let r = idx.locate(&q, 5, &Space::around(q.len(), 0.5, 2.0)).unwrap();
+            assert_eq!(
+                (r[0].clip as usize, r[0].start as usize, r[0].end as usize),
+                (t, s, e),
+                "{r:?}"
+            );
+            assert!(r[0].score.abs() < 1e-9, "{r:?}");
+            same(&r, &idx.oracle(&q, 5, &Space::around(q.len(), 0.5, 2.0)).unwrap());
+        }
     }
 }
 
