@@ -37,7 +37,7 @@
 
 use crate::eval::Args as EvalArgs;
 use crate::takes::{assemble, Take, TakeSpec};
-use pgmotion_core::eval::evaluate;
+use pgmotion_core::eval::{evaluate, EvalClip};
 use pgmotion_core::locate::{iou, Interval, LocateIndex, Space, Statistics};
 use pgmotion_core::scoring::{node_counts, FastScorer};
 use pgmotion_core::segment::units;
@@ -76,6 +76,20 @@ pub struct Opts {
     /// `--stats-window` frames every `--stats-stride`).
     #[arg(long, default_value = "units")]
     pub stats: String,
+    /// The fast search timed: `table` (the index's tables, built once),
+    /// `call` (tables built per query, as `locate_clips`), `blocks` (no
+    /// tables: block pairs over every unit).
+    #[arg(long, default_value = "table")]
+    pub search: String,
+    /// Clips whose file contains this string are kept out of the takes and
+    /// queried whole (e.g. `HDM_dg_`: another actor's performances); the
+    /// hits are the take intervals of their label. Default: queries cut
+    /// from the takes.
+    #[arg(long)]
+    pub query_from: Option<String>,
+    /// Units per chunk of the tables (0: 64).
+    #[arg(long, default_value_t = 0)]
+    pub chunk: usize,
     /// Frames per window of `--stats windows`.
     #[arg(long, default_value_t = 30)]
     pub stats_window: u32,
@@ -166,18 +180,26 @@ pub struct Report {
     pub oracle_runs: usize,
     /// Windows the fast search scored, summed, and block pairs it opened.
     pub fast_windows: u64,
+    /// CPU ms of the index's refresh (statistics and tables).
+    pub refresh_ms: f64,
+    /// Bytes of the fast search's tables.
+    pub table_bytes: usize,
     pub oracle_windows_note: String,
 }
+
+/// A query: its poses, label, own interval (take, part) if cut from a take,
+/// R and a name for errors.
+type QueryCase<'a> = (&'a [Pose], &'a String, Option<(usize, usize)>, usize, String);
 
 /// AP, P@10 and mean IoU of hits for one result list.
 fn score_results(
     results: &[Interval],
     takes: &[Take],
-    own: (usize, usize),
+    own: Option<(usize, usize)>,
     label: &str,
     r: usize,
 ) -> (f64, f64, Option<f64>) {
-    let own_part = &takes[own.0].parts[own.1];
+    let own_part = own.map(|o| (o, &takes[o.0].parts[o.1]));
     let mut matched: HashMap<(usize, usize), bool> = HashMap::new();
     let mut hits = 0usize;
     let mut ap = 0.0;
@@ -186,13 +208,15 @@ fn score_results(
     let mut rank = 0usize;
     for res in results {
         let t = res.clip as usize;
-        if t == own.0 && iou((res.start, res.end), (own_part.start, own_part.end)) >= 0.5 {
-            continue;
+        if let Some((o, op)) = own_part {
+            if t == o.0 && iou((res.start, res.end), (op.start, op.end)) >= 0.5 {
+                continue;
+            }
         }
         rank += 1;
         let mut best: Option<(usize, f64)> = None;
         for (pi, p) in takes[t].parts.iter().enumerate() {
-            if p.label != label || (t, pi) == own || matched.contains_key(&(t, pi)) {
+            if p.label != label || Some((t, pi)) == own || matched.contains_key(&(t, pi)) {
                 continue;
             }
             let x = iou((res.start, res.end), (p.start, p.end));
@@ -230,7 +254,14 @@ fn cpu_ms() -> f64 {
 /// Runs the evaluation.
 pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
     let cfg = args.config()?;
-    let clips = crate::takes::load(&args.labels, args.poses_csv.as_deref(), cfg.frame_step)?;
+    let all_clips = crate::takes::load(&args.labels, args.poses_csv.as_deref(), cfg.frame_step)?;
+    let (clips, held): (Vec<EvalClip>, Vec<EvalClip>) = match &opts.query_from {
+        Some(pat) => all_clips.iter().cloned().partition(|c| !c.key.contains(pat.as_str())),
+        None => (all_clips.clone(), Vec::new()),
+    };
+    if opts.query_from.is_some() && (held.is_empty() || clips.is_empty()) {
+        return Err("--query-from: no clips on one side".into());
+    }
     let mut takes = Vec::new();
     for r in 0..opts.replicate.max(1) {
         let spec = TakeSpec {
@@ -268,15 +299,19 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
         },
         x => return Err(format!("--stats {x}: expected units, clips or windows")),
     };
+    idx.chunk = opts.chunk;
     for t in &takes {
         idx.insert(&t.poses);
     }
+    let t0 = cpu_ms();
     idx.refresh();
+    let refresh_ms = cpu_ms() - t0;
+    let table_bytes = idx.table().bytes();
     // Whole clips, the usual way (frames already downsampled here).
     let whole = {
         let mut c = cfg.clone();
         c.frame_step = 1;
-        evaluate(&clips, &c)
+        evaluate(&all_clips, &c)
     };
     let mut count: HashMap<&str, usize> = HashMap::new();
     for t in &takes {
@@ -293,17 +328,29 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
         take_frames: takes.iter().map(|t| t.poses.len()).sum(),
         clips: clips.len(),
         tree_nodes: idx.tree.nodes.len(),
+        refresh_ms,
+        table_bytes,
         ..Report::default()
     };
     let live = idx.mem().live_clips();
     let mut scorer = FastScorer::new();
     let mut qn = 0usize;
+    // (take, part) cut from a take, or (usize::MAX, held clip).
     let mut queries: Vec<(usize, usize)> = Vec::new();
-    for (ti, t) in takes.iter().enumerate() {
-        for (pi, p) in t.parts.iter().enumerate() {
-            let n = count[p.label.as_str()];
-            if n >= args.min_label_clips && n >= 2 {
-                queries.push((ti, pi));
+    if held.is_empty() {
+        for (ti, t) in takes.iter().enumerate() {
+            for (pi, p) in t.parts.iter().enumerate() {
+                let n = count[p.label.as_str()];
+                if n >= args.min_label_clips && n >= 2 {
+                    queries.push((ti, pi));
+                }
+            }
+        }
+    } else {
+        for (hi, c) in held.iter().enumerate() {
+            let n = count.get(c.label.as_str()).copied().unwrap_or(0);
+            if n >= args.min_label_clips && n >= 1 {
+                queries.push((usize::MAX, hi));
             }
         }
     }
@@ -316,30 +363,44 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
     report.queries = queries.len();
     {
         for &(ti, pi) in &queries {
-            let t = &takes[ti];
-            let p = &t.parts[pi];
-            let n = count[p.label.as_str()];
-            let r = n - 1;
-            let q = &t.poses[p.start as usize - 1..p.end as usize];
+            let (q, label, own, r, what): QueryCase = if ti == usize::MAX {
+                let c = &held[pi];
+                (&c.poses, &c.label, None, count[c.label.as_str()], c.key.clone())
+            } else {
+                let t = &takes[ti];
+                let p = &t.parts[pi];
+                let q = &t.poses[p.start as usize - 1..p.end as usize];
+                (
+                    q,
+                    &p.label,
+                    Some((ti, pi)),
+                    count[p.label.as_str()] - 1,
+                    format!("{} in {}", p.source, t.name),
+                )
+            };
             let space = Space::around(q.len(), opts.len_lo, opts.len_hi);
             // One more than k: the query's own interval is dropped.
             let k = opts.k + 1;
             let t0 = cpu_ms();
-            let (res, stats) = idx
-                .locate_with(q, k, &space, 0)
-                .map_err(|e| format!("{} in {}: {e}", p.source, t.name))?;
+            let found = match opts.search.as_str() {
+                "table" => idx.locate_with(q, k, &space, 0),
+                "call" => idx.locate_clips_with(q, k, &space, 0),
+                "blocks" => idx.locate_blocks_with(q, k, &space, 0),
+                x => return Err(format!("--search {x}: expected table, call or blocks")),
+            };
+            let (res, stats) = found.map_err(|e| format!("{what}: {e}"))?;
             let ms = cpu_ms() - t0;
             report.fast_windows += stats.windows as u64;
-            let m = score_results(&res, &takes, (ti, pi), &p.label, r);
-            fast.entry(p.label.clone()).or_default().push(m, ms);
+            let m = score_results(&res, &takes, own, label, r);
+            fast.entry(label.clone()).or_default().push(m, ms);
             if opts.oracle_every > 0 && qn.is_multiple_of(opts.oracle_every) {
                 let t0 = cpu_ms();
                 let o = idx.oracle(q, k, &space).map_err(|e| e.to_string())?;
                 let ms = cpu_ms() - t0;
                 report.oracle_runs += 1;
                 report.oracle_agree += usize::from(same(&o, &res));
-                let m = score_results(&o, &takes, (ti, pi), &p.label, r);
-                orac.entry(p.label.clone()).or_default().push(m, ms);
+                let m = score_results(&o, &takes, own, label, r);
+                orac.entry(label.clone()).or_default().push(m, ms);
             }
             // Whole takes ranked by clip score, each returned whole.
             let t0 = cpu_ms();
@@ -355,8 +416,8 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
                     score: s,
                 })
                 .collect();
-            let m = score_results(&as_intervals, &takes, (ti, pi), &p.label, r);
-            wtake.entry(p.label.clone()).or_default().push(m, ms);
+            let m = score_results(&as_intervals, &takes, own, label, r);
+            wtake.entry(label.clone()).or_default().push(m, ms);
             if opts.parts {
                 // Diagnostic: the ground-truth intervals ranked by interval score.
                 let all_parts: Vec<(u32, u32, u32)> = takes
@@ -377,8 +438,8 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
                     .collect();
                 iv.sort_by(|a, b| a.score.partial_cmp(&b.score).unwrap());
                 iv.truncate(k);
-                let m = score_results(&iv, &takes, (ti, pi), &p.label, r);
-                parts.entry(p.label.clone()).or_default().push(m, 0.0);
+                let m = score_results(&iv, &takes, own, label, r);
+                parts.entry(label.clone()).or_default().push(m, 0.0);
             }
             qn += 1;
         }
@@ -497,7 +558,8 @@ pub fn table(r: &Report) -> String {
     let a = &r.average;
     s.push_str(&format!(
         "{} takes ({} frames) of {} clips, {} tree nodes; located/whole-clip mAP {:.3}; fast = oracle on {} of {} queries; \
-         p50 CPU ms: fast {:.2}, oracle {}, whole take {:.3}; {} windows scored by the fast search\n",
+         p50 CPU ms: fast {:.2}, oracle {}, whole take {:.3}; {} windows scored by the fast search; \
+         refresh {:.0} CPU ms, tables {} bytes\n",
         r.takes,
         r.take_frames,
         r.clips,
@@ -508,7 +570,9 @@ pub fn table(r: &Report) -> String {
         a.fast.p50_ms,
         a.oracle.as_ref().map(|o| format!("{:.2}", o.p50_ms)).unwrap_or_else(|| "-".into()),
         a.whole_take.p50_ms,
-        r.fast_windows
+        r.fast_windows,
+        r.refresh_ms,
+        r.table_bytes
     ));
     s
 }

@@ -152,6 +152,8 @@ pub enum LocateError {
     NoResults,
     /// min_frames > max_frames, or min_frames = 0.
     BadSpace,
+    /// The [`LocateTable`] was built from other clips.
+    TableMismatch,
 }
 
 impl std::fmt::Display for LocateError {
@@ -160,6 +162,7 @@ impl std::fmt::Display for LocateError {
             LocateError::EmptyQuery => write!(f, "the query has no frames"),
             LocateError::NoResults => write!(f, "k must be at least 1"),
             LocateError::BadSpace => write!(f, "the interval lengths are empty (min_frames > max_frames or 0)"),
+            LocateError::TableMismatch => write!(f, "the locate table was built from other clips"),
         }
     }
 }
@@ -405,42 +408,68 @@ impl Query {
     }
 }
 
-/// A clip prepared for one query: per-unit prefix sums of the path weight,
-/// the prefix counts through each node of Q at every `block`-th unit (and
-/// at the end), and, once asked for, at every unit.
+/// Prefix sums of count · Σ_{i ∈ path} w_i over a clip's units (length
+/// units + 1), `path_w(leaf)` giving the path sums: the one computation of
+/// D both searches use.
+fn prefix_weights(seq: &ClipSeq, mut path_w: impl FnMut(u32) -> f64) -> Vec<f64> {
+    let mut pw = Vec::with_capacity(seq.units() + 1);
+    pw.push(0.0);
+    let mut acc = 0.0;
+    for k in 0..seq.units() {
+        acc += seq.counts[k] as f64 * path_w(seq.leaves[k]);
+        pw.push(acc);
+    }
+    pw
+}
+
+/// A region `base .. end` (units) of a clip prepared for one query: the
+/// clip's prefix sums of the path weight, the prefix counts through each
+/// node of Q (from `base`) at every `block`-th unit of the region (and at
+/// its end), and, once asked for, at every unit.
 struct Prepared<'a> {
     seq: &'a ClipSeq,
-    /// Prefix of count · Σ_{i ∈ path} w_i, length units + 1.
-    pw: Vec<f64>,
-    /// Prefix counts at units 0, B, 2B, …, and at the end: row-major
-    /// `[(blocks + 1) × |Q|]`.
+    /// Prefix of count · Σ_{i ∈ path} w_i over the whole clip, length units + 1.
+    pw: std::borrow::Cow<'a, [f64]>,
+    base: usize,
+    end: usize,
+    /// Prefix counts (from `base`) at units base, base + B, …, and at `end`:
+    /// row-major `[(blocks + 1) × |Q|]`.
     snap: Vec<u32>,
     block: usize,
-    /// Prefix counts at every unit, `[(units + 1) × |Q|]` (empty until
-    /// [`Prepared::fill`]).
+    /// Prefix counts at every unit of the region, `[(end − base + 1) × |Q|]`
+    /// (empty until [`Prepared::fill`]).
     pc: Vec<u32>,
     q: usize,
 }
 
 impl<'a> Prepared<'a> {
+    /// The whole clip, its prefix weights computed here.
     fn new(seq: &'a ClipSeq, query: &Query, cache: &mut LeafCache, block: usize) -> Prepared<'a> {
-        let u = seq.units();
+        let pw = prefix_weights(seq, |l| cache.get(l).0);
+        Prepared::region(seq, std::borrow::Cow::Owned(pw), 0, seq.units(), query, cache, block)
+    }
+
+    /// Units `base .. end` of a clip whose prefix weights are `pw`.
+    fn region(
+        seq: &'a ClipSeq,
+        pw: std::borrow::Cow<'a, [f64]>,
+        base: usize,
+        end: usize,
+        query: &Query,
+        cache: &mut LeafCache,
+        block: usize,
+    ) -> Prepared<'a> {
         let nq = query.len();
         let block = block.max(1);
-        let nb = u.div_ceil(block);
-        let mut pw = Vec::with_capacity(u + 1);
+        let nb = (end - base).div_ceil(block);
         let mut snap = Vec::with_capacity((nb + 1) * nq);
         let mut run = vec![0u32; nq];
-        pw.push(0.0);
-        let mut acc = 0.0;
-        for k in 0..u {
-            if k % block == 0 {
+        for k in base..end {
+            if (k - base).is_multiple_of(block) {
                 snap.extend_from_slice(&run);
             }
-            let (w, slots) = cache.get(seq.leaves[k]);
+            let (_, slots) = cache.get(seq.leaves[k]);
             let c = seq.counts[k];
-            acc += c as f64 * w;
-            pw.push(acc);
             for &j in slots {
                 run[j as usize] += c;
             }
@@ -449,6 +478,8 @@ impl<'a> Prepared<'a> {
         Prepared {
             seq,
             pw,
+            base,
+            end,
             snap,
             block,
             pc: Vec::new(),
@@ -456,17 +487,28 @@ impl<'a> Prepared<'a> {
         }
     }
 
+    /// Blocks of the region.
+    fn blocks(&self) -> usize {
+        (self.end - self.base).div_ceil(self.block)
+    }
+
+    /// First unit of local block `b` (clamped to the end).
+    #[inline]
+    fn block_start(&self, b: usize) -> usize {
+        (self.base + b * self.block).min(self.end)
+    }
+
     /// Computes the per-unit prefix counts (once).
     fn fill(&mut self, cache: &mut LeafCache) {
         if !self.pc.is_empty() || self.q == 0 {
             return;
         }
-        let u = self.seq.units();
+        let n = self.end - self.base;
         let nq = self.q;
-        let mut pc = vec![0u32; (u + 1) * nq];
-        for k in 0..u {
-            let (_, slots) = cache.get(self.seq.leaves[k]);
-            let c = self.seq.counts[k];
+        let mut pc = vec![0u32; (n + 1) * nq];
+        for k in 0..n {
+            let (_, slots) = cache.get(self.seq.leaves[self.base + k]);
+            let c = self.seq.counts[self.base + k];
             let (prev, next) = pc.split_at_mut((k + 1) * nq);
             next[..nq].copy_from_slice(&prev[k * nq..]);
             for &j in slots {
@@ -476,14 +518,15 @@ impl<'a> Prepared<'a> {
         self.pc = pc;
     }
 
-    /// The exact score of units `ua ..= ub`: the one scorer both searches
-    /// use (after [`Prepared::fill`]).
+    /// The exact score of units `ua ..= ub` (clip units, inside the region):
+    /// the one scorer both searches use (after [`Prepared::fill`]).
     #[inline]
     fn score(&self, query: &Query, ua: usize, ub: usize) -> f64 {
         let d = self.pw[ub + 1] - self.pw[ua];
         let s = if d > 0.0 && self.q > 0 {
-            let hi = &self.pc[(ub + 1) * self.q..(ub + 2) * self.q];
-            let lo = &self.pc[ua * self.q..(ua + 1) * self.q];
+            let (la, lb) = (ua - self.base, ub - self.base);
+            let hi = &self.pc[(lb + 1) * self.q..(lb + 2) * self.q];
+            let lo = &self.pc[la * self.q..(la + 1) * self.q];
             sum_min(query, hi, lo, d)
         } else {
             0.0
@@ -491,13 +534,11 @@ impl<'a> Prepared<'a> {
         score_from_parts(query.nonzero, d > 0.0, s)
     }
 
-    /// A lower bound on the score of windows with start in block `sa` and
-    /// end in block `eb` (`sa ≤ eb`).
+    /// A lower bound on the score of windows with start in local block `sa`
+    /// and end in local block `eb` (`sa ≤ eb`).
     fn bound(&self, query: &Query, sa: usize, eb: usize) -> f64 {
-        let u = self.seq.units();
-        let a0 = sa * self.block;
-        let a1 = (a0 + self.block).min(u);
-        let b0 = eb * self.block;
+        let a1 = self.block_start(sa + 1);
+        let b0 = self.block_start(eb);
         // Shortest window: latest start, earliest end.
         let dmin = if a1 - 1 <= b0 {
             self.pw[b0 + 1] - self.pw[a1 - 1]
@@ -506,7 +547,7 @@ impl<'a> Prepared<'a> {
         };
         if dmin <= 0.0 {
             // Some window may have D = 0 (score ‖q̂‖₁) or any similarity.
-            return score_from_parts(query.nonzero, true, 1.0).min(score_from_parts(query.nonzero, false, 0.0));
+            return least_score(query);
         }
         let hi = &self.snap[(eb + 1) * self.q..(eb + 2) * self.q];
         let lo = &self.snap[sa * self.q..(sa + 1) * self.q];
@@ -514,6 +555,11 @@ impl<'a> Prepared<'a> {
         // Rounding: the exact scores of these windows are at least this.
         score_from_parts(query.nonzero, true, s.min(1.0)) - 1e-9
     }
+}
+
+/// The least score any window can have.
+fn least_score(query: &Query) -> f64 {
+    score_from_parts(query.nonzero, true, 1.0).min(score_from_parts(query.nonzero, false, 0.0))
 }
 
 /// Σ_j min(q̂_j, (hi_j − lo_j) w_j / d): the similarity of counts
@@ -530,6 +576,18 @@ fn sum_min(query: &Query, hi: &[u32], lo: &[u32], d: f64) -> f64 {
         }
     }
     s
+}
+
+/// Σ w_i over a node's root-to-node path, summed from the root: the one
+/// computation of a unit's weight.
+fn path_weight(paths: &PathTable, weights: &[f64], node: u32) -> f64 {
+    let mut path = Vec::new();
+    paths.for_each_on_path(node, |i| path.push(i));
+    let mut w = 0.0;
+    for &i in path.iter().rev() {
+        w += weights.get(i as usize).copied().unwrap_or(0.0);
+    }
+    w
 }
 
 /// Per node reached: (Σ w over its path, the Q slots on its path), dense
@@ -557,17 +615,14 @@ impl<'a> LeafCache<'a> {
     fn get(&mut self, leaf: u32) -> (f64, &[u32]) {
         let mut k = self.slot[leaf as usize];
         if k == u32::MAX {
-            let mut path = Vec::new();
-            self.paths.for_each_on_path(leaf, |i| path.push(i));
-            path.reverse();
-            let mut w = 0.0;
+            let w = path_weight(self.paths, self.weights, leaf);
             let mut slots = Vec::new();
-            for i in path {
-                w += self.weights.get(i as usize).copied().unwrap_or(0.0);
+            self.paths.for_each_on_path(leaf, |i| {
                 if let Ok(j) = self.query.nodes.binary_search(&i) {
                     slots.push(j as u32);
                 }
-            }
+            });
+            slots.reverse();
             k = self.entries.len() as u32;
             self.entries.push((w, slots));
             self.slot[leaf as usize] = k;
@@ -759,9 +814,28 @@ pub fn default_block(space: &Space, seqs: &[(ClipId, &ClipSeq)]) -> usize {
     ((space.min_frames as f64 / frames_per_unit / 8.0) as usize).clamp(2, 32)
 }
 
-/// The fast search: the same result as [`oracle`] (see the module
-/// documentation), with block pairs of `block` units (0: [`default_block`]).
+/// The fast search: the same result as [`oracle`], bit for bit. Builds a
+/// [`LocateTable`] for this call's space ([`LocateTable::build_for`], chunks
+/// of 64 units) and runs [`locate_table`] with block pairs of `block` units
+/// (0: [`default_block`]). An index answering many queries over the same
+/// clips should build the table once and call [`locate_table`].
 pub fn locate_clips(
+    clips: &[(ClipId, &ClipSeq)],
+    paths: &PathTable,
+    weights: &[f64],
+    query: &Query,
+    k: usize,
+    space: &Space,
+    block: usize,
+) -> Result<(Vec<Interval>, LocateStats), LocateError> {
+    check(query, k, space)?;
+    let table = LocateTable::build_for(clips, paths, weights, 0, space);
+    locate_table(&table, clips, paths, weights, query, k, space, block)
+}
+
+/// The block-pair search without chunks (see the module documentation):
+/// the same result as [`oracle`], every unit of every clip prepared.
+pub fn locate_blocks(
     clips: &[(ClipId, &ClipSeq)],
     paths: &PathTable,
     weights: &[f64],
@@ -879,6 +953,401 @@ pub fn locate_clips(
     }
 }
 
+/// Levels of [`LocateTable`]'s shortest-window ladder: windows of at least
+/// 2^l frames, l < LADDER.
+const LADDER: usize = 21;
+
+/// Query-independent tables for [`locate_table`] over a fixed set of clips
+/// and weights: each clip's prefix sums of the unit weights (D of any
+/// window in two reads), its units cut into chunks of `chunk` units, per
+/// node the chunks holding a unit through it with the count (a posting
+/// list of chunks), and per chunk and l the least D of a window starting
+/// in the chunk and covering at least 2^l frames. Built in one pass over
+/// the units (units × path length); about 8 bytes per (node, chunk) pair
+/// plus 8 bytes per unit.
+#[derive(Clone, Debug, Default)]
+pub struct LocateTable {
+    chunk: usize,
+    levels: u32,
+    pw: Vec<Vec<f64>>,
+    first_chunk: Vec<usize>,
+    node_off: Vec<usize>,
+    node_chunk: Vec<u32>,
+    node_count: Vec<u32>,
+    dmin: Vec<f64>,
+    units: Vec<usize>,
+}
+
+impl LocateTable {
+    /// The tables of `clips` (in this order) under `weights`, with chunks of
+    /// `chunk` units (0: 64), for every window space.
+    pub fn build(clips: &[(ClipId, &ClipSeq)], paths: &PathTable, weights: &[f64], chunk: usize) -> LocateTable {
+        LocateTable::build_levels(clips, paths, weights, chunk, (1 << LADDER) - 1)
+    }
+
+    /// The tables for one window space only (what one call needs).
+    pub fn build_for(
+        clips: &[(ClipId, &ClipSeq)],
+        paths: &PathTable,
+        weights: &[f64],
+        chunk: usize,
+        space: &Space,
+    ) -> LocateTable {
+        LocateTable::build_levels(clips, paths, weights, chunk, 1 << ladder_level(space))
+    }
+
+    fn build_levels(
+        clips: &[(ClipId, &ClipSeq)],
+        paths: &PathTable,
+        weights: &[f64],
+        chunk: usize,
+        levels: u32,
+    ) -> LocateTable {
+        let chunk = if chunk == 0 { 64 } else { chunk };
+        let nn = paths.len();
+        let mut memo = vec![f64::NAN; nn];
+        let mut t = LocateTable {
+            chunk,
+            levels,
+            first_chunk: vec![0],
+            ..LocateTable::default()
+        };
+        let mut per_node: Vec<Vec<(u32, u32)>> = vec![Vec::new(); nn];
+        let mut acc = vec![0u32; nn];
+        let mut touched: Vec<u32> = Vec::new();
+        for &(_, seq) in clips {
+            let pw = prefix_weights(seq, |l| {
+                let m = &mut memo[l as usize];
+                if m.is_nan() {
+                    *m = path_weight(paths, weights, l);
+                }
+                *m
+            });
+            let u = seq.units();
+            let nch = u.div_ceil(chunk);
+            let c0 = *t.first_chunk.last().unwrap();
+            for ch in 0..nch {
+                for k in ch * chunk..((ch + 1) * chunk).min(u) {
+                    let c = seq.counts[k];
+                    paths.for_each_on_path(seq.leaves[k], |i| {
+                        if acc[i as usize] == 0 {
+                            touched.push(i);
+                        }
+                        acc[i as usize] += c;
+                    });
+                }
+                for &i in &touched {
+                    per_node[i as usize].push(((c0 + ch) as u32, acc[i as usize]));
+                    acc[i as usize] = 0;
+                }
+                touched.clear();
+            }
+            // Shortest windows covering ≥ 2^l frames, per start; least per chunk.
+            let mut dm = vec![f64::INFINITY; nch * LADDER];
+            for l in 0..LADDER {
+                let len = 1u64 << l;
+                if levels & (1 << l) == 0 {
+                    continue;
+                }
+                if len > seq.frames as u64 {
+                    break;
+                }
+                let mut e = 0usize;
+                for s in 0..u {
+                    e = e.max(s);
+                    while e < u && ((seq.span(s, e).1 - seq.starts[s]) as u64) < len {
+                        e += 1;
+                    }
+                    if e >= u {
+                        break;
+                    }
+                    let d = pw[e + 1] - pw[s];
+                    let x = &mut dm[(s / chunk) * LADDER + l];
+                    if d < *x {
+                        *x = d;
+                    }
+                }
+            }
+            t.dmin.extend_from_slice(&dm);
+            t.pw.push(pw);
+            t.units.push(u);
+            t.first_chunk.push(c0 + nch);
+        }
+        t.node_off.push(0);
+        for v in &per_node {
+            for &(c, m) in v {
+                t.node_chunk.push(c);
+                t.node_count.push(m);
+            }
+            t.node_off.push(t.node_chunk.len());
+        }
+        t
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.pw.iter().map(|p| p.len() * 8).sum::<usize>()
+            + self.node_chunk.len() * 8
+            + self.node_off.len() * 8
+            + self.dmin.len() * 8
+    }
+
+    fn matches(&self, clips: &[(ClipId, &ClipSeq)]) -> bool {
+        self.units.len() == clips.len() && clips.iter().zip(&self.units).all(|(c, &u)| c.1.units() == u)
+    }
+}
+
+/// An item of [`locate_table`]'s queue: a chunk (every window starting in
+/// it) or a block pair of an opened chunk.
+#[derive(Clone, Copy, Debug)]
+struct Pending {
+    bound: f64,
+    /// Clip index.
+    clip: u32,
+    /// Chunk: first start unit; pair: region index.
+    at: u32,
+    /// Chunk: u32::MAX; pair: (start block, end block).
+    sa: u32,
+    eb: u32,
+}
+
+impl PartialEq for Pending {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Pending {}
+impl PartialOrd for Pending {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Pending {
+    /// Reversed: the least bound is the greatest (for a max-heap).
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.bound
+            .total_cmp(&self.bound)
+            .then(o.clip.cmp(&self.clip))
+            .then(o.at.cmp(&self.at))
+            .then(o.sa.cmp(&self.sa))
+            .then(o.eb.cmp(&self.eb))
+    }
+}
+
+/// The fast search over a [`LocateTable`]: the same result as [`oracle`],
+/// bit for bit. Windows are partitioned by the chunk of their start unit.
+/// A chunk's windows lie in a region (the chunk plus the longest window),
+/// so their similarity is at most `Σ_j min(q̂_j, M_j w_j / D_min)` with M_j
+/// the counts of the chunks covering the region (from the table's posting
+/// lists of the query's nodes: no per-unit work) and D_min the table's
+/// least D of a window covering 2^l ≤ min_frames frames from the chunk.
+/// Chunks and, once a chunk is opened, its block pairs (as in
+/// [`locate_clips`]) wait in one queue by bound; the search stops when
+/// k windows kept by the NMS score below the least bound waiting. `clips`
+/// must be the ones the table was built from, in the same order.
+#[allow(clippy::too_many_arguments)]
+pub fn locate_table(
+    table: &LocateTable,
+    clips: &[(ClipId, &ClipSeq)],
+    paths: &PathTable,
+    weights: &[f64],
+    query: &Query,
+    k: usize,
+    space: &Space,
+    block: usize,
+) -> Result<(Vec<Interval>, LocateStats), LocateError> {
+    check(query, k, space)?;
+    if !table.matches(clips) {
+        return Err(LocateError::TableMismatch);
+    }
+    if query.is_empty() || !query.nonzero {
+        return locate_blocks(clips, paths, weights, query, k, space, block);
+    }
+    let b = if block == 0 { default_block(space, clips) } else { block };
+    let nq = query.len();
+    let nch = *table.first_chunk.last().unwrap_or(&0);
+    let mut stats = LocateStats::default();
+    // Prefix counts of the query's nodes over chunks, chunk-major.
+    let mut pc = vec![0u32; (nch + 1) * nq];
+    for (j, &node) in query.nodes.iter().enumerate() {
+        let (o0, o1) = (table.node_off[node as usize], table.node_off[node as usize + 1]);
+        for x in o0..o1 {
+            pc[(table.node_chunk[x] as usize + 1) * nq + j] += table.node_count[x];
+        }
+    }
+    for c in 1..=nch {
+        let (prev, cur) = pc.split_at_mut(c * nq);
+        let prev = &prev[(c - 1) * nq..];
+        for j in 0..nq {
+            cur[j] += prev[j];
+        }
+    }
+    let level = ladder_level(space);
+    if table.levels & (1 << level) == 0 {
+        return locate_blocks(clips, paths, weights, query, k, space, block);
+    }
+    let mut chunks: Vec<Pending> = Vec::new();
+    for (ci, &(_, seq)) in clips.iter().enumerate() {
+        let u = seq.units();
+        let c0 = table.first_chunk[ci];
+        for ch in 0..u.div_ceil(table.chunk) {
+            let u0 = ch * table.chunk;
+            let r1 = region_end(seq, space, (u0 + table.chunk).min(u));
+            if seq.span(u0, r1 - 1).1 - seq.starts[u0] < space.min_frames {
+                continue;
+            }
+            let dm = table.dmin[(c0 + ch) * LADDER + level];
+            if dm.is_infinite() {
+                continue;
+            }
+            let bound = if dm <= 0.0 {
+                least_score(query)
+            } else {
+                let lo = &pc[(c0 + ch) * nq..(c0 + ch + 1) * nq];
+                let hi_c = c0 + (r1 - 1) / table.chunk + 1;
+                let hi = &pc[hi_c * nq..(hi_c + 1) * nq];
+                // m·w·(1/D) rounds differently from m·w/D by an ulp or so:
+                // far inside the 1e-9 margin.
+                let inv = 1.0 / dm;
+                let mut sim = 0.0;
+                for j in 0..nq {
+                    let x = (hi[j] - lo[j]) as f64 * query.w[j] * inv;
+                    sim += if x < query.qhat[j] { x } else { query.qhat[j] };
+                }
+                score_from_parts(true, true, sim.min(1.0)) - 1e-9
+            };
+            stats.blocks += 1;
+            chunks.push(Pending {
+                bound,
+                clip: ci as u32,
+                at: u0 as u32,
+                sa: u32::MAX,
+                eb: 0,
+            });
+        }
+    }
+    let mut heap = std::collections::BinaryHeap::from(chunks);
+    let mut cache = LeafCache::new(paths, weights, query);
+    let mut regions: Vec<(Prepared, usize)> = Vec::new();
+    let mut pools: Vec<Vec<Window>> = vec![Vec::new(); clips.len()];
+    let mut next_check = 256usize;
+    loop {
+        let top = heap.pop();
+        if let Some(it) = top {
+            let ci = it.clip as usize;
+            let seq = clips[ci].1;
+            if it.sa == u32::MAX {
+                // Open a chunk: its region and block pairs.
+                let u0 = it.at as usize;
+                let u1 = (u0 + table.chunk).min(seq.units());
+                let r1 = region_end(seq, space, u1);
+                let p = Prepared::region(
+                    seq,
+                    std::borrow::Cow::Borrowed(&table.pw[ci][..]),
+                    u0,
+                    r1,
+                    query,
+                    &mut cache,
+                    b,
+                );
+                let ri = regions.len() as u32;
+                let nb = p.blocks();
+                for sa in 0..(u1 - u0).div_ceil(b) {
+                    let a0 = p.block_start(sa);
+                    let a1 = p.block_start(sa + 1).min(u1);
+                    for eb in sa..nb {
+                        let b0 = p.block_start(eb);
+                        let b1 = p.block_start(eb + 1);
+                        let longest = {
+                            let (s0, e0) = seq.span(a0, b1 - 1);
+                            e0 - s0
+                        };
+                        let shortest = if a1 - 1 <= b0 {
+                            let (s0, e0) = seq.span(a1 - 1, b0);
+                            e0 - s0
+                        } else {
+                            1
+                        };
+                        if shortest > space.max_frames {
+                            break;
+                        }
+                        if longest < space.min_frames {
+                            continue;
+                        }
+                        stats.blocks += 1;
+                        heap.push(Pending {
+                            bound: p.bound(query, sa, eb).max(it.bound),
+                            clip: it.clip,
+                            at: ri,
+                            sa: sa as u32,
+                            eb: eb as u32,
+                        });
+                    }
+                }
+                regions.push((p, u1));
+                continue;
+            }
+            let (p, u1) = &mut regions[it.at as usize];
+            p.fill(&mut cache);
+            let (p, u1) = (&*p, *u1);
+            stats.opened += 1;
+            let a0 = p.block_start(it.sa as usize);
+            let a1 = p.block_start(it.sa as usize + 1).min(u1);
+            let b0 = p.block_start(it.eb as usize);
+            let b1 = p.block_start(it.eb as usize + 1);
+            for ua in a0..a1 {
+                for ub in b0.max(ua)..b1 {
+                    if !in_space(seq, space, ua, ub) {
+                        continue;
+                    }
+                    let score = p.score(query, ua, ub);
+                    stats.windows += 1;
+                    pools[ci].push(Window {
+                        key: rank_key(score),
+                        score,
+                        clip: clips[ci].0,
+                        ua: ua as u32,
+                        ub: ub as u32,
+                    });
+                }
+            }
+            if stats.windows < next_check && !heap.is_empty() {
+                continue;
+            }
+        }
+        next_check = stats.windows * 2;
+        // Every window scoring below `frontier` has been scored.
+        let frontier = heap.peek().map(|x| rank_key(x.bound));
+        let mut all = Vec::new();
+        for (ci, pool) in pools.iter_mut().enumerate() {
+            pool.sort_by(window_order);
+            let below: &[Window] = match frontier {
+                Some(f) => &pool[..pool.partition_point(|w| w.key < f)],
+                None => &pool[..],
+            };
+            for w in nms_sorted(below, k) {
+                all.push((w, to_interval(clips[ci].1, &w)));
+            }
+        }
+        if frontier.is_none() || all.len() >= k {
+            return Ok((merge(all, k), stats));
+        }
+    }
+}
+
+/// The ladder level of a space: the greatest l with 2^l ≤ min_frames.
+fn ladder_level(space: &Space) -> usize {
+    ((31 - space.min_frames.max(1).leading_zeros()) as usize).min(LADDER - 1)
+}
+
+/// One past the last unit a window of `space` starting before unit `u1`
+/// can reach.
+fn region_end(seq: &ClipSeq, space: &Space, u1: usize) -> usize {
+    let f = seq.starts[u1 - 1] as u64 + space.max_frames as u64;
+    let f = f.min(seq.frames as u64) as u32;
+    seq.unit_of_frame(f - 1) + 1
+}
+
 /// An in-memory index for locating: the tree, each clip's units and the
 /// whole-clip statistics (a [`MemIndex`] of the clips' node counts).
 #[derive(Clone, Debug)]
@@ -891,6 +1360,10 @@ pub struct LocateIndex {
     clips: Vec<ClipSeq>,
     mem: MemIndex,
     weights: Vec<f64>,
+    table: LocateTable,
+    /// Units per chunk of the [`LocateTable`] (set before
+    /// [`LocateIndex::refresh`]; 0: 64).
+    pub chunk: usize,
     /// Where w_i comes from (set before [`LocateIndex::refresh`];
     /// [`Statistics::Clips`] after [`LocateIndex::new`]).
     pub statistics: Statistics,
@@ -907,6 +1380,8 @@ impl LocateIndex {
             clips: Vec::new(),
             mem: MemIndex::new(n),
             weights: Vec::new(),
+            table: LocateTable::default(),
+            chunk: 0,
             statistics: Statistics::Clips,
         }
     }
@@ -929,6 +1404,12 @@ impl LocateIndex {
             Statistics::Units => unit_weights(&self.mem, nn),
             Statistics::Windows { window, stride } => window_weights(&self.all(), &self.paths, window, stride),
         };
+        self.table = LocateTable::build(&self.all(), &self.paths, &self.weights, self.chunk);
+    }
+
+    /// The query-independent tables of the fast search.
+    pub fn table(&self) -> &LocateTable {
+        &self.table
     }
 
     /// The whole-clip statistics.
@@ -971,12 +1452,44 @@ impl LocateIndex {
 
     /// The fast search.
     pub fn locate(&self, poses: &[Pose], k: usize, space: &Space) -> Result<Vec<Interval>, LocateError> {
-        let q = self.query(poses)?;
-        Ok(locate_clips(&self.all(), &self.paths, &self.weights, &q, k, space, 0)?.0)
+        Ok(self.locate_with(poses, k, space, 0)?.0)
     }
 
     /// The fast search with a given block size, and what it did.
     pub fn locate_with(
+        &self,
+        poses: &[Pose],
+        k: usize,
+        space: &Space,
+        block: usize,
+    ) -> Result<(Vec<Interval>, LocateStats), LocateError> {
+        let q = self.query(poses)?;
+        locate_table(
+            &self.table,
+            &self.all(),
+            &self.paths,
+            &self.weights,
+            &q,
+            k,
+            space,
+            block,
+        )
+    }
+
+    /// The block-pair search without the table ([`locate_blocks`]).
+    pub fn locate_blocks_with(
+        &self,
+        poses: &[Pose],
+        k: usize,
+        space: &Space,
+        block: usize,
+    ) -> Result<(Vec<Interval>, LocateStats), LocateError> {
+        let q = self.query(poses)?;
+        locate_blocks(&self.all(), &self.paths, &self.weights, &q, k, space, block)
+    }
+
+    /// [`locate_clips`] (a table built for the call).
+    pub fn locate_clips_with(
         &self,
         poses: &[Pose],
         k: usize,

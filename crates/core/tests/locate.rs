@@ -79,10 +79,10 @@ fn same(a: &[Interval], b: &[Interval]) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 40, .. ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 200, .. ProptestConfig::default() })]
 
-    /// The fast search's intervals and scores are the oracle's, bit for
-    /// bit, for every block size, window space and k.
+    /// The fast searches' intervals and scores are the oracle's, bit for
+    /// bit, for every chunk and block size, window space and k.
     #[test]
     fn fast_equals_oracle(
         clips in prop::collection::vec(clip_strategy(5, 70), 1..6),
@@ -91,13 +91,19 @@ proptest! {
         k in 1usize..12,
         block in 0usize..7,
         around in any::<bool>(),
+        chunk in 0usize..12,
     ) {
-        let idx = index(&clips, segmented);
+        let mut idx = index(&clips, segmented);
+        idx.chunk = chunk;
+        idx.refresh();
         let space = if around { Space::around(query.len(), 0.5, 2.0) } else { Space::all() };
         let o = idx.oracle(&query, k, &space).unwrap();
         let (f, stats) = idx.locate_with(&query, k, &space, block).unwrap();
         same(&f, &o);
         prop_assert!(stats.windows > 0 || o.is_empty());
+        // The table built for the call, and the search without a table.
+        same(&idx.locate_clips_with(&query, k, &space, block).unwrap().0, &o);
+        same(&idx.locate_blocks_with(&query, k, &space, block).unwrap().0, &o);
         // Every result is in the space, within its clip, and its score is the
         // interval score of its frames.
         for r in &o {
