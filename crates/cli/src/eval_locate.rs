@@ -87,6 +87,9 @@ pub struct Opts {
     /// from the takes.
     #[arg(long)]
     pub query_from: Option<String>,
+    /// Units per block of the block pairs (0: the default).
+    #[arg(long, default_value_t = 0)]
+    pub block: usize,
     /// Units per chunk of the tables (0: 64).
     #[arg(long, default_value_t = 0)]
     pub chunk: usize,
@@ -180,6 +183,10 @@ pub struct Report {
     pub oracle_runs: usize,
     /// Windows the fast search scored, summed, and block pairs it opened.
     pub fast_windows: u64,
+    /// Chunks bounded, chunks opened and block pairs bounded, summed.
+    pub fast_chunks: u64,
+    pub fast_chunks_opened: u64,
+    pub fast_pairs: u64,
     /// CPU ms of the index's refresh (statistics and tables).
     pub refresh_ms: f64,
     /// Bytes of the fast search's tables.
@@ -383,14 +390,17 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
             let k = opts.k + 1;
             let t0 = cpu_ms();
             let found = match opts.search.as_str() {
-                "table" => idx.locate_with(q, k, &space, 0),
-                "call" => idx.locate_clips_with(q, k, &space, 0),
-                "blocks" => idx.locate_blocks_with(q, k, &space, 0),
+                "table" => idx.locate_with(q, k, &space, opts.block),
+                "call" => idx.locate_clips_with(q, k, &space, opts.block),
+                "blocks" => idx.locate_blocks_with(q, k, &space, opts.block),
                 x => return Err(format!("--search {x}: expected table, call or blocks")),
             };
             let (res, stats) = found.map_err(|e| format!("{what}: {e}"))?;
             let ms = cpu_ms() - t0;
             report.fast_windows += stats.windows as u64;
+            report.fast_chunks += stats.chunks as u64;
+            report.fast_chunks_opened += stats.chunks_opened as u64;
+            report.fast_pairs += stats.blocks as u64;
             let m = score_results(&res, &takes, own, label, r);
             fast.entry(label.clone()).or_default().push(m, ms);
             if opts.oracle_every > 0 && qn.is_multiple_of(opts.oracle_every) {
@@ -559,7 +569,7 @@ pub fn table(r: &Report) -> String {
     s.push_str(&format!(
         "{} takes ({} frames) of {} clips, {} tree nodes; located/whole-clip mAP {:.3}; fast = oracle on {} of {} queries; \
          p50 CPU ms: fast {:.2}, oracle {}, whole take {:.3}; {} windows scored by the fast search; \
-         refresh {:.0} CPU ms, tables {} bytes\n",
+         refresh {:.0} CPU ms, tables {} bytes; per query: {:.0} chunks bounded, {:.0} opened, {:.0} block pairs\n",
         r.takes,
         r.take_frames,
         r.clips,
@@ -572,7 +582,10 @@ pub fn table(r: &Report) -> String {
         a.whole_take.p50_ms,
         r.fast_windows,
         r.refresh_ms,
-        r.table_bytes
+        r.table_bytes,
+        r.fast_chunks as f64 / r.queries.max(1) as f64,
+        r.fast_chunks_opened as f64 / r.queries.max(1) as f64,
+        r.fast_pairs as f64 / r.queries.max(1) as f64
     ));
     s
 }

@@ -500,12 +500,21 @@ impl<'a> Prepared<'a> {
 
     /// Computes the per-unit prefix counts (once).
     fn fill(&mut self, cache: &mut LeafCache) {
-        if !self.pc.is_empty() || self.q == 0 {
+        if !self.pc.is_empty() {
+            return;
+        }
+        self.fill_into(cache, Vec::new());
+    }
+
+    /// Computes the per-unit prefix counts into `buf` (its allocation reused).
+    fn fill_into(&mut self, cache: &mut LeafCache, mut pc: Vec<u32>) {
+        if self.q == 0 {
             return;
         }
         let n = self.end - self.base;
         let nq = self.q;
-        let mut pc = vec![0u32; (n + 1) * nq];
+        pc.clear();
+        pc.resize((n + 1) * nq, 0);
         for k in 0..n {
             let (_, slots) = cache.get(self.seq.leaves[self.base + k]);
             let c = self.seq.counts[self.base + k];
@@ -789,6 +798,10 @@ pub struct LocateStats {
     pub opened: usize,
     /// Windows scored.
     pub windows: usize,
+    /// Chunks bounded and opened ([`locate_table`]).
+    pub chunks: usize,
+    /// Chunks opened.
+    pub chunks_opened: usize,
 }
 
 /// One block pair awaiting its turn.
@@ -954,8 +967,13 @@ pub fn locate_blocks(
 }
 
 /// Levels of [`LocateTable`]'s shortest-window ladder: windows of at least
-/// 2^l frames, l < LADDER.
-const LADDER: usize = 21;
+/// [`ladder_len`]`(l)` = ⌊2^(l/4)⌋ frames, l < LADDER (up to 2^20.75).
+const LADDER: usize = 84;
+
+/// Frames of ladder level l: ⌊2^(l/4)⌋ (non-decreasing in l).
+fn ladder_len(l: usize) -> u64 {
+    2f64.powf(l as f64 / 4.0).floor() as u64
+}
 
 /// Query-independent tables for [`locate_table`] over a fixed set of clips
 /// and weights: each clip's prefix sums of the unit weights (D of any
@@ -968,13 +986,14 @@ const LADDER: usize = 21;
 #[derive(Clone, Debug, Default)]
 pub struct LocateTable {
     chunk: usize,
-    levels: u32,
+    levels: u128,
     pw: Vec<Vec<f64>>,
     first_chunk: Vec<usize>,
     node_off: Vec<usize>,
     node_chunk: Vec<u32>,
     node_count: Vec<u32>,
-    dmin: Vec<f64>,
+    /// Least D per level and chunk (level-major), rounded down to f32.
+    dmin: Vec<Vec<f32>>,
     units: Vec<usize>,
 }
 
@@ -982,7 +1001,7 @@ impl LocateTable {
     /// The tables of `clips` (in this order) under `weights`, with chunks of
     /// `chunk` units (0: 64), for every window space.
     pub fn build(clips: &[(ClipId, &ClipSeq)], paths: &PathTable, weights: &[f64], chunk: usize) -> LocateTable {
-        LocateTable::build_levels(clips, paths, weights, chunk, (1 << LADDER) - 1)
+        LocateTable::build_levels(clips, paths, weights, chunk, (1u128 << LADDER) - 1)
     }
 
     /// The tables for one window space only (what one call needs).
@@ -993,7 +1012,7 @@ impl LocateTable {
         chunk: usize,
         space: &Space,
     ) -> LocateTable {
-        LocateTable::build_levels(clips, paths, weights, chunk, 1 << ladder_level(space))
+        LocateTable::build_levels(clips, paths, weights, chunk, 1u128 << ladder_level(space))
     }
 
     fn build_levels(
@@ -1001,7 +1020,7 @@ impl LocateTable {
         paths: &PathTable,
         weights: &[f64],
         chunk: usize,
-        levels: u32,
+        levels: u128,
     ) -> LocateTable {
         let chunk = if chunk == 0 { 64 } else { chunk };
         let nn = paths.len();
@@ -1010,6 +1029,7 @@ impl LocateTable {
             chunk,
             levels,
             first_chunk: vec![0],
+            dmin: vec![Vec::new(); LADDER],
             ..LocateTable::default()
         };
         let mut per_node: Vec<Vec<(u32, u32)>> = vec![Vec::new(); nn];
@@ -1042,11 +1062,12 @@ impl LocateTable {
                 }
                 touched.clear();
             }
-            // Shortest windows covering ≥ 2^l frames, per start; least per chunk.
-            let mut dm = vec![f64::INFINITY; nch * LADDER];
+            // Shortest windows covering ≥ ladder_len(l) frames, per start;
+            // least per chunk.
+            let mut dm = vec![f32::INFINITY; nch * LADDER];
             for l in 0..LADDER {
-                let len = 1u64 << l;
-                if levels & (1 << l) == 0 {
+                let len = ladder_len(l);
+                if levels & (1u128 << l) == 0 {
                     continue;
                 }
                 if len > seq.frames as u64 {
@@ -1062,13 +1083,20 @@ impl LocateTable {
                         break;
                     }
                     let d = pw[e + 1] - pw[s];
+                    // Rounded down: a lower bound still.
+                    let mut d32 = d as f32;
+                    if d32 as f64 > d {
+                        d32 = d32.next_down();
+                    }
                     let x = &mut dm[(s / chunk) * LADDER + l];
-                    if d < *x {
-                        *x = d;
+                    if d32 < *x {
+                        *x = d32;
                     }
                 }
             }
-            t.dmin.extend_from_slice(&dm);
+            for (l, v) in t.dmin.iter_mut().enumerate() {
+                v.extend((0..nch).map(|c| dm[c * LADDER + l]));
+            }
             t.pw.push(pw);
             t.units.push(u);
             t.first_chunk.push(c0 + nch);
@@ -1089,7 +1117,7 @@ impl LocateTable {
         self.pw.iter().map(|p| p.len() * 8).sum::<usize>()
             + self.node_chunk.len() * 8
             + self.node_off.len() * 8
-            + self.dmin.len() * 8
+            + self.dmin.iter().map(|v| v.len() * 4).sum::<usize>()
     }
 
     fn matches(&self, clips: &[(ClipId, &ClipSeq)]) -> bool {
@@ -1183,22 +1211,27 @@ pub fn locate_table(
         }
     }
     let level = ladder_level(space);
-    if table.levels & (1 << level) == 0 {
+    if table.levels & (1u128 << level) == 0 {
         return locate_blocks(clips, paths, weights, query, k, space, block);
     }
     let mut chunks: Vec<Pending> = Vec::new();
+    let dmin = &table.dmin[level];
     for (ci, &(_, seq)) in clips.iter().enumerate() {
         let u = seq.units();
         let c0 = table.first_chunk[ci];
+        let mut r1 = 0usize;
         for ch in 0..u.div_ceil(table.chunk) {
             let u0 = ch * table.chunk;
-            let r1 = region_end(seq, space, (u0 + table.chunk).min(u));
-            if seq.span(u0, r1 - 1).1 - seq.starts[u0] < space.min_frames {
-                continue;
-            }
-            let dm = table.dmin[(c0 + ch) * LADDER + level];
+            let dm = dmin[c0 + ch] as f64;
             if dm.is_infinite() {
-                continue;
+                // No window of min_frames starts here, nor later in the clip.
+                break;
+            }
+            // region_end, with a pointer moving forward.
+            let u1 = (u0 + table.chunk).min(u);
+            let f = (seq.starts[u1 - 1] as u64 + space.max_frames as u64).min(seq.frames as u64);
+            while r1 < u && (seq.starts[r1] as u64) < f {
+                r1 += 1;
             }
             let bound = if dm <= 0.0 {
                 least_score(query)
@@ -1216,7 +1249,7 @@ pub fn locate_table(
                 }
                 score_from_parts(true, true, sim.min(1.0)) - 1e-9
             };
-            stats.blocks += 1;
+            stats.chunks += 1;
             chunks.push(Pending {
                 bound,
                 clip: ci as u32,
@@ -1228,7 +1261,9 @@ pub fn locate_table(
     }
     let mut heap = std::collections::BinaryHeap::from(chunks);
     let mut cache = LeafCache::new(paths, weights, query);
-    let mut regions: Vec<(Prepared, usize)> = Vec::new();
+    // (region, end of its starts, items of it waiting).
+    let mut regions: Vec<(Prepared, usize, u32)> = Vec::new();
+    let mut spare: Vec<Vec<u32>> = Vec::new();
     let mut pools: Vec<Vec<Window>> = vec![Vec::new(); clips.len()];
     let mut next_check = 256usize;
     loop {
@@ -1238,6 +1273,7 @@ pub fn locate_table(
             let seq = clips[ci].1;
             if it.sa == u32::MAX {
                 // Open a chunk: its region and block pairs.
+                stats.chunks_opened += 1;
                 let u0 = it.at as usize;
                 let u1 = (u0 + table.chunk).min(seq.units());
                 let r1 = region_end(seq, space, u1);
@@ -1251,45 +1287,97 @@ pub fn locate_table(
                     b,
                 );
                 let ri = regions.len() as u32;
-                let nb = p.blocks();
+                let mut waiting = 0u32;
+                // One item per start block: every window starting in it.
                 for sa in 0..(u1 - u0).div_ceil(b) {
                     let a0 = p.block_start(sa);
                     let a1 = p.block_start(sa + 1).min(u1);
-                    for eb in sa..nb {
-                        let b0 = p.block_start(eb);
-                        let b1 = p.block_start(eb + 1);
-                        let longest = {
-                            let (s0, e0) = seq.span(a0, b1 - 1);
-                            e0 - s0
-                        };
-                        let shortest = if a1 - 1 <= b0 {
-                            let (s0, e0) = seq.span(a1 - 1, b0);
-                            e0 - s0
-                        } else {
-                            1
-                        };
-                        if shortest > space.max_frames {
+                    let mut dmin = f64::INFINITY;
+                    let mut e = a0;
+                    for st in a0..a1 {
+                        // e: the last unit with start < starts[st] + min_frames.
+                        let f = seq.starts[st] as u64 + space.min_frames as u64;
+                        if f > seq.frames as u64 {
                             break;
                         }
-                        if longest < space.min_frames {
-                            continue;
+                        while e + 1 < seq.units() && (seq.starts[e + 1] as u64) < f {
+                            e += 1;
                         }
-                        stats.blocks += 1;
-                        heap.push(Pending {
-                            bound: p.bound(query, sa, eb).max(it.bound),
-                            clip: it.clip,
-                            at: ri,
-                            sa: sa as u32,
-                            eb: eb as u32,
-                        });
+                        dmin = dmin.min(p.pw[e + 1] - p.pw[st]);
                     }
+                    if dmin.is_infinite() {
+                        continue;
+                    }
+                    let bound = if dmin <= 0.0 {
+                        least_score(query)
+                    } else {
+                        let last = region_end(seq, space, a1) - 1;
+                        let eb = (last - u0) / b;
+                        let hi = &p.snap[(eb + 1) * nq..(eb + 2) * nq];
+                        let lo = &p.snap[sa * nq..(sa + 1) * nq];
+                        score_from_parts(true, true, sum_min(query, hi, lo, dmin).min(1.0)) - 1e-9
+                    };
+                    stats.blocks += 1;
+                    waiting += 1;
+                    heap.push(Pending {
+                        bound: bound.max(it.bound),
+                        clip: it.clip,
+                        at: ri,
+                        sa: sa as u32,
+                        eb: u32::MAX,
+                    });
                 }
-                regions.push((p, u1));
+                regions.push((p, u1, waiting));
                 continue;
             }
-            let (p, u1) = &mut regions[it.at as usize];
-            p.fill(&mut cache);
-            let (p, u1) = (&*p, *u1);
+            if it.eb == u32::MAX {
+                // Open a start block: its block pairs.
+                let (p, u1, waiting) = &mut regions[it.at as usize];
+                let (sa, u1) = (it.sa as usize, *u1);
+                *waiting -= 1;
+                let a0 = p.block_start(sa);
+                let a1 = p.block_start(sa + 1).min(u1);
+                for eb in sa..p.blocks() {
+                    let b0 = p.block_start(eb);
+                    let b1 = p.block_start(eb + 1);
+                    let longest = {
+                        let (s0, e0) = seq.span(a0, b1 - 1);
+                        e0 - s0
+                    };
+                    let shortest = if a1 - 1 <= b0 {
+                        let (s0, e0) = seq.span(a1 - 1, b0);
+                        e0 - s0
+                    } else {
+                        1
+                    };
+                    if shortest > space.max_frames {
+                        break;
+                    }
+                    if longest < space.min_frames {
+                        continue;
+                    }
+                    stats.blocks += 1;
+                    *waiting += 1;
+                    heap.push(Pending {
+                        bound: p.bound(query, sa, eb).max(it.bound),
+                        clip: it.clip,
+                        at: it.at,
+                        sa: sa as u32,
+                        eb: eb as u32,
+                    });
+                }
+                if *waiting == 0 {
+                    spare.push(std::mem::take(&mut p.pc));
+                }
+                continue;
+            }
+            let (p, u1, waiting) = &mut regions[it.at as usize];
+            *waiting -= 1;
+            let last = *waiting == 0;
+            if p.pc.is_empty() {
+                p.fill_into(&mut cache, spare.pop().unwrap_or_default());
+            }
+            let (p, u1) = (&mut *p, *u1);
             stats.opened += 1;
             let a0 = p.block_start(it.sa as usize);
             let a1 = p.block_start(it.sa as usize + 1).min(u1);
@@ -1310,6 +1398,10 @@ pub fn locate_table(
                         ub: ub as u32,
                     });
                 }
+            }
+            if last {
+                // No item of this region waits: its per-unit counts go back.
+                spare.push(std::mem::take(&mut p.pc));
             }
             if stats.windows < next_check && !heap.is_empty() {
                 continue;
@@ -1335,9 +1427,10 @@ pub fn locate_table(
     }
 }
 
-/// The ladder level of a space: the greatest l with 2^l ≤ min_frames.
+/// The ladder level of a space: the greatest l with ladder_len(l) ≤ min_frames.
 fn ladder_level(space: &Space) -> usize {
-    ((31 - space.min_frames.max(1).leading_zeros()) as usize).min(LADDER - 1)
+    let m = space.min_frames.max(1) as u64;
+    (0..LADDER).rev().find(|&l| ladder_len(l) <= m).unwrap_or(0)
 }
 
 /// One past the last unit a window of `space` starting before unit `u1`
