@@ -5,9 +5,8 @@
 //!
 //! An interval `[a, b]` of a clip is scored exactly as a clip would be
 //! ([`crate::scoring`]) if it held only the units of that interval, with
-//! the **index's** statistics: N and N_i (hence w_i = ln(N/N_i)) are those
-//! of the whole clips in the index, m_i(a, b) counts the interval's units
-//! through node i, and
+//! the index's weights w_i, m_i(a, b) counting the interval's units through
+//! node i:
 //!
 //! ```text
 //! d_i(a,b) = m_i(a,b) · w_i,   D(a,b) = ‖d(a,b)‖₁ = Σ_i m_i(a,b) w_i
@@ -17,8 +16,20 @@
 //!
 //! where Q is the set of the query's nodes with n_i > 0 and w_i > 0. When
 //! the interval is the whole clip, m_i(a,b) = m_i and the score is the clip
-//! score of [`crate::scoring::FastScorer`] (to rounding; the tests check
-//! 1e-9).
+//! score computed with the same w_i (to rounding; the tests check 1e-9).
+//!
+//! # The statistics (a documented choice of the index)
+//!
+//! Which w_i: [`weights`] gives `motion_similar`'s, ln(N/N_i) over the
+//! index's **clips** — then the interval score of a whole clip is exactly
+//! `motion_similar`'s clip score. [`unit_weights`] gives ln(U/U_i) over its
+//! **units** (frames unsegmented, segments segmented: U units in all, U_i
+//! through node i, both sums of the postings' counts), the same formula
+//! over one-unit windows; [`window_weights`] over fixed-length windows.
+//! Whichever is chosen, the whole-clip interval score is the clip score
+//! under those weights (tested). On takes, unit statistics locate better:
+//! with a few long takes most nodes are in every take and the clip IDF
+//! flattens (docs/locate-report.md has the figures).
 //!
 //! # Units and frames
 //!
@@ -33,9 +44,9 @@
 //! # The window space
 //!
 //! [`Space`] bounds an interval's length in frames: [`Space::around`] a
-//! query of L frames allows `⌈r_lo·L⌉ ..= ⌊r_hi·L⌋` (0.5 and 2 by default),
-//! [`Space::all`] every length. Both searches range over exactly the same
-//! windows.
+//! query of L frames allows `⌈r_lo·L⌉ ..= ⌊r_hi·L⌋` (`pgmotion eval
+//! --locate` uses 0.75 and 1.33), [`Space::all`] every length. All searches
+//! range over exactly the same windows.
 //!
 //! # Results and non-maximum suppression
 //!
@@ -48,29 +59,38 @@
 //!
 //! * [`oracle`] scores every window of the space and runs the greedy NMS —
 //!   the definition, for tests and evaluation.
-//! * [`locate`] gives the same result (same intervals, same scores, bit for
-//!   bit: both call one window scorer) without scoring every window. Windows
-//!   are grouped in *block pairs* (start in one block of B units, end in
-//!   another); for a block pair, m_i ≤ m_i over the union of its windows
-//!   and D ≥ D of its shortest window, so
-//!   `Σ min(q̂_i, m_i^max w_i / D_min)` bounds the similarity of each of its
-//!   windows and `‖q̂‖₁ + 1 − 2·bound` bounds their scores from below. Block
-//!   pairs are scored exactly in ascending order of that bound; once the
-//!   next bound is above the k-th kept window of the windows already scored
-//!   (NMS restricted to windows scoring below that bound keeps the same
-//!   windows as on all windows: a window's fate depends only on better
-//!   windows), the search stops. Its cost: the per-unit prefix counts of the
-//!   query's nodes (units × |Q|), one bound per block pair, and the windows
-//!   of the block pairs it opens.
+//! * The fast searches give the same result (same intervals, same scores,
+//!   bit for bit: all call one window scorer, with D from one prefix sum)
+//!   without scoring every window. A set of windows whose counts are at most
+//!   M_i and whose D is at least D_min has similarity at most
+//!   `Σ min(q̂_i, M_i w_i / D_min)`, so score at least `‖q̂‖₁ + 1 − 2·bound`.
+//!   Sets are opened in ascending order of that bound; once the next bound
+//!   is above the k-th window kept by the NMS of the windows already scored
+//!   below it (NMS restricted to windows scoring below a bound keeps the
+//!   same windows as on all windows: a window's fate depends only on better
+//!   windows), the search stops.
+//!   - [`locate_blocks`]: the sets are *block pairs* (start in one block of
+//!     B units, end in another) of every clip; it costs the per-unit prefix
+//!     counts of the query's nodes over every unit, one bound per block
+//!     pair, and the windows of the pairs it opens.
+//!   - [`locate_table`]: over a [`LocateTable`] (query-independent, built
+//!     once per set of clips and weights), three levels: every window
+//!     starting in a *chunk* of 64 units, bounded from the chunk posting
+//!     lists of the query's nodes and the table's least D (no per-unit
+//!     work for a chunk not opened); an opened chunk's start blocks; their
+//!     block pairs. [`locate_clips`] builds the table for its call and runs
+//!     it.
 //!
 //! # What an index must give it
 //!
 //! [`locate_clips`] takes, per clip, its unit sequence as leaves
 //! ([`ClipSeq`]: the leaf each frame or segment reached, with the unit's
 //! first frame), the tree's paths ([`PathTable`], from the parent links),
-//! the weights w_i ([`weights`] from N and N_i), and the query's node counts.
-//! An access method storing each clip's per-frame (or per-segment) leaf
-//! sequence can call it as it is.
+//! the weights w_i ([`weights`] from N and N_i, or [`unit_weights`]), and
+//! the query's node counts. An access method storing each clip's per-frame
+//! (or per-segment) leaf sequence can call it as it is; one that keeps a
+//! [`LocateTable`] across queries (rebuilt when the clips or weights change)
+//! calls [`locate_table`] and does no per-unit work for most of the index.
 
 use crate::pose::Pose;
 use crate::scoring::{idf, node_counts, rank_key, score_from_parts, ClipId, MemIndex, PostingSource, Vocabulary};
@@ -979,10 +999,10 @@ fn ladder_len(l: usize) -> u64 {
 /// and weights: each clip's prefix sums of the unit weights (D of any
 /// window in two reads), its units cut into chunks of `chunk` units, per
 /// node the chunks holding a unit through it with the count (a posting
-/// list of chunks), and per chunk and l the least D of a window starting
-/// in the chunk and covering at least 2^l frames. Built in one pass over
-/// the units (units × path length); about 8 bytes per (node, chunk) pair
-/// plus 8 bytes per unit.
+/// list of chunks), and per chunk and level l the least D of a window
+/// starting in the chunk and covering at least ⌊2^(l/4)⌋ frames. Built in
+/// one pass over the units (units × path length) plus one per level; 8
+/// bytes per (node, chunk) pair, 8 per unit and 4 per (chunk, level).
 #[derive(Clone, Debug, Default)]
 pub struct LocateTable {
     chunk: usize,
@@ -1168,7 +1188,10 @@ impl Ord for Pending {
 /// so their similarity is at most `Σ_j min(q̂_j, M_j w_j / D_min)` with M_j
 /// the counts of the chunks covering the region (from the table's posting
 /// lists of the query's nodes: no per-unit work) and D_min the table's
-/// least D of a window covering 2^l ≤ min_frames frames from the chunk.
+/// least D of a window covering ⌊2^(l/4)⌋ ≤ min_frames frames from the
+/// chunk. An opened chunk queues its start blocks (counts up to the
+/// farthest end, exact least D over their starts), and an opened start
+/// block its block pairs.
 /// Chunks and, once a chunk is opened, its block pairs (as in
 /// [`locate_clips`]) wait in one queue by bound; the search stops when
 /// k windows kept by the NMS score below the least bound waiting. `clips`
