@@ -187,6 +187,9 @@ pub struct Report {
     pub fast_chunks: u64,
     pub fast_chunks_opened: u64,
     pub fast_pairs: u64,
+    /// Block pairs opened and regions filled, summed.
+    pub fast_opened: u64,
+    pub fast_filled: u64,
     /// CPU ms of the index's refresh (statistics and tables).
     pub refresh_ms: f64,
     /// Bytes of the fast search's tables.
@@ -401,6 +404,8 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
             report.fast_chunks += stats.chunks as u64;
             report.fast_chunks_opened += stats.chunks_opened as u64;
             report.fast_pairs += stats.blocks as u64;
+            report.fast_opened += stats.opened as u64;
+            report.fast_filled += stats.filled as u64;
             let m = score_results(&res, &takes, own, label, r);
             fast.entry(label.clone()).or_default().push(m, ms);
             if opts.oracle_every > 0 && qn.is_multiple_of(opts.oracle_every) {
@@ -569,7 +574,7 @@ pub fn table(r: &Report) -> String {
     s.push_str(&format!(
         "{} takes ({} frames) of {} clips, {} tree nodes; located/whole-clip mAP {:.3}; fast = oracle on {} of {} queries; \
          p50 CPU ms: fast {:.2}, oracle {}, whole take {:.3}; {} windows scored by the fast search; \
-         refresh {:.0} CPU ms, tables {} bytes; per query: {:.0} chunks bounded, {:.0} opened, {:.0} block pairs\n",
+         refresh {:.0} CPU ms, tables {} bytes; per query: {:.0} chunks bounded, {:.0} opened, {:.0} block pairs, {:.0} opened, {:.0} regions filled\n",
         r.takes,
         r.take_frames,
         r.clips,
@@ -585,7 +590,9 @@ pub fn table(r: &Report) -> String {
         r.table_bytes,
         r.fast_chunks as f64 / r.queries.max(1) as f64,
         r.fast_chunks_opened as f64 / r.queries.max(1) as f64,
-        r.fast_pairs as f64 / r.queries.max(1) as f64
+        r.fast_pairs as f64 / r.queries.max(1) as f64,
+        r.fast_opened as f64 / r.queries.max(1) as f64,
+        r.fast_filled as f64 / r.queries.max(1) as f64
     ));
     s
 }

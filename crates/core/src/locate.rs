@@ -822,6 +822,8 @@ pub struct LocateStats {
     pub chunks: usize,
     /// Chunks opened.
     pub chunks_opened: usize,
+    /// Regions whose per-unit counts were computed.
+    pub filled: usize,
 }
 
 /// One block pair awaiting its turn.
@@ -1311,6 +1313,8 @@ pub fn locate_table(
                 );
                 let ri = regions.len() as u32;
                 let mut waiting = 0u32;
+                // last: the last unit a window starting before a1 can reach.
+                let mut last = u0;
                 // One item per start block: every window starting in it.
                 for sa in 0..(u1 - u0).div_ceil(b) {
                     let a0 = p.block_start(sa);
@@ -1331,10 +1335,13 @@ pub fn locate_table(
                     if dmin.is_infinite() {
                         continue;
                     }
+                    let reach = (seq.starts[a1 - 1] as u64 + space.max_frames as u64).min(seq.frames as u64);
+                    while last + 1 < r1 && (seq.starts[last + 1] as u64) < reach {
+                        last += 1;
+                    }
                     let bound = if dmin <= 0.0 {
                         least_score(query)
                     } else {
-                        let last = region_end(seq, space, a1) - 1;
                         let eb = (last - u0) / b;
                         let hi = &p.snap[(eb + 1) * nq..(eb + 2) * nq];
                         let lo = &p.snap[sa * nq..(sa + 1) * nq];
@@ -1398,6 +1405,7 @@ pub fn locate_table(
             *waiting -= 1;
             let last = *waiting == 0;
             if p.pc.is_empty() {
+                stats.filled += 1;
                 p.fill_into(&mut cache, spare.pop().unwrap_or_default());
             }
             let (p, u1) = (&mut *p, *u1);
