@@ -337,6 +337,19 @@ fn default_index(features: Option<FeatureSet>, caller: &str) -> pg_sys::Oid {
 /// The one valid vocabtree index on a table, or a clear error: a table
 /// named where an index is expected stands for its vocabtree index, so
 /// indexes on other tables never make a call ambiguous.
+/// A relation's name by OID (the OID itself when there is none).
+pub fn rel_name_of(oid: pg_sys::Oid) -> String {
+    // SAFETY: a catalog lookup.
+    unsafe {
+        let n = pg_sys::get_rel_name(oid);
+        if n.is_null() {
+            format!("{oid:?}")
+        } else {
+            std::ffi::CStr::from_ptr(n).to_string_lossy().into_owned()
+        }
+    }
+}
+
 fn table_index(table: pg_sys::Oid, features: Option<FeatureSet>, caller: &str) -> pg_sys::Oid {
     let found = index_list(
         "SELECT c.oid, c.oid::pg_catalog.regclass::pg_catalog.text FROM pg_catalog.pg_index i
@@ -347,14 +360,7 @@ fn table_index(table: pg_sys::Oid, features: Option<FeatureSet>, caller: &str) -
          ORDER BY 2",
         &[table.into()],
     );
-    let name = unsafe {
-        let n = pg_sys::get_rel_name(table);
-        if n.is_null() {
-            format!("{table:?}")
-        } else {
-            std::ffi::CStr::from_ptr(n).to_string_lossy().into_owned()
-        }
-    };
+    let name = rel_name_of(table);
     if found.is_empty() {
         raise(
             PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT,

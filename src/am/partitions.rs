@@ -57,15 +57,7 @@ pub fn open(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &str) -> 
         })
     })
     .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, format!("{caller}: {e}")));
-    // SAFETY: a catalog lookup.
-    let name = unsafe {
-        let n = pg_sys::get_rel_name(parent);
-        if n.is_null() {
-            format!("{parent:?}")
-        } else {
-            std::ffi::CStr::from_ptr(n).to_string_lossy().into_owned()
-        }
-    };
+    let name = super::heap::rel_name_of(parent);
     if leaves.is_empty() {
         raise(
             PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT,

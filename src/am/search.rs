@@ -363,10 +363,9 @@ fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, cli
     let index = index?;
     let (query, clip) = (query?, clip?);
     if super::partitions::is_partitioned(index.oid()) {
-        let lib = super::partitions::open(index.oid(), None, "motion_score");
-        let s = lib.statistics.encode();
-        drop(lib);
-        return motion_score_with_statistics(Some(index), Some(query), Some(clip), Some(&s));
+        let mut lib = super::partitions::open(index.oid(), None, "motion_score");
+        let t = lib.parts.swap_remove(0);
+        return Some(score_with_statistics(&t, query, clip, &lib.statistics));
     }
     let (q, q_cues) = crate::pose::array_poses_and_cues(query, "motion_score");
     let (d, d_cues) = crate::pose::array_poses_and_cues(clip, "motion_score");
@@ -407,15 +406,27 @@ fn motion_score_with_statistics(
 ) -> Option<f64> {
     let (index, query, clip, statistics) = (index?, query?, clip?, statistics?);
     const WHAT: &str = "motion_score";
-    let q = super::ranking::query_clip(query, WHAT).poses;
-    let d = super::ranking::query_clip(clip, WHAT).poses;
+    let s = super::statistics::decode(statistics, WHAT);
     // A partitioned table: its first partition's index (they share a tree).
     let t = if super::partitions::is_partitioned(index.oid()) {
         super::partitions::open(index.oid(), None, WHAT).parts.swap_remove(0)
     } else {
         open_target(Some(index.oid()), None, WHAT)
     };
-    let s = super::statistics::decode(statistics, WHAT);
+    Some(score_with_statistics(&t, query, clip, &s))
+}
+
+/// The pair score under statistics `s`, with `t`'s tree (checked to be the
+/// tree `s` counts over).
+fn score_with_statistics(
+    t: &Target,
+    query: Array<Pose>,
+    clip: Array<Pose>,
+    s: &pgmotion_core::index::statistics::Statistics,
+) -> f64 {
+    const WHAT: &str = "motion_score";
+    let q = super::ranking::query_clip(query, WHAT).poses;
+    let d = super::ranking::query_clip(clip, WHAT).poses;
     // SAFETY: an open index.
     unsafe {
         if super::options::enhanced(t.index).is_some() {
@@ -425,13 +436,13 @@ fn motion_score_with_statistics(
             );
         }
         let c = IndexStatistics::of(t.index);
-        super::statistics::check_tree(t.index, c.tree(), &s, WHAT);
-        Some(pgmotion_core::scoring::pair_score(
+        super::statistics::check_tree(t.index, c.tree(), s, WHAT);
+        pgmotion_core::scoring::pair_score(
             s.clips,
             |i| s.node_clips[i as usize],
             &c.query_counts(&q),
             &c.query_counts(&d),
-        ))
+        )
     }
 }
 
