@@ -321,11 +321,21 @@ AS 'MODULE_PATHNAME', 'motion_index_vocabulary_wrapper';
 -- Global statistics (src/am/statistics.rs): an index's N and N_i as bytes, their sum
 -- over indexes on one vocabulary, and searches scoring with statistics passed in.
 CREATE  FUNCTION "motion_index_statistics"(
-	"index" regclass
+	"index" regclass,
+	"features" TEXT DEFAULT NULL
 ) RETURNS bytea
-STRICT STABLE PARALLEL SAFE
+STABLE PARALLEL RESTRICTED
 LANGUAGE c
 AS 'MODULE_PATHNAME', 'motion_index_statistics_wrapper';
+-- Shards (src/am/shards.rs): what a coordinator asks a shard for when it
+-- searches by key.
+CREATE  FUNCTION "motion_clip_poses"(
+	"index" regclass,
+	"clip_key" bigint
+) RETURNS pose[]
+STRICT STABLE PARALLEL RESTRICTED
+LANGUAGE c
+AS 'MODULE_PATHNAME', 'motion_clip_poses_wrapper';
 CREATE  FUNCTION "motion_score"(
 	"index" regclass,
 	"query" pose[],

@@ -4,19 +4,20 @@
 #   tests/replication/run.sh  streaming standby equals the primary
 #   tests/concurrency/run.sh  8 writers and 4 readers with VACUUM (pgbench)
 #   tests/dump/run.sh         pg_dump/restore, privileges, row-level security
-# each on its own private cluster(s) (ports 54340-54344), and reports which
+#   tests/shards/run.sh       three partitions and three postgres_fdw shards rank as one index
+# each on its own private cluster(s) (ports 54340-54344, 54360-54363), and reports which
 # failed. Needs the pgmotion extension installed in the system PostgreSQL
 # 15, pg_basebackup and pgbench. Uses ../shared/data when present, else
 # synthetic clips (see tests/crash/run.sh). Output of each test goes to the
 # terminal and to $PGMOTION_RUN (default /tmp/pgmotion)/stress-logs/NAME.log.
 # Exits non-zero when any test failed.
-#   tests/stress.sh [crash|replication|concurrency|dump ...]   (default: all)
+#   tests/stress.sh [crash|replication|concurrency|dump|shards ...]   (default: all)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 RUN=${PGMOTION_RUN:-/tmp/pgmotion}
 LOGS="$RUN/stress-logs"
 mkdir -p "$LOGS"
-tests=("$@"); [ ${#tests[@]} -gt 0 ] || tests=(crash replication concurrency dump)
+tests=("$@"); [ ${#tests[@]} -gt 0 ] || tests=(crash replication concurrency dump shards)
 passed=(); failed=()
 for t in "${tests[@]}"; do
   [ -x "tests/$t/run.sh" ] || [ -f "tests/$t/run.sh" ] || { echo "no test tests/$t/run.sh" >&2; failed+=("$t(missing)"); continue; }

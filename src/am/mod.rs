@@ -172,6 +172,7 @@ pub mod ranking;
 pub mod reader;
 pub mod scan;
 pub mod search;
+pub mod shards;
 pub mod statistics;
 pub mod vacuum;
 pub mod view;

@@ -12,7 +12,9 @@
 //! Privileges and row-level security are each partition's (the caller
 //! needs SELECT on every partition, and a partition's policies filter its
 //! clips), which is stricter than a query through the parent.
-//! Foreign-table partitions (postgres_fdw shards) are not searched yet.
+//!
+//! Foreign-table partitions (postgres_fdw shards) are searched on their
+//! servers, with the same summed statistics ([`super::shards`]).
 
 use pgmotion_core::features::sets::FeatureSet;
 use pgmotion_core::index::statistics::Statistics;
@@ -21,7 +23,9 @@ use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
 
 use super::heap::{open_target, rel_name, Target};
-use crate::pose::raise;
+use super::ranking::QueryClip;
+use super::shards::{literal, Shard};
+use crate::pose::{raise, Cue, Pose};
 
 /// Whether the relation is a partitioned table.
 pub fn is_partitioned(oid: pg_sys::Oid) -> bool {
@@ -29,16 +33,20 @@ pub fn is_partitioned(oid: pg_sys::Oid) -> bool {
     unsafe { pg_sys::get_rel_relkind(oid) == pg_sys::RELKIND_PARTITIONED_TABLE as std::ffi::c_char }
 }
 
-/// The leaf partitions of a partitioned table, each with its vocabtree
-/// index, and the sum of their statistics.
+/// The leaf partitions of a partitioned table: the local ones, each with
+/// its vocabtree index, and the postgres_fdw shards.
 pub struct Library {
+    /// The parent's name, for messages.
+    pub name: String,
     pub parts: Vec<Target>,
-    pub statistics: Statistics,
+    pub shards: Vec<Shard>,
+    features: Option<FeatureSet>,
+    caller: &'static str,
 }
 
-/// Opens every leaf partition's index over `features` and sums their
-/// statistics.
-pub fn open(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &str) -> Library {
+/// Opens every local leaf partition's index over `features` and describes
+/// every foreign one (a shard).
+pub fn open(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &'static str) -> Library {
     let leaves: Vec<(pg_sys::Oid, i8)> = Spi::connect(|c| {
         c.select(
             "SELECT p.relid, c.relkind::text FROM pg_catalog.pg_partition_tree($1) p
@@ -64,60 +72,220 @@ pub fn open(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &str) -> 
             format!("{caller}: partitioned table \"{name}\" has no partitions"),
         );
     }
-    let mut parts = Vec::with_capacity(leaves.len());
-    let mut statistics: Option<Statistics> = None;
+    let (mut parts, mut shards) = (Vec::new(), Vec::new());
     for (oid, kind) in leaves {
         if kind == pg_sys::RELKIND_FOREIGN_TABLE as i8 {
-            raise(
-                PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
-                format!("{caller}: partition {oid:?} of \"{name}\" is a foreign table; searching foreign partitions is not supported yet"),
-            );
+            shards.push(super::shards::describe(oid, &name, caller));
+        } else {
+            parts.push(open_target(Some(oid), features, caller));
         }
-        let t = open_target(Some(oid), features, caller);
-        // SAFETY: an open index.
-        let s = unsafe { super::statistics::of_index(t.index) };
-        statistics = Some(match statistics {
-            None => s,
-            Some(sum) => sum.add(&s).unwrap_or_else(|_| {
-                raise(
-                    PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
-                    format!(
-                        "{caller}: the partitions of \"{name}\" are indexed over different trees (\"{}\" differs from \"{}\"); create their indexes on one vocabulary, WITH (tree = name)",
-                        // SAFETY: open indexes.
-                        unsafe { rel_name(t.index) },
-                        unsafe { rel_name(parts.first().map_or(t.index, |p: &Target| p.index)) },
-                    ),
-                )
-            }),
-        });
-        parts.push(t);
     }
     Library {
+        name,
         parts,
-        statistics: statistics.expect("at least one partition"),
+        shards,
+        features,
+        caller,
     }
 }
 
+/// The pose values of a query clip, as an SQL `pose[]` expression.
+fn query_sql(query: &QueryClip) -> String {
+    let values: Vec<String> = query
+        .poses
+        .iter()
+        .enumerate()
+        .map(|(i, &p)| {
+            let pose = match query.cues.get(i) {
+                Some(&code) => Pose(p, Cue::of(code)),
+                None => Pose::plain(p),
+            };
+            pose.datum_bits().to_string()
+        })
+        .collect();
+    format!("'{{{}}}'::pg_catalog.int8[]::pose[]", values.join(","))
+}
+
+/// Statistics as an SQL `bytea` expression.
+fn bytes_sql(bytes: &[u8]) -> String {
+    let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+    format!("pg_catalog.decode('{hex}', 'hex')")
+}
+
 impl Library {
-    /// The best `k` visible clips of all partitions (all of them for
-    /// `None`), best first, each partition scored with `statistics` (the
-    /// partitions' sum when `None`).
-    pub fn rank(
-        &self,
-        query: &super::ranking::QueryClip,
-        k: Option<usize>,
-        statistics: Option<&[u8]>,
-    ) -> Vec<(i64, f64)> {
-        let own = self.statistics.encode();
-        let s = statistics.unwrap_or(&own);
-        let mut all: Vec<(i64, f64)> = Vec::new();
-        for t in &self.parts {
-            all.extend(super::search::rank(t, query, k, Some(s)));
+    fn features_sql(&self) -> String {
+        self.features.map_or("NULL::text".into(), |f| literal(&f.to_string()))
+    }
+
+    /// The sum of every partition's and shard's statistics, and, for `key`,
+    /// that clip's poses (read where it lives: through the parent for a
+    /// local partition, in its shard otherwise). Shards are asked all at
+    /// once, the local partitions read while they answer.
+    fn gather(&self, key: Option<i64>, parent: pg_sys::Oid) -> (Statistics, Option<QueryClip>) {
+        let features = self.features_sql();
+        let sql: Vec<String> = self
+            .shards
+            .iter()
+            .map(|s| {
+                let table = format!("{}::regclass", literal(&s.remote));
+                let poses = key.map_or("NULL::bigint[]".into(), |k| {
+                    format!("motion_clip_poses({table}, {k})::pg_catalog.int8[]")
+                });
+                format!("SELECT motion_index_statistics({table}, {features}), {poses}")
+            })
+            .collect();
+        let mut local: Vec<(String, Statistics)> = Vec::new();
+        let mut local_query = None;
+        let answers = super::shards::exchange(
+            &self.shards,
+            &self.name,
+            self.caller,
+            &sql,
+            "statistics bytea, poses bigint[]",
+            |r| Ok((r.get::<Vec<u8>>(1)?.unwrap_or_default(), r.get::<Vec<Option<i64>>>(2)?)),
+            || {
+                for t in &self.parts {
+                    // SAFETY: open indexes.
+                    local.push((unsafe { rel_name(t.index) }, unsafe {
+                        super::statistics::of_index(t.index)
+                    }));
+                }
+                if let (Some(k), Some(t)) = (key, self.parts.first()) {
+                    // SAFETY: an open target; the key is looked up through the parent.
+                    local_query = unsafe { super::search::clip_row_poses(t, k, Some(parent), self.caller) };
+                }
+            },
+        );
+        let mut sum: Option<(String, Statistics)> = None;
+        let mut add = |what: String, s: Statistics| {
+            sum = Some(match sum.take() {
+                None => (what, s),
+                Some((first, total)) => match total.add(&s) {
+                    Ok(t) => (first, t),
+                    Err(_) => raise(
+                        PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+                        format!(
+                            "{}: the partitions of \"{}\" are indexed over different trees ({what} differs from {first}); create their indexes on one vocabulary, WITH (tree = name)",
+                            self.caller, self.name
+                        ),
+                    ),
+                },
+            });
+        };
+        for (index, s) in local {
+            add(format!("index \"{index}\""), s);
         }
+        let mut query = local_query.map(|p| super::search::clip_of_poses(&p, key.unwrap_or(0), self.caller));
+        for (shard, rows) in self.shards.iter().zip(answers) {
+            let (bytes, poses) = rows.into_iter().next().unwrap_or_default();
+            add(
+                format!("shard {}'s index", shard.partition),
+                super::statistics::decode(&bytes, self.caller),
+            );
+            if let Some(values) = poses.filter(|_| query.is_none()) {
+                let poses: Vec<Pose> = values
+                    .into_iter()
+                    .map(|v| Pose::from_datum_bits(v.unwrap_or(0) as u64))
+                    .collect();
+                query = Some(super::search::clip_of_poses(&poses, key.unwrap_or(0), self.caller));
+            }
+        }
+        if let (Some(k), None) = (key, &query) {
+            raise(
+                PgSqlErrorCode::ERRCODE_NO_DATA_FOUND,
+                format!("{}: no clip with key {k} in table \"{}\"", self.caller, self.name),
+            );
+        }
+        (sum.expect("at least one partition").1, query)
+    }
+
+    /// The sum of the partitions' and shards' statistics.
+    pub fn statistics(&self) -> Statistics {
+        self.gather(None, pg_sys::InvalidOid).0
+    }
+
+    /// The poses of the clip with this key, and the sum of the statistics.
+    pub fn clip(&self, key: i64, parent: pg_sys::Oid) -> (QueryClip, Statistics) {
+        let (s, q) = self.gather(Some(key), parent);
+        (q.expect("found, or an ERROR"), s)
+    }
+
+    /// The best `k` visible clips of all partitions and shards (all of them
+    /// for `None`), best first, each scored with `statistics` (the sum of
+    /// the partitions' and shards' when `None`).
+    pub fn rank(&self, query: &QueryClip, k: Option<usize>, statistics: Option<&[u8]>) -> Vec<(i64, f64)> {
+        let own;
+        let s = match statistics {
+            Some(s) => s,
+            None => {
+                own = self.statistics().encode();
+                &own
+            }
+        };
+        let sql: Vec<String> = self
+            .shards
+            .iter()
+            .map(|shard| {
+                format!(
+                    "SELECT clip_id, score FROM motion_similar({}, {}::regclass, k => {}, features => {}, statistics => {})",
+                    query_sql(query),
+                    literal(&shard.remote),
+                    k.map_or("NULL::int".into(), |k| k.to_string()),
+                    self.features_sql(),
+                    bytes_sql(s)
+                )
+            })
+            .collect();
+        let mut all: Vec<(i64, f64)> = Vec::new();
+        let answers = super::shards::exchange(
+            &self.shards,
+            &self.name,
+            self.caller,
+            &sql,
+            "clip_id bigint, score double precision",
+            |r| Ok((r.get::<i64>(1)?.unwrap_or(0), r.get::<f64>(2)?.unwrap_or(f64::NAN))),
+            || {
+                for t in &self.parts {
+                    all.extend(super::search::rank(t, query, k, Some(s)));
+                }
+            },
+        );
+        all.extend(answers.into_iter().flatten());
         all.sort_by(|a, b| rank_key(a.1).cmp(&rank_key(b.1)).then(a.0.cmp(&b.0)));
         if let Some(k) = k {
             all.truncate(k);
         }
         all
+    }
+
+    /// The score of `clip` against `query` under statistics `s`: with a
+    /// local partition's tree, or else computed by the first shard.
+    pub fn score(&self, query: Array<Pose>, clip: Array<Pose>, s: &Statistics) -> f64 {
+        let caller = self.caller;
+        if let Some(t) = self.parts.first() {
+            return super::search::score_with_statistics(t, query, clip, s);
+        }
+        let (q, c) = (
+            super::ranking::query_clip(query, caller),
+            super::ranking::query_clip(clip, caller),
+        );
+        let shard = &self.shards[..1];
+        let sql = format!(
+            "SELECT motion_score({}::regclass, {}, {}, {})",
+            literal(&shard[0].remote),
+            query_sql(&q),
+            query_sql(&c),
+            bytes_sql(&s.encode())
+        );
+        let answers = super::shards::exchange(
+            shard,
+            &self.name,
+            caller,
+            &[sql],
+            "score double precision",
+            |r| Ok(r.get::<f64>(1)?.unwrap_or(f64::NAN)),
+            || {},
+        );
+        answers.into_iter().flatten().next().unwrap_or(f64::NAN)
     }
 }

@@ -119,7 +119,18 @@ impl Candidates {
 
     /// Scores every clip of `contents` against the query's (node, n_i).
     pub fn score_counts(contents: &Contents, q: &[(u32, u64)]) -> Candidates {
-        let r = FastScorer::new().query(&contents.postings, q);
+        Candidates::score_source(contents, &contents.postings, q)
+    }
+
+    /// Every clip of `contents` scored against the query's node counts
+    /// over a source of its postings (its own, or them under other
+    /// statistics).
+    pub fn score_source<S: pgmotion_core::scoring::PostingSource>(
+        contents: &Contents,
+        src: &S,
+        q: &[(u32, u64)],
+    ) -> Candidates {
+        let r = FastScorer::new().query(src, q);
         let mut touched = r.touched.iter().peekable();
         let mut clips: Vec<RankedClip> = Vec::with_capacity(contents.clips.len());
         for (d, c) in contents.clips.iter().enumerate() {
@@ -132,7 +143,7 @@ impl Candidates {
                     touched.next();
                     s
                 }
-                _ => r.untouched_score(contents.postings.clip_norm(d as u32)),
+                _ => r.untouched_score(src.clip_norm(d as u32)),
             };
             clips.push(RankedClip {
                 grid: rank_key(s),

@@ -265,9 +265,9 @@ fn motion_similar_key_k(
         .filter(|&o| super::partitions::is_partitioned(o))
     {
         let lib = super::partitions::open(parent, features, "motion_similar");
-        // SAFETY: open targets; the key is looked up through the parent.
-        let query = unsafe { clip_poses_by_key(&lib.parts[0], key, Some(parent), "motion_similar") };
-        return TableIterator::new(lib.rank(&query, k, statistics));
+        let (query, sum) = lib.clip(key, parent);
+        let sum = sum.encode();
+        return TableIterator::new(lib.rank(&query, k, Some(statistics.unwrap_or(&sum))));
     }
     let t = open_target(index.map(|r| r.oid()), features, "motion_similar");
     let query = unsafe { clip_poses_by_key(&t, key, None, "motion_similar") };
@@ -298,6 +298,43 @@ fn motion_similar_key(
 /// row-level security apply), in `t`'s table or, with `parent`, in that
 /// partitioned table (the columns named as in `t`'s table, a partition).
 unsafe fn clip_poses_by_key(t: &Target, key: i64, parent: Option<pg_sys::Oid>, caller: &str) -> QueryClip {
+    let Some(poses) = clip_row_poses(t, key, parent, caller) else {
+        let (table, _) = sql_names(t.heap, read_meta(t.index).pk_attnum);
+        raise(
+            PgSqlErrorCode::ERRCODE_NO_DATA_FOUND,
+            format!(
+                "{caller}: no clip with key {key} in table {}",
+                parent.map_or(table, super::heap::rel_name_of)
+            ),
+        )
+    };
+    clip_of_poses(&poses, key, caller)
+}
+
+/// A clip's poses as a query: its features and, when every pose has one,
+/// its cues; an ERROR for a clip without poses.
+pub(super) fn clip_of_poses(poses: &[Pose], key: i64, caller: &str) -> QueryClip {
+    if poses.is_empty() {
+        raise(
+            PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+            format!("{caller}: clip {key} has no poses"),
+        );
+    }
+    let (poses, cues) = crate::pose::split_cues(poses);
+    QueryClip { poses, cues }
+}
+
+/// The poses of the row with this key ([`clip_poses_by_key`]), or `None`
+/// when no row visible to the caller has it.
+///
+/// # Safety
+/// `t` must be an open target.
+pub(super) unsafe fn clip_row_poses(
+    t: &Target,
+    key: i64,
+    parent: Option<pg_sys::Oid>,
+    caller: &str,
+) -> Option<Vec<Pose>> {
     let meta = read_meta(t.index);
     let pose_att = t.pose_attnum();
     if pose_att <= 0 {
@@ -328,31 +365,30 @@ unsafe fn clip_poses_by_key(t: &Target, key: i64, parent: Option<pg_sys::Oid>, c
         }
     })
     .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
-    let Some(poses) = poses else {
-        raise(
-            PgSqlErrorCode::ERRCODE_NO_DATA_FOUND,
-            format!("{caller}: no clip with key {key} in table {table}"),
-        )
-    };
-    let poses: Vec<Pose> = poses
-        .into_iter()
-        .map(|p| {
-            p.unwrap_or_else(|| {
-                raise(
-                    PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED,
-                    format!("{caller}: clip {key} has a NULL pose"),
-                )
+    poses.map(|poses| {
+        poses
+            .into_iter()
+            .map(|p| {
+                p.unwrap_or_else(|| {
+                    raise(
+                        PgSqlErrorCode::ERRCODE_NULL_VALUE_NOT_ALLOWED,
+                        format!("{caller}: clip {key} has a NULL pose"),
+                    )
+                })
             })
-        })
-        .collect();
-    if poses.is_empty() {
-        raise(
-            PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
-            format!("{caller}: clip {key} has no poses"),
-        );
-    }
-    let (poses, cues) = crate::pose::split_cues(&poses);
-    QueryClip { poses, cues }
+            .collect()
+    })
+}
+
+/// The poses of the clip with this key in the index's table (or the
+/// table's vocabtree index), read with the caller's privileges and
+/// row-level security; NULL when no visible row has the key. What a
+/// coordinator asks a shard for when searching by key.
+#[pg_extern(stable, parallel_restricted, strict)]
+fn motion_clip_poses(index: pgrx::PgRelation, clip_key: i64) -> Option<Vec<Pose>> {
+    let t = open_target(Some(index.oid()), None, "motion_clip_poses");
+    // SAFETY: an open target.
+    unsafe { clip_row_poses(&t, clip_key, None, "motion_clip_poses") }
 }
 
 /// The score of one clip against a query, computed from scratch with the
@@ -363,9 +399,8 @@ fn motion_score(index: Option<pgrx::PgRelation>, query: Option<Array<Pose>>, cli
     let index = index?;
     let (query, clip) = (query?, clip?);
     if super::partitions::is_partitioned(index.oid()) {
-        let mut lib = super::partitions::open(index.oid(), None, "motion_score");
-        let t = lib.parts.swap_remove(0);
-        return Some(score_with_statistics(&t, query, clip, &lib.statistics));
+        let lib = super::partitions::open(index.oid(), None, "motion_score");
+        return Some(lib.score(query, clip, &lib.statistics()));
     }
     let (q, q_cues) = crate::pose::array_poses_and_cues(query, "motion_score");
     let (d, d_cues) = crate::pose::array_poses_and_cues(clip, "motion_score");
@@ -407,18 +442,18 @@ fn motion_score_with_statistics(
     let (index, query, clip, statistics) = (index?, query?, clip?, statistics?);
     const WHAT: &str = "motion_score";
     let s = super::statistics::decode(statistics, WHAT);
-    // A partitioned table: its first partition's index (they share a tree).
-    let t = if super::partitions::is_partitioned(index.oid()) {
-        super::partitions::open(index.oid(), None, WHAT).parts.swap_remove(0)
-    } else {
-        open_target(Some(index.oid()), None, WHAT)
-    };
+    // A partitioned table: its first partition's index (they share a
+    // tree), or its first shard's.
+    if super::partitions::is_partitioned(index.oid()) {
+        return Some(super::partitions::open(index.oid(), None, WHAT).score(query, clip, &s));
+    }
+    let t = open_target(Some(index.oid()), None, WHAT);
     Some(score_with_statistics(&t, query, clip, &s))
 }
 
 /// The pair score under statistics `s`, with `t`'s tree (checked to be the
 /// tree `s` counts over).
-fn score_with_statistics(
+pub(super) fn score_with_statistics(
     t: &Target,
     query: Array<Pose>,
     clip: Array<Pose>,

@@ -12,14 +12,13 @@
 //! the query (no pruning). Statistics of another tree are an ERROR: only
 //! indexes on one vocabulary (`WITH (tree = name)`) add up.
 
-use pgmotion_core::index::statistics::{tree_fingerprint, Statistics};
-use pgmotion_core::scoring::{rank_key, Weighted};
+use pgmotion_core::index::statistics::{tree_fingerprint, Restated, Statistics};
 use pgmotion_core::vocabtree::VocabTree;
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
 
 use super::heap::{open_target, rel_name};
-use super::ranking::{Candidates, RankedClip};
+use super::ranking::Candidates;
 use super::reader::Contents;
 use super::view::IndexStatistics;
 use crate::pose::raise;
@@ -49,34 +48,12 @@ pub unsafe fn check_tree(index: pg_sys::Relation, tree: &VocabTree, s: &Statisti
     }
 }
 
-/// The clip weights of a clip or query's node counts under statistics.
-fn weighted(s: &Statistics, counts: &[(u32, u64)]) -> Weighted {
-    Weighted::new(s.clips, |i| s.node_clips[i as usize], counts)
-}
-
 /// Every clip of `contents` scored against the query's node counts with
-/// the statistics `s` (checked by the caller).
+/// the statistics `s` (checked by the caller): as the index scores with its
+/// own statistics, bit for bit, but with N and N_i of `s`.
 pub fn candidates(contents: &Contents, s: &Statistics, query: &[(u32, u64)]) -> Candidates {
-    let q = weighted(s, query);
-    let clips = contents
-        .clips
-        .iter()
-        .enumerate()
-        .map(|(d, c)| {
-            if d % 4096 == 0 {
-                // SAFETY: called from a backend, outside any critical section.
-                pg_sys::check_for_interrupts!();
-            }
-            let score = weighted(s, contents.postings.counts(d as u32)).score(&q);
-            RankedClip {
-                grid: rank_key(score),
-                key: c.key,
-                tid: c.tid,
-                score_bits: score.to_bits(),
-            }
-        })
-        .collect();
-    Candidates::new(clips)
+    let src = Restated::new(&contents.postings, s, |d| contents.postings.counts(d));
+    Candidates::score_source(contents, &src, query)
 }
 
 /// An index's statistics: N, N_i of every node of its tree (the clips
@@ -95,12 +72,27 @@ pub unsafe fn of_index(index: pg_sys::Relation) -> Statistics {
     }
 }
 
-/// The index's statistics ([`of_index`]) as bytes.
-#[pg_extern(stable, parallel_safe, strict)]
-fn motion_index_statistics(index: pgrx::PgRelation) -> Vec<u8> {
-    let t = open_target(Some(index.oid()), None, "motion_index_statistics");
+/// The index's statistics ([`of_index`]) as bytes; for a table, of its
+/// vocabtree index over `features`; for a partitioned table, the sum over
+/// its partitions and shards (what a search of it scores with).
+#[pg_extern(stable, parallel_restricted)]
+fn motion_index_statistics(
+    index: Option<pgrx::PgRelation>,
+    features: default!(Option<&str>, "NULL"),
+) -> Option<Vec<u8>> {
+    const WHAT: &str = "motion_index_statistics";
+    let index = index?;
+    let features = features.map(|f| crate::feature_sets::parse_features_argument(f, WHAT));
+    if super::partitions::is_partitioned(index.oid()) {
+        return Some(
+            super::partitions::open(index.oid(), features, WHAT)
+                .statistics()
+                .encode(),
+        );
+    }
+    let t = open_target(Some(index.oid()), features, WHAT);
     // SAFETY: an open index.
-    unsafe { of_index(t.index) }.encode()
+    Some(unsafe { of_index(t.index) }.encode())
 }
 
 /// The statistics of the union of two indexes' clips (same tree); the

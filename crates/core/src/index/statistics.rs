@@ -125,6 +125,53 @@ impl Statistics {
     }
 }
 
+/// A posting source scored under other statistics: the postings of `src`
+/// with N and N_i of `statistics` (and every clip's norm ‖d‖₁ under those
+/// weights, summed as the index sums its own). Under an index's own
+/// statistics it scores bit for bit as the index, so partitions and shards
+/// scored with their sum give exactly the scores of one index over them.
+pub struct Restated<'a, S> {
+    src: &'a S,
+    statistics: &'a Statistics,
+    norms: Vec<f64>,
+}
+
+impl<'a, S: crate::scoring::PostingSource> Restated<'a, S> {
+    /// `counts(d)`: clip `d`'s node counts (ascending nodes), for every
+    /// clip slot of `src`.
+    pub fn new<'c>(
+        src: &'a S,
+        statistics: &'a Statistics,
+        counts: impl Fn(u32) -> &'c [(u32, u64)],
+    ) -> Restated<'a, S> {
+        let w: Vec<f64> = statistics
+            .node_clips
+            .iter()
+            .map(|&n| crate::scoring::idf(statistics.clips, n))
+            .collect();
+        let norms = crate::scoring::clip_norms(&w, (0..src.clip_slots() as u32).map(|d| Some(counts(d)))).collect();
+        Restated { src, statistics, norms }
+    }
+}
+
+impl<S: crate::scoring::PostingSource> crate::scoring::PostingSource for Restated<'_, S> {
+    fn num_clips(&self) -> u64 {
+        self.statistics.clips
+    }
+    fn clip_slots(&self) -> usize {
+        self.src.clip_slots()
+    }
+    fn node_clips(&self, node: u32) -> u64 {
+        self.statistics.node_clips.get(node as usize).copied().unwrap_or(0)
+    }
+    fn clip_norm(&self, clip: crate::scoring::ClipId) -> f64 {
+        self.norms[clip as usize]
+    }
+    fn for_each_posting<F: FnMut(crate::scoring::ClipId, u64)>(&self, node: u32, f: F) {
+        self.src.for_each_posting(node, f)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -161,5 +208,61 @@ mod tests {
         for n in 0..b.len() {
             assert!(Statistics::decode(&b[..n]).is_err(), "cut at {n}");
         }
+    }
+
+    /// Restated under an index's own statistics scores bit for bit as the
+    /// index; two halves restated under their sum score as the union.
+    #[test]
+    fn restated_scores_as_the_union() {
+        use crate::scoring::{FastScorer, MemIndex, PostingSource};
+        let nodes = 12usize;
+        let clip = |c: u64| -> Vec<(u32, u64)> {
+            (0..nodes as u32)
+                .filter(|i| (c * 7 + *i as u64 * 3) % 5 < 2)
+                .map(|i| (i, 1 + (c + i as u64) % 4))
+                .collect()
+        };
+        let of = |m: &MemIndex| Statistics {
+            tree: 1,
+            clips: m.num_clips(),
+            node_clips: (0..nodes as u32).map(|i| m.node_clips(i)).collect(),
+        };
+        let (mut all, mut a, mut b) = (MemIndex::new(nodes), MemIndex::new(nodes), MemIndex::new(nodes));
+        for c in 0..40u64 {
+            all.insert(clip(c));
+            if c % 3 == 0 {
+                a.insert(clip(c))
+            } else {
+                b.insert(clip(c))
+            };
+        }
+        for m in [&mut all, &mut a, &mut b] {
+            m.refresh();
+        }
+        let q = clip(41);
+        let scores = |src: &dyn Fn(&mut FastScorer) -> crate::scoring::QueryResult| {
+            let r = src(&mut FastScorer::new());
+            r.touched.iter().map(|&(d, s)| (d, s.to_bits())).collect::<Vec<_>>()
+        };
+        let own = of(&all);
+        let restated = Restated::new(&all, &own, |d| all.clip_counts(d).unwrap_or(&[]));
+        assert_eq!(scores(&|f| f.query(&all, &q)), scores(&|f| f.query(&restated, &q)));
+        let sum = of(&a).add(&of(&b)).unwrap();
+        assert_eq!(sum, own);
+        let union: std::collections::HashMap<u32, u64> = scores(&|f| f.query(&all, &q)).into_iter().collect();
+        let ra = Restated::new(&a, &sum, |d| a.clip_counts(d).unwrap_or(&[]));
+        let rb = Restated::new(&b, &sum, |d| b.clip_counts(d).unwrap_or(&[]));
+        let (sa, sb) = (scores(&|f| f.query(&ra, &q)), scores(&|f| f.query(&rb, &q)));
+        assert!(!sa.is_empty() && !sb.is_empty());
+        for (d, s) in sa {
+            assert_eq!(union[&(d * 3)], s, "clip {d} of a");
+        }
+        for (d, s) in sb {
+            assert_eq!(union[&(d / 2 * 3 + 1 + d % 2)], s, "clip {d} of b");
+        }
+        // Under the half's own statistics the scores differ.
+        let ra_own = of(&a);
+        let alone = Restated::new(&a, &ra_own, |d| a.clip_counts(d).unwrap_or(&[]));
+        assert_ne!(scores(&|f| f.query(&alone, &q)), scores(&|f| f.query(&ra, &q)));
     }
 }
