@@ -351,15 +351,7 @@ pub fn rel_name_of(oid: pg_sys::Oid) -> String {
 }
 
 fn table_index(table: pg_sys::Oid, features: Option<FeatureSet>, caller: &str) -> pg_sys::Oid {
-    let found = index_list(
-        "SELECT c.oid, c.oid::pg_catalog.regclass::pg_catalog.text FROM pg_catalog.pg_index i
-         JOIN pg_catalog.pg_class c ON c.oid OPERATOR(pg_catalog.=) i.indexrelid
-         JOIN pg_catalog.pg_am a ON a.oid OPERATOR(pg_catalog.=) c.relam
-         WHERE i.indrelid OPERATOR(pg_catalog.=) $1 AND a.amname OPERATOR(pg_catalog.=) 'vocabtree'
-           AND i.indisvalid AND i.indisready AND i.indislive
-         ORDER BY 2",
-        &[table.into()],
-    );
+    let found = table_indexes(table);
     let name = rel_name_of(table);
     if found.is_empty() {
         raise(
@@ -374,6 +366,52 @@ fn table_index(table: pg_sys::Oid, features: Option<FeatureSet>, caller: &str) -
         &format!("table \"{name}\""),
         "; name the index to search",
     )
+}
+
+/// The table's valid vocabtree indexes, by name (as `regclass` prints
+/// them), from the relation cache: no catalog query (a shard answers this
+/// for every search it is sent).
+fn table_indexes(table: pg_sys::Oid) -> Vec<(pg_sys::Oid, String)> {
+    // SAFETY: relation-cache lookups in a transaction; the table is opened
+    // with a share lock (kept to the end of the transaction, as the search
+    // opens it next) and each index only to read its catalog row.
+    unsafe {
+        let heap = pg_sys::try_relation_open(table, pg_sys::AccessShareLock as i32);
+        if heap.is_null() {
+            return Vec::new();
+        }
+        let list = pg_sys::RelationGetIndexList(heap);
+        let oids: Vec<pg_sys::Oid> = if list.is_null() {
+            Vec::new()
+        } else {
+            (0..(*list).length as usize)
+                .map(|i| (*(*list).elements.add(i)).oid_value)
+                .collect()
+        };
+        pg_sys::list_free(list);
+        pg_sys::relation_close(heap, pg_sys::NoLock as i32);
+        let am = vocabtree_am();
+        let mut found: Vec<(pg_sys::Oid, String)> = oids
+            .into_iter()
+            .filter_map(|oid| {
+                let rel = pg_sys::try_relation_open(oid, pg_sys::AccessShareLock as i32);
+                if rel.is_null() {
+                    return None;
+                }
+                let ix = (*rel).rd_index;
+                let ok = (*(*rel).rd_rel).relam == am && (*ix).indisvalid && (*ix).indisready && (*ix).indislive;
+                pg_sys::relation_close(rel, pg_sys::NoLock as i32);
+                ok.then(|| {
+                    let text = pgrx::direct_function_call::<&std::ffi::CStr>(pg_sys::regclassout, &[oid.into_datum()])
+                        .map(|c| c.to_string_lossy().into_owned())
+                        .unwrap_or_default();
+                    (oid, text)
+                })
+            })
+            .collect();
+        found.sort_by(|a, b| a.1.cmp(&b.1));
+        found
+    }
 }
 
 /// The features a (valid) vocabtree index keeps, from its metapage.

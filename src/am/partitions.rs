@@ -47,24 +47,7 @@ pub struct Library {
 /// Opens every local leaf partition's index over `features` and describes
 /// every foreign one (a shard).
 pub fn open(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &'static str) -> Library {
-    let leaves: Vec<(pg_sys::Oid, i8)> = Spi::connect(|c| {
-        c.select(
-            "SELECT p.relid, c.relkind::text FROM pg_catalog.pg_partition_tree($1) p
-               JOIN pg_catalog.pg_class c ON c.oid OPERATOR(pg_catalog.=) p.relid
-              WHERE p.isleaf ORDER BY p.relid",
-            None,
-            &[parent.into()],
-        )
-        .map(|rows| {
-            rows.map(|r| {
-                let oid = r.get::<pg_sys::Oid>(1).ok().flatten().unwrap_or(pg_sys::InvalidOid);
-                let kind = r.get::<String>(2).ok().flatten().unwrap_or_default();
-                (oid, kind.bytes().next().unwrap_or(0) as i8)
-            })
-            .collect()
-        })
-    })
-    .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, format!("{caller}: {e}")));
+    let leaves = leaf_partitions(parent);
     let name = super::heap::rel_name_of(parent);
     if leaves.is_empty() {
         raise(
@@ -74,7 +57,7 @@ pub fn open(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &'static 
     }
     let (mut parts, mut shards) = (Vec::new(), Vec::new());
     for (oid, kind) in leaves {
-        if kind == pg_sys::RELKIND_FOREIGN_TABLE as i8 {
+        if kind == pg_sys::RELKIND_FOREIGN_TABLE as std::ffi::c_char {
             shards.push(super::shards::describe(oid, &name, caller));
         } else {
             parts.push(open_target(Some(oid), features, caller));
@@ -87,6 +70,33 @@ pub fn open(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &'static 
         features,
         caller,
     }
+}
+
+/// Every leaf partition of a partitioned table (under any depth of
+/// partitioned ones), by OID, with its relkind; from the relation cache's
+/// partition descriptors (detached partitions left out).
+fn leaf_partitions(parent: pg_sys::Oid) -> Vec<(pg_sys::Oid, std::ffi::c_char)> {
+    let mut leaves = Vec::new();
+    let mut todo = vec![parent];
+    while let Some(oid) = todo.pop() {
+        // SAFETY: relation-cache lookups; each partitioned table is opened
+        // with a share lock, kept to the end of the transaction.
+        unsafe {
+            let rel = pg_sys::relation_open(oid, pg_sys::AccessShareLock as i32);
+            let desc = pg_sys::RelationGetPartitionDesc(rel, true);
+            for i in 0..(*desc).nparts as usize {
+                let child = *(*desc).oids.add(i);
+                if *(*desc).is_leaf.add(i) {
+                    leaves.push((child, pg_sys::get_rel_relkind(child)));
+                } else {
+                    todo.push(child);
+                }
+            }
+            pg_sys::relation_close(rel, pg_sys::NoLock as i32);
+        }
+    }
+    leaves.sort_by_key(|l| l.0.to_u32());
+    leaves
 }
 
 /// The pose values of a query clip, as an SQL `pose[]` expression.

@@ -69,37 +69,32 @@ fn quote_ident(s: &str) -> String {
 /// from the foreign table's options (postgres_fdw's `schema_name` and
 /// `table_name`, by default the local ones).
 pub fn describe(oid: pg_sys::Oid, parent: &str, caller: &str) -> Shard {
-    // (schema, table, server, wrapper, the foreign table's options)
-    type Row = (String, String, String, String, Vec<Option<String>>);
-    let row: Option<Row> = Spi::connect(|c| {
-        let mut rows = c.select(
-            "SELECT n.nspname::text, c.relname::text, s.srvname::text, w.fdwname::text,
-                    coalesce(ft.ftoptions, '{}'::text[])
-               FROM pg_catalog.pg_foreign_table ft
-               JOIN pg_catalog.pg_class c ON c.oid OPERATOR(pg_catalog.=) ft.ftrelid
-               JOIN pg_catalog.pg_namespace n ON n.oid OPERATOR(pg_catalog.=) c.relnamespace
-               JOIN pg_catalog.pg_foreign_server s ON s.oid OPERATOR(pg_catalog.=) ft.ftserver
-               JOIN pg_catalog.pg_foreign_data_wrapper w ON w.oid OPERATOR(pg_catalog.=) s.srvfdw
-              WHERE ft.ftrelid OPERATOR(pg_catalog.=) $1",
-            Some(1),
-            &[oid.into()],
-        )?;
-        Ok::<_, pgrx::spi::Error>(match rows.next() {
-            None => None,
-            Some(r) => Some((
-                r.get::<String>(1)?.unwrap_or_default(),
-                r.get::<String>(2)?.unwrap_or_default(),
-                r.get::<String>(3)?.unwrap_or_default(),
-                r.get::<String>(4)?.unwrap_or_default(),
-                r.get::<Vec<Option<String>>>(5)?.unwrap_or_default(),
-            )),
-        })
-    })
-    .unwrap_or_else(|e| spi_error(caller, e));
-    let Some((schema, table, server, wrapper, options)) = row else {
-        raise(
-            PgSqlErrorCode::ERRCODE_UNDEFINED_OBJECT,
-            format!("{caller}: partition {oid:?} of \"{parent}\" is not a foreign table"),
+    // SAFETY: catalog lookups (syscache) of an existing foreign table.
+    let (schema, table, server, wrapper, options) = unsafe {
+        let cstr = |p: *const std::ffi::c_char| {
+            if p.is_null() {
+                String::new()
+            } else {
+                std::ffi::CStr::from_ptr(p).to_string_lossy().into_owned()
+            }
+        };
+        let ft = pg_sys::GetForeignTable(oid);
+        let srv = pg_sys::GetForeignServer((*ft).serverid);
+        let fdw = pg_sys::GetForeignDataWrapper((*srv).fdwid);
+        let mut options = Vec::new();
+        let list = (*ft).options;
+        if !list.is_null() {
+            for i in 0..(*list).length as usize {
+                let d = (*(*list).elements.add(i)).ptr_value as *mut pg_sys::DefElem;
+                options.push((cstr((*d).defname), cstr(pg_sys::defGetString(d))));
+            }
+        }
+        (
+            cstr(pg_sys::get_namespace_name(pg_sys::get_rel_namespace(oid))),
+            cstr(pg_sys::get_rel_name(oid)),
+            cstr((*srv).servername),
+            cstr((*fdw).fdwname),
+            options,
         )
     };
     let partition = format!("{}.{}", quote_ident(&schema), quote_ident(&table));
@@ -111,13 +106,7 @@ pub fn describe(oid: pg_sys::Oid, parent: &str, caller: &str) -> Shard {
             ),
         );
     }
-    let option = |name: &str| {
-        options.iter().flatten().find_map(|o| {
-            o.strip_prefix(name)
-                .and_then(|v| v.strip_prefix('='))
-                .map(str::to_owned)
-        })
-    };
+    let option = |name: &str| options.iter().find(|o| o.0 == name).map(|o| o.1.clone());
     let remote = format!(
         "{}.{}",
         quote_ident(&option("schema_name").unwrap_or(schema)),
@@ -130,25 +119,39 @@ pub fn describe(oid: pg_sys::Oid, parent: &str, caller: &str) -> Shard {
     }
 }
 
+thread_local! {
+    /// dblink's extension OID and schema, quoted, as last looked up.
+    static DBLINK: RefCell<Option<(pg_sys::Oid, String)>> = const { RefCell::new(None) };
+}
+
 /// The schema dblink is installed in, quoted; an ERROR saying what to do
 /// when it is not.
 fn dblink_schema(shard: &Shard, parent: &str, caller: &str) -> String {
-    let schema = Spi::get_one::<String>(
-        "SELECT n.nspname::text FROM pg_catalog.pg_extension e
-           JOIN pg_catalog.pg_namespace n ON n.oid OPERATOR(pg_catalog.=) e.extnamespace
-          WHERE e.extname OPERATOR(pg_catalog.=) 'dblink'",
-    )
-    .unwrap_or(None);
-    match schema {
-        Some(s) => quote_ident(&s),
-        None => raise(
+    // SAFETY: a catalog lookup by name.
+    let ext = unsafe { pg_sys::get_extension_oid(c"dblink".as_ptr(), true) };
+    if ext == pg_sys::InvalidOid {
+        raise(
             PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
             format!(
                 "{caller}: partition {} of \"{parent}\" is a postgres_fdw shard (server \"{}\"); searching shards needs the dblink extension in this database: CREATE EXTENSION dblink",
                 shard.partition, shard.server
             ),
-        ),
+        );
     }
+    if let Some(s) = DBLINK.with(|d| d.borrow().as_ref().filter(|d| d.0 == ext).map(|d| d.1.clone())) {
+        return s;
+    }
+    let schema = Spi::get_one_with_args::<String>(
+        "SELECT n.nspname::text FROM pg_catalog.pg_extension e
+           JOIN pg_catalog.pg_namespace n ON n.oid OPERATOR(pg_catalog.=) e.extnamespace
+          WHERE e.oid OPERATOR(pg_catalog.=) $1",
+        &[ext.into()],
+    )
+    .unwrap_or_else(|e| spi_error(caller, e))
+    .map(|s| quote_ident(&s))
+    .unwrap_or_else(|| spi_error(caller, pgrx::spi::Error::NoTupleTable));
+    DBLINK.with(|d| *d.borrow_mut() = Some((ext, schema.clone())));
+    schema
 }
 
 /// One exchange with every shard: `sql[i]` sent to shard `i`, then every
@@ -173,8 +176,15 @@ where
         return Vec::new();
     }
     let dblink = dblink_schema(&shards[0], parent, caller);
+    let open: Vec<String> =
+        Spi::get_one::<Vec<Option<String>>>(&format!("SELECT coalesce({dblink}.dblink_get_connections(), '{{}}')"))
+            .unwrap_or_else(|e| spi_error(caller, e))
+            .unwrap_or_default()
+            .into_iter()
+            .flatten()
+            .collect();
     for (s, q) in shards.iter().zip(sql) {
-        send(s, &dblink, q, parent, caller);
+        send(s, &dblink, &open, q, parent, caller);
     }
     between();
     shards
@@ -211,17 +221,12 @@ fn about_shard<R>(shard: &Shard, parent: &str, caller: &str, doing: &str, f: imp
         .execute()
 }
 
-/// Sends `sql` to the shard over its session connection, opening it (again)
-/// when it is not open, was left mid-exchange, or is broken.
-fn send(shard: &Shard, dblink: &str, sql: &str, parent: &str, caller: &str) {
+/// Sends `sql` to the shard over its session connection (`open`: the
+/// session's dblink connections), opening it (again) when it is not open, was left mid-exchange, or is broken.
+fn send(shard: &Shard, dblink: &str, open: &[String], sql: &str, parent: &str, caller: &str) {
     let name = connection(shard);
     let unfinished = UNFINISHED.with(|u| u.borrow().contains(&name));
-    let open: bool = Spi::get_one_with_args::<bool>(
-        &format!("SELECT $1 OPERATOR(pg_catalog.=) ANY (coalesce({dblink}.dblink_get_connections(), '{{}}'))"),
-        &[name.as_str().into()],
-    )
-    .unwrap_or_else(|e| spi_error(caller, e))
-    .unwrap_or(false);
+    let open = open.contains(&name);
     let connect = || {
         about_shard(shard, parent, caller, "cannot be reached", || {
             Spi::run_with_args(
