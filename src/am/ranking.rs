@@ -227,6 +227,46 @@ impl ClipSource for PrunedSource<'_> {
     }
 }
 
+/// The index read whole, as [`PrunedSource`], but under statistics given:
+/// N and N_i (and so the weights and every clip's norm) are theirs.
+struct StatisticsSource<'a> {
+    contents: &'a Contents,
+    statistics: &'a pgmotion_core::index::statistics::Statistics,
+    weights: Rc<Vec<f64>>,
+}
+
+impl ClipSource for StatisticsSource<'_> {
+    fn num_clips(&self) -> u64 {
+        self.statistics.clips
+    }
+    fn node_clips(&self, node: u32) -> u64 {
+        self.statistics.node_clips[node as usize]
+    }
+    fn clip_slots(&self) -> usize {
+        self.contents.postings.clip_slots()
+    }
+    fn for_each_leaf_clip(&mut self, leaf: u32, f: &mut dyn FnMut(u32)) {
+        PrunedSource(self.contents).for_each_leaf_clip(leaf, f)
+    }
+    fn clip(&mut self, clip: u32, out: &mut Vec<(u32, u64)>) -> (i64, u64) {
+        PrunedSource(self.contents).clip(clip, out)
+    }
+    fn weights(&self) -> Option<Rc<Vec<f64>>> {
+        Some(self.weights.clone())
+    }
+}
+
+/// Whether statistics count at least the index's own clips, everywhere
+/// (as a sum over indexes including this one does): then every clip of
+/// the index has a positive norm under them where it has under its own,
+/// which the pruning bound needs. Other statistics score every clip.
+fn covers(s: &pgmotion_core::index::statistics::Statistics, contents: &Contents) -> bool {
+    let p = &contents.postings;
+    s.clips >= p.num_clips()
+        && s.node_clips.len() == contents.tree.nodes.len()
+        && (0..s.node_clips.len() as u32).all(|i| (p.node_clips(i)..=s.clips).contains(&s.node_clips[i as usize]))
+}
+
 /// A ranking prunes only while its caller has asked for at most 1/8 of
 /// the clips.
 pub const PRUNED_SHARE: usize = 8;
@@ -318,10 +358,37 @@ impl Ranking {
     /// The best `k` by pruning: in place first ([`super::view::best`]),
     /// else over the index read whole.
     fn prune(&mut self, k: usize) -> Option<Vec<RankedClip>> {
-        if self.enhanced.is_some() || self.statistics.is_some() {
+        if self.enhanced.is_some() {
             return None;
         }
         let query = self.query.clone()?.poses;
+        if let Some(s) = self.statistics.take() {
+            // Statistics given: over the index read whole, with N and N_i
+            // of the statistics (the in-place view counts its own).
+            let contents = self.contents();
+            let found = if k.saturating_mul(PRUNED_SHARE) > contents.clips.len() || !covers(&s, &contents) {
+                None
+            } else {
+                let weights = Rc::new(
+                    s.node_clips
+                        .iter()
+                        .map(|&n| pgmotion_core::scoring::idf(s.clips, n))
+                        .collect(),
+                );
+                let mut src = StatisticsSource {
+                    contents: &contents,
+                    statistics: &s,
+                    weights,
+                };
+                let found = self.prune_over(&mut src, &contents, &query, k);
+                if found.is_some() {
+                    self.path = "pruned, index read whole, statistics given";
+                }
+                found
+            };
+            self.statistics = Some(s);
+            return found;
+        }
         if self.contents.is_none() {
             // SAFETY: the index is open (see `new`).
             self.contents = unsafe { super::reader::cached_contents(self.index) };
@@ -338,15 +405,28 @@ impl Ranking {
         if k.saturating_mul(PRUNED_SHARE) > contents.clips.len() {
             return None;
         }
-        let q = contents.query_counts(&query);
-        let mut src = PrunedSource(&contents);
+        let found = self.prune_over(&mut PrunedSource(&contents), &contents, &query, k);
+        if found.is_some() {
+            self.path = "pruned, index read whole";
+        }
+        found
+    }
+
+    /// The best `k` by pruning over `src`, a source of `contents`.
+    fn prune_over<S: ClipSource>(
+        &mut self,
+        src: &mut S,
+        contents: &Contents,
+        query: &[CorePose],
+        k: usize,
+    ) -> Option<Vec<RankedClip>> {
+        let q = contents.query_counts(query);
         let budget = pruned_budget(contents.clips.len() as u64, false);
-        let (found, stats) = top_k(&mut src, &contents.tree, &q, k, &[], budget, || {
+        let (found, stats) = top_k(src, &contents.tree, &q, k, &[], budget, || {
             // SAFETY: called from a backend, outside any critical section.
             pg_sys::check_for_interrupts!();
         })?;
         self.scored += stats.evaluated;
-        self.path = "pruned, index read whole";
         Some(
             found
                 .iter()

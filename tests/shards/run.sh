@@ -146,6 +146,9 @@ compare() {
 }
 say "merged rankings, as loaded"
 compare "as loaded"
+out=$(PGOPTIONS="-c client_min_messages=debug1" psql -X -A -t -q -d "$DB" -c "SELECT count(*) FROM motion_similar((SELECT poses FROM queries ORDER BY id LIMIT 1), 'parts', k => 1)" 2>&1)
+check "a partition searched with the summed statistics prunes (debug1 names the path)" \
+  "$(echo "$out" | grep -c 'pruned, index read whole, statistics given')" "3"
 check "as loaded: the summed statistics equal the single index's" \
   "$(on "$PORT" "SELECT motion_index_statistics('sharded') = motion_index_statistics('allclips_motion'), motion_index_statistics('parts') = motion_index_statistics('allclips_motion')")" "t|t"
 
