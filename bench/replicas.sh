@@ -43,20 +43,23 @@ f="$RUN/bench-replicas.sql"
 printf '\\set q random(1, %s)\nSELECT count(*) FROM motion_similar((SELECT poses FROM bq WHERE qid = :q), %s, k => 20);\n' "$NQ" "'bt_motion'" >"$f"
 # pgb HOST PORT CLIENTS: tps of a pgbench run.
 pgb() { PGHOST=$1 PGPORT=$2 PGUSER=postgres pgbench -n -c "$3" -j "$3" -T "$SECS" -f "$f" repl_bench 2>/dev/null | sed -n 's/^tps = \([0-9.]*\) .*/\1/p' | awk '{printf "%.0f", $1}'; }
-lat() { # lat on|ons: p50 ms of 40 searches in one session
-  "$1" <<SQL
-CREATE TEMP TABLE t (ms float8);
-DO \$\$ DECLARE t0 timestamptz; n bigint; qp pose[];
+# p50 ms of N searches in one session (a function made on the primary,
+# so that the standby, read-only, has it too).
+onp <<'SQL'
+CREATE FUNCTION bench_p50(n int) RETURNS numeric LANGUAGE plpgsql AS $$
+DECLARE t0 timestamptz; c bigint; qp pose[]; ms float8[] := '{}'; nq bigint := (SELECT count(*) FROM bq);
 BEGIN
   PERFORM count(*) FROM motion_similar((SELECT poses FROM bq WHERE qid = 1), 'bt_motion', k => 20);
-  FOR i IN 1..40 LOOP
-    SELECT poses INTO qp FROM bq WHERE qid = 1 + i % $NQ;
-    t0 := clock_timestamp(); SELECT count(*) INTO n FROM motion_similar(qp, 'bt_motion', k => 20);
-    INSERT INTO t VALUES (extract(epoch FROM clock_timestamp() - t0) * 1000);
-  END LOOP; END \$\$;
-SELECT round(percentile_cont(0.5) WITHIN GROUP (ORDER BY ms)::numeric, 2) FROM t;
+  FOR i IN 1..n LOOP
+    SELECT poses INTO qp FROM bq WHERE qid = 1 + i % nq;
+    t0 := clock_timestamp(); SELECT count(*) INTO c FROM motion_similar(qp, 'bt_motion', k => 20);
+    ms := ms || extract(epoch FROM clock_timestamp() - t0) * 1000;
+  END LOOP;
+  RETURN round((SELECT percentile_cont(0.5) WITHIN GROUP (ORDER BY m) FROM unnest(ms) m)::numeric, 2);
+END $$;
 SQL
-}
+sleep 1
+lat() { "$1" -c "SELECT bench_p50(40)"; }
 # The same answers on both (a check, not a timing).
 a=$(onp -c "SELECT string_agg(clip_id || ':' || score, ' ') FROM motion_similar((SELECT poses FROM bq WHERE qid = 2), 'bt_motion', k => 20)")
 b=$(ons -c "SELECT string_agg(clip_id || ':' || score, ' ') FROM motion_similar((SELECT poses FROM bq WHERE qid = 2), 'bt_motion', k => 20)")
