@@ -256,15 +256,21 @@ impl ClipSource for StatisticsSource<'_> {
     }
 }
 
-/// Whether statistics count at least the index's own clips, everywhere
-/// (as a sum over indexes including this one does): then every clip of
-/// the index has a positive norm under them where it has under its own,
-/// which the pruning bound needs. Other statistics score every clip.
-fn covers(s: &pgmotion_core::index::statistics::Statistics, contents: &Contents) -> bool {
-    let p = &contents.postings;
-    s.clips >= p.num_clips()
-        && s.node_clips.len() == contents.tree.nodes.len()
-        && (0..s.node_clips.len() as u32).all(|i| (p.node_clips(i)..=s.clips).contains(&s.node_clips[i as usize]))
+/// Whether statistics count at least an index's own clips (`clips`, and
+/// `own(i)` at node i), everywhere (as a sum over indexes including it
+/// does): then every clip of the index has a positive norm under them
+/// where it has under its own, which the pruning bound needs. Other
+/// statistics score every clip.
+pub fn covers(s: &pgmotion_core::index::statistics::Statistics, clips: u64, own: impl Fn(u32) -> u64) -> bool {
+    s.clips >= clips && (0..s.node_clips.len() as u32).all(|i| (own(i)..=s.clips).contains(&s.node_clips[i as usize]))
+}
+
+/// w_i = ln(N/N_i) under statistics.
+pub fn given_weights(s: &pgmotion_core::index::statistics::Statistics) -> Vec<f64> {
+    s.node_clips
+        .iter()
+        .map(|&n| pgmotion_core::scoring::idf(s.clips, n))
+        .collect()
 }
 
 /// A ranking prunes only while its caller has asked for at most 1/8 of
@@ -341,8 +347,10 @@ impl Ranking {
                 format!("{what}: statistics => applies to the thesis's scoring, not to an index WITH (scoring = 'enhanced')"),
             );
         }
-        let contents = self.contents();
-        super::statistics::check_tree(self.index, &contents.tree, &s, what);
+        // The tree as the in-place view reads it (the index is not read
+        // whole for this: a search with statistics may prune in place).
+        let st = super::view::IndexStatistics::of(self.index);
+        super::statistics::check_tree(self.index, st.tree(), &s, what);
         self.statistics = Some(s);
         self
     }
@@ -362,42 +370,33 @@ impl Ranking {
             return None;
         }
         let query = self.query.clone()?.poses;
-        if let Some(s) = self.statistics.take() {
-            // Statistics given: over the index read whole, with N and N_i
-            // of the statistics (the in-place view counts its own).
-            let contents = self.contents();
-            let found = if k.saturating_mul(PRUNED_SHARE) > contents.clips.len() || !covers(&s, &contents) {
-                None
-            } else {
-                let weights = Rc::new(
-                    s.node_clips
-                        .iter()
-                        .map(|&n| pgmotion_core::scoring::idf(s.clips, n))
-                        .collect(),
-                );
-                let mut src = StatisticsSource {
-                    contents: &contents,
-                    statistics: &s,
-                    weights,
-                };
-                let found = self.prune_over(&mut src, &contents, &query, k);
-                if found.is_some() {
-                    self.path = "pruned, index read whole, statistics given";
-                }
-                found
-            };
-            self.statistics = Some(s);
-            return found;
-        }
+        // Statistics given: N and N_i (so the weights and the norms) are
+        // theirs, in place as over the index read whole.
+        let given = self.statistics.take();
+        let found = self.prune_with(k, &query, given.as_ref());
+        self.statistics = given;
+        found
+    }
+
+    fn prune_with(
+        &mut self,
+        k: usize,
+        query: &[CorePose],
+        given: Option<&pgmotion_core::index::statistics::Statistics>,
+    ) -> Option<Vec<RankedClip>> {
         if self.contents.is_none() {
             // SAFETY: the index is open (see `new`).
             self.contents = unsafe { super::reader::cached_contents(self.index) };
         }
         if self.contents.is_none() {
             // SAFETY: the index is open (see `new`).
-            if let Some((found, stats)) = unsafe { super::view::best(self.index, &query, k, PRUNED_SHARE) } {
+            if let Some((found, stats)) = unsafe { super::view::best(self.index, query, k, PRUNED_SHARE, given) } {
                 self.scored += stats.evaluated;
-                self.path = "pruned, in place";
+                self.path = if given.is_some() {
+                    "pruned, in place, statistics given"
+                } else {
+                    "pruned, in place"
+                };
                 return Some(found);
             }
         }
@@ -405,9 +404,27 @@ impl Ranking {
         if k.saturating_mul(PRUNED_SHARE) > contents.clips.len() {
             return None;
         }
-        let found = self.prune_over(&mut PrunedSource(&contents), &contents, &query, k);
+        let found = match given {
+            None => self.prune_over(&mut PrunedSource(&contents), &contents, query, k),
+            Some(s) => {
+                let p = &contents.postings;
+                if !covers(s, p.num_clips(), |i| p.node_clips(i)) {
+                    return None;
+                }
+                let mut src = StatisticsSource {
+                    contents: &contents,
+                    statistics: s,
+                    weights: Rc::new(given_weights(s)),
+                };
+                self.prune_over(&mut src, &contents, query, k)
+            }
+        };
         if found.is_some() {
-            self.path = "pruned, index read whole";
+            self.path = if given.is_some() {
+                "pruned, index read whole, statistics given"
+            } else {
+                "pruned, index read whole"
+            };
         }
         found
     }

@@ -242,6 +242,9 @@ struct PageSource<'a> {
     failed: bool,
     scratch: Vec<u64>,
     ords: Vec<u32>,
+    /// Statistics to score under instead of the index's own, and their
+    /// weights.
+    given: Option<(&'a pgmotion_core::index::statistics::Statistics, std::rc::Rc<Vec<f64>>)>,
 }
 
 impl PageSource<'_> {
@@ -282,16 +285,34 @@ impl PageSource<'_> {
     }
 }
 
-impl ClipSource for PageSource<'_> {
-    fn num_clips(&self) -> u64 {
+impl PageSource<'_> {
+    /// The index's own N.
+    fn own_clips(&self) -> u64 {
         self.view.clips + self.pending.clips.len() as u64
     }
-    fn node_clips(&self, node: u32) -> u64 {
+    /// The index's own N_i.
+    fn own_node_clips(&self, node: u32) -> u64 {
         self.view.stats[node as usize].clips as u64 + self.pending.node_clips[node as usize]
     }
-    fn clip_slots(&self) -> usize {
-        self.num_clips() as usize
+}
+
+impl ClipSource for PageSource<'_> {
+    fn num_clips(&self) -> u64 {
+        match self.given {
+            Some((s, _)) => s.clips,
+            None => self.own_clips(),
+        }
     }
+    fn node_clips(&self, node: u32) -> u64 {
+        match self.given {
+            Some((s, _)) => s.node_clips[node as usize],
+            None => self.own_node_clips(node),
+        }
+    }
+    fn clip_slots(&self) -> usize {
+        self.own_clips() as usize
+    }
+
     fn for_each_leaf_clip(&mut self, leaf: u32, f: &mut dyn FnMut(u32)) {
         let mut blk = self.view.stats[leaf as usize].posting_block;
         if self.failed || blk == NO_BLOCK {
@@ -362,6 +383,9 @@ impl ClipSource for PageSource<'_> {
         (rec.key, rec.tid.number())
     }
     fn weights(&self) -> Option<Rc<Vec<f64>>> {
+        if let Some(g) = &self.given {
+            return Some(g.1.clone());
+        }
         let nodes = self.view.tree.nodes.len();
         Some(
             self.pending
@@ -499,6 +523,7 @@ pub unsafe fn best(
     query: &[CorePose],
     k: usize,
     share: usize,
+    given: Option<&pgmotion_core::index::statistics::Statistics>,
 ) -> Option<(Vec<RankedClip>, TopKStats)> {
     let Statistics { meta, view, pending } = statistics(index)?;
     let n = view.clips + pending.clips.len() as u64;
@@ -514,7 +539,16 @@ pub unsafe fn best(
         failed: false,
         scratch: Vec::new(),
         ords: Vec::new(),
+        given: None,
     };
+    if let Some(s) = given {
+        // Statistics given must cover the index's own counts (see
+        // `ranking::covers`), and count over its tree (checked by the caller).
+        if s.node_clips.len() != view.tree.nodes.len() || !super::ranking::covers(s, n, |i| src.own_node_clips(i)) {
+            return None;
+        }
+        src.given = Some((s, std::rc::Rc::new(super::ranking::given_weights(s))));
+    }
     let always: Vec<u32> = (view.clips as u32..n as u32).collect();
     let (found, stats) = top_k(
         &mut src,

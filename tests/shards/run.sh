@@ -129,7 +129,7 @@ compare() {
   local label=$1 mode=${2:-own} src out ref
   for src in parts sharded; do
     ref=NULL; [ "$mode" = stats ] && ref="motion_index_statistics('$src')"
-    out=$(on "$PORT" "SELECT q.id || ' k=' || k FROM queries q, (VALUES (10), (100)) v(k)
+    out=$(on "$PORT" "SELECT q.id || ' k=' || k FROM queries q, (VALUES (1), (3), (10), (100)) v(k)
                         WHERE ranked('allclips_motion', q.poses, k, $ref) IS DISTINCT FROM ranked('$src', q.poses, k)
                       UNION ALL
                       SELECT q.id || ' by key' FROM queries q
@@ -138,7 +138,7 @@ compare() {
                       SELECT q.id || ' motion_score' FROM queries q, LATERAL (SELECT poses FROM allclips ORDER BY id LIMIT 1) c
                         WHERE motion_score('allclips_motion', q.poses, c.poses, coalesce($ref, motion_index_statistics('allclips_motion')))
                               IS DISTINCT FROM motion_score('$src', q.poses, c.poses)" 2>&1)
-    check_empty "$label: $src ranks as one index over all rows ($NQ queries; top 10, top 100, by key, motion_score)" "$out"
+    check_empty "$label: $src ranks as one index over all rows ($NQ queries; top 1, 3, 10, 100, by key, motion_score)" "$out"
   done
   out=$(on "$PORT" "SELECT ranked('allclips_motion', poses, 5) FROM queries ORDER BY id LIMIT 1")
   case "$out" in *:0\ *) ok "$label: the reference ranking is not empty (a query finds itself at score 0)" ;;
@@ -146,9 +146,6 @@ compare() {
 }
 say "merged rankings, as loaded"
 compare "as loaded"
-out=$(PGOPTIONS="-c client_min_messages=debug1" psql -X -A -t -q -d "$DB" -c "SELECT count(*) FROM motion_similar((SELECT poses FROM queries ORDER BY id LIMIT 1), 'parts', k => 1)" 2>&1)
-check "a partition searched with the summed statistics prunes (debug1 names the path)" \
-  "$(echo "$out" | grep -c 'pruned, index read whole, statistics given')" "3"
 check "as loaded: the summed statistics equal the single index's" \
   "$(on "$PORT" "SELECT motion_index_statistics('sharded') = motion_index_statistics('allclips_motion'), motion_index_statistics('parts') = motion_index_statistics('allclips_motion')")" "t|t"
 
@@ -172,6 +169,9 @@ compare "after changes, some shards vacuumed (reference under each parent's stat
 for i in 1 3; do on $((PORT + i)) "VACUUM clips" || bad "VACUUM on shard $i"; done
 on "$PORT" "VACUUM parts_2" "VACUUM parts_3" || bad "VACUUM the other partitions"
 compare "after changes, every side vacuumed"
+out=$(PGOPTIONS="-c client_min_messages=debug1" psql -X -A -t -q -d "$DB" -c "SELECT count(*) FROM motion_similar((SELECT poses FROM queries ORDER BY id LIMIT 1), 'parts', k => 1)" 2>&1)
+check "a partition searched with the summed statistics prunes in place (debug1 names the path)" \
+  "$(echo "$out" | grep -c 'pruned, in place, statistics given')" "3"
 check "every side vacuumed: the summed statistics equal the single index's" \
   "$(on "$PORT" "SELECT motion_index_statistics('sharded') = motion_index_statistics('allclips_motion'), motion_index_statistics('parts') = motion_index_statistics('allclips_motion')")" "t|t"
 
