@@ -1209,12 +1209,41 @@ pub fn locate_table(
     space: &Space,
     block: usize,
 ) -> Result<(Vec<Interval>, LocateStats), LocateError> {
+    locate_table_masked(table, clips, paths, weights, query, k, space, block, None)
+}
+
+/// [`locate_table`] over the clips whose `mask` entry is `true` only (all of
+/// them with `None`): the same result as [`oracle`] over those clips (with
+/// their ids), bit for bit, from a table built over all of them. A masked
+/// clip's chunks never enter the queue, so it cannot take a place of the
+/// first k. `mask` has one entry per clip of `clips`.
+#[allow(clippy::too_many_arguments)]
+pub fn locate_table_masked(
+    table: &LocateTable,
+    clips: &[(ClipId, &ClipSeq)],
+    paths: &PathTable,
+    weights: &[f64],
+    query: &Query,
+    k: usize,
+    space: &Space,
+    block: usize,
+    mask: Option<&[bool]>,
+) -> Result<(Vec<Interval>, LocateStats), LocateError> {
     check(query, k, space)?;
-    if !table.matches(clips) {
+    if !table.matches(clips) || mask.is_some_and(|m| m.len() != clips.len()) {
         return Err(LocateError::TableMismatch);
     }
+    let searched = |ci: usize| mask.is_none_or(|m| m[ci]);
+    let subset = || -> Vec<(ClipId, &ClipSeq)> {
+        clips
+            .iter()
+            .enumerate()
+            .filter(|&(ci, _)| searched(ci))
+            .map(|(_, &c)| c)
+            .collect()
+    };
     if query.is_empty() || !query.nonzero {
-        return locate_blocks(clips, paths, weights, query, k, space, block);
+        return locate_blocks(&subset(), paths, weights, query, k, space, block);
     }
     let b = if block == 0 { default_block(space, clips) } else { block };
     let nq = query.len();
@@ -1237,11 +1266,14 @@ pub fn locate_table(
     }
     let level = ladder_level(space);
     if table.levels & (1u128 << level) == 0 {
-        return locate_blocks(clips, paths, weights, query, k, space, block);
+        return locate_blocks(&subset(), paths, weights, query, k, space, block);
     }
     let mut chunks: Vec<Pending> = Vec::new();
     let dmin = &table.dmin[level];
     for (ci, &(_, seq)) in clips.iter().enumerate() {
+        if !searched(ci) {
+            continue;
+        }
         let u = seq.units();
         let c0 = table.first_chunk[ci];
         let mut r1 = 0usize;

@@ -6,8 +6,8 @@
 
 use pgmotion_core::ap::ApParams;
 use pgmotion_core::locate::{
-    iou, nms, reference_interval_score, unit_weights, window_weights, Interval, LocateError, LocateIndex, PathTable,
-    Space, Statistics,
+    iou, locate_table_masked, nms, oracle, reference_interval_score, unit_weights, window_weights, ClipSeq, Interval,
+    LocateError, LocateIndex, PathTable, Space, Statistics,
 };
 use pgmotion_core::scoring::{node_counts, FastScorer, PostingSource};
 use pgmotion_core::segment::units;
@@ -112,6 +112,37 @@ proptest! {
             let s = idx.interval_score(&query, r.clip, r.start, r.end).unwrap();
             prop_assert_eq!(s.to_bits(), r.score.to_bits());
         }
+    }
+
+    /// The search over a table built for every clip, with some clips masked
+    /// out, is the oracle over the others (their ids kept), bit for bit: a
+    /// masked clip never takes a place of the first k (what the SQL side
+    /// relies on for rows its snapshot does not see).
+    #[test]
+    fn masked_equals_oracle_of_the_rest(
+        clips in prop::collection::vec(clip_strategy(5, 70), 1..7),
+        query in clip_strategy(1, 25),
+        mask in prop::collection::vec(any::<bool>(), 7),
+        segmented in any::<bool>(),
+        k in 1usize..12,
+        block in 0usize..7,
+    ) {
+        let idx = index_with(&clips, segmented, Statistics::Units);
+        let paths = PathTable::from_tree(&idx.tree);
+        let all: Vec<(u32, &ClipSeq)> = (0..idx.len() as u32).map(|i| (i, idx.clip(i))).collect();
+        let mask = &mask[..all.len()];
+        let rest: Vec<(u32, &ClipSeq)> = all.iter().zip(mask).filter(|x| *x.1).map(|x| *x.0).collect();
+        let space = Space::around(query.len(), 0.75, 1.33);
+        let q = idx.query(&query).unwrap();
+        let (f, _) = locate_table_masked(idx.table(), &all, &paths, idx.weights(), &q, k, &space, block, Some(mask)).unwrap();
+        let o = oracle(&rest, &paths, idx.weights(), &q, k, &space).unwrap();
+        same(&f, &o);
+        prop_assert!(f.iter().all(|r| mask[r.clip as usize]));
+        // No mask: every clip.
+        let (f, _) = locate_table_masked(idx.table(), &all, &paths, idx.weights(), &q, k, &space, block, None).unwrap();
+        same(&f, &oracle(&all, &paths, idx.weights(), &q, k, &space).unwrap());
+        // A mask of the wrong length is refused.
+        prop_assert!(locate_table_masked(idx.table(), &all, &paths, idx.weights(), &q, k, &space, block, Some(&[true; 8])).is_err());
     }
 
     /// The interval score is the dense definition with the index's weights,
