@@ -130,9 +130,10 @@ CREATE FUNCTION "motion_locate"(
 	"query" pose[],
 	"index" regclass DEFAULT NULL,
 	"k" INT DEFAULT 10,
-	"min_length" double precision DEFAULT 0.5,
-	"max_length" double precision DEFAULT 2.0,
-	"features" TEXT DEFAULT NULL
+	"min_length" double precision DEFAULT 0.75,
+	"max_length" double precision DEFAULT 1.33,
+	"features" TEXT DEFAULT NULL,
+	"statistics" TEXT DEFAULT 'units'
 ) RETURNS TABLE (
 	"clip_id" bigint,
 	"start_frame" INT,

@@ -3,47 +3,132 @@
 //!
 //! The interval score, the window space and the non-maximum suppression are
 //! the core's ([`pgmotion_core::locate`]): an interval is scored as a clip
-//! holding only its units would be, with the index's statistics (N, N_i of
-//! the whole clips, as `motion_similar` and `motion_score` use them), so on
-//! a whole clip it is that clip's `motion_score`. The search is exact: it
-//! returns the core oracle's intervals and scores.
+//! holding only its units would be. The weights w_i = ln(X / X_i) come from
+//! the index's postings, by default with the **unit statistics** (X = U, the
+//! units of every clip, X_i = U_i those through node i: `unit_weights`),
+//! which `pgmotion eval --locate` found best for located retrieval
+//! (docs/locate-report.md); `statistics => 'clips'` takes the whole-clip
+//! statistics N, N_i of `motion_similar` and `motion_score` instead
+//! (`weights`). So on a whole clip the interval score is the clip score with
+//! those weights: with `'clips'` it is that clip's `motion_score`; with the
+//! default `'units'` it is the same formula with ln(U / U_i) in place of
+//! ln(N / N_i), not `motion_score`. The search is exact: it returns the core
+//! oracle's intervals and scores over the clips the query's snapshot sees.
 //!
-//! # What it reads
+//! # What it reads, and what it keeps
 //!
-//! The tree and the statistics come from the index ([`super::reader`]); the
-//! units of each clip come from its row: every clip of the index is fetched
-//! from the heap with the query's snapshot (rows rolled back, deleted or not
-//! yet visible are skipped), its poses descended through the tree, and the
-//! core's block-pair search run over all of them. Its cost therefore grows
-//! with the frames of the table, not only with the query (the index does
-//! not store per-frame leaf sequences; see docs/locate-report.md). With
-//! row-level security on, only the keys the caller may see are read.
+//! The tree and the statistics come from the index ([`super::reader`]). The
+//! units of each clip (their leaves under the tree, which the index does not
+//! store) come from the clips' rows: every clip of the index is read from the
+//! heap by its TID (any row version, as [`super::enhanced`] does: the
+//! indexed column is the same in every version a TID reaches), descended
+//! through the tree, and the core's [`LocateTable`] built over all of them.
+//! The backend keeps that (clips, paths, weights, table) per index and
+//! statistics, and reuses it until the index changes (an insert, a VACUUM, a
+//! REINDEX: a new [`Contents`] snapshot). A warm search costs the core's
+//! `locate_table` plus one heap visit per clip for its visibility (no pose
+//! is read).
+//!
+//! Exactness under MVCC: per search, each clip's row is checked with the
+//! query's snapshot (rows rolled back, deleted or not yet visible are out)
+//! and, with row-level security on, against the keys the caller may see;
+//! the other clips are masked out of the search itself
+//! ([`locate_table_masked`]), not filtered out of its results, so a hidden
+//! clip never takes a place of the first k.
 
-use pgmotion_core::features::sets::FeatureSet;
-use pgmotion_core::locate::{locate_clips, weights, ClipSeq, PathTable, Query, Space};
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::rc::Rc;
+
+use pgmotion_core::index::ClipRef;
+use pgmotion_core::locate::{
+    locate_table_masked, unit_weights, weights, ClipSeq, LocateTable, PathTable, Query, Space,
+};
 use pgmotion_core::Pose as CorePose;
 use pgrx::prelude::*;
-use pgrx::PgSqlErrorCode;
+use pgrx::{PgMemoryContexts, PgSqlErrorCode};
 
-use super::heap::{datum_poses, open_target, rls_keys, KeyFetcher, Target};
-use super::reader::read_contents;
+use super::heap::{datum_poses, open_target, rls_keys, snapshot_any, KeyFetcher, Target};
+use super::reader::{read_contents, Contents};
 use crate::pose::{raise, Pose};
 
 /// One located interval, as returned: key, 1-based inclusive frames, score.
 type Located = (i64, i32, i32, f64);
 
-/// Every visible clip's units under the index's tree.
+/// Where the weights w_i come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Statistics {
+    /// U, U_i of the units ([`unit_weights`]): the default.
+    Units,
+    /// N, N_i of the whole clips ([`weights`]): the whole-clip interval
+    /// score is `motion_score`.
+    Clips,
+}
+
+impl Statistics {
+    fn parse(s: Option<&str>) -> Statistics {
+        match s.map(|s| s.trim().to_ascii_lowercase()).as_deref() {
+            Some("units") => Statistics::Units,
+            Some("clips") => Statistics::Clips,
+            _ => raise(
+                PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+                format!(
+                    "motion_locate: statistics must be 'units' or 'clips' (got {})",
+                    s.map_or("NULL".to_string(), |s| format!("'{s}'"))
+                ),
+            ),
+        }
+    }
+}
+
+/// What a backend keeps of an index for locating: every clip of the index
+/// with a row, its units, and the core's tables under the weights.
+pub struct Locator {
+    /// What it was computed from.
+    contents: Rc<Contents>,
+    statistics: Statistics,
+    /// The clip of each core clip id (its position here).
+    clips: Vec<ClipRef>,
+    seqs: Vec<ClipSeq>,
+    paths: PathTable,
+    weights: Vec<f64>,
+    table: LocateTable,
+}
+
+impl Locator {
+    /// The core's clip list, ids as positions.
+    fn clip_list(&self) -> Vec<(u32, &ClipSeq)> {
+        self.seqs.iter().enumerate().map(|(i, s)| (i as u32, s)).collect()
+    }
+}
+
+thread_local! {
+    static CACHE: RefCell<HashMap<(u32, Statistics), Rc<Locator>>> = RefCell::new(HashMap::new());
+}
+
+/// The index's [`Locator`] under `statistics`, from the backend's cache when
+/// the index did not change.
 ///
 /// # Safety
 /// `t` must be an open target.
-unsafe fn visible_clips(
-    t: &Target,
-    tree: &pgmotion_core::vocabtree::VocabTree,
-    clips: &[pgmotion_core::index::ClipRef],
-    segmented: bool,
-    features: FeatureSet,
-    pk: (i16, pg_sys::Oid),
-) -> (Vec<i64>, Vec<ClipSeq>) {
+unsafe fn locator(t: &Target, statistics: Statistics) -> Rc<Locator> {
+    let contents = read_contents(t.index);
+    let key = ((*t.index).rd_id.to_u32(), statistics);
+    let cached = CACHE.with(|c| c.borrow().get(&key).cloned());
+    if let Some(l) = cached.filter(|l| Rc::ptr_eq(&l.contents, &contents)) {
+        return l;
+    }
+    CACHE.with(|c| c.borrow_mut().remove(&key));
+    let l = Rc::new(compute(t, contents, statistics));
+    CACHE.with(|c| c.borrow_mut().insert(key, l.clone()));
+    l
+}
+
+/// Reads every clip's row (any version) and builds the tables.
+///
+/// # Safety
+/// `t` must be an open target.
+unsafe fn compute(t: &Target, contents: Rc<Contents>, statistics: Statistics) -> Locator {
     let pose_att = t.pose_attnum();
     if pose_att <= 0 {
         raise(
@@ -51,48 +136,92 @@ unsafe fn visible_clips(
             "motion_locate: the index is on an expression, not on a pose[] column",
         );
     }
-    let allowed = rls_keys(t, pk.0);
-    let snapshot = pg_sys::GetActiveSnapshot();
-    let mut fetcher = KeyFetcher::new(t.heap, pk.0, pk.1);
-    let (mut keys, mut seqs) = (Vec::new(), Vec::new());
-    for c in clips {
-        pg_sys::check_for_interrupts!();
-        if allowed.as_ref().is_some_and(|a| !a.contains(&c.key)) {
-            continue;
+    let tree = &*contents.tree;
+    let meta = contents.meta;
+    let features = meta.features();
+    let mut fetcher = KeyFetcher::new(t.heap, meta.pk_attnum, pg_sys::Oid::from(meta.pk_type));
+    // Each row's detoasted poses live only while its units are computed.
+    let mut scratch = PgMemoryContexts::new("motion_locate");
+    let (mut clips, mut seqs) = (Vec::new(), Vec::new());
+    for (n, c) in contents.clips.iter().enumerate() {
+        if n % 64 == 0 {
+            pg_sys::check_for_interrupts!();
         }
-        let Some(d) = fetcher.clip_column(c.tid, c.key, pose_att, snapshot) else {
-            continue;
-        };
-        let poses = datum_poses(d, "motion_locate", features);
-        keys.push(c.key);
-        seqs.push(ClipSeq::from_poses(tree, &poses, segmented));
+        let seq = scratch.switch_to(|_| {
+            let d = fetcher.clip_column(c.tid, c.key, pose_att, snapshot_any())?;
+            let poses = datum_poses(d, "motion_locate", features);
+            Some(ClipSeq::from_poses(tree, &poses, contents.segmentation))
+        });
+        scratch.reset();
+        if let Some(seq) = seq {
+            clips.push(*c);
+            seqs.push(seq);
+        }
     }
-    (keys, seqs)
+    drop(fetcher);
+    let nn = tree.nodes.len();
+    let w = match statistics {
+        Statistics::Units => unit_weights(&contents.postings, nn),
+        Statistics::Clips => weights(&contents.postings, nn),
+    };
+    let paths = PathTable::from_tree(tree);
+    let list: Vec<(u32, &ClipSeq)> = seqs.iter().enumerate().map(|(i, s)| (i as u32, s)).collect();
+    let table = LocateTable::build(&list, &paths, &w, 0);
+    drop(list);
+    Locator {
+        contents,
+        statistics,
+        clips,
+        seqs,
+        paths,
+        weights: w,
+        table,
+    }
+}
+
+/// Which of the locator's clips the query may see: a row visible to the
+/// active snapshot at the clip's TID, with the clip's key, and (with
+/// row-level security on) a key the caller may see.
+///
+/// # Safety
+/// `t` must be an open target, `l` built from its index.
+unsafe fn visible(t: &Target, l: &Locator) -> Vec<bool> {
+    let meta = l.contents.meta;
+    let allowed = rls_keys(t, meta.pk_attnum);
+    let snapshot = pg_sys::GetActiveSnapshot();
+    let mut fetcher = KeyFetcher::new(t.heap, meta.pk_attnum, pg_sys::Oid::from(meta.pk_type));
+    l.clips
+        .iter()
+        .enumerate()
+        .map(|(n, c)| {
+            if n % 256 == 0 {
+                pg_sys::check_for_interrupts!();
+            }
+            allowed.as_ref().is_none_or(|a| a.contains(&c.key)) && fetcher.key(c.tid, snapshot) == Some(c.key)
+        })
+        .collect()
 }
 
 /// The search behind `motion_locate`.
-fn locate(t: &Target, query: &[CorePose], k: usize, space: Space) -> Vec<Located> {
+fn locate(t: &Target, query: &[CorePose], k: usize, space: Space, statistics: Statistics) -> Vec<Located> {
     unsafe {
-        let contents = read_contents(t.index);
-        let tree = &*contents.tree;
-        let w = weights(&contents.postings, tree.nodes.len());
-        let q = Query::new(&contents.query_counts(query), &w, query.len()).unwrap_or_else(|e| {
+        let l = locator(t, statistics);
+        debug_assert_eq!(l.statistics, statistics);
+        let q = Query::new(&l.contents.query_counts(query), &l.weights, query.len()).unwrap_or_else(|e| {
             raise(
                 PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
                 format!("motion_locate: {e}"),
             )
         });
-        let meta = contents.meta;
-        let pk = (meta.pk_attnum, pg_sys::Oid::from(meta.pk_type));
-        let (keys, seqs) = visible_clips(t, tree, &contents.clips, contents.segmentation, meta.features(), pk);
-        let clips: Vec<(u32, &ClipSeq)> = seqs.iter().enumerate().map(|(i, s)| (i as u32, s)).collect();
-        let paths = PathTable::from_tree(tree);
-        let (found, _) = locate_clips(&clips, &paths, &w, &q, k, &space, 0).unwrap_or_else(|e| {
-            raise(
-                PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
-                format!("motion_locate: {e}"),
-            )
-        });
+        let mask = visible(t, &l);
+        let clips = l.clip_list();
+        let (found, _) = locate_table_masked(&l.table, &clips, &l.paths, &l.weights, &q, k, &space, 0, Some(&mask))
+            .unwrap_or_else(|e| {
+                raise(
+                    PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+                    format!("motion_locate: {e}"),
+                )
+            });
         found
             .into_iter()
             .map(|iv| {
@@ -102,7 +231,7 @@ fn locate(t: &Target, query: &[CorePose], k: usize, space: Space) -> Vec<Located
                 } else {
                     iv.score.clamp(0.0, 2.0)
                 };
-                (keys[iv.clip as usize], iv.start as i32, iv.end as i32, s)
+                (l.clips[iv.clip as usize].key, iv.start as i32, iv.end as i32, s)
             })
             .collect()
     }
@@ -110,18 +239,23 @@ fn locate(t: &Target, query: &[CorePose], k: usize, space: Space) -> Vec<Located
 
 /// The best `k` non-overlapping intervals of the index's clips (at most one
 /// interval per stretch of a clip: intervals of one clip never share a
-/// frame), best first (ascending score, then clip key, then start), whose
+/// frame), best first (ascending score, then clip, then start), whose
 /// lengths lie between `min_length` and `max_length` times the query's
-/// frames. Frames are 1-based and inclusive, as `pose[]` subscripts:
-/// `poses[start_frame:end_frame]` is the matched excerpt.
+/// frames (by default 0.75 and 1.33, as `pgmotion eval --locate`). Frames
+/// are 1-based and inclusive, as `pose[]` subscripts:
+/// `poses[start_frame:end_frame]` is the matched excerpt. `statistics`
+/// picks the weights: `'units'` (the default, ln(U / U_i) over the index's
+/// units) or `'clips'` (ln(N / N_i), `motion_score`'s: the score of a whole
+/// clip as an interval is then its `motion_score`).
 #[pg_extern(stable, parallel_restricted)]
 fn motion_locate(
     query: Option<Array<Pose>>,
     index: default!(Option<pgrx::PgRelation>, "NULL"),
     k: default!(i32, 10),
-    min_length: default!(f64, 0.5),
-    max_length: default!(f64, 2.0),
+    min_length: default!(f64, 0.75),
+    max_length: default!(f64, 1.33),
     features: default!(Option<&str>, "NULL"),
+    statistics: default!(Option<&str>, "'units'"),
 ) -> TableIterator<
     'static,
     (
@@ -153,17 +287,18 @@ fn motion_locate(
             ),
         );
     }
+    let statistics = Statistics::parse(statistics);
     let features = features.map(|f| crate::feature_sets::parse_features_argument(f, "motion_locate"));
     let t = open_target(index.map(|r| r.oid()), features, "motion_locate");
     let space = Space::around(poses.len(), min_length, max_length);
-    TableIterator::new(locate(&t, &poses, k as usize, space))
+    TableIterator::new(locate(&t, &poses, k as usize, space, statistics))
 }
 
 #[cfg(any(test, feature = "pg_test"))]
 #[pgrx::pg_schema]
 mod tests {
     use pgmotion_core::formats::{load_bvh, LoadOptions};
-    use pgmotion_core::locate::{oracle, weights, ClipSeq, PathTable, Query, Space};
+    use pgmotion_core::locate::{oracle, unit_weights, ClipSeq, PathTable, Query, Space};
     use pgmotion_core::Pose;
     use pgrx::prelude::*;
 
@@ -209,17 +344,80 @@ mod tests {
         .unwrap()
     }
 
-    /// motion_locate over the index gives the core oracle's intervals and
-    /// scores, with the index's own tree and statistics; deleted rows are
-    /// not searched; an excerpt of a take is found where it was cut.
-    #[pg_test]
-    fn locate_equals_the_oracle() {
-        let takes = takes();
+    /// The index's tree and statistics, and the oracle over `visible` (ids
+    /// 1-based keys into `takes`) with the default unit statistics and
+    /// lengths: (key, start, end, score bits).
+    fn oracle_rows(
+        index: &str,
+        takes: &[Vec<Pose>],
+        visible: &[i64],
+        query: &[Pose],
+        k: usize,
+    ) -> Vec<(i64, i32, i32, u64)> {
+        let index_oid = Spi::get_one::<pg_sys::Oid>(&format!("SELECT '{index}'::regclass::oid"))
+            .unwrap()
+            .unwrap();
+        let contents = unsafe { super::read_contents(super::open_target(Some(index_oid), None, "test").index) };
+        let tree = &*contents.tree;
+        // N, N_i and U, U_i over the entries present: a deleted or rolled
+        // back row stays counted until VACUUM, as in motion_score.
+        let w = unit_weights(&contents.postings, tree.nodes.len());
+        let seqs: Vec<ClipSeq> = visible
+            .iter()
+            .map(|&key| ClipSeq::from_poses(tree, &takes[key as usize - 1], false))
+            .collect();
+        let clips: Vec<(u32, &ClipSeq)> = seqs.iter().zip(visible).map(|(s, &key)| (key as u32, s)).collect();
+        let q = Query::new(&contents.query_counts(query), &w, query.len()).unwrap();
+        oracle(
+            &clips,
+            &PathTable::from_tree(tree),
+            &w,
+            &q,
+            k,
+            &Space::around(query.len(), 0.75, 1.33),
+        )
+        .unwrap()
+        .iter()
+        .map(|iv| {
+            let s = if iv.score.abs() < 1e-12 {
+                0.0
+            } else {
+                iv.score.clamp(0.0, 2.0)
+            };
+            (iv.clip as i64, iv.start as i32, iv.end as i32, s.to_bits())
+        })
+        .collect()
+    }
+
+    fn bits(rows: &[(i64, i32, i32, f64)]) -> Vec<(i64, i32, i32, u64)> {
+        rows.iter().map(|r| (r.0, r.1, r.2, r.3.to_bits())).collect()
+    }
+
+    fn load_takes(takes: &[Vec<Pose>]) {
         Spi::run("CREATE TABLE takes (id bigint PRIMARY KEY, poses pose[])").unwrap();
         for (i, t) in takes.iter().enumerate() {
             Spi::run(&format!("INSERT INTO takes VALUES ({}, {})", i + 1, pose_array(t))).unwrap();
         }
         Spi::run("CREATE INDEX takes_idx ON takes USING vocabtree (poses)").unwrap();
+    }
+
+    /// The backend's locator of takes_idx (unit statistics), if any.
+    fn cached() -> Option<std::rc::Rc<super::Locator>> {
+        let oid = Spi::get_one::<pg_sys::Oid>("SELECT 'takes_idx'::regclass::oid")
+            .unwrap()
+            .unwrap();
+        super::CACHE.with(|c| c.borrow().get(&(oid.to_u32(), super::Statistics::Units)).cloned())
+    }
+
+    /// motion_locate over the index gives the core oracle's intervals and
+    /// scores (unit statistics, lengths 0.75-1.33 of the query), with the
+    /// index's own tree and statistics; deleted rows are not searched; an
+    /// excerpt of a take is found where it was cut; with `statistics =>
+    /// 'clips'` a whole take scores its motion_score.
+    #[pg_test]
+    fn locate_equals_the_oracle() {
+        let takes = takes();
+        load_takes(&takes);
         Spi::run("DELETE FROM takes WHERE id = 6").unwrap();
         let excerpt = &takes[2][70..130];
         let got = rows(&format!(
@@ -239,39 +437,119 @@ mod tests {
             all.iter().any(|r| r.0 == 3 && r.1 <= 130 && r.2 >= 71 && r.3 < 1e-9),
             "the excerpt's place in take 3 was not found: {all:?}"
         );
-        // The oracle, with the index's tree and statistics (N, N_i over
-        // the entries present: the deleted row stays counted until VACUUM,
-        // as in motion_score).
-        let index_oid = Spi::get_one::<pg_sys::Oid>("SELECT 'takes_idx'::regclass::oid")
+        assert_eq!(
+            bits(&got),
+            oracle_rows("takes_idx", &takes, &[1, 2, 3, 4, 5], excerpt, 8)
+        );
+        assert_eq!(
+            bits(&all),
+            oracle_rows("takes_idx", &takes, &[1, 2, 3, 4, 5], excerpt, 1000)
+        );
+        // On a whole take, with the clips' statistics, the interval score is
+        // the take's motion_score (the unit statistics give another score).
+        for statistics in ["clips", "units"] {
+            let whole = rows(&format!(
+                "SELECT * FROM motion_locate({q}, 'takes_idx', k => 1, min_length => 1, max_length => 1, statistics => '{statistics}')",
+                q = pose_array(&takes[1][..150])
+            ));
+            assert_eq!((whole[0].0, whole[0].1, whole[0].2), (2, 1, 150), "{statistics}");
+            let other = rows(&format!(
+                "SELECT * FROM motion_locate({q}, 'takes_idx', k => 1000, min_length => 1, max_length => 1, statistics => '{statistics}') WHERE clip_id = 4",
+                q = pose_array(&takes[1][..150])
+            ));
+            assert!(!other.is_empty(), "{statistics}: {other:?}");
+            let (s, e) = (other[0].1, other[0].2);
+            let clip_score = Spi::get_one::<f64>(&format!(
+                "SELECT motion_score('takes_idx', {q}, poses[{s}:{e}]) FROM takes WHERE id = 4",
+                q = pose_array(&takes[1][..150])
+            ))
             .unwrap()
             .unwrap();
-        let contents = unsafe { super::read_contents(super::open_target(Some(index_oid), None, "test").index) };
-        let tree = &*contents.tree;
-        let w = weights(&contents.postings, tree.nodes.len());
-        let seqs: Vec<ClipSeq> = takes[..5].iter().map(|t| ClipSeq::from_poses(tree, t, false)).collect();
-        let clips: Vec<(u32, &ClipSeq)> = seqs.iter().enumerate().map(|(i, s)| (i as u32, s)).collect();
-        let q = Query::new(&contents.query_counts(excerpt), &w, excerpt.len()).unwrap();
-        let want = oracle(
-            &clips,
-            &PathTable::from_tree(tree),
-            &w,
-            &q,
-            8,
-            &Space::around(excerpt.len(), 0.5, 2.0),
-        )
+            let same = (clip_score - other[0].3).abs() < 1e-9;
+            assert_eq!(
+                same,
+                statistics == "clips",
+                "{statistics}: {} vs motion_score {clip_score}",
+                other[0].3
+            );
+        }
+    }
+
+    /// With the backend's tables warm, a row deleted in this transaction and
+    /// a row whose insert was rolled back are not returned, and the result
+    /// is still the oracle's over the visible rows (a hidden clip takes no
+    /// place of the first k).
+    #[pg_test]
+    fn hidden_rows_leave_a_warm_search_exact() {
+        let mut takes = takes();
+        load_takes(&takes);
+        let excerpt = takes[2][70..130].to_vec();
+        let q = pose_array(&excerpt);
+        let sql = format!("SELECT * FROM motion_locate({q}, 'takes_idx', k => 6)");
+        let before = rows(&sql);
+        assert_eq!(
+            bits(&before),
+            oracle_rows("takes_idx", &takes, &[1, 2, 3, 4, 5, 6], &excerpt, 6)
+        );
+        assert!(before.iter().any(|r| r.0 == 3 && r.3 == 0.0), "{before:?}");
+        let warm = cached().expect("the search keeps its tables");
+        // Deleted in this transaction: the index is unchanged, the tables
+        // stay, take 3 is masked out.
+        Spi::run("DELETE FROM takes WHERE id = 3").unwrap();
+        let after = rows(&sql);
+        assert!(
+            std::rc::Rc::ptr_eq(&warm, &cached().unwrap()),
+            "the tables were rebuilt"
+        );
+        assert!(after.iter().all(|r| r.0 != 3), "a deleted row was returned: {after:?}");
+        assert_eq!(after.len(), 6);
+        assert_eq!(
+            bits(&after),
+            oracle_rows("takes_idx", &takes, &[1, 2, 4, 5, 6], &excerpt, 6)
+        );
+        // A copy of take 3 inserted, searched (the tables now hold it) and
+        // rolled back with its subtransaction.
+        takes.push(takes[2].clone());
+        Spi::run(&format!(
+            "DO $$ BEGIN
+                 INSERT INTO takes VALUES (7, {copy});
+                 PERFORM * FROM motion_locate({q}, 'takes_idx', k => 6);
+                 RAISE EXCEPTION 'undo';
+             EXCEPTION WHEN raise_exception THEN NULL;
+             END $$",
+            copy = pose_array(&takes[6])
+        ))
         .unwrap();
-        let want: Vec<(i64, i32, i32)> = want
-            .iter()
-            .map(|iv| (iv.clip as i64 + 1, iv.start as i32, iv.end as i32))
-            .collect();
-        let got_iv: Vec<(i64, i32, i32)> = got.iter().map(|r| (r.0, r.1, r.2)).collect();
-        assert_eq!(got_iv, want);
-        // On a whole take the interval score is the take's motion_score.
-        let whole = rows(&format!(
-            "SELECT * FROM motion_locate({q}, 'takes_idx', k => 1, min_length => 1, max_length => 1)",
-            q = pose_array(&takes[1])
-        ));
-        assert_eq!((whole[0].0, whole[0].1, whole[0].2), (2, 1, takes[1].len() as i32));
+        assert_eq!(
+            Spi::get_one::<i64>("SELECT count(*) FROM takes WHERE id = 7").unwrap(),
+            Some(0)
+        );
+        let warm = cached().unwrap();
+        assert!(
+            warm.clips.iter().any(|c| c.key == 7),
+            "the tables do not hold the rolled back row"
+        );
+        let rolled = rows(&sql);
+        assert!(
+            std::rc::Rc::ptr_eq(&warm, &cached().unwrap()),
+            "the tables were rebuilt"
+        );
+        assert!(
+            rolled.iter().all(|r| r.0 != 7 && r.0 != 3),
+            "a rolled back or deleted row was returned: {rolled:?}"
+        );
+        assert_eq!(
+            bits(&rolled),
+            oracle_rows("takes_idx", &takes, &[1, 2, 4, 5, 6], &excerpt, 6)
+        );
+    }
+
+    #[pg_test(error = "motion_locate: statistics must be 'units' or 'clips' (got 'frames')")]
+    fn locate_bad_statistics_is_an_error() {
+        Spi::run("CREATE TABLE t1 (id bigint PRIMARY KEY, poses pose[])").unwrap();
+        Spi::run("CREATE INDEX t1_idx ON t1 USING vocabtree (poses)").unwrap();
+        Spi::run("SELECT * FROM motion_locate('{000000000000000000000000000000000000000}'::pose[], 't1_idx', statistics => 'frames')")
+            .unwrap();
     }
 
     #[pg_test(error = "motion_locate: k must be at least 1 (got 0)")]

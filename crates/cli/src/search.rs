@@ -26,7 +26,7 @@
 //!   the index's clips (takes) for a short query, each with its frames
 //!   (`start_frame`, `end_frame`, 1-based, inclusive) printed beside the
 //!   clip id; `--min-length`/`--max-length` bound an interval's length as a
-//!   multiple of the query's frames (0.5 and 2).
+//!   multiple of the query's frames (0.75 and 1.33, as SQL's defaults).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -91,10 +91,10 @@ pub struct Args {
     #[arg(long, conflicts_with = "key")]
     pub locate: bool,
     /// With --locate: shortest interval, as a multiple of the query's frames.
-    #[arg(long, default_value_t = 0.5, requires = "locate")]
+    #[arg(long, default_value_t = 0.75, requires = "locate")]
     pub min_length: f64,
     /// With --locate: longest interval, as a multiple of the query's frames.
-    #[arg(long, default_value_t = 2.0, requires = "locate")]
+    #[arg(long, default_value_t = 1.33, requires = "locate")]
     pub max_length: f64,
 }
 
