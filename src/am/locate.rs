@@ -26,15 +26,17 @@
 //! The backend keeps that (clips, paths, weights, table) per index and
 //! statistics, and reuses it until the index changes (an insert, a VACUUM, a
 //! REINDEX: a new [`Contents`] snapshot). A warm search costs the core's
-//! `locate_table` plus one heap visit per clip for its visibility (no pose
-//! is read).
+//! `locate_table` plus a heap visit per clip among its results (no pose is
+//! read).
 //!
-//! Exactness under MVCC: per search, each clip's row is checked with the
-//! query's snapshot (rows rolled back, deleted or not yet visible are out)
-//! and, with row-level security on, against the keys the caller may see;
-//! the other clips are masked out of the search itself
+//! Exactness under MVCC: only the clips the query may see are searched:
+//! rows visible to the query's snapshot (rows rolled back, deleted or not
+//! yet visible are out) and, with row-level security on, keys the caller
+//! may see. Hidden clips are masked out of the search itself
 //! ([`locate_table_masked`]), not filtered out of its results, so a hidden
-//! clip never takes a place of the first k.
+//! clip never takes a place of the first k; the rows are visited lazily
+//! (those of the results, then again; see [`search_visible`]), so a warm
+//! search usually visits about k rows, not every clip's.
 
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -42,7 +44,7 @@ use std::rc::Rc;
 
 use pgmotion_core::index::ClipRef;
 use pgmotion_core::locate::{
-    locate_table_masked, unit_weights, weights, ClipSeq, LocateTable, PathTable, Query, Space,
+    locate_table_masked, unit_weights, weights, ClipSeq, Interval, LocateTable, PathTable, Query, Space,
 };
 use pgmotion_core::Pose as CorePose;
 use pgrx::prelude::*;
@@ -179,27 +181,87 @@ unsafe fn compute(t: &Target, contents: Rc<Contents>, statistics: Statistics) ->
     }
 }
 
-/// Which of the locator's clips the query may see: a row visible to the
-/// active snapshot at the clip's TID, with the clip's key, and (with
-/// row-level security on) a key the caller may see.
+/// How many searches may find hidden clips among their results before
+/// every clip is checked up front.
+const LAZY_ROUNDS: usize = 3;
+
+thread_local! {
+    /// Searches the last `motion_locate` of this backend ran (for tests).
+    static ROUNDS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// The search over the clips the query may see: a row visible to the active
+/// snapshot at the clip's TID, with the clip's key, and (with row-level
+/// security on) a key the caller may see.
+///
+/// The clips the caller's keys exclude are masked out first (no heap
+/// visit). The rows are visited lazily: the search runs, the clips of its
+/// results are checked, and any hidden one is masked out and the search
+/// run again. That is exact: a clip with no interval among the first k
+/// does not change them (intervals of different clips never suppress each
+/// other), so the last round, whose results are all visible, is the search
+/// over the visible clips. After [`LAZY_ROUNDS`] rounds with hidden clips
+/// every clip is checked and masked up front.
 ///
 /// # Safety
 /// `t` must be an open target, `l` built from its index.
-unsafe fn visible(t: &Target, l: &Locator) -> Vec<bool> {
+unsafe fn search_visible(t: &Target, l: &Locator, q: &Query, k: usize, space: &Space) -> Vec<Interval> {
     let meta = l.contents.meta;
     let allowed = rls_keys(t, meta.pk_attnum);
     let snapshot = pg_sys::GetActiveSnapshot();
     let mut fetcher = KeyFetcher::new(t.heap, meta.pk_attnum, pg_sys::Oid::from(meta.pk_type));
-    l.clips
+    let mut mask: Vec<bool> = l
+        .clips
         .iter()
-        .enumerate()
-        .map(|(n, c)| {
-            if n % 256 == 0 {
-                pg_sys::check_for_interrupts!();
-            }
-            allowed.as_ref().is_none_or(|a| a.contains(&c.key)) && fetcher.key(c.tid, snapshot) == Some(c.key)
+        .map(|c| allowed.as_ref().is_none_or(|a| a.contains(&c.key)))
+        .collect();
+    // Whether each clip's row is visible, once visited.
+    let mut seen: Vec<Option<bool>> = vec![None; l.clips.len()];
+    let mut visible = |ci: usize| {
+        *seen[ci].get_or_insert_with(|| {
+            let c = &l.clips[ci];
+            fetcher.key(c.tid, snapshot) == Some(c.key)
         })
-        .collect()
+    };
+    let clips = l.clip_list();
+    for round in 0.. {
+        if round == LAZY_ROUNDS {
+            for (ci, m) in mask.iter_mut().enumerate() {
+                if ci % 256 == 0 {
+                    pg_sys::check_for_interrupts!();
+                }
+                *m = *m && visible(ci);
+            }
+        }
+        let (found, _) = locate_table_masked(&l.table, &clips, &l.paths, &l.weights, q, k, space, 0, Some(&mask))
+            .unwrap_or_else(|e| {
+                raise(
+                    PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+                    format!("motion_locate: {e}"),
+                )
+            });
+        let mut hidden = false;
+        for iv in &found {
+            if !visible(iv.clip as usize) {
+                mask[iv.clip as usize] = false;
+                hidden = true;
+            }
+        }
+        if !hidden {
+            ROUNDS.with(|r| r.set(round + 1));
+            return found;
+        }
+    }
+    unreachable!("the round after LAZY_ROUNDS finds no hidden clip")
+}
+
+/// A score as returned: a clip's score against itself is 0 up to rounding.
+fn returned_score(s: f64) -> f64 {
+    if s.abs() < 1e-12 {
+        0.0
+    } else {
+        s.clamp(0.0, 2.0)
+    }
 }
 
 /// The search behind `motion_locate`.
@@ -213,24 +275,10 @@ fn locate(t: &Target, query: &[CorePose], k: usize, space: Space, statistics: St
                 format!("motion_locate: {e}"),
             )
         });
-        let mask = visible(t, &l);
-        let clips = l.clip_list();
-        let (found, _) = locate_table_masked(&l.table, &clips, &l.paths, &l.weights, &q, k, &space, 0, Some(&mask))
-            .unwrap_or_else(|e| {
-                raise(
-                    PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
-                    format!("motion_locate: {e}"),
-                )
-            });
-        found
+        search_visible(t, &l, &q, k, &space)
             .into_iter()
             .map(|iv| {
-                // A clip's score against itself is 0 up to rounding.
-                let s = if iv.score.abs() < 1e-12 {
-                    0.0
-                } else {
-                    iv.score.clamp(0.0, 2.0)
-                };
+                let s = returned_score(iv.score);
                 (l.clips[iv.clip as usize].key, iv.start as i32, iv.end as i32, s)
             })
             .collect()
@@ -379,11 +427,7 @@ mod tests {
         .unwrap()
         .iter()
         .map(|iv| {
-            let s = if iv.score.abs() < 1e-12 {
-                0.0
-            } else {
-                iv.score.clamp(0.0, 2.0)
-            };
+            let s = super::returned_score(iv.score);
             (iv.clip as i64, iv.start as i32, iv.end as i32, s.to_bits())
         })
         .collect()
@@ -542,6 +586,31 @@ mod tests {
             bits(&rolled),
             oracle_rows("takes_idx", &takes, &[1, 2, 4, 5, 6], &excerpt, 6)
         );
+        assert_eq!(
+            super::ROUNDS.with(|r| r.get()),
+            2,
+            "one search masked the hidden rows, one more found none"
+        );
+        // Hidden clips met one round after another (k => 1, exact copies tie
+        // at 0, the lowest clip first): past LAZY_ROUNDS every row is
+        // checked up front, and the result is still the oracle's.
+        takes.resize(10, Vec::new());
+        for id in 11..=15 {
+            Spi::run(&format!("INSERT INTO takes SELECT {id}, poses FROM takes WHERE id = 2")).unwrap();
+            takes.push(takes[1].clone());
+        }
+        Spi::run("DELETE FROM takes WHERE id IN (2, 11, 12, 13)").unwrap();
+        let excerpt = takes[1][40..100].to_vec();
+        let one = rows(&format!(
+            "SELECT * FROM motion_locate({}, 'takes_idx', k => 1)",
+            pose_array(&excerpt)
+        ));
+        assert_eq!(super::ROUNDS.with(|r| r.get()), super::LAZY_ROUNDS + 1, "{one:?}");
+        assert_eq!(
+            bits(&one),
+            oracle_rows("takes_idx", &takes, &[1, 4, 5, 6, 14, 15], &excerpt, 1)
+        );
+        assert_eq!((one[0].0, one[0].3), (14, 0.0));
     }
 
     #[pg_test(error = "motion_locate: statistics must be 'units' or 'clips' (got 'frames')")]
