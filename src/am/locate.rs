@@ -613,6 +613,39 @@ mod tests {
         assert_eq!((one[0].0, one[0].3), (14, 0.0));
     }
 
+    /// Row-level security: a role that sees only the odd takes gets the
+    /// oracle over those, from the tables another role's search left warm.
+    #[pg_test]
+    fn row_level_security_masks_keys() {
+        let takes = takes();
+        load_takes(&takes);
+        let excerpt = takes[1][70..130].to_vec();
+        let sql = format!(
+            "SELECT * FROM motion_locate({}, 'takes_idx', k => 6)",
+            pose_array(&excerpt)
+        );
+        let all = rows(&sql);
+        assert!(all.iter().any(|r| r.0 == 2), "{all:?}");
+        let warm = cached().unwrap();
+        let want = oracle_rows("takes_idx", &takes, &[1, 3, 5], &excerpt, 6);
+        Spi::run(
+            "CREATE ROLE pgmotion_locate_odd;
+             GRANT SELECT ON takes TO pgmotion_locate_odd;
+             ALTER TABLE takes ENABLE ROW LEVEL SECURITY;
+             CREATE POLICY odd ON takes FOR SELECT USING (id % 2 = 1);
+             SET LOCAL ROLE pgmotion_locate_odd",
+        )
+        .unwrap();
+        let odd = rows(&sql);
+        Spi::run("RESET ROLE").unwrap();
+        assert!(
+            std::rc::Rc::ptr_eq(&warm, &cached().unwrap()),
+            "the tables were rebuilt"
+        );
+        assert!(odd.iter().all(|r| r.0 % 2 == 1), "a key the role may not see: {odd:?}");
+        assert_eq!(bits(&odd), want);
+    }
+
     #[pg_test(error = "motion_locate: statistics must be 'units' or 'clips' (got 'frames')")]
     fn locate_bad_statistics_is_an_error() {
         Spi::run("CREATE TABLE t1 (id bigint PRIMARY KEY, poses pose[])").unwrap();
