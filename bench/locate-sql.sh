@@ -26,10 +26,12 @@
 #     indexed table (rows/s, frames/s). Locating stores nothing in the
 #     index: its size and insert path are the same with and without it.
 # Writes Markdown to OUT (default bench/results/locate-sql.md).
-# Private cluster "bench-locate" (scripts/pg-cluster.sh; PGBIN and
-# PGMOTION_RUN are honoured), port ${PGMOTION_LOCATE_PORT:-54378}; the
-# extension must be installed for that PostgreSQL. Timings are reported,
-# never asserted.
+# Private cluster "bench-locate" (scripts/pg-cluster.sh), port
+# ${PGMOTION_LOCATE_PORT:-54378}, run from a snapshot of the system
+# PostgreSQL 15 installation (bench/snapshot.sh), unless PGBIN names
+# another installation's binaries (e.g. a private copy the extension was
+# installed into with cargo pgrx install --pg-config). Timings are
+# reported, never asserted.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 COPIES=${1:-64}
@@ -42,6 +44,13 @@ D=../shared/data/hdm05-train
 [ -e "$D/labels.csv" ] || { echo "note: $D not found, locate-sql bench skipped"; exit 0; }
 cargo build --release -q -p pgmotion-cli
 PGM=${CARGO_TARGET_DIR:-target}/release/pgmotion
+RUN=${PGMOTION_RUN:-/tmp/pgmotion}
+if [ -z "${PGBIN:-}" ]; then
+  source bench/snapshot.sh
+  pg_snapshot bench-locate
+fi
+SOFILE="$("$PGBIN/pg_config" --pkglibdir)/pgmotion.so"
+SONOTE="pgmotion.so sha256 $(sha256sum "$SOFILE" | cut -c1-16), installed $(date -u -r "$SOFILE" '+%F %T UTC')"
 TMP=$(mktemp -d /tmp/pgmotion-locate-sql.XXXXXX)
 trap 'bash scripts/pg-cluster.sh stop bench-locate >/dev/null 2>&1 || true; rm -rf "$TMP"' EXIT
 bash scripts/pg-cluster.sh start bench-locate "$PORT" >/dev/null
@@ -205,7 +214,8 @@ LOAD1=$(cut -d' ' -f1-3 /proc/loadavg)
   echo
   echo "Command: \`bash bench/locate-sql.sh $COPIES $NQ $STEP\`, $(date -u '+%Y-%m-%d %H:%M UTC'), git $(git rev-parse --short HEAD)."
   echo "Machine: $(nproc) cores, $(free -g | awk '/Mem:/ {print $2}') GB, $(uname -r); shared with other sessions"
-  echo "(load average at start: $LOAD0; at the end: $LOAD1). PostgreSQL $(q -c 'SHOW server_version'), shared_buffers $(q -c 'SHOW shared_buffers')."
+  echo "(load average at start: $LOAD0; at the end: $LOAD1). PostgreSQL $(q -c 'SHOW server_version'), shared_buffers $(q -c 'SHOW shared_buffers'),"
+  echo "binaries $PGBIN, $SONOTE."
   echo
   if [ "$STEP" = 1 ]; then rate="120 Hz, every frame"; else rate="every ${STEP}th frame: $((120 / STEP)) Hz"; fi
   echo "Data: hdm05-train's clips ($rate) assembled by \`pgmotion takes\` with seeds 1..$COPIES, actor HDM_dg_'s"

@@ -450,27 +450,31 @@ def locate(
     *,
     index: Optional[str] = None,
     k: int = 10,
-    min_length: float = 0.5,
-    max_length: float = 2.0,
+    min_length: float = 0.75,
+    max_length: float = 1.33,
     table: Optional[str] = None,
     key_column: str = "id",
     columns: Sequence[str] = (),
     features: Optional[str] = None,
+    statistics: str = "units",
 ) -> List[Located]:
     """The best ``k`` intervals of the index's clips for a short query, best
     first (``motion_locate``): each interval is ``min_length`` to
-    ``max_length`` times the query's frames long, and intervals of one clip
-    never share a frame. ``table``/``columns`` join each result with that
-    table's row whose ``key_column`` equals its clip id, and ``features``
-    picks the index over a feature set, as in :func:`search`.
+    ``max_length`` times the query's frames long (SQL's defaults, 0.75 and
+    1.33), and intervals of one clip never share a frame. ``table``/``columns``
+    join each result with that table's row whose ``key_column`` equals its
+    clip id, ``features`` picks the index over a feature set, as in
+    :func:`search`, and ``statistics`` the weights (``"units"``, SQL's
+    default, or ``"clips"``: a whole clip then scores its ``motion_score``).
     """
     if columns and table is None:
         raise ValueError("locate: columns need a table")
     params: List[Any] = [list(poses)]
     call = sql.SQL(
-        "motion_locate(%s::pose[], %s::regclass, k => %s, min_length => %s, max_length => %s, features => %s::text)"
+        "motion_locate(%s::pose[], %s::regclass, k => %s, min_length => %s, max_length => %s, features => %s::text,"
+        " statistics => %s::text)"
     )
-    params += [index, int(k), float(min_length), float(max_length), features]
+    params += [index, int(k), float(min_length), float(max_length), features, statistics]
     cols = [sql.SQL("m.clip_id"), sql.SQL("m.start_frame"), sql.SQL("m.end_frame"), sql.SQL("m.score")]
     cols += [sql.SQL("t.{}").format(sql.Identifier(c)) for c in columns]
     stmt = sql.SQL("SELECT {cols} FROM {call} WITH ORDINALITY m").format(cols=sql.SQL(", ").join(cols), call=call)
