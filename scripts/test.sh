@@ -67,6 +67,9 @@ bash tests/upgrade/run.sh
 step "pgmotion search and pgmotion index against a live cluster"
 bash tests/search/run.sh
 
+step "motion_locate across sessions: uncommitted, committed later, deleted"
+bash tests/locate/run.sh
+
 step "the Python package against a live cluster (pytest)"
 bash tests/python/run.sh
 
