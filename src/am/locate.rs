@@ -86,9 +86,12 @@ impl Statistics {
 /// What a backend keeps of an index for locating: every clip of the index
 /// with a row, its units, and the core's tables under the weights.
 pub struct Locator {
-    /// What it was computed from.
+    /// What it was computed from: the index's state, the statistics, and
+    /// (for a partition searched as part of its parent) the fingerprint of
+    /// the library's weights it was given.
     contents: Rc<Contents>,
     statistics: Statistics,
+    given: Option<u64>,
     /// The clip of each core clip id (its position here).
     clips: Vec<ClipRef>,
     seqs: Vec<ClipSeq>,
@@ -113,15 +116,16 @@ thread_local! {
 ///
 /// # Safety
 /// `t` must be an open target.
-unsafe fn locator(t: &Target, statistics: Statistics) -> Rc<Locator> {
+unsafe fn locator(t: &Target, statistics: Statistics, given: Option<&[f64]>) -> Rc<Locator> {
     let contents = read_contents(t.index);
     let key = ((*t.index).rd_id.to_u32(), statistics);
+    let fingerprint = given.map(weights_fingerprint);
     let cached = CACHE.with(|c| c.borrow().get(&key).cloned());
-    if let Some(l) = cached.filter(|l| Rc::ptr_eq(&l.contents, &contents)) {
+    if let Some(l) = cached.filter(|l| Rc::ptr_eq(&l.contents, &contents) && l.given == fingerprint) {
         return l;
     }
     CACHE.with(|c| c.borrow_mut().remove(&key));
-    let l = Rc::new(compute(t, contents, statistics));
+    let l = Rc::new(compute(t, contents, statistics, given));
     CACHE.with(|c| c.borrow_mut().insert(key, l.clone()));
     l
 }
@@ -130,7 +134,7 @@ unsafe fn locator(t: &Target, statistics: Statistics) -> Rc<Locator> {
 ///
 /// # Safety
 /// `t` must be an open target.
-unsafe fn compute(t: &Target, contents: Rc<Contents>, statistics: Statistics) -> Locator {
+unsafe fn compute(t: &Target, contents: Rc<Contents>, statistics: Statistics, given: Option<&[f64]>) -> Locator {
     let pose_att = t.pose_attnum();
     if pose_att <= 0 {
         raise(
@@ -162,9 +166,10 @@ unsafe fn compute(t: &Target, contents: Rc<Contents>, statistics: Statistics) ->
     }
     drop(fetcher);
     let nn = tree.nodes.len();
-    let w = match statistics {
-        Statistics::Units => unit_weights(&contents.postings, nn),
-        Statistics::Clips => weights(&contents.postings, nn),
+    let w = match (given, statistics) {
+        (Some(w), _) => w.to_vec(),
+        (None, Statistics::Units) => unit_weights(&contents.postings, nn),
+        (None, Statistics::Clips) => weights(&contents.postings, nn),
     };
     let paths = PathTable::from_tree(tree);
     let list: Vec<(u32, &ClipSeq)> = seqs.iter().enumerate().map(|(i, s)| (i as u32, s)).collect();
@@ -173,6 +178,7 @@ unsafe fn compute(t: &Target, contents: Rc<Contents>, statistics: Statistics) ->
     Locator {
         contents,
         statistics,
+        given: given.map(weights_fingerprint),
         clips,
         seqs,
         paths,
@@ -265,9 +271,16 @@ fn returned_score(s: f64) -> f64 {
 }
 
 /// The search behind `motion_locate`.
-fn locate(t: &Target, query: &[CorePose], k: usize, space: Space, statistics: Statistics) -> Vec<Located> {
+fn locate(
+    t: &Target,
+    query: &[CorePose],
+    k: usize,
+    space: Space,
+    statistics: Statistics,
+    given: Option<&[f64]>,
+) -> Vec<Located> {
     unsafe {
-        let l = locator(t, statistics);
+        let l = locator(t, statistics, given);
         debug_assert_eq!(l.statistics, statistics);
         let q = Query::new(&l.contents.query_counts(query), &l.weights, query.len()).unwrap_or_else(|e| {
             raise(
@@ -337,9 +350,109 @@ fn motion_locate(
     }
     let statistics = Statistics::parse(statistics);
     let features = features.map(|f| crate::feature_sets::parse_features_argument(f, "motion_locate"));
-    let t = open_target(index.map(|r| r.oid()), features, "motion_locate");
     let space = Space::around(poses.len(), min_length, max_length);
-    TableIterator::new(locate(&t, &poses, k as usize, space, statistics))
+    if let Some(parent) = index
+        .as_ref()
+        .map(|r| r.oid())
+        .filter(|&o| super::partitions::is_partitioned(o))
+    {
+        return TableIterator::new(locate_library(parent, features, &poses, k as usize, space, statistics));
+    }
+    let t = open_target(index.map(|r| r.oid()), features, "motion_locate");
+    TableIterator::new(locate(&t, &poses, k as usize, space, statistics, None))
+}
+
+/// FNV-1a 64 of a weight vector's bits: what a cached [`Locator`] was
+/// given.
+fn weights_fingerprint(w: &[f64]) -> u64 {
+    w.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, x| {
+        x.to_bits()
+            .to_le_bytes()
+            .iter()
+            .fold(h, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+    })
+}
+
+/// `motion_locate` on a partitioned parent: every local partition's index
+/// searched with the weights of the whole library (the partitions' N, N_i
+/// or U, U_i summed: the weights one index over all their rows would
+/// have), and the intervals merged. Intervals of different clips never
+/// suppress each other, so the merged best k are that index's (ties by
+/// clip key, then start). Shards (foreign partitions) are an ERROR.
+fn locate_library(
+    parent: pg_sys::Oid,
+    features: Option<pgmotion_core::features::sets::FeatureSet>,
+    query: &[CorePose],
+    k: usize,
+    space: Space,
+    statistics: Statistics,
+) -> Vec<Located> {
+    let lib = super::partitions::open(parent, features, "motion_locate");
+    if let Some(s) = lib.shards.first() {
+        raise(
+            PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
+            format!(
+                "motion_locate: partition {} of \"{}\" is a shard (a foreign table); motion_locate searches local partitions only",
+                s.partition, lib.name
+            ),
+        );
+    }
+    // The library's counts: N and N_i, or U and U_i, summed (the trees
+    // are checked to be one by the statistics' fingerprints).
+    let mut total: Option<(u64, Vec<u64>)> = None;
+    let mut check: Option<pgmotion_core::index::statistics::Statistics> = None;
+    for t in &lib.parts {
+        // SAFETY: open targets.
+        let (n, ni) = unsafe {
+            let own = super::statistics::of_index(t.index);
+            check = Some(match check.take() {
+                None => own.clone(),
+                Some(c) => c.add(&own).unwrap_or_else(|_| {
+                    raise(
+                        PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+                        format!(
+                            "motion_locate: the partitions of \"{}\" are indexed over different trees (index \"{}\" differs); create their indexes on one vocabulary, WITH (tree = name)",
+                            lib.name,
+                            super::heap::rel_name(t.index)
+                        ),
+                    )
+                }),
+            });
+            match statistics {
+                Statistics::Clips => (own.clips, own.node_clips),
+                Statistics::Units => {
+                    let contents = read_contents(t.index);
+                    use pgmotion_core::scoring::PostingSource;
+                    let ni: Vec<u64> = (0..contents.tree.nodes.len() as u32)
+                        .map(|i| {
+                            let mut m = 0u64;
+                            contents.postings.for_each_posting(i, |_, x| m += x);
+                            m
+                        })
+                        .collect();
+                    (ni.first().copied().unwrap_or(0), ni)
+                }
+            }
+        };
+        total = Some(match total.take() {
+            None => (n, ni),
+            Some((tn, tni)) => (tn + n, tni.iter().zip(&ni).map(|(a, b)| a + b).collect()),
+        });
+    }
+    let Some((n, ni)) = total else { return Vec::new() };
+    let w: Vec<f64> = ni.iter().map(|&x| pgmotion_core::scoring::idf(n, x)).collect();
+    let mut all: Vec<Located> = Vec::new();
+    for t in &lib.parts {
+        all.extend(locate(t, query, k, space.clone(), statistics, Some(&w)));
+    }
+    all.sort_by(|a, b| {
+        pgmotion_core::scoring::rank_key(a.3)
+            .cmp(&pgmotion_core::scoring::rank_key(b.3))
+            .then(a.0.cmp(&b.0))
+            .then(a.1.cmp(&b.1))
+    });
+    all.truncate(k);
+    all
 }
 
 #[cfg(any(test, feature = "pg_test"))]

@@ -118,6 +118,9 @@ on "$PORT" "CREATE FUNCTION ranked(src regclass, q pose[], k int, stats bytea DE
   SELECT coalesce(string_agg(clip_id || ':' || score, ' ' ORDER BY n), '') FROM motion_similar(q, src, k => k, statistics => stats) WITH ORDINALITY s(clip_id, score, n) \$\$" \
   "CREATE FUNCTION ranked_key(src regclass, key bigint, k int, stats bytea DEFAULT NULL) RETURNS text LANGUAGE sql AS \$\$
   SELECT coalesce(string_agg(clip_id || ':' || score, ' ' ORDER BY n), '') FROM motion_similar(key, src, k => k, statistics => stats) WITH ORDINALITY s(clip_id, score, n) \$\$" \
+  "CREATE FUNCTION located(src regclass, q pose[], st text) RETURNS text LANGUAGE sql AS \$\$
+  SELECT coalesce(string_agg(clip_id || ':' || start_frame || '-' || end_frame || ':' || score, ' ' ORDER BY score, clip_id, start_frame), '')
+    FROM motion_locate(q, src, k => 20, statistics => st) \$\$" \
   "CREATE TABLE queries AS SELECT id, poses FROM (SELECT id, poses, row_number() OVER (ORDER BY id) r FROM allclips) a WHERE r % 23 = 1" \
   || { bad "comparison functions"; finish; }
 NQ=$(on "$PORT" "SELECT count(*) FROM queries")
@@ -140,6 +143,14 @@ compare() {
                               IS DISTINCT FROM motion_score('$src', q.poses, c.poses)" 2>&1)
     check_empty "$label: $src ranks as one index over all rows ($NQ queries; top 1, 3, 10, 100, by key, motion_score)" "$out"
   done
+  if [ "$mode" = own ]; then
+    # motion_locate on the local parent: 2 s-or-so cuts of 6 queries, both statistics.
+    out=$(on "$PORT" "SELECT q.id || ' ' || st FROM (SELECT id, poses FROM queries ORDER BY id LIMIT 6) q, (VALUES ('units'), ('clips')) v(st),
+                        LATERAL (SELECT q.poses[1 + cardinality(q.poses) / 4 : cardinality(q.poses) / 2] AS cut) c
+                        WHERE located('allclips_motion', c.cut, st) IS DISTINCT FROM located('parts', c.cut, st)
+                          OR located('parts', c.cut, st) = ''" 2>&1)
+    check_empty "$label: motion_locate on parts locates as one index over all rows (6 queries, units and clips statistics, k = 20)" "$out"
+  fi
   out=$(on "$PORT" "SELECT ranked('allclips_motion', poses, 5) FROM queries ORDER BY id LIMIT 1")
   case "$out" in *:0\ *) ok "$label: the reference ranking is not empty (a query finds itself at score 0)" ;;
                  *) bad "$label: the reference ranking looks wrong: $out" ;; esac
@@ -202,4 +213,7 @@ out=$(on "$PORT" "CREATE TABLE nofdw ($COLUMNS) PARTITION BY HASH (id)" \
   "SELECT * FROM motion_similar((SELECT poses FROM queries LIMIT 1), 'nofdw', k => 3)" 2>&1)
 case "$out" in *'shard "public"."nofdw_2"'*'no_such_table'*) ok "a shard without the remote table: an ERROR naming both" ;;
                *) bad "a shard without the remote table: $out" ;; esac
+out=$(on "$PORT" "SELECT count(*) FROM motion_locate((SELECT poses[1:40] FROM queries LIMIT 1), 'sharded')" 2>&1)
+case "$out" in *'motion_locate: partition "public"."sharded_1" of "sharded" is a shard'*) ok "motion_locate on shards: an ERROR naming the partition" ;;
+               *) bad "motion_locate on shards: $out" ;; esac
 finish

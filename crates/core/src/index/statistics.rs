@@ -32,6 +32,12 @@ pub(crate) fn fnv64(bytes: &[u8]) -> u64 {
     })
 }
 
+/// Statistics' fingerprint: FNV-1a 64 of their bytes (equal statistics,
+/// equal fingerprints).
+pub fn fingerprint(s: &Statistics) -> u64 {
+    fnv64(&s.encode())
+}
+
 /// A tree's fingerprint: FNV-1a 64 of its nodes as the tree pages hold them
 /// (without N_i): equal for the trees of indexes on one vocabulary.
 pub fn tree_fingerprint(tree: &VocabTree) -> u64 {
@@ -133,7 +139,7 @@ impl Statistics {
 pub struct Restated<'a, S> {
     src: &'a S,
     statistics: &'a Statistics,
-    norms: Vec<f64>,
+    norms: std::rc::Rc<Vec<f64>>,
 }
 
 impl<'a, S: crate::scoring::PostingSource> Restated<'a, S> {
@@ -150,7 +156,23 @@ impl<'a, S: crate::scoring::PostingSource> Restated<'a, S> {
             .map(|&n| crate::scoring::idf(statistics.clips, n))
             .collect();
         let norms = crate::scoring::clip_norms(&w, (0..src.clip_slots() as u32).map(|d| Some(counts(d)))).collect();
+        Restated {
+            src,
+            statistics,
+            norms: std::rc::Rc::new(norms),
+        }
+    }
+
+    /// The same with the norms computed before (by [`Restated::norms`] of
+    /// the same source and statistics).
+    pub fn with_norms(src: &'a S, statistics: &'a Statistics, norms: std::rc::Rc<Vec<f64>>) -> Restated<'a, S> {
+        assert_eq!(norms.len(), src.clip_slots(), "norms of another source");
         Restated { src, statistics, norms }
+    }
+
+    /// Every clip slot's norm ‖d‖₁ under the statistics.
+    pub fn norms(&self) -> std::rc::Rc<Vec<f64>> {
+        self.norms.clone()
     }
 }
 
