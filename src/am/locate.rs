@@ -443,7 +443,7 @@ fn locate_library(
     let w: Vec<f64> = ni.iter().map(|&x| pgmotion_core::scoring::idf(n, x)).collect();
     let mut all: Vec<Located> = Vec::new();
     for t in &lib.parts {
-        all.extend(locate(t, query, k, space.clone(), statistics, Some(&w)));
+        all.extend(locate(t, query, k, space, statistics, Some(&w)));
     }
     all.sort_by(|a, b| {
         pgmotion_core::scoring::rank_key(a.3)

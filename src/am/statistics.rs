@@ -77,10 +77,13 @@ pub fn candidates(contents: &Rc<Contents>, s: &Statistics, query: &[(u32, u64)])
     Candidates::score_source(contents, &src, query)
 }
 
+/// An index state (not kept alive by this), a statistics fingerprint, and
+/// the clips' norms under those statistics.
+type KeptNorms = (std::rc::Weak<Contents>, u64, Rc<Vec<f64>>);
+
 thread_local! {
-    /// The last index state (not kept alive here) and statistics scored
-    /// under, and the norms.
-    static NORMS: std::cell::RefCell<Option<(std::rc::Weak<Contents>, u64, Rc<Vec<f64>>)>> = const { std::cell::RefCell::new(None) };
+    /// The last index state and statistics scored under, and the norms.
+    static NORMS: std::cell::RefCell<Option<KeptNorms>> = const { std::cell::RefCell::new(None) };
 }
 
 /// An index's statistics: N, N_i of every node of its tree (the clips
