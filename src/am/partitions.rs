@@ -15,6 +15,8 @@
 //!
 //! Foreign-table partitions (postgres_fdw shards) are searched on their
 //! servers, with the same summed statistics ([`super::shards`]).
+//! `motion_locate` on a parent searches the local partitions with the
+//! library's summed weights ([`super::locate`]); shards are an ERROR there.
 
 use pgmotion_core::features::sets::FeatureSet;
 use pgmotion_core::index::statistics::Statistics;
