@@ -73,7 +73,7 @@ CREATE TEMP TABLE t (ms float8);
 DO \$\$
 DECLARE t0 timestamptz; qp pose[]; n bigint; s bytea;
 BEGIN
-  s := CASE WHEN '$src' = 'one_motion' THEN motion_index_statistics('one_motion') ELSE motion_index_statistics('$src') END;
+  s := motion_index_statistics('$src');
   PERFORM count(*) FROM motion_similar((SELECT poses FROM bq WHERE qid = 1), '$src', k => 20);
   FOR i IN 1..$QUERIES LOOP
     SELECT poses INTO qp FROM bq WHERE qid = 1 + i % (SELECT count(*) FROM bq);

@@ -44,7 +44,7 @@ use std::rc::Rc;
 
 use pgmotion_core::index::ClipRef;
 use pgmotion_core::locate::{
-    locate_table_masked, unit_weights, weights, ClipSeq, Interval, LocateTable, PathTable, Query, Space,
+    locate_table_masked, unit_counts, unit_weights, weights, ClipSeq, Interval, LocateTable, PathTable, Query, Space,
 };
 use pgmotion_core::Pose as CorePose;
 use pgrx::prelude::*;
@@ -397,49 +397,24 @@ fn locate_library(
             ),
         );
     }
-    // The library's counts: N and N_i, or U and U_i, summed (the trees
-    // are checked to be one by the statistics' fingerprints).
-    let mut total: Option<(u64, Vec<u64>)> = None;
-    let mut check: Option<pgmotion_core::index::statistics::Statistics> = None;
-    for t in &lib.parts {
-        // SAFETY: open targets.
-        let (n, ni) = unsafe {
-            let own = super::statistics::of_index(t.index);
-            check = Some(match check.take() {
-                None => own.clone(),
-                Some(c) => c.add(&own).unwrap_or_else(|_| {
-                    raise(
-                        PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
-                        format!(
-                            "motion_locate: the partitions of \"{}\" are indexed over different trees (index \"{}\" differs); create their indexes on one vocabulary, WITH (tree = name)",
-                            lib.name,
-                            super::heap::rel_name(t.index)
-                        ),
-                    )
-                }),
-            });
-            match statistics {
-                Statistics::Clips => (own.clips, own.node_clips),
-                Statistics::Units => {
-                    let contents = read_contents(t.index);
-                    use pgmotion_core::scoring::PostingSource;
-                    let ni: Vec<u64> = (0..contents.tree.nodes.len() as u32)
-                        .map(|i| {
-                            let mut m = 0u64;
-                            contents.postings.for_each_posting(i, |_, x| m += x);
-                            m
-                        })
-                        .collect();
-                    (ni.first().copied().unwrap_or(0), ni)
-                }
+    // The library's counts: N and N_i (the partitions' summed statistics,
+    // which also checks that they share a tree), or U and U_i summed.
+    let sum = lib.statistics();
+    let nodes = sum.node_clips.len();
+    let (n, ni) = match statistics {
+        Statistics::Clips => (sum.clips, sum.node_clips),
+        Statistics::Units => {
+            let mut total = (0u64, vec![0u64; nodes]);
+            for t in &lib.parts {
+                // SAFETY: an open target.
+                let contents = unsafe { read_contents(t.index) };
+                let (u, ui) = unit_counts(&contents.postings, nodes);
+                total.0 += u;
+                total.1.iter_mut().zip(ui).for_each(|(a, b)| *a += b);
             }
-        };
-        total = Some(match total.take() {
-            None => (n, ni),
-            Some((tn, tni)) => (tn + n, tni.iter().zip(&ni).map(|(a, b)| a + b).collect()),
-        });
-    }
-    let Some((n, ni)) = total else { return Vec::new() };
+            total
+        }
+    };
     let w: Vec<f64> = ni.iter().map(|&x| pgmotion_core::scoring::idf(n, x)).collect();
     let mut all: Vec<Located> = Vec::new();
     for t in &lib.parts {

@@ -56,6 +56,10 @@ pub struct Contents {
     pub pages: usize,
     /// w_i of every node under these statistics, once a search needed them.
     pub weights: std::cell::OnceCell<Rc<Vec<f64>>>,
+    /// Every clip's norm under statistics given to a search (their
+    /// fingerprint, the norms), kept for the next search with the same
+    /// statistics ([`super::statistics::candidates`]).
+    pub given_norms: std::cell::RefCell<Option<(u64, Rc<Vec<f64>>)>>,
 }
 
 impl Contents {
@@ -226,6 +230,7 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
             meta,
             pages: nblocks as usize,
             weights: std::cell::OnceCell::new(),
+            given_norms: std::cell::RefCell::new(None),
         });
         if cacheable {
             c.generation = generation;

@@ -12,8 +12,6 @@
 //! the query (no pruning). Statistics of another tree are an ERROR: only
 //! indexes on one vocabulary (`WITH (tree = name)`) add up.
 
-use std::rc::Rc;
-
 use pgmotion_core::index::statistics::{tree_fingerprint, Restated, Statistics};
 use pgmotion_core::vocabtree::VocabTree;
 use pgrx::prelude::*;
@@ -53,37 +51,26 @@ pub unsafe fn check_tree(index: pg_sys::Relation, tree: &VocabTree, s: &Statisti
 /// Every clip of `contents` scored against the query's node counts with
 /// the statistics `s` (checked by the caller): as the index scores with its
 /// own statistics, bit for bit, but with N and N_i of `s`.
-pub fn candidates(contents: &Rc<Contents>, s: &Statistics, query: &[(u32, u64)]) -> Candidates {
-    // The clips' norms under the statistics, kept for the next search of
-    // the same index state with the same statistics (a shard is sent the
-    // same sum search after search).
+pub fn candidates(contents: &Contents, s: &Statistics, query: &[(u32, u64)]) -> Candidates {
+    // The clips' norms under the statistics are kept with the index's
+    // state for the next search with the same statistics (a shard or a
+    // partition is sent the same sum search after search).
     let fingerprint = pgmotion_core::index::statistics::fingerprint(s);
-    let cached = NORMS.with(|n| {
-        n.borrow()
-            .as_ref()
-            .filter(|(c, f, _)| {
-                std::ptr::eq(c.as_ptr(), Rc::as_ptr(contents)) && c.strong_count() > 0 && *f == fingerprint
-            })
-            .map(|(_, _, norms)| norms.clone())
-    });
-    let src = match cached {
+    let kept = contents
+        .given_norms
+        .borrow()
+        .as_ref()
+        .filter(|(f, _)| *f == fingerprint)
+        .map(|(_, norms)| norms.clone());
+    let src = match kept {
         Some(norms) => Restated::with_norms(&contents.postings, s, norms),
         None => {
             let src = Restated::new(&contents.postings, s, |d| contents.postings.counts(d));
-            NORMS.with(|n| *n.borrow_mut() = Some((Rc::downgrade(contents), fingerprint, src.norms())));
+            *contents.given_norms.borrow_mut() = Some((fingerprint, src.norms()));
             src
         }
     };
     Candidates::score_source(contents, &src, query)
-}
-
-/// An index state (not kept alive by this), a statistics fingerprint, and
-/// the clips' norms under those statistics.
-type KeptNorms = (std::rc::Weak<Contents>, u64, Rc<Vec<f64>>);
-
-thread_local! {
-    /// The last index state and statistics scored under, and the norms.
-    static NORMS: std::cell::RefCell<Option<KeptNorms>> = const { std::cell::RefCell::new(None) };
 }
 
 /// An index's statistics: N, N_i of every node of its tree (the clips

@@ -180,6 +180,17 @@ compare "after changes, some shards vacuumed (reference under each parent's stat
 for i in 1 3; do on $((PORT + i)) "VACUUM clips" || bad "VACUUM on shard $i"; done
 on "$PORT" "VACUUM parts_2" "VACUUM parts_3" || bad "VACUUM the other partitions"
 compare "after changes, every side vacuumed"
+# One session scoring every clip under two statistics in turn (k = 100: no
+# pruning; the second counts parts_1's clips twice), against a session
+# scoring under the second alone: what a backend keeps of one statistics
+# must not serve the other.
+S2="motion_statistics_add(motion_index_statistics('parts'), motion_index_statistics('parts_1'))"
+alt=$(on "$PORT" "SELECT string_agg(a, '#' ORDER BY id) || ' ' || string_agg(b, '#' ORDER BY id) || ' ' || bool_and(a <> b) FROM (SELECT id,
+            ranked('allclips_motion', poses, 100, motion_index_statistics('parts')) a,
+            ranked('allclips_motion', poses, 100, $S2) b FROM queries) x")
+one=$(on "$PORT" "SELECT string_agg(ranked('allclips_motion', poses, 100, motion_index_statistics('parts')), '#' ORDER BY id) FROM queries")
+two=$(on "$PORT" "SELECT string_agg(ranked('allclips_motion', poses, 100, $S2), '#' ORDER BY id) FROM queries")
+check "two statistics in turn in one session score as each alone (and differ)" "$([ "$alt" = "$one $two true" ] && echo same || echo "differs: ${alt: -40} / ${two: -40}")" "same"
 out=$(PGOPTIONS="-c client_min_messages=debug1" psql -X -A -t -q -d "$DB" -c "SELECT count(*) FROM motion_similar((SELECT poses FROM queries ORDER BY id LIMIT 1), 'parts', k => 1)" 2>&1)
 check "a partition searched with the summed statistics prunes in place (debug1 names the path)" \
   "$(echo "$out" | grep -c 'pruned, in place, statistics given')" "3"

@@ -239,16 +239,22 @@ pub fn weights<S: PostingSource>(src: &S, num_nodes: usize) -> Vec<f64> {
 /// root). The same formula as [`weights`] with units in place of clips;
 /// it is [`window_weights`] with one-frame windows when unsegmented.
 pub fn unit_weights<S: PostingSource>(src: &S, num_nodes: usize) -> Vec<f64> {
-    let count = |i: u32| {
-        let mut m = 0u64;
-        src.for_each_posting(i, |_, x| m += x);
-        m
-    };
-    if num_nodes == 0 {
-        return Vec::new();
-    }
-    let u = count(0);
-    (0..num_nodes as u32).map(|i| idf(u, count(i))).collect()
+    let (u, ui) = unit_counts(src, num_nodes);
+    ui.iter().map(|&x| idf(u, x)).collect()
+}
+
+/// U and every U_i of [`unit_weights`]: the units through each node (U_i =
+/// Σ m_i over node i's postings) and U = U_root. Counts of indexes on one
+/// tree add up to the counts of one index over their clips.
+pub fn unit_counts<S: PostingSource>(src: &S, num_nodes: usize) -> (u64, Vec<u64>) {
+    let ui: Vec<u64> = (0..num_nodes as u32)
+        .map(|i| {
+            let mut m = 0u64;
+            src.for_each_posting(i, |_, x| m += x);
+            m
+        })
+        .collect();
+    (ui.first().copied().unwrap_or(0), ui)
 }
 
 /// Which statistics give the weights w_i of an in-memory [`LocateIndex`]
@@ -364,6 +370,18 @@ impl ClipSeq {
     fn span(&self, ua: usize, ub: usize) -> (u32, u32) {
         let end = self.starts.get(ub + 1).copied().unwrap_or(self.frames);
         (self.starts[ua], end)
+    }
+    /// The frames of the shortest and the longest window that starts in
+    /// units `a0..a1` and ends in units `b0..b1`: the longest is
+    /// a0 ..= b1 − 1, the shortest (a1 − 1) ..= b0, or one frame when
+    /// those overlap.
+    fn window_frames(&self, a0: usize, a1: usize, b0: usize, b1: usize) -> (u32, u32) {
+        let frames = |ua, ub| {
+            let (s, e) = self.span(ua, ub);
+            e - s
+        };
+        let shortest = if a1 - 1 <= b0 { frames(a1 - 1, b0) } else { 1 };
+        (shortest, frames(a0, b1 - 1))
     }
     /// The unit index holding frame `f` (0-based).
     fn unit_of_frame(&self, f: u32) -> usize {
@@ -899,17 +917,7 @@ pub fn locate_blocks(
             for eb in sa..nb {
                 let b0 = eb * b;
                 let b1 = (b0 + b).min(u);
-                // Longest window: a0 ..= b1 − 1; shortest: (a1 − 1) ..= b0 or one unit.
-                let longest = {
-                    let (s, e) = seq.span(a0, b1 - 1);
-                    e - s
-                };
-                let shortest = if a1 - 1 <= b0 {
-                    let (s, e) = seq.span(a1 - 1, b0);
-                    e - s
-                } else {
-                    1
-                };
+                let (shortest, longest) = seq.window_frames(a0, a1, b0, b1);
                 if shortest > space.max_frames {
                     break;
                 }
@@ -1402,16 +1410,7 @@ pub fn locate_table_masked(
                 for eb in sa..p.blocks() {
                     let b0 = p.block_start(eb);
                     let b1 = p.block_start(eb + 1);
-                    let longest = {
-                        let (s0, e0) = seq.span(a0, b1 - 1);
-                        e0 - s0
-                    };
-                    let shortest = if a1 - 1 <= b0 {
-                        let (s0, e0) = seq.span(a1 - 1, b0);
-                        e0 - s0
-                    } else {
-                        1
-                    };
+                    let (shortest, longest) = seq.window_frames(a0, a1, b0, b1);
                     if shortest > space.max_frames {
                         break;
                     }
