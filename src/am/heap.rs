@@ -269,7 +269,10 @@ pub unsafe fn ordering_index(table: pg_sys::Oid, attnum: i16) -> Option<pg_sys::
         let oid = list.get_oid(i).unwrap_or(pg_sys::InvalidOid);
         let rel = pg_sys::index_open(oid, pg_sys::AccessShareLock as i32);
         let form = (*rel).rd_index;
+        // A partitioned table's own indexes have no storage: its
+        // partitions' indexes serve its scans.
         let usable = (*(*rel).rd_rel).relam == am
+            && (*(*rel).rd_rel).relkind == pg_sys::RELKIND_INDEX as std::ffi::c_char
             && (*form).indisvalid
             && (*form).indnatts == 1
             && *(*form).indkey.values.as_ptr() == attnum;
@@ -487,6 +490,17 @@ fn pick_index(
 /// one); with no `index`, the database's. An index named with `features`
 /// must keep exactly those.
 pub fn open_target(index: Option<pg_sys::Oid>, features: Option<FeatureSet>, caller: &str) -> Target {
+    open_index(index, features, caller, true)
+}
+
+/// As [`open_target`], without the caller's privileges checked: for a scan
+/// through a partitioned parent, whose rows the executor checked the
+/// caller may read, reading each partition's index statistics.
+pub fn open_through_parent(index: Option<pg_sys::Oid>, features: Option<FeatureSet>, caller: &str) -> Target {
+    open_index(index, features, caller, false)
+}
+
+fn open_index(index: Option<pg_sys::Oid>, features: Option<FeatureSet>, caller: &str, privileges: bool) -> Target {
     let mut oid = index.unwrap_or_else(|| default_index(features, caller));
     unsafe {
         let kind = pg_sys::get_rel_relkind(oid);
@@ -513,8 +527,10 @@ pub fn open_target(index: Option<pg_sys::Oid>, features: Option<FeatureSet>, cal
         let heap_oid = pg_sys::IndexGetRelation(oid, false);
         let heap = pg_sys::relation_open(heap_oid, pg_sys::AccessShareLock as i32);
         let t = Target { index: rel, heap };
-        check_schema_usage(&t, caller);
-        check_select(&t, caller);
+        if privileges {
+            check_schema_usage(&t, caller);
+            check_select(&t, caller);
+        }
         let meta = read_meta(t.index);
         super::build::check_primary_key(t.index, t.heap, &meta);
         let kept = check_features(t.index, &meta);
@@ -598,4 +614,21 @@ pub unsafe fn rls_keys(t: &Target, pk_attnum: i16) -> Option<HashSet<i64>> {
     })
     .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INTERNAL_ERROR, e.to_string()));
     Some(keys)
+}
+
+/// The current statement, as far as what it reads can change: the local
+/// transaction, the active snapshot's xmin and xmax, and its command (a
+/// cache keyed by it sees nothing committed, and no command of this
+/// transaction, since it was filled).
+pub fn statement_key() -> (u32, u32, u32, u32) {
+    // SAFETY: a backend with a PGPROC; the active snapshot, if any.
+    unsafe {
+        let snap = pg_sys::GetActiveSnapshot();
+        let (xmin, xmax, cid) = if snap.is_null() {
+            (0, 0, 0)
+        } else {
+            ((*snap).xmin.into_inner(), (*snap).xmax.into_inner(), (*snap).curcid)
+        };
+        ((*pg_sys::MyProc).lxid, xmin, xmax, cid)
+    }
 }

@@ -15,6 +15,8 @@
 //!
 //! Foreign-table partitions (postgres_fdw shards) are searched on their
 //! servers, with the same summed statistics ([`super::shards`]).
+//! `ORDER BY poses <=> q` on a parent ranks each partition's scan with the
+//! library's statistics ([`statement_statistics`], [`super::scan`]).
 //! `motion_locate` on a parent searches the local partitions with the
 //! library's summed weights ([`super::locate`]); shards are an ERROR there.
 
@@ -24,7 +26,7 @@ use pgmotion_core::scoring::rank_key;
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
 
-use super::heap::{open_target, rel_name, Target};
+use super::heap::{open_target, open_through_parent, rel_name, statement_key, Target};
 use super::ranking::QueryClip;
 use super::shards::{literal, Shard};
 use crate::pose::{raise, Cue, Pose};
@@ -49,6 +51,10 @@ pub struct Library {
 /// Opens every local leaf partition's index over `features` and describes
 /// every foreign one (a shard).
 pub fn open(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &'static str) -> Library {
+    open_library(parent, features, caller, true)
+}
+
+fn open_library(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &'static str, privileges: bool) -> Library {
     let leaves = leaf_partitions(parent);
     let name = super::heap::rel_name_of(parent);
     if leaves.is_empty() {
@@ -62,7 +68,11 @@ pub fn open(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &'static 
         if kind == pg_sys::RELKIND_FOREIGN_TABLE as std::ffi::c_char {
             shards.push(super::shards::describe(oid, &name, caller));
         } else {
-            parts.push(open_target(Some(oid), features, caller));
+            parts.push(if privileges {
+                open_target(Some(oid), features, caller)
+            } else {
+                open_through_parent(Some(oid), features, caller)
+            });
         }
     }
     Library {
@@ -72,6 +82,51 @@ pub fn open(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &'static 
         features,
         caller,
     }
+}
+
+/// What `ORDER BY poses <=> q` and `<=>` on a partitioned parent score
+/// with: the library's summed statistics, and a local partition's index
+/// (for its tree), if there is one.
+#[derive(Clone)]
+pub struct Summed {
+    pub statistics: std::rc::Rc<Statistics>,
+    pub tree_index: Option<pg_sys::Oid>,
+    /// A shard of the library (its partition's name), if it has any.
+    pub shard: Option<String>,
+}
+
+type SummedKey = (pg_sys::Oid, Option<FeatureSet>, (u32, u32, u32, u32));
+
+thread_local! {
+    static SUMMED: std::cell::RefCell<Option<(SummedKey, Summed)>> = const { std::cell::RefCell::new(None) };
+}
+
+/// The library statistics of `parent` over `features`, gathered once a
+/// statement (every partition's scan of one `ORDER BY` scores with the
+/// same sum, and a row-by-row `<=>` with it too). The caller's privileges
+/// are those on the parent, checked by the executor: the partitions'
+/// indexes are read without checking them again.
+pub fn statement_statistics(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &'static str) -> Summed {
+    let key = (parent, features, statement_key());
+    if let Some(found) = SUMMED.with(|c| c.borrow().as_ref().filter(|(k, _)| *k == key).map(|(_, s)| s.clone())) {
+        return found;
+    }
+    let library = open_library(parent, features, caller, false);
+    let summed = Summed {
+        statistics: std::rc::Rc::new(library.statistics()),
+        // SAFETY: an open index.
+        tree_index: library.parts.first().map(|t| unsafe { (*t.index).rd_id }),
+        shard: library.shards.first().map(|s| s.partition.clone()),
+    };
+    SUMMED.with(|c| *c.borrow_mut() = Some((key, summed.clone())));
+    summed
+}
+
+/// Whether `table` is a leaf partition of `parent` (at any depth).
+pub fn is_leaf_of(parent: pg_sys::Oid, table: pg_sys::Oid) -> bool {
+    // SAFETY: a catalog lookup.
+    let partition = unsafe { pg_sys::get_rel_relispartition(table) };
+    partition && leaf_partitions(parent).iter().any(|l| l.0 == table)
 }
 
 /// Every leaf partition of a partitioned table (under any depth of

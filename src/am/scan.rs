@@ -19,6 +19,14 @@
 //! and an insert reuses after the scan read the index holds a tuple the
 //! scan's snapshot cannot see.
 //!
+//! A partition's scan of `ORDER BY poses <=> q` on its partitioned parent
+//! (the planner writes the key `poses <=> motion_query(q, parent)`, see
+//! [`super::search::ordered_library`]) ranks with the statistics of the
+//! parent's library (every partition's and shard's, summed once a
+//! statement), so the Merge Append of the partitions' scans is the ranking
+//! of one index over all their rows, and partitions pruned by a filter
+//! leave the others' scores unchanged.
+//!
 //! A scan without an ORDER BY (the planner may choose one for a partial
 //! index whose predicate the query implies) or with a NULL query returns
 //! every clip, in no particular order, with a NULL ORDER BY value.
@@ -44,6 +52,10 @@ struct ScanState {
     /// next is last).
     batch: Vec<RankedClip>,
     next_batch: usize,
+    /// The partitioned table this scan serves `ORDER BY poses <=> q` of,
+    /// if it is one partition's scan of it: ranked with the library's
+    /// statistics.
+    library: Option<pg_sys::Oid>,
 }
 
 #[pgrx::pg_guard]
@@ -64,6 +76,7 @@ pub unsafe extern "C-unwind" fn ambeginscan(
         ranking: None,
         batch: Vec::new(),
         next_batch: FIRST_BATCH,
+        library: None,
     });
     (*scan).opaque = state.cast();
     scan
@@ -82,6 +95,7 @@ pub unsafe extern "C-unwind" fn amrescan(
     s.batch = Vec::new();
     s.next_batch = FIRST_BATCH;
     s.query = None;
+    s.library = None;
     if norderbys > 0 && !orderbys.is_null() {
         let key = &*orderbys;
         if key.sk_flags & pg_sys::SK_ISNULL as i32 == 0 {
@@ -92,6 +106,7 @@ pub unsafe extern "C-unwind" fn amrescan(
                 )
             };
             s.query = Some(query_clip(array, "<=>"));
+            s.library = super::search::ordered_library(key.sk_argument, (*scan).indexRelation);
         }
     }
 }
@@ -104,8 +119,16 @@ pub unsafe extern "C-unwind" fn amgettuple(
     let s = &mut *((*scan).opaque as *mut ScanState);
     let ranking = s.ranking.get_or_insert_with(|| {
         let index = (*scan).indexRelation;
-        super::options::check_features(index, &super::meta::read_meta(index));
-        Ranking::new(index, s.query.as_ref())
+        let features = super::options::check_features(index, &super::meta::read_meta(index));
+        let ranking = Ranking::new(index, s.query.as_ref());
+        match s.library {
+            Some(parent) => {
+                super::search::check_library_scoring(index, parent);
+                let summed = super::partitions::statement_statistics(parent, Some(features), "<=>");
+                ranking.with_statistics((*summed.statistics).clone(), "<=>")
+            }
+            None => ranking,
+        }
     });
     if s.batch.is_empty() {
         pg_sys::check_for_interrupts!();

@@ -580,8 +580,15 @@ fn motion_score_support(request: pgrx::datum::Internal) -> pgrx::datum::Internal
         if (*rte).rtekind != pg_sys::RTEKind::RTE_RELATION {
             return none;
         }
-        let Some(index) = super::heap::ordering_index((*rte).relid, (*v).varattno) else {
-            return none;
+        // A partitioned parent names itself: its partitions' scans, and
+        // `<=>` row by row, score with the library's statistics.
+        let index = if super::partitions::is_partitioned((*rte).relid) {
+            (*rte).relid
+        } else {
+            match super::heap::ordering_index((*rte).relid, (*v).varattno) {
+                Some(index) => index,
+                None => return none,
+            }
         };
         let pose_array = pg_sys::get_array_type(crate::pose::pose_type_oid());
         let wrapper = pg_sys::LookupFuncName(
@@ -628,15 +635,71 @@ fn motion_score_support(request: pgrx::datum::Internal) -> pgrx::datum::Internal
     }
 }
 
+/// A library's statistics apply to the thesis's scoring only.
+///
+/// # Safety
+/// `index` must be an open vocabtree index.
+pub(super) unsafe fn check_library_scoring(index: pg_sys::Relation, parent: pg_sys::Oid) {
+    if super::options::enhanced(index).is_some() {
+        raise(
+            PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
+            format!(
+                "<=>: partitioned table \"{}\" ranks with its partitions' summed statistics, which apply to the thesis's scoring, not to index \"{}\" WITH (scoring = 'enhanced'); search each partition",
+                super::heap::rel_name_of(parent),
+                super::heap::rel_name(index)
+            ),
+        );
+    }
+}
+
 /// `motion_query(query pose[], index regclass) RETURNS pose[]`: the query
 /// itself. The planner wraps the query of `col <=> query` in it to name the
 /// index `<=>` scores with (see [`motion_score_support`]).
 #[no_mangle]
 #[pgrx::pg_guard]
 pub unsafe extern "C-unwind" fn motion_query_wrapper(fcinfo: pg_sys::FunctionCallInfo) -> pg_sys::Datum {
-    let a = (*fcinfo).args.as_slice(1)[0];
+    let args = (*fcinfo).args.as_slice(2);
+    let (a, index) = (args[0], args[1]);
     (*fcinfo).isnull = a.isnull;
-    a.value
+    if a.isnull {
+        ORDERED_QUERY.with(|q| q.set(None));
+        return a.value;
+    }
+    // Detoasted here, so that the index scan's key (which the executor
+    // detoasts) is this very pointer.
+    let value = pg_sys::Datum::from(pg_sys::pg_detoast_datum(a.value.cast_mut_ptr()));
+    let index = if index.isnull {
+        pg_sys::InvalidOid
+    } else {
+        pg_sys::Oid::from(index.value.value() as u32)
+    };
+    ORDERED_QUERY.with(|q| q.set(Some((value.value(), index))));
+    value
+}
+
+thread_local! {
+    /// The value `motion_query` returned last, and the relation it named.
+    static ORDERED_QUERY: std::cell::Cell<Option<(usize, pg_sys::Oid)>> = const { std::cell::Cell::new(None) };
+}
+
+/// The partitioned table whose library an index scan ranks with: the one
+/// `motion_query(q, parent)` named when it computed this scan's key. The
+/// executor computes an ordered scan's key (`poses <=> motion_query(q,
+/// parent)` in each partition's scan of `ORDER BY poses <=> q` on the
+/// parent) and then restarts the scan with it, nothing in between: the
+/// value `motion_query` returned last, if it is the key itself, was
+/// computed for this scan. `None` when the key came otherwise, named
+/// something else, or the index's table is not a partition of the parent.
+///
+/// # Safety
+/// `index` must be an open index relation.
+pub(super) unsafe fn ordered_library(key: pg_sys::Datum, index: pg_sys::Relation) -> Option<pg_sys::Oid> {
+    let (value, parent) = ORDERED_QUERY.with(|q| q.take())?;
+    if value != key.value() || !super::partitions::is_partitioned(parent) {
+        return None;
+    }
+    let table = (*(*index).rd_index).indrelid;
+    super::partitions::is_leaf_of(parent, table).then_some(parent)
 }
 
 #[no_mangle]
@@ -683,10 +746,13 @@ unsafe fn operator_index(fcinfo: pg_sys::FunctionCallInfo) -> pg_sys::Oid {
 /// statistics (N, N_i, the tree) and the counts of the last right-hand argument (the query of `poses <=>
 /// q`, the same on every row).
 struct OperatorCache {
-    /// (index, local transaction, snapshot xmin, xmax, command): nothing
-    /// committed, and no command of this transaction ran, since.
-    key: (pg_sys::Oid, u32, u32, u32, u32),
+    /// The index (or partitioned table) and the statement
+    /// ([`super::heap::statement_key`]).
+    key: (pg_sys::Oid, (u32, u32, u32, u32)),
     statistics: IndexStatistics,
+    /// On a partitioned parent, the library's statistics (`statistics`
+    /// then gives only the tree).
+    given: Option<std::rc::Rc<pgmotion_core::index::statistics::Statistics>>,
     query: Vec<CorePose>,
     query_weights: pgmotion_core::scoring::Weighted,
     /// For an index with `enhanced` scoring: its words, and the last
@@ -702,8 +768,9 @@ thread_local! {
 /// `a <=> b`, the ordering operator of the vocabtree operator class:
 /// `motion_score(index, a, b)`. On a table's pose column (`poses <=> q`)
 /// the index is the column's ordering index, the one `ORDER BY poses <=> q`
-/// is scanned through (its whole-body, non-partial vocabtree index first);
-/// otherwise the database's only vocabtree index (its whole-body one when
+/// is scanned through (its whole-body, non-partial vocabtree index first),
+/// and on a partitioned parent's column the parent's library (every
+/// partition's statistics summed, a partition's tree); otherwise the database's only vocabtree index (its whole-body one when
 /// there are several), and an error asking to name the index with
 /// `motion_score(index, a, b)` when that is ambiguous.
 ///
@@ -728,20 +795,33 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
         );
     }
     // SAFETY: the call's own fcinfo; a backend with an active snapshot.
-    let key = unsafe {
-        let index = operator_index(fcinfo);
-        let snap = pg_sys::GetActiveSnapshot();
-        let (xmin, xmax, cid) = if snap.is_null() {
-            (0, 0, 0)
-        } else {
-            ((*snap).xmin.into_inner(), (*snap).xmax.into_inner(), (*snap).curcid)
-        };
-        (index, (*pg_sys::MyProc).lxid, xmin, xmax, cid)
-    };
+    // SAFETY: the call's own fcinfo.
+    let key = (unsafe { operator_index(fcinfo) }, super::heap::statement_key());
     OPERATOR_CACHE.with(|cache| {
         let mut cache = cache.borrow_mut();
         if cache.as_ref().is_none_or(|c| c.key != key) {
-            let t = open_target(Some(key.0), None, "<=>");
+            // A partitioned parent: the library's statistics, with a
+            // partition's tree.
+            let (t, given) = if super::partitions::is_partitioned(key.0) {
+                let summed = super::partitions::statement_statistics(key.0, None, "<=>");
+                let (Some(tree), None) = (summed.tree_index, &summed.shard) else {
+                    raise(
+                        PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
+                        format!(
+                            "<=>: scoring the rows of partitioned table \"{}\" one by one would fetch its shards' rows (partition {} is a postgres_fdw shard) and score them here; use motion_similar(q, '{}', k => n), which searches every shard on its server",
+                            super::heap::rel_name_of(key.0),
+                            summed.shard.as_deref().unwrap_or("?"),
+                            super::heap::rel_name_of(key.0)
+                        ),
+                    )
+                };
+                let t = super::heap::open_through_parent(Some(tree), None, "<=>");
+                // SAFETY: an open index.
+                unsafe { check_library_scoring(t.index, key.0) };
+                (t, Some(summed.statistics))
+            } else {
+                (open_target(Some(key.0), None, "<=>"), None)
+            };
             // SAFETY: an open index.
             let statistics = unsafe { IndexStatistics::of(t.index) };
             // SAFETY: an open index, its table open and locked.
@@ -754,6 +834,7 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
             *cache = Some(OperatorCache {
                 key,
                 statistics,
+                given,
                 query: Vec::new(),
                 query_weights: Default::default(),
                 enhanced,
@@ -771,8 +852,9 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
             return Some(words.index.pair_score(qw, &words.clip(&project((d, d_cues)))));
         }
         let s = &c.statistics;
-        let weigh = |poses: &[CorePose]| {
-            pgmotion_core::scoring::Weighted::new(s.num_clips(), |i| s.node_clips(i), &s.query_counts(poses))
+        let weigh = |poses: &[CorePose]| match &c.given {
+            Some(g) => pgmotion_core::scoring::Weighted::new(g.clips, |i| g.node_clips[i as usize], &s.query_counts(poses)),
+            None => pgmotion_core::scoring::Weighted::new(s.num_clips(), |i| s.node_clips(i), &s.query_counts(poses)),
         };
         if c.query != q {
             c.query_weights = weigh(&q);

@@ -121,6 +121,17 @@ on "$PORT" "CREATE FUNCTION ranked(src regclass, q pose[], k int, stats bytea DE
   "CREATE FUNCTION located(src regclass, q pose[], st text) RETURNS text LANGUAGE sql AS \$\$
   SELECT coalesce(string_agg(clip_id || ':' || start_frame || '-' || end_frame || ':' || score, ' ' ORDER BY score, clip_id, start_frame), '')
     FROM motion_locate(q, src, k => 20, statistics => st) \$\$" \
+  "CREATE FUNCTION tie_text(q text) RETURNS text LANGUAGE plpgsql AS \$f\$
+  DECLARE r text;
+  BEGIN -- a ranking of (id, s) rows as text: scores (9 digits) in rank order, ids by (score, id) below the
+        -- last score (ties come out of a Merge Append in no set order)
+    EXECUTE format('WITH r AS (SELECT row_number() OVER () n, id, round(s::numeric, 9) s FROM (%s) x)
+      SELECT array_agg(s ORDER BY n)::text || '' '' || coalesce(array_agg(id ORDER BY s, id) FILTER (WHERE s < (SELECT max(s) FROM r)), ''{}'')::text FROM r', q) INTO r;
+    RETURN r;
+  END \$f\$" \
+  "CREATE FUNCTION ordered(src regclass, qid bigint, k int, filter text DEFAULT 'true') RETURNS text LANGUAGE sql AS \$\$
+  SELECT tie_text(format('SELECT id, poses <=> (SELECT poses FROM queries WHERE id = %2\$s) s FROM %1\$s WHERE %4\$s
+                          ORDER BY poses <=> (SELECT poses FROM queries WHERE id = %2\$s) LIMIT %3\$s', src, qid, k, filter)) \$\$" \
   "CREATE TABLE queries AS SELECT id, poses FROM (SELECT id, poses, row_number() OVER (ORDER BY id) r FROM allclips) a WHERE r % 23 = 1" \
   || { bad "comparison functions"; finish; }
 NQ=$(on "$PORT" "SELECT count(*) FROM queries")
@@ -143,7 +154,15 @@ compare() {
                               IS DISTINCT FROM motion_score('$src', q.poses, c.poses)" 2>&1)
     check_empty "$label: $src ranks as one index over all rows ($NQ queries; top 1, 3, 10, 100, by key, motion_score)" "$out"
   done
+  # ORDER BY poses <=> q on the local parent: its motion_similar's ranking;
+  # with a filter (no other row counted in N), that of allclips with it.
+  out=$(on "$PORT" "SELECT q.id || ' k=' || k FROM queries q, (VALUES (10), (50)) v(k)
+                      WHERE ordered('parts', q.id, k) IS DISTINCT FROM
+                            tie_text(format('SELECT clip_id AS id, score AS s FROM motion_similar((SELECT poses FROM queries WHERE id = %s), ''parts'', k => %s)', q.id, k))" 2>&1)
+  check_empty "$label: ORDER BY poses <=> q on parts ranks as motion_similar on it ($NQ queries; LIMIT 10, 50)" "$out"
   if [ "$mode" = own ]; then
+    out=$(on "$PORT" "SELECT q.id FROM queries q WHERE ordered('parts', q.id, 20, 'id % 3 = 0') IS DISTINCT FROM ordered('allclips', q.id, 20, 'id % 3 = 0')" 2>&1)
+    check_empty "$label: ORDER BY poses <=> q on parts WHERE id % 3 = 0 ranks as allclips with that filter ($NQ queries, LIMIT 20)" "$out"
     # motion_locate on the local parent: 2 s-or-so cuts of 6 queries, both statistics.
     out=$(on "$PORT" "SELECT q.id || ' ' || st FROM (SELECT id, poses FROM queries ORDER BY id LIMIT 6) q, (VALUES ('units'), ('clips')) v(st),
                         LATERAL (SELECT q.poses[1 + cardinality(q.poses) / 4 : cardinality(q.poses) / 2] AS cut) c
@@ -157,6 +176,9 @@ compare() {
 }
 say "merged rankings, as loaded"
 compare "as loaded"
+check "ORDER BY poses <=> q on parts: a Merge Append of the 3 partitions' index scans, each ordered with the library" \
+  "$(on "$PORT" "EXPLAIN (COSTS OFF) SELECT id FROM parts ORDER BY poses <=> (SELECT poses FROM queries WHERE id = (SELECT min(id) FROM queries)) LIMIT 10" |
+     grep -c "Order By: (poses <=> motion_query(\$[0-9]*, 'parts'::regclass))")" "3"
 check "as loaded: the summed statistics equal the single index's" \
   "$(on "$PORT" "SELECT motion_index_statistics('sharded') = motion_index_statistics('allclips_motion'), motion_index_statistics('parts') = motion_index_statistics('allclips_motion')")" "t|t"
 
@@ -224,6 +246,9 @@ out=$(on "$PORT" "CREATE TABLE nofdw ($COLUMNS) PARTITION BY HASH (id)" \
   "SELECT * FROM motion_similar((SELECT poses FROM queries LIMIT 1), 'nofdw', k => 3)" 2>&1)
 case "$out" in *'shard "public"."nofdw_2"'*'no_such_table'*) ok "a shard without the remote table: an ERROR naming both" ;;
                *) bad "a shard without the remote table: $out" ;; esac
+out=$(on "$PORT" "SELECT id FROM sharded ORDER BY poses <=> (SELECT poses FROM queries LIMIT 1) LIMIT 3" 2>&1)
+case "$out" in *'<=>: scoring the rows of partitioned table "sharded" one by one would fetch its shards'*'motion_similar(q'*) ok "ORDER BY poses <=> q on shards: an ERROR pointing to motion_similar" ;;
+               *) bad "ORDER BY poses <=> q on shards: $out" ;; esac
 out=$(on "$PORT" "SELECT count(*) FROM motion_locate((SELECT poses[1:40] FROM queries LIMIT 1), 'sharded')" 2>&1)
 case "$out" in *'motion_locate: partition "public"."sharded_1" of "sharded" is a shard'*) ok "motion_locate on shards: an ERROR naming the partition" ;;
                *) bad "motion_locate on shards: $out" ;; esac
