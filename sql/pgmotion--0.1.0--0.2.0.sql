@@ -133,7 +133,8 @@ CREATE FUNCTION "motion_locate"(
 	"min_length" double precision DEFAULT 0.75,
 	"max_length" double precision DEFAULT 1.33,
 	"features" TEXT DEFAULT NULL,
-	"statistics" TEXT DEFAULT 'units'
+	"statistics" TEXT DEFAULT 'units',
+	"counts" bytea DEFAULT NULL
 ) RETURNS TABLE (
 	"clip_id" bigint,
 	"start_frame" INT,
@@ -323,7 +324,8 @@ AS 'MODULE_PATHNAME', 'motion_index_vocabulary_wrapper';
 -- over indexes on one vocabulary, and searches scoring with statistics passed in.
 CREATE  FUNCTION "motion_index_statistics"(
 	"index" regclass,
-	"features" TEXT DEFAULT NULL
+	"features" TEXT DEFAULT NULL,
+	"statistics" TEXT DEFAULT 'clips'
 ) RETURNS bytea
 STABLE PARALLEL RESTRICTED
 LANGUAGE c

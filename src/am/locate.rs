@@ -42,9 +42,10 @@ use std::cell::RefCell;
 use std::collections::HashMap;
 use std::rc::Rc;
 
+use pgmotion_core::index::statistics::Counts;
 use pgmotion_core::index::ClipRef;
 use pgmotion_core::locate::{
-    locate_table_masked, unit_counts, unit_weights, weights, ClipSeq, Interval, LocateTable, PathTable, Query, Space,
+    locate_table_masked, unit_weights, weights, ClipSeq, Interval, LocateTable, PathTable, Query, Space,
 };
 use pgmotion_core::Pose as CorePose;
 use pgrx::prelude::*;
@@ -57,32 +58,6 @@ use crate::pose::{raise, Pose};
 /// One located interval, as returned: key, 1-based inclusive frames, score.
 type Located = (i64, i32, i32, f64);
 
-/// Where the weights w_i come from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Statistics {
-    /// U, U_i of the units ([`unit_weights`]): the default.
-    Units,
-    /// N, N_i of the whole clips ([`weights`]): the whole-clip interval
-    /// score is `motion_score`.
-    Clips,
-}
-
-impl Statistics {
-    fn parse(s: Option<&str>) -> Statistics {
-        match s.map(|s| s.trim().to_ascii_lowercase()).as_deref() {
-            Some("units") => Statistics::Units,
-            Some("clips") => Statistics::Clips,
-            _ => raise(
-                PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
-                format!(
-                    "motion_locate: statistics must be 'units' or 'clips' (got {})",
-                    s.map_or("NULL".to_string(), |s| format!("'{s}'"))
-                ),
-            ),
-        }
-    }
-}
-
 /// What a backend keeps of an index for locating: every clip of the index
 /// with a row, its units, and the core's tables under the weights.
 pub struct Locator {
@@ -90,7 +65,7 @@ pub struct Locator {
     /// (for a partition searched as part of its parent) the fingerprint of
     /// the library's weights it was given.
     contents: Rc<Contents>,
-    statistics: Statistics,
+    statistics: Counts,
     given: Option<u64>,
     /// The clip of each core clip id (its position here).
     clips: Vec<ClipRef>,
@@ -108,7 +83,7 @@ impl Locator {
 }
 
 thread_local! {
-    static CACHE: RefCell<HashMap<(u32, Statistics), Rc<Locator>>> = RefCell::new(HashMap::new());
+    static CACHE: RefCell<HashMap<(u32, Counts), Rc<Locator>>> = RefCell::new(HashMap::new());
 }
 
 /// The index's [`Locator`] under `statistics`, from the backend's cache when
@@ -116,7 +91,7 @@ thread_local! {
 ///
 /// # Safety
 /// `t` must be an open target.
-unsafe fn locator(t: &Target, statistics: Statistics, given: Option<&[f64]>) -> Rc<Locator> {
+unsafe fn locator(t: &Target, statistics: Counts, given: Option<&[f64]>) -> Rc<Locator> {
     let contents = read_contents(t.index);
     let key = ((*t.index).rd_id.to_u32(), statistics);
     let fingerprint = given.map(weights_fingerprint);
@@ -134,7 +109,7 @@ unsafe fn locator(t: &Target, statistics: Statistics, given: Option<&[f64]>) -> 
 ///
 /// # Safety
 /// `t` must be an open target.
-unsafe fn compute(t: &Target, contents: Rc<Contents>, statistics: Statistics, given: Option<&[f64]>) -> Locator {
+unsafe fn compute(t: &Target, contents: Rc<Contents>, statistics: Counts, given: Option<&[f64]>) -> Locator {
     let pose_att = t.pose_attnum();
     if pose_att <= 0 {
         raise(
@@ -168,8 +143,8 @@ unsafe fn compute(t: &Target, contents: Rc<Contents>, statistics: Statistics, gi
     let nn = tree.nodes.len();
     let w = match (given, statistics) {
         (Some(w), _) => w.to_vec(),
-        (None, Statistics::Units) => unit_weights(&contents.postings, nn),
-        (None, Statistics::Clips) => weights(&contents.postings, nn),
+        (None, Counts::Units) => unit_weights(&contents.postings, nn),
+        (None, Counts::Clips) => weights(&contents.postings, nn),
     };
     let paths = PathTable::from_tree(tree);
     let list: Vec<(u32, &ClipSeq)> = seqs.iter().enumerate().map(|(i, s)| (i as u32, s)).collect();
@@ -276,7 +251,7 @@ fn locate(
     query: &[CorePose],
     k: usize,
     space: Space,
-    statistics: Statistics,
+    statistics: Counts,
     given: Option<&[f64]>,
 ) -> Vec<Located> {
     unsafe {
@@ -307,8 +282,13 @@ fn locate(
 /// `poses[start_frame:end_frame]` is the matched excerpt. `statistics`
 /// picks the weights: `'units'` (the default, ln(U / U_i) over the index's
 /// units) or `'clips'` (ln(N / N_i), `motion_score`'s: the score of a whole
-/// clip as an interval is then its `motion_score`).
+/// clip as an interval is then its `motion_score`). `counts` weighs with
+/// counts given instead of the index's own (of that kind, as
+/// `motion_index_statistics(…, statistics => 'units' | 'clips')` returns
+/// them: a library's sum). On a partitioned parent every partition and
+/// shard is searched with the library's counts and the intervals merged.
 #[pg_extern(stable, parallel_restricted)]
+#[allow(clippy::too_many_arguments)] // SQL arguments, named and defaulted
 fn motion_locate(
     query: Option<Array<Pose>>,
     index: default!(Option<pgrx::PgRelation>, "NULL"),
@@ -317,6 +297,7 @@ fn motion_locate(
     max_length: default!(f64, 1.33),
     features: default!(Option<&str>, "NULL"),
     statistics: default!(Option<&str>, "'units'"),
+    counts: default!(Option<&[u8]>, "NULL"),
 ) -> TableIterator<
     'static,
     (
@@ -348,7 +329,8 @@ fn motion_locate(
             ),
         );
     }
-    let statistics = Statistics::parse(statistics);
+    let statistics = super::statistics::parse_counts(statistics, "motion_locate");
+    let given = counts.map(|b| super::statistics::decode_counts(b, statistics, "motion_locate"));
     let features = features.map(|f| crate::feature_sets::parse_features_argument(f, "motion_locate"));
     let space = Space::around(poses.len(), min_length, max_length);
     if let Some(parent) = index
@@ -356,10 +338,49 @@ fn motion_locate(
         .map(|r| r.oid())
         .filter(|&o| super::partitions::is_partitioned(o))
     {
-        return TableIterator::new(locate_library(parent, features, &poses, k as usize, space, statistics));
+        let search = LibrarySearch {
+            k: k as usize,
+            lengths: (min_length, max_length),
+            space,
+            statistics,
+        };
+        return TableIterator::new(locate_library(parent, features, &poses, &search, given));
     }
     let t = open_target(index.map(|r| r.oid()), features, "motion_locate");
-    TableIterator::new(locate(&t, &poses, k as usize, space, statistics, None))
+    let w = given.map(|s| given_weights(&t, &s));
+    TableIterator::new(locate(&t, &poses, k as usize, space, statistics, w.as_deref()))
+}
+
+/// The weights w_i = ln(X / X_i) of counts given (checked to count over
+/// the index's tree).
+fn given_weights(t: &Target, s: &pgmotion_core::index::statistics::Statistics) -> Vec<f64> {
+    check_counts_tree(t, s);
+    count_weights(s)
+}
+
+/// Checks that counts count over the index's tree.
+fn check_counts_tree(t: &Target, s: &pgmotion_core::index::statistics::Statistics) {
+    // SAFETY: an open target.
+    unsafe {
+        let st = super::view::IndexStatistics::of(t.index);
+        super::statistics::check_tree(t.index, st.tree(), s, "motion_locate");
+    }
+}
+
+/// w_i = ln(X / X_i) of counts.
+fn count_weights(s: &pgmotion_core::index::statistics::Statistics) -> Vec<f64> {
+    s.node_clips
+        .iter()
+        .map(|&x| pgmotion_core::scoring::idf(s.clips, x))
+        .collect()
+}
+
+/// What a search of a library asks of every partition and shard.
+struct LibrarySearch {
+    k: usize,
+    lengths: (f64, f64),
+    space: Space,
+    statistics: Counts,
 }
 
 /// FNV-1a 64 of a weight vector's bits: what a cached [`Locator`] was
@@ -373,60 +394,79 @@ fn weights_fingerprint(w: &[f64]) -> u64 {
     })
 }
 
-/// `motion_locate` on a partitioned parent: every local partition's index
-/// searched with the weights of the whole library (the partitions' N, N_i
-/// or U, U_i summed: the weights one index over all their rows would
-/// have), and the intervals merged. Intervals of different clips never
-/// suppress each other, so the merged best k are that index's (ties by
-/// clip key, then start). Shards (foreign partitions) are an ERROR.
+/// `motion_locate` on a partitioned parent: every partition's index (on
+/// its server for a shard) searched with the weights of the whole library
+/// (the partitions' and shards' N, N_i or U, U_i summed: the weights one
+/// index over all their rows would have; or the counts given), and the
+/// intervals merged. Intervals of different clips never suppress each
+/// other, so the merged best k are that index's (ties by clip key, then
+/// start).
 fn locate_library(
     parent: pg_sys::Oid,
     features: Option<pgmotion_core::features::sets::FeatureSet>,
     query: &[CorePose],
-    k: usize,
-    space: Space,
-    statistics: Statistics,
+    search: &LibrarySearch,
+    given: Option<pgmotion_core::index::statistics::Statistics>,
 ) -> Vec<Located> {
-    let lib = super::partitions::open(parent, features, "motion_locate");
-    if let Some(s) = lib.shards.first() {
-        raise(
-            PgSqlErrorCode::ERRCODE_FEATURE_NOT_SUPPORTED,
+    const WHAT: &str = "motion_locate";
+    let lib = super::partitions::open(parent, features, WHAT);
+    // The library's counts (adding them up checks that its indexes share a
+    // tree), or the counts given (checked against each index's tree).
+    let counts_given = given.is_some();
+    let sum = given.unwrap_or_else(|| lib.counts(search.statistics));
+    let w = count_weights(&sum);
+    let q = super::partitions::query_sql(&super::ranking::QueryClip {
+        poses: query.to_vec(),
+        cues: Vec::new(),
+    });
+    let counts = super::partitions::bytes_sql(&sum.encode_counts(search.statistics));
+    let sql: Vec<String> = lib
+        .shards
+        .iter()
+        .map(|shard| {
             format!(
-                "motion_locate: partition {} of \"{}\" is a shard (a foreign table); motion_locate searches local partitions only",
-                s.partition, lib.name
-            ),
-        );
-    }
-    // The library's counts: N and N_i (the partitions' summed statistics,
-    // which also checks that they share a tree), or U and U_i summed.
-    let sum = lib.statistics();
-    let nodes = sum.node_clips.len();
-    let (n, ni) = match statistics {
-        Statistics::Clips => (sum.clips, sum.node_clips),
-        Statistics::Units => {
-            let mut total = (0u64, vec![0u64; nodes]);
-            for t in &lib.parts {
-                // SAFETY: an open target.
-                let contents = unsafe { read_contents(t.index) };
-                let (u, ui) = unit_counts(&contents.postings, nodes);
-                total.0 += u;
-                total.1.iter_mut().zip(ui).for_each(|(a, b)| *a += b);
-            }
-            total
-        }
-    };
-    let w: Vec<f64> = ni.iter().map(|&x| pgmotion_core::scoring::idf(n, x)).collect();
+                "SELECT clip_id, start_frame, end_frame, score FROM motion_locate({q}, {}::regclass, k => {}, min_length => {:?}, max_length => {:?}, features => {}, statistics => '{}', counts => {counts})",
+                super::shards::literal(&shard.remote),
+                search.k,
+                search.lengths.0,
+                search.lengths.1,
+                lib.features_sql(),
+                search.statistics.name()
+            )
+        })
+        .collect();
     let mut all: Vec<Located> = Vec::new();
-    for t in &lib.parts {
-        all.extend(locate(t, query, k, space, statistics, Some(&w)));
-    }
+    let answers = super::shards::exchange(
+        &lib.shards,
+        &lib.name,
+        WHAT,
+        &sql,
+        "clip_id bigint, start_frame integer, end_frame integer, score double precision",
+        |r| {
+            Ok((
+                r.get::<i64>(1)?.unwrap_or(0),
+                r.get::<i32>(2)?.unwrap_or(0),
+                r.get::<i32>(3)?.unwrap_or(0),
+                r.get::<f64>(4)?.unwrap_or(f64::NAN),
+            ))
+        },
+        || {
+            for t in &lib.parts {
+                if counts_given {
+                    check_counts_tree(t, &sum);
+                }
+                all.extend(locate(t, query, search.k, search.space, search.statistics, Some(&w)));
+            }
+        },
+    );
+    all.extend(answers.into_iter().flatten());
     all.sort_by(|a, b| {
         pgmotion_core::scoring::rank_key(a.3)
             .cmp(&pgmotion_core::scoring::rank_key(b.3))
             .then(a.0.cmp(&b.0))
             .then(a.1.cmp(&b.1))
     });
-    all.truncate(k);
+    all.truncate(search.k);
     all
 }
 
@@ -538,7 +578,7 @@ mod tests {
         let oid = Spi::get_one::<pg_sys::Oid>("SELECT 'takes_idx'::regclass::oid")
             .unwrap()
             .unwrap();
-        super::CACHE.with(|c| c.borrow().get(&(oid.to_u32(), super::Statistics::Units)).cloned())
+        super::CACHE.with(|c| c.borrow().get(&(oid.to_u32(), super::Counts::Units)).cloned())
     }
 
     /// motion_locate over the index gives the core oracle's intervals and

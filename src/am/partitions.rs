@@ -17,11 +17,11 @@
 //! servers, with the same summed statistics ([`super::shards`]).
 //! `ORDER BY poses <=> q` on a parent ranks each partition's scan with the
 //! library's statistics ([`statement_statistics`], [`super::scan`]).
-//! `motion_locate` on a parent searches the local partitions with the
-//! library's summed weights ([`super::locate`]); shards are an ERROR there.
+//! `motion_locate` on a parent searches every partition and shard with the
+//! library's summed counts ([`super::locate`]).
 
 use pgmotion_core::features::sets::FeatureSet;
-use pgmotion_core::index::statistics::Statistics;
+use pgmotion_core::index::statistics::{Counts, Statistics};
 use pgmotion_core::scoring::rank_key;
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
@@ -157,7 +157,7 @@ fn leaf_partitions(parent: pg_sys::Oid) -> Vec<(pg_sys::Oid, std::ffi::c_char)> 
 }
 
 /// The pose values of a query clip, as an SQL `pose[]` expression.
-fn query_sql(query: &QueryClip) -> String {
+pub(super) fn query_sql(query: &QueryClip) -> String {
     let values: Vec<String> = query
         .poses
         .iter()
@@ -174,13 +174,13 @@ fn query_sql(query: &QueryClip) -> String {
 }
 
 /// Statistics as an SQL `bytea` expression.
-fn bytes_sql(bytes: &[u8]) -> String {
+pub(super) fn bytes_sql(bytes: &[u8]) -> String {
     let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
     format!("pg_catalog.decode('{hex}', 'hex')")
 }
 
 impl Library {
-    fn features_sql(&self) -> String {
+    pub(super) fn features_sql(&self) -> String {
         self.features.map_or("NULL::text".into(), |f| literal(&f.to_string()))
     }
 
@@ -188,7 +188,7 @@ impl Library {
     /// that clip's poses (read where it lives: through the parent for a
     /// local partition, in its shard otherwise). Shards are asked all at
     /// once, the local partitions read while they answer.
-    fn gather(&self, key: Option<i64>, parent: pg_sys::Oid) -> (Statistics, Option<QueryClip>) {
+    fn gather(&self, key: Option<i64>, parent: pg_sys::Oid, kind: Counts) -> (Statistics, Option<QueryClip>) {
         let features = self.features_sql();
         let sql: Vec<String> = self
             .shards
@@ -198,7 +198,10 @@ impl Library {
                 let poses = key.map_or("NULL::bigint[]".into(), |k| {
                     format!("motion_clip_poses({table}, {k})::pg_catalog.int8[]")
                 });
-                format!("SELECT motion_index_statistics({table}, {features}), {poses}")
+                format!(
+                    "SELECT motion_index_statistics({table}, {features}, statistics => '{}'), {poses}",
+                    kind.name()
+                )
             })
             .collect();
         let mut local: Vec<(String, Statistics)> = Vec::new();
@@ -214,7 +217,7 @@ impl Library {
                 for t in &self.parts {
                     // SAFETY: open indexes.
                     local.push((unsafe { rel_name(t.index) }, unsafe {
-                        super::statistics::of_index(t.index)
+                        super::statistics::counts_of_index(t.index, kind)
                     }));
                 }
                 if let (Some(k), Some(t)) = (key, self.parts.first()) {
@@ -247,7 +250,7 @@ impl Library {
             let (bytes, poses) = rows.into_iter().next().unwrap_or_default();
             add(
                 format!("shard {}'s index", shard.partition),
-                super::statistics::decode(&bytes, self.caller),
+                super::statistics::decode_counts(&bytes, kind, self.caller),
             );
             if let Some(values) = poses.filter(|_| query.is_none()) {
                 let poses: Vec<Pose> = values
@@ -268,12 +271,17 @@ impl Library {
 
     /// The sum of the partitions' and shards' statistics.
     pub fn statistics(&self) -> Statistics {
-        self.gather(None, pg_sys::InvalidOid).0
+        self.counts(Counts::Clips)
+    }
+
+    /// The sum of the partitions' and shards' counts of that kind.
+    pub fn counts(&self, kind: Counts) -> Statistics {
+        self.gather(None, pg_sys::InvalidOid, kind).0
     }
 
     /// The poses of the clip with this key, and the sum of the statistics.
     pub fn clip(&self, key: i64, parent: pg_sys::Oid) -> (QueryClip, Statistics) {
-        let (s, q) = self.gather(Some(key), parent);
+        let (s, q) = self.gather(Some(key), parent, Counts::Clips);
         (q.expect("found, or an ERROR"), s)
     }
 

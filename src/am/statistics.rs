@@ -12,7 +12,7 @@
 //! the query (no pruning). Statistics of another tree are an ERROR: only
 //! indexes on one vocabulary (`WITH (tree = name)`) add up.
 
-use pgmotion_core::index::statistics::{tree_fingerprint, Restated, Statistics};
+use pgmotion_core::index::statistics::{tree_fingerprint, Counts, Restated, Statistics};
 use pgmotion_core::vocabtree::VocabTree;
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
@@ -26,6 +26,47 @@ use crate::pose::raise;
 /// Statistics from bytes, or an ERROR saying what is wrong.
 pub fn decode(bytes: &[u8], what: &str) -> Statistics {
     Statistics::decode(bytes).unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_DATA_CORRUPTED, format!("{what}: {e}")))
+}
+
+/// Counts of that kind from bytes, or an ERROR saying what is wrong.
+pub fn decode_counts(bytes: &[u8], kind: Counts, what: &str) -> Statistics {
+    Statistics::decode_counts(bytes, kind)
+        .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_DATA_CORRUPTED, format!("{what}: {e}")))
+}
+
+/// The kind of counts an argument names: `'clips'` or `'units'`.
+pub fn parse_counts(s: Option<&str>, what: &str) -> Counts {
+    match s.map(|s| s.trim().to_ascii_lowercase()).as_deref() {
+        Some("units") => Counts::Units,
+        Some("clips") => Counts::Clips,
+        _ => raise(
+            PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE,
+            format!(
+                "{what}: statistics must be 'units' or 'clips' (got {})",
+                s.map_or("NULL".to_string(), |s| format!("'{s}'"))
+            ),
+        ),
+    }
+}
+
+/// An index's counts of that kind: [`of_index`] for clips; for units U and
+/// U_i of its postings (the index read whole).
+///
+/// # Safety
+/// `index` must be an open vocabtree index relation.
+pub unsafe fn counts_of_index(index: pg_sys::Relation, kind: Counts) -> Statistics {
+    match kind {
+        Counts::Clips => of_index(index),
+        Counts::Units => {
+            let contents = super::reader::read_contents(index);
+            let (clips, node_clips) = pgmotion_core::locate::unit_counts(&contents.postings, contents.tree.nodes.len());
+            Statistics {
+                tree: tree_fingerprint(&contents.tree),
+                clips,
+                node_clips,
+            }
+        }
+    }
 }
 
 /// Checks that statistics count over this index's tree.
@@ -91,25 +132,36 @@ pub unsafe fn of_index(index: pg_sys::Relation) -> Statistics {
 
 /// The index's statistics ([`of_index`]) as bytes; for a table, of its
 /// vocabtree index over `features`; for a partitioned table, the sum over
-/// its partitions and shards (what a search of it scores with).
+/// its partitions and shards (what a search of it scores with). With
+/// `statistics => 'units'`, the unit counts U, U_i instead (what
+/// `motion_locate` weighs with by default), in their own bytes (magic
+/// `PGMU`, refused where N, N_i are expected).
 #[pg_extern(stable, parallel_restricted)]
 fn motion_index_statistics(
     index: Option<pgrx::PgRelation>,
     features: default!(Option<&str>, "NULL"),
+    statistics: default!(Option<&str>, "'clips'"),
 ) -> Option<Vec<u8>> {
     const WHAT: &str = "motion_index_statistics";
     let index = index?;
     let features = features.map(|f| crate::feature_sets::parse_features_argument(f, WHAT));
+    let kind = parse_counts(statistics, WHAT);
     if super::partitions::is_partitioned(index.oid()) {
         return Some(
             super::partitions::open(index.oid(), features, WHAT)
-                .statistics()
-                .encode(),
+                .counts(kind)
+                .encode_counts(kind),
         );
     }
     let t = open_target(Some(index.oid()), features, WHAT);
     // SAFETY: an open index.
-    Some(unsafe { of_index(t.index) }.encode())
+    Some(unsafe { counts_of_index(t.index, kind) }.encode_counts(kind))
+}
+
+/// Counts of either kind from bytes, or an ERROR.
+fn decode_any(bytes: &[u8], what: &str) -> (Counts, Statistics) {
+    Statistics::decode_any(bytes)
+        .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_DATA_CORRUPTED, format!("{what}: {e}")))
 }
 
 /// The statistics of the union of two indexes' clips (same tree); the
@@ -117,10 +169,11 @@ fn motion_index_statistics(
 #[pg_extern(immutable, parallel_safe, strict)]
 fn motion_statistics_add(a: &[u8], b: &[u8]) -> Vec<u8> {
     const WHAT: &str = "motion_statistics_sum";
-    decode(a, WHAT)
-        .add(&decode(b, WHAT))
+    let (kind, a) = decode_any(a, WHAT);
+    let b = decode_counts(b, kind, WHAT);
+    a.add(&b)
         .unwrap_or_else(|e| raise(PgSqlErrorCode::ERRCODE_INVALID_PARAMETER_VALUE, format!("{WHAT}: {e}")))
-        .encode()
+        .encode_counts(kind)
 }
 
 /// What statistics hold: N, the number of nodes, the tree's fingerprint.
@@ -128,7 +181,7 @@ fn motion_statistics_add(a: &[u8], b: &[u8]) -> Vec<u8> {
 fn motion_statistics_info(
     statistics: &[u8],
 ) -> TableIterator<'static, (name!(clips, i64), name!(nodes, i32), name!(tree, String))> {
-    let s = decode(statistics, "motion_statistics_info");
+    let (_, s) = decode_any(statistics, "motion_statistics_info");
     TableIterator::once((s.clips as i64, s.node_clips.len() as i32, format!("{:016x}", s.tree)))
 }
 

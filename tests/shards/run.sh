@@ -118,9 +118,9 @@ on "$PORT" "CREATE FUNCTION ranked(src regclass, q pose[], k int, stats bytea DE
   SELECT coalesce(string_agg(clip_id || ':' || score, ' ' ORDER BY n), '') FROM motion_similar(q, src, k => k, statistics => stats) WITH ORDINALITY s(clip_id, score, n) \$\$" \
   "CREATE FUNCTION ranked_key(src regclass, key bigint, k int, stats bytea DEFAULT NULL) RETURNS text LANGUAGE sql AS \$\$
   SELECT coalesce(string_agg(clip_id || ':' || score, ' ' ORDER BY n), '') FROM motion_similar(key, src, k => k, statistics => stats) WITH ORDINALITY s(clip_id, score, n) \$\$" \
-  "CREATE FUNCTION located(src regclass, q pose[], st text) RETURNS text LANGUAGE sql AS \$\$
+  "CREATE FUNCTION located(src regclass, q pose[], st text, counts bytea DEFAULT NULL) RETURNS text LANGUAGE sql AS \$\$
   SELECT coalesce(string_agg(clip_id || ':' || start_frame || '-' || end_frame || ':' || score, ' ' ORDER BY score, clip_id, start_frame), '')
-    FROM motion_locate(q, src, k => 20, statistics => st) \$\$" \
+    FROM motion_locate(q, src, k => 20, statistics => st, counts => counts) \$\$" \
   "CREATE FUNCTION tie_text(q text) RETURNS text LANGUAGE plpgsql AS \$f\$
   DECLARE r text;
   BEGIN -- a ranking of (id, s) rows as text: scores (9 digits) in rank order, ids by (score, id) below the
@@ -163,13 +163,17 @@ compare() {
   if [ "$mode" = own ]; then
     out=$(on "$PORT" "SELECT q.id FROM queries q WHERE ordered('parts', q.id, 20, 'id % 3 = 0') IS DISTINCT FROM ordered('allclips', q.id, 20, 'id % 3 = 0')" 2>&1)
     check_empty "$label: ORDER BY poses <=> q on parts WHERE id % 3 = 0 ranks as allclips with that filter ($NQ queries, LIMIT 20)" "$out"
-    # motion_locate on the local parent: 2 s-or-so cuts of 6 queries, both statistics.
+  fi
+  # motion_locate on each parent: a cut of 6 queries, both statistics (with
+  # `stats`, allclips weighed with the parent's counts).
+  for src in parts sharded; do
+    ref=NULL; [ "$mode" = stats ] && ref="motion_index_statistics('$src', statistics => st)"
     out=$(on "$PORT" "SELECT q.id || ' ' || st FROM (SELECT id, poses FROM queries ORDER BY id LIMIT 6) q, (VALUES ('units'), ('clips')) v(st),
                         LATERAL (SELECT q.poses[1 + cardinality(q.poses) / 4 : cardinality(q.poses) / 2] AS cut) c
-                        WHERE located('allclips_motion', c.cut, st) IS DISTINCT FROM located('parts', c.cut, st)
-                          OR located('parts', c.cut, st) = ''" 2>&1)
-    check_empty "$label: motion_locate on parts locates as one index over all rows (6 queries, units and clips statistics, k = 20)" "$out"
-  fi
+                        WHERE located('allclips_motion', c.cut, st, $ref) IS DISTINCT FROM located('$src', c.cut, st)
+                          OR located('$src', c.cut, st) = ''" 2>&1)
+    check_empty "$label: motion_locate on $src locates as one index over all rows (6 queries, units and clips statistics, k = 20)" "$out"
+  done
   out=$(on "$PORT" "SELECT ranked('allclips_motion', poses, 5) FROM queries ORDER BY id LIMIT 1")
   case "$out" in *:0\ *) ok "$label: the reference ranking is not empty (a query finds itself at score 0)" ;;
                  *) bad "$label: the reference ranking looks wrong: $out" ;; esac
@@ -249,7 +253,8 @@ case "$out" in *'shard "public"."nofdw_2"'*'no_such_table'*) ok "a shard without
 out=$(on "$PORT" "SELECT id FROM sharded ORDER BY poses <=> (SELECT poses FROM queries LIMIT 1) LIMIT 3" 2>&1)
 case "$out" in *'<=>: scoring the rows of partitioned table "sharded" one by one would fetch its shards'*'motion_similar(q'*) ok "ORDER BY poses <=> q on shards: an ERROR pointing to motion_similar" ;;
                *) bad "ORDER BY poses <=> q on shards: $out" ;; esac
-out=$(on "$PORT" "SELECT count(*) FROM motion_locate((SELECT poses[1:40] FROM queries LIMIT 1), 'sharded')" 2>&1)
-case "$out" in *'motion_locate: partition "public"."sharded_1" of "sharded" is a shard'*) ok "motion_locate on shards: an ERROR naming the partition" ;;
-               *) bad "motion_locate on shards: $out" ;; esac
+out=$(on "$PORT" "SELECT count(*) FROM motion_locate((SELECT poses[1:40] FROM queries LIMIT 1), 'allclips_motion', statistics => 'clips',
+                                         counts => motion_index_statistics('sharded', statistics => 'units'))" 2>&1)
+case "$out" in *'motion_locate: these are unit counts (U, U_i), not clip statistics (N, N_i)'*) ok "motion_locate with counts of the other kind: an ERROR" ;;
+               *) bad "motion_locate with counts of the other kind: $out" ;; esac
 finish

@@ -72,8 +72,34 @@ VACUUM st_p2;
 SELECT st_sum() = motion_index_statistics('st_all_motion') AS sum_is_whole_after_changes;
 SELECT queries, same_ids = queries AS all_same, st_score_diff(10) < 1e-9 AS scores_equal FROM st_agree(10);
 
+-- Unit counts (U, U_i, what motion_locate weighs with by default) add up
+-- as well, in their own bytes; motion_locate on the three tables with the
+-- summed counts, merged, locates as on st_all (both kinds of counts).
+CREATE FUNCTION st_units() RETURNS bytea LANGUAGE sql AS $$
+  SELECT motion_statistics_sum(motion_index_statistics(i::regclass, statistics => 'units'))
+    FROM unnest(ARRAY['st_p0_motion', 'st_p1_motion', 'st_p2_motion']) i $$;
+SELECT st_units() = motion_index_statistics('st_all_motion', statistics => 'units') AS units_sum_is_whole,
+       (SELECT clips FROM motion_statistics_info(st_units())) > (SELECT clips FROM motion_statistics_info(st_sum())) AS more_units_than_clips;
+CREATE FUNCTION st_located(q pose[], st text, counts bytea, tables text[]) RETURNS text LANGUAGE sql AS $$
+  SELECT string_agg(clip_id || ':' || start_frame || '-' || end_frame || ':' || score, ' ' ORDER BY score, clip_id, start_frame)
+    FROM (SELECT l.* FROM unnest(tables) i, motion_locate(q, i::regclass, k => 10, statistics => st, counts => counts) l
+           ORDER BY score, clip_id, start_frame LIMIT 10) x $$;
+SELECT count(*) AS queries,
+       count(*) FILTER (WHERE st_located(q, 'units', st_units(), ARRAY['st_p0_motion', 'st_p1_motion', 'st_p2_motion'])
+                            = st_located(q, 'units', NULL, ARRAY['st_all_motion'])) AS units_same,
+       count(*) FILTER (WHERE st_located(q, 'clips', st_sum(), ARRAY['st_p0_motion', 'st_p1_motion', 'st_p2_motion'])
+                            = st_located(q, 'clips', NULL, ARRAY['st_all_motion'])) AS clips_same,
+       count(*) FILTER (WHERE st_located(q, 'units', NULL, ARRAY['st_p0_motion', 'st_p1_motion', 'st_p2_motion'])
+                            = st_located(q, 'units', NULL, ARRAY['st_all_motion'])) AS own_counts_same
+  FROM (SELECT poses[2:6] q FROM st_all WHERE id % 50 = 7) x;
+
 -- Errors: statistics of another tree, bad bytes, enhanced indexes.
+SELECT count(*) FROM motion_similar((SELECT poses FROM st_all WHERE id = 7), 'st_p0_motion', k => 5, statistics => st_units());
+SELECT count(*) FROM motion_locate((SELECT poses[2:6] FROM st_all WHERE id = 7), 'st_p0_motion', counts => st_sum());
+SELECT motion_statistics_sum(s) FROM (VALUES (st_units()), (st_sum())) v(s);
+SELECT motion_index_statistics('st_p0_motion', statistics => 'frames');
 CREATE INDEX st_p0_own ON st_p0 USING vocabtree (poses) WITH (features = 'upper_body');
+SELECT count(*) FROM motion_locate((SELECT poses[2:6] FROM st_all WHERE id = 7), 'st_p0_own', counts => st_units());
 SELECT count(*) FROM motion_similar((SELECT poses FROM st_all WHERE id = 7), 'st_p0_own', k => 5, statistics => st_sum());
 SELECT motion_statistics_sum(s) FROM (VALUES (motion_index_statistics('st_p0_own')), (st_sum())) v(s);
 SELECT count(*) FROM motion_similar((SELECT poses FROM st_all WHERE id = 7), 'st_p0_motion', k => 5, statistics => '\x00'::bytea);

@@ -8,6 +8,11 @@
 //! the tree's fingerprint ([`tree_fingerprint`], u64), the number of nodes
 //! (u32), N (varint), then N_i of every node in arena order (varints), and
 //! an FNV-1a 64 checksum of everything before it.
+//!
+//! The same layout under the magic `PGMU` holds an index's **unit counts**
+//! ([`Counts::Units`]: U, the units of every clip, and U_i, those through
+//! each node), which weigh `motion_locate`'s default interval score; each
+//! kind is refused where the other is expected.
 
 use super::tree::{encode_tree, NodeStats};
 use super::varint::{get_varint, put_varint};
@@ -17,6 +22,36 @@ use crate::vocabtree::VocabTree;
 pub const FORMAT: u32 = 1;
 
 const MAGIC: &[u8; 4] = b"PGMS";
+const UNITS_MAGIC: &[u8; 4] = b"PGMU";
+
+/// What statistics count: clips (N, N_i, the default) or units (U, U_i).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Counts {
+    Clips,
+    Units,
+}
+
+impl Counts {
+    fn magic(self) -> &'static [u8; 4] {
+        match self {
+            Counts::Clips => MAGIC,
+            Counts::Units => UNITS_MAGIC,
+        }
+    }
+    fn noun(self) -> &'static str {
+        match self {
+            Counts::Clips => "clip statistics (N, N_i)",
+            Counts::Units => "unit counts (U, U_i)",
+        }
+    }
+    /// As `motion_locate`'s `statistics` argument names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Counts::Clips => "clips",
+            Counts::Units => "units",
+        }
+    }
+}
 
 /// N and N_i over a tree.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -47,8 +82,13 @@ pub fn tree_fingerprint(tree: &VocabTree) -> u64 {
 impl Statistics {
     /// The bytes.
     pub fn encode(&self) -> Vec<u8> {
+        self.encode_counts(Counts::Clips)
+    }
+
+    /// The bytes, as counts of that kind.
+    pub fn encode_counts(&self, kind: Counts) -> Vec<u8> {
         let mut out = Vec::with_capacity(24 + self.node_clips.len() * 2);
-        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(kind.magic());
         out.extend_from_slice(&FORMAT.to_le_bytes());
         out.extend_from_slice(&self.tree.to_le_bytes());
         out.extend_from_slice(&(self.node_clips.len() as u32).to_le_bytes());
@@ -61,14 +101,35 @@ impl Statistics {
         out
     }
 
-    /// Statistics from their bytes, checked.
+    /// Statistics (clip counts) from their bytes, checked.
     pub fn decode(b: &[u8]) -> Result<Statistics, String> {
+        Statistics::decode_counts(b, Counts::Clips)
+    }
+
+    /// Counts of that kind from their bytes, checked.
+    pub fn decode_counts(b: &[u8], kind: Counts) -> Result<Statistics, String> {
+        let (found, s) = Statistics::decode_any(b)?;
+        if found != kind {
+            return Err(format!(
+                "these are {}, not {}: take them with motion_index_statistics(index, statistics => '{}')",
+                found.noun(),
+                kind.noun(),
+                kind.name()
+            ));
+        }
+        Ok(s)
+    }
+
+    /// Counts of either kind from their bytes, checked, with their kind.
+    pub fn decode_any(b: &[u8]) -> Result<(Counts, Statistics), String> {
         if b.len() < 20 + 1 + 8 {
             return Err(format!("{} bytes is too short for index statistics", b.len()));
         }
-        if &b[0..4] != MAGIC {
-            return Err("not pgmotion index statistics (no PGMS magic)".into());
-        }
+        let kind = match &b[0..4] {
+            m if m == MAGIC => Counts::Clips,
+            m if m == UNITS_MAGIC => Counts::Units,
+            _ => return Err("not pgmotion index statistics (no PGMS or PGMU magic)".into()),
+        };
         let (body, sum) = b.split_at(b.len() - 8);
         if fnv64(body) != u64::from_le_bytes(sum.try_into().unwrap()) {
             return Err("statistics checksum mismatch: the bytes were changed or cut".into());
@@ -100,11 +161,14 @@ impl Statistics {
         if pos != body.len() {
             return Err("statistics: bytes after the last node".into());
         }
-        Ok(Statistics {
-            tree,
-            clips,
-            node_clips,
-        })
+        Ok((
+            kind,
+            Statistics {
+                tree,
+                clips,
+                node_clips,
+            },
+        ))
     }
 
     /// The statistics of the union of the clips of both (same tree).
@@ -217,6 +281,21 @@ mod tests {
         assert_eq!(c, stats(7, 1_000_010, &[1_000_010, 7, 999_996, 300_000 % 11]));
         assert!(a.add(&stats(8, 1, &[1, 0, 0, 0])).is_err());
         assert!(a.add(&stats(7, 1, &[1, 0, 0])).is_err());
+    }
+
+    #[test]
+    fn unit_counts_are_their_own_kind() {
+        let a = stats(7, 25, &[25, 9, 16, 3]);
+        let u = a.encode_counts(Counts::Units);
+        assert_eq!(Statistics::decode_counts(&u, Counts::Units).unwrap(), a);
+        assert_eq!(Statistics::decode_any(&u).unwrap(), (Counts::Units, a.clone()));
+        let e = Statistics::decode(&u).unwrap_err();
+        assert!(
+            e.contains("unit counts (U, U_i), not clip statistics") && e.contains("statistics => 'clips'"),
+            "{e}"
+        );
+        assert!(Statistics::decode_counts(&a.encode(), Counts::Units).is_err());
+        assert_ne!(u, a.encode());
     }
 
     #[test]
