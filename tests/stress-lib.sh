@@ -113,7 +113,7 @@ CREATE TRIGGER clips_poses BEFORE INSERT OR UPDATE ON clips
 -- score (within 1e-9), never ranks a clip above one the oracle scores
 -- lower by more than 1e-9, and motion_similar's rows are sorted by its own
 -- scores on the core's 1e-12 grid then by id (<=> row by row is the
--- oracle's score, not the one the scan ordered by).
+-- score the scan ordered by, which ties do not order by id).
 CREATE FUNCTION stress_oracle_diff_via(idx regclass, q pose[], via text) RETURNS SETOF text LANGUAGE sql VOLATILE
   SET enable_sort = off AS $$
   WITH a AS (SELECT s.clip_id, s.score, s.rn FROM motion_similar(q, idx) WITH ORDINALITY s(clip_id, score, rn)

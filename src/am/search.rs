@@ -766,7 +766,8 @@ thread_local! {
 }
 
 /// `a <=> b`, the ordering operator of the vocabtree operator class:
-/// `motion_score(index, a, b)`. On a table's pose column (`poses <=> q`)
+/// `motion_score(index, b, a)` computed as a search of the index computes
+/// it (bit for bit the ordered scan's value). On a table's pose column (`poses <=> q`)
 /// the index is the column's ordering index, the one `ORDER BY poses <=> q`
 /// is scanned through (its whole-body, non-partial vocabtree index first),
 /// and on a partitioned parent's column the parent's library (every
@@ -860,8 +861,10 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
             c.query_weights = weigh(&q);
             c.query = q;
         }
-        // As motion_score: pair_score(a, b).
-        Some(weigh(&d).score(&c.query_weights))
+        // As a search scores the clip (so as the ordered scan, and
+        // motion_similar, return it), not as motion_score's definition
+        // rounds it.
+        Some(super::ranking::returned_score(c.query_weights.index_score(&weigh(&d))))
     })
 }
 

@@ -286,6 +286,38 @@ impl Weighted {
     }
 }
 
+impl Weighted {
+    /// The same score as an index's search computes it ([`FastScorer`]):
+    /// ‖q̂‖₁ + ‖d̂‖₁ − 2 Σ min(q̂_i, d̂_i) over the nodes the two share, summed
+    /// in ascending node order (the query's), so bit for bit the score a
+    /// search over an index holding `clip` gives it (not rounded as the
+    /// definition's [`Weighted::score`] is).
+    pub fn index_score(&self, clip: &Weighted) -> f64 {
+        let (q, d) = (&self.entries, &clip.entries);
+        let mut sum_min = 0.0;
+        if self.norm > 0.0 {
+            let mut b = 0;
+            for &(i, v) in q {
+                if v <= 0.0 {
+                    continue;
+                }
+                while b < d.len() && d[b].0 < i {
+                    b += 1;
+                }
+                match d.get(b) {
+                    Some(&(j, w)) if j == i && w > 0.0 => {
+                        let (qh, dh) = (v / self.norm, w / clip.norm);
+                        sum_min += if qh < dh { qh } else { dh };
+                    }
+                    Some(_) => {}
+                    None => break,
+                }
+            }
+        }
+        score_from_parts(self.norm > 0.0, clip.norm > 0.0, sum_min)
+    }
+}
+
 /// s(q, d) = ‖q/‖q‖₁ − d/‖d‖₁‖₁ of one pair of node counts ([`node_counts`])
 /// under the statistics N and N_i, by the definition: the sparse form of
 /// [`reference_scores`] for one clip (the oracle of an index's search).
@@ -728,6 +760,51 @@ mod tests {
             assert!((s - reference[k]).abs() < 1e-12, "clip {k}: {s} vs {}", reference[k]);
             assert!(ids[k].is_some());
         }
+    }
+
+    #[test]
+    fn index_score_is_the_fast_scorers_bit_for_bit() {
+        // Clips over a small vocabulary, some deleted; queries of every shape.
+        let vocab = FlatVocabulary::new((1..=31).map(p));
+        let mut mem = MemIndex::new(vocab.num_nodes());
+        let mut clips = Vec::new();
+        for k in 0..120u64 {
+            let units: Vec<(Pose, u32)> = (0..(3 + k % 17))
+                .map(|f| (p((k * 13 + f * f * 7) % 31 + 1), (1 + (k + f) % 4) as u32))
+                .collect();
+            let id = mem.insert_units(&vocab, &units);
+            clips.push((id, node_counts(&vocab, &units)));
+        }
+        for k in (0..120).step_by(7) {
+            mem.remove(clips[k].0);
+        }
+        mem.refresh();
+        let (n, nc) = (mem.num_clips(), |i| mem.node_clips(i));
+        let mut differs = 0;
+        for qk in 0..40u64 {
+            let qu: Vec<(Pose, u32)> = (0..(1 + qk % 9))
+                .map(|f| (p((qk * 5 + f * 11) % 33 + 1), (1 + f % 3) as u32))
+                .collect();
+            let q = node_counts(&vocab, &qu);
+            let fast: HashMap<ClipId, f64> = FastScorer::new().query(&mem, &q).touched.into_iter().collect();
+            let qw = Weighted::new(n, nc, &q);
+            for (id, counts) in &clips {
+                if !mem.live_clips().contains(id) {
+                    continue;
+                }
+                let dw = Weighted::new(n, nc, counts);
+                let want = fast
+                    .get(id)
+                    .copied()
+                    .unwrap_or_else(|| score_from_parts(qw.norm > 0.0, dw.norm > 0.0, 0.0));
+                let got = qw.index_score(&dw);
+                assert_eq!(got.to_bits(), want.to_bits(), "query {qk}, clip {id}: {got} vs {want}");
+                assert!((got - qw.score(&dw)).abs() < 1e-12);
+                differs += (got.to_bits() != qw.score(&dw).to_bits()) as usize;
+            }
+        }
+        // the definition rounds otherwise on some pairs: the test tells them apart
+        assert!(differs > 0);
     }
 
     fn p(b: u64) -> Pose {

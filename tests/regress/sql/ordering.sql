@@ -138,10 +138,19 @@ SELECT count(*) = (SELECT count(*) FROM ord_clips) AS all_clips,
 SELECT id FROM ord_clips ORDER BY poses <=> '{}'::pose[] LIMIT 1;
 
 -- Outside an index scan, a <=> b is motion_score with the database's only
--- vocabtree index
-SELECT (SELECT poses FROM ord_clips WHERE id = 3) <=> (SELECT poses FROM ord_clips WHERE id = 41) =
-       motion_score('ord_motion', (SELECT poses FROM ord_clips WHERE id = 3), (SELECT poses FROM ord_clips WHERE id = 41))
-       AS standalone;
+-- vocabtree index (the definition, to 1e-12), computed as a search of it
+-- computes it: bit for bit motion_similar's score of clip a for query b
+SELECT abs(((SELECT poses FROM ord_clips WHERE id = 3) <=> (SELECT poses FROM ord_clips WHERE id = 41)) -
+           motion_score('ord_motion', (SELECT poses FROM ord_clips WHERE id = 3), (SELECT poses FROM ord_clips WHERE id = 41))) < 1e-12
+       AS standalone,
+       ((SELECT poses FROM ord_clips WHERE id = 3) <=> (SELECT poses FROM ord_clips WHERE id = 41)) =
+       (SELECT score FROM motion_similar((SELECT poses FROM ord_clips WHERE id = 41), 'ord_motion') WHERE clip_id = 3)
+       AS as_a_search;
+-- and so is poses <=> q in the select list of an ordered scan, row by row
+SELECT count(*) AS rows, count(*) FILTER (WHERE o.s = m.score) AS as_motion_similar
+  FROM (SELECT id, poses <=> (SELECT poses FROM ord_clips WHERE id = 3) s FROM ord_clips
+         ORDER BY poses <=> (SELECT poses FROM ord_clips WHERE id = 3) LIMIT 50) o
+  JOIN motion_similar((SELECT poses FROM ord_clips WHERE id = 3), 'ord_motion') m ON m.clip_id = o.id;
 -- a sort over <=> (index scans off) gives the same rows, ties aside
 SET enable_indexscan = off;
 SELECT ord_plan('SELECT id FROM ord_clips ORDER BY poses <=> (SELECT poses FROM ord_clips WHERE id = 3) LIMIT 20') AS sorted;

@@ -90,6 +90,10 @@ SELECT * FROM pt_ordered(20, 'id % 3 = 0');
 -- by row are the library's (those of pt_all, and of motion_score on the parent)
 SELECT pt_rows('SELECT id, poses <=> (SELECT poses FROM pt WHERE id = 7) s FROM pt ORDER BY poses <=> (SELECT poses FROM pt WHERE id = 7) LIMIT 20')
      = pt_rows('SELECT clip_id AS id, score AS s FROM motion_similar(7, ''pt'', k => 20)') AS as_motion_similar;
+SELECT count(*) AS rows, count(*) FILTER (WHERE o.s = m.score) AS exact_scores
+  FROM (SELECT id, poses <=> (SELECT poses FROM pt WHERE id = 7) s FROM pt
+         ORDER BY poses <=> (SELECT poses FROM pt WHERE id = 7) LIMIT 100) o
+  JOIN motion_similar(7, 'pt') m ON m.clip_id = o.id;
 SELECT max(abs(s - motion_score('pt', (SELECT poses FROM pt WHERE id = 7), poses))) < 1e-12 AS row_scores
   FROM (SELECT poses, poses <=> (SELECT poses FROM pt WHERE id = 7) s FROM pt) x;
 SELECT max(abs(s - w)) < 1e-12 AS as_one_index
