@@ -36,7 +36,7 @@
 //!   of the same labels).
 
 use crate::eval::Args as EvalArgs;
-use crate::takes::{assemble, Take, TakeSpec};
+use crate::takes::{assemble, Part, Take, TakeSpec};
 use pgmotion_core::eval::{evaluate, EvalClip};
 use pgmotion_core::locate::{iou, Interval, LocateIndex, Space, Statistics};
 use pgmotion_core::scoring::{node_counts, FastScorer};
@@ -103,6 +103,82 @@ pub struct Opts {
     /// diagnostic: located retrieval with perfect boundaries).
     #[arg(long)]
     pub parts: bool,
+    /// Also say why the fast search's top-10 results that are not hits
+    /// miss (a diagnostic: see [`Misses`]).
+    #[arg(long)]
+    pub misses: bool,
+}
+
+/// Why results among a query's first 10 (after its own interval) are not
+/// hits, counted over every query.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Misses {
+    /// IoU ≥ 0.5 with an interval of the query's label already matched by
+    /// a better result.
+    pub duplicate: usize,
+    /// Overlapping an interval of the query's label, best IoU at least 0.3
+    /// (below 0.5), and below 0.3.
+    pub extent_near: usize,
+    pub extent_far: usize,
+    /// Overlapping only the query's own interval (below IoU 0.5).
+    pub own_partial: usize,
+    /// Overlapping no interval of the query's label: inside one clip of
+    /// another label, at least 3/4 inside one, or across clips.
+    pub other_inside: usize,
+    pub other_mostly: usize,
+    pub other_across: usize,
+}
+
+impl Misses {
+    /// Files the result `res` (rank ≤ 10, not a hit) of take `t`.
+    fn count(
+        &mut self,
+        res: &Interval,
+        t: &Take,
+        take: usize,
+        own: Option<(usize, usize)>,
+        label: &str,
+        matched: &HashMap<(usize, usize), bool>,
+    ) {
+        let overlaps = |p: &Part| p.start <= res.end && res.start <= p.end;
+        let mut best = 0.0f64;
+        let mut duplicate = false;
+        let mut own_hit = false;
+        for (pi, p) in t.parts.iter().enumerate() {
+            let x = iou((res.start, res.end), (p.start, p.end));
+            if Some((take, pi)) == own {
+                own_hit |= x > 0.0;
+            } else if p.label == label {
+                duplicate |= x >= 0.5 && matched.contains_key(&(take, pi));
+                best = best.max(x);
+            }
+        }
+        let slot = if duplicate {
+            &mut self.duplicate
+        } else if best >= 0.3 {
+            &mut self.extent_near
+        } else if best > 0.0 {
+            &mut self.extent_far
+        } else if own_hit {
+            &mut self.own_partial
+        } else {
+            let len = (res.end - res.start + 1) as f64;
+            let share = t
+                .parts
+                .iter()
+                .filter(|p| overlaps(p))
+                .map(|p| (res.end.min(p.end) - res.start.max(p.start) + 1) as f64 / len)
+                .fold(0.0, f64::max);
+            if share >= 1.0 {
+                &mut self.other_inside
+            } else if share >= 0.75 {
+                &mut self.other_mostly
+            } else {
+                &mut self.other_across
+            }
+        };
+        *slot += 1;
+    }
 }
 
 /// Metrics of one method over some queries.
@@ -195,6 +271,8 @@ pub struct Report {
     /// Bytes of the fast search's tables.
     pub table_bytes: usize,
     pub oracle_windows_note: String,
+    /// With `--misses`: why the fast search's top-10 non-hits miss.
+    pub misses: Option<Misses>,
 }
 
 /// A query: its poses, label, own interval (take, part) if cut from a take,
@@ -208,6 +286,7 @@ fn score_results(
     own: Option<(usize, usize)>,
     label: &str,
     r: usize,
+    mut misses: Option<&mut Misses>,
 ) -> (f64, f64, Option<f64>) {
     let own_part = own.map(|o| (o, &takes[o.0].parts[o.1]));
     let mut matched: HashMap<(usize, usize), bool> = HashMap::new();
@@ -233,6 +312,9 @@ fn score_results(
             if x >= 0.5 && best.is_none_or(|b| x > b.1) {
                 best = Some((pi, x));
             }
+        }
+        if let (None, Some(m), true) = (best, misses.as_deref_mut(), rank <= 10) {
+            m.count(res, &takes[t], t, own, label, &matched);
         }
         if let Some((pi, x)) = best {
             matched.insert((t, pi), true);
@@ -342,6 +424,7 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
         table_bytes,
         ..Report::default()
     };
+    let mut misses = opts.misses.then(Misses::default);
     let live = idx.mem().live_clips();
     let mut scorer = FastScorer::new();
     let mut qn = 0usize;
@@ -406,7 +489,7 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
             report.fast_pairs += stats.blocks as u64;
             report.fast_opened += stats.opened as u64;
             report.fast_filled += stats.filled as u64;
-            let m = score_results(&res, &takes, own, label, r);
+            let m = score_results(&res, &takes, own, label, r, misses.as_mut());
             fast.entry(label.clone()).or_default().push(m, ms);
             if opts.oracle_every > 0 && qn.is_multiple_of(opts.oracle_every) {
                 let t0 = cpu_ms();
@@ -414,7 +497,7 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
                 let ms = cpu_ms() - t0;
                 report.oracle_runs += 1;
                 report.oracle_agree += usize::from(same(&o, &res));
-                let m = score_results(&o, &takes, own, label, r);
+                let m = score_results(&o, &takes, own, label, r, None);
                 orac.entry(label.clone()).or_default().push(m, ms);
             }
             // Whole takes ranked by clip score, each returned whole.
@@ -431,7 +514,7 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
                     score: s,
                 })
                 .collect();
-            let m = score_results(&as_intervals, &takes, own, label, r);
+            let m = score_results(&as_intervals, &takes, own, label, r, None);
             wtake.entry(label.clone()).or_default().push(m, ms);
             if opts.parts {
                 // Diagnostic: the ground-truth intervals ranked by interval score.
@@ -453,13 +536,14 @@ pub fn evaluate_locate(args: &EvalArgs, opts: &Opts) -> Result<Report, String> {
                     .collect();
                 iv.sort_by(|a, b| a.score.partial_cmp(&b.score).unwrap());
                 iv.truncate(k);
-                let m = score_results(&iv, &takes, own, label, r);
+                let m = score_results(&iv, &takes, own, label, r, None);
                 parts.entry(label.clone()).or_default().push(m, 0.0);
             }
             qn += 1;
         }
     }
     report.oracle_windows_note = "the oracle scores every window of the space".into();
+    report.misses = misses;
     if opts.parts {
         let v: Vec<Figures> = parts.values().map(|a| a.figures()).collect();
         let n = v.len().max(1) as f64;
@@ -594,6 +678,20 @@ pub fn table(r: &Report) -> String {
         r.fast_opened as f64 / r.queries.max(1) as f64,
         r.fast_filled as f64 / r.queries.max(1) as f64
     ));
+    if let Some(m) = &r.misses {
+        s.push_str(&format!(
+            "top-10 misses of the fast search: {} of another label's clip (inside one {}, mostly one {}, across clips {}); \
+             {} of the query's label with IoU 0.3-0.5, {} below 0.3; {} duplicates of a matched interval; {} on the query's own interval\n",
+            m.other_inside + m.other_mostly + m.other_across,
+            m.other_inside,
+            m.other_mostly,
+            m.other_across,
+            m.extent_near,
+            m.extent_far,
+            m.duplicate,
+            m.own_partial
+        ));
+    }
     s
 }
 
@@ -606,4 +704,71 @@ pub fn run(args: &EvalArgs, opts: &Opts) -> Result<(), String> {
         print!("{}", table(&r));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn part(label: &str, start: u32, end: u32) -> Part {
+        Part {
+            label: label.into(),
+            source: format!("{label}{start}"),
+            clip: 0,
+            start,
+            end,
+        }
+    }
+
+    #[test]
+    fn misses_say_why() {
+        // One take: the query's own interval (a, 1-10), then b, a, a, b, c.
+        let take = Take {
+            name: "t".into(),
+            poses: vec![Pose::from_bits(0).unwrap(); 60],
+            parts: vec![
+                part("a", 1, 10),
+                part("b", 11, 20),
+                part("a", 21, 30),
+                part("a", 31, 40),
+                part("b", 41, 50),
+                part("c", 51, 60),
+            ],
+        };
+        let iv = |start, end| Interval {
+            clip: 0,
+            start,
+            end,
+            score: 0.0,
+        };
+        let results = [
+            iv(1, 10),  // the query itself: dropped
+            iv(21, 30), // hit
+            iv(22, 29), // duplicate of 21-30
+            iv(33, 36), // IoU 0.4 with 31-40
+            iv(12, 19), // inside a b clip
+            iv(41, 48), // inside the other b clip
+            iv(14, 22), // across b and a: the a part's IoU is 2/17
+            iv(7, 14),  // on the query's own interval (IoU 4/14), and b
+            iv(11, 24), // mostly b, but the a part's IoU is 4/20
+            iv(45, 56), // half b, half c
+            iv(48, 60), // 10 of 13 frames in c
+        ];
+        let mut m = Misses::default();
+        let (ap, p10, _) = score_results(&results, &[take], Some((0, 0)), "a", 2, Some(&mut m));
+        assert_eq!(p10, 0.1);
+        assert!((ap - 0.5).abs() < 1e-12);
+        assert_eq!(
+            (
+                m.duplicate,
+                m.extent_near,
+                m.extent_far,
+                m.own_partial,
+                m.other_inside,
+                m.other_mostly,
+                m.other_across
+            ),
+            (1, 1, 2, 1, 2, 1, 1)
+        );
+    }
 }
