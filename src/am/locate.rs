@@ -355,7 +355,7 @@ fn motion_locate(
 /// the index's tree).
 fn given_weights(t: &Target, s: &pgmotion_core::index::statistics::Statistics) -> Vec<f64> {
     check_counts_tree(t, s);
-    count_weights(s)
+    super::ranking::given_weights(s)
 }
 
 /// Checks that counts count over the index's tree.
@@ -365,14 +365,6 @@ fn check_counts_tree(t: &Target, s: &pgmotion_core::index::statistics::Statistic
         let st = super::view::IndexStatistics::of(t.index);
         super::statistics::check_tree(t.index, st.tree(), s, "motion_locate");
     }
-}
-
-/// w_i = ln(X / X_i) of counts.
-fn count_weights(s: &pgmotion_core::index::statistics::Statistics) -> Vec<f64> {
-    s.node_clips
-        .iter()
-        .map(|&x| pgmotion_core::scoring::idf(s.clips, x))
-        .collect()
 }
 
 /// What a search of a library asks of every partition and shard.
@@ -414,7 +406,7 @@ fn locate_library(
     // tree), or the counts given (checked against each index's tree).
     let counts_given = given.is_some();
     let sum = given.unwrap_or_else(|| lib.counts(search.statistics));
-    let w = count_weights(&sum);
+    let w = super::ranking::given_weights(&sum);
     let q = super::partitions::query_sql(&super::ranking::QueryClip {
         poses: query.to_vec(),
         cues: Vec::new(),

@@ -98,7 +98,10 @@ pub struct Summed {
 type SummedKey = (pg_sys::Oid, Option<FeatureSet>, (u32, u32, u32, u32));
 
 thread_local! {
-    static SUMMED: std::cell::RefCell<Option<(SummedKey, Summed)>> = const { std::cell::RefCell::new(None) };
+    /// The statement's sums, by (parent, features): the partitions' scans
+    /// ask with their index's features, `<=>` row by row with none, in
+    /// turn, so one slot would gather again at each switch.
+    static SUMMED: std::cell::RefCell<Vec<(SummedKey, Summed)>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// The library statistics of `parent` over `features`, gathered once a
@@ -108,7 +111,12 @@ thread_local! {
 /// indexes are read without checking them again.
 pub fn statement_statistics(parent: pg_sys::Oid, features: Option<FeatureSet>, caller: &'static str) -> Summed {
     let key = (parent, features, statement_key());
-    if let Some(found) = SUMMED.with(|c| c.borrow().as_ref().filter(|(k, _)| *k == key).map(|(_, s)| s.clone())) {
+    let found = SUMMED.with(|c| {
+        let mut c = c.borrow_mut();
+        c.retain(|(k, _)| k.2 == key.2);
+        c.iter().find(|(k, _)| *k == key).map(|(_, s)| s.clone())
+    });
+    if let Some(found) = found {
         return found;
     }
     let library = open_library(parent, features, caller, false);
@@ -118,7 +126,7 @@ pub fn statement_statistics(parent: pg_sys::Oid, features: Option<FeatureSet>, c
         tree_index: library.parts.first().map(|t| unsafe { (*t.index).rd_id }),
         shard: library.shards.first().map(|s| s.partition.clone()),
     };
-    SUMMED.with(|c| *c.borrow_mut() = Some((key, summed.clone())));
+    SUMMED.with(|c| c.borrow_mut().push((key, summed.clone())));
     summed
 }
 

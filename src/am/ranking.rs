@@ -265,7 +265,7 @@ pub fn covers(s: &pgmotion_core::index::statistics::Statistics, clips: u64, own:
     s.clips >= clips && (0..s.node_clips.len() as u32).all(|i| (own(i)..=s.clips).contains(&s.node_clips[i as usize]))
 }
 
-/// w_i = ln(N/N_i) under statistics.
+/// w_i = ln(N/N_i) under statistics (ln(U/U_i) under unit counts).
 pub fn given_weights(s: &pgmotion_core::index::statistics::Statistics) -> Vec<f64> {
     s.node_clips
         .iter()

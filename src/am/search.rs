@@ -767,12 +767,13 @@ thread_local! {
 
 /// `a <=> b`, the ordering operator of the vocabtree operator class:
 /// `motion_score(index, b, a)` computed as a search of the index computes
-/// it (bit for bit the ordered scan's value). On a table's pose column (`poses <=> q`)
-/// the index is the column's ordering index, the one `ORDER BY poses <=> q`
+/// it (bit for bit the ordered scan's value). On a table's pose column
+/// (`poses <=> q`) the index is the column's ordering index, the one `ORDER BY poses <=> q`
 /// is scanned through (its whole-body, non-partial vocabtree index first),
 /// and on a partitioned parent's column the parent's library (every
-/// partition's statistics summed, a partition's tree); otherwise the database's only vocabtree index (its whole-body one when
-/// there are several), and an error asking to name the index with
+/// partition's statistics summed, a partition's tree); otherwise the
+/// database's only vocabtree index (its whole-body one when there are
+/// several), and an error asking to name the index with
 /// `motion_score(index, a, b)` when that is ambiguous.
 ///
 /// Within a statement the index is opened, checked and read once, and the
@@ -795,7 +796,6 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
             ),
         );
     }
-    // SAFETY: the call's own fcinfo; a backend with an active snapshot.
     // SAFETY: the call's own fcinfo.
     let key = (unsafe { operator_index(fcinfo) }, super::heap::statement_key());
     OPERATOR_CACHE.with(|cache| {
