@@ -152,6 +152,23 @@ pub(crate) fn array_cued_poses(a: Array<Pose>, what: &str) -> Vec<Pose> {
             format!("{what}: a clip is a one-dimensional pose[], not an array of {ndim} dimensions"),
         );
     }
+    // No NULL bitmap (the usual clip): the 8-byte values read where they
+    // lie, each masked as a datum is.
+    // SAFETY: a detoasted array of pose (8 bytes, by value, double
+    // aligned): its data starts at the maximally aligned end of the
+    // header and holds dims[0] values.
+    unsafe {
+        if ndim == 1 && (*raw).dataoffset == 0 {
+            let header = std::mem::size_of::<pg_sys::ArrayType>() + 2 * std::mem::size_of::<i32>();
+            let data = (raw as *const u8).add(header.next_multiple_of(pg_sys::MAXIMUM_ALIGNOF as usize));
+            let len = *(raw as *const u8)
+                .add(std::mem::size_of::<pg_sys::ArrayType>())
+                .cast::<i32>();
+            return (0..len.max(0) as usize)
+                .map(|i| Pose::from_datum_value(pg_sys::Datum::from(data.cast::<u64>().add(i).read_unaligned())))
+                .collect();
+        }
+    }
     // SAFETY: the same array, wrapped again.
     let a = unsafe { Array::<Pose>::from_datum(pg_sys::Datum::from(raw), false) };
     let Some(a) = a else { return Vec::new() };

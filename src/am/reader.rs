@@ -74,6 +74,16 @@ impl Contents {
 /// settings: the poses projected onto the index's features first, made
 /// units with its segmentation setting.
 pub fn query_counts(tree: &VocabTree, meta: &MetaData, query: &[Pose]) -> Vec<(u32, u64)> {
+    counts_in(tree, meta, query)
+}
+
+/// As [`query_counts`], descending through any vocabulary over the tree
+/// (a memoized one).
+pub fn counts_in<V: pgmotion_core::scoring::Vocabulary + ?Sized>(
+    tree: &V,
+    meta: &MetaData,
+    query: &[Pose],
+) -> Vec<(u32, u64)> {
     let features = meta.features();
     // A whole-body index keeps every feature: no copy of the query.
     let projected;

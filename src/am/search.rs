@@ -755,11 +755,20 @@ struct OperatorCache {
     given: Option<std::rc::Rc<pgmotion_core::index::statistics::Statistics>>,
     query: Vec<CorePose>,
     query_weights: pgmotion_core::scoring::Weighted,
+    /// w_i under the statistics scored with, computed when first needed
+    /// (NaN until then).
+    weights: Vec<std::cell::Cell<f64>>,
+    /// Each distinct pose's leaf, as rows descend (clips share most poses).
+    leaves: std::collections::HashMap<u64, u32>,
     /// For an index with `enhanced` scoring: its words, and the last
     /// right-hand argument with its words.
     enhanced: Option<std::rc::Rc<super::enhanced::Words>>,
     enhanced_query: Option<(Vec<Pose>, pgmotion_core::enhanced::ClipWords)>,
 }
+
+/// Distinct poses whose leaf `<=>` remembers within a statement (about
+/// 24 bytes each).
+const LEAF_MEMO: usize = 1 << 17;
 
 thread_local! {
     static OPERATOR_CACHE: std::cell::RefCell<Option<OperatorCache>> = const { std::cell::RefCell::new(None) };
@@ -832,12 +841,15 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
                     super::enhanced::words(t.index, &p)
                 })
             };
+            let weights = vec![std::cell::Cell::new(f64::NAN); statistics.tree().nodes.len()];
             *cache = Some(OperatorCache {
                 key,
                 statistics,
                 given,
                 query: Vec::new(),
                 query_weights: Default::default(),
+                weights,
+                leaves: std::collections::HashMap::new(),
                 enhanced,
                 enhanced_query: None,
             });
@@ -852,19 +864,38 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
             let (_, qw) = c.enhanced_query.as_ref().unwrap();
             return Some(words.index.pair_score(qw, &words.clip(&project((d, d_cues)))));
         }
-        let s = &c.statistics;
-        let weigh = |poses: &[CorePose]| match &c.given {
-            Some(g) => pgmotion_core::scoring::Weighted::new(g.clips, |i| g.node_clips[i as usize], &s.query_counts(poses)),
-            None => pgmotion_core::scoring::Weighted::new(s.num_clips(), |i| s.node_clips(i), &s.query_counts(poses)),
+        let OperatorCache {
+            statistics: s,
+            given,
+            weights,
+            leaves,
+            query,
+            query_weights,
+            ..
+        } = c;
+        let (s, given, weights) = (&*s, &*given, &*weights);
+        let weight = |i: u32| {
+            let w = &weights[i as usize];
+            if w.get().is_nan() {
+                w.set(match given {
+                    Some(g) => pgmotion_core::scoring::idf(g.clips, g.node_clips[i as usize]),
+                    None => pgmotion_core::scoring::idf(s.num_clips(), s.node_clips(i)),
+                });
+            }
+            w.get()
         };
-        if c.query != q {
-            c.query_weights = weigh(&q);
-            c.query = q;
+        let memo = pgmotion_core::scoring::MemoTree::new(s.tree(), leaves, LEAF_MEMO);
+        let weigh = |poses: &[CorePose]| {
+            pgmotion_core::scoring::Weighted::with_weights(weight, &super::reader::counts_in(&memo, s.meta(), poses))
+        };
+        if *query != q {
+            *query_weights = weigh(&q);
+            *query = q;
         }
         // As a search scores the clip (so as the ordered scan, and
         // motion_similar, return it), not as motion_score's definition
         // rounds it.
-        Some(super::ranking::returned_score(c.query_weights.index_score(&weigh(&d))))
+        Some(super::ranking::returned_score(query_weights.index_score(&weigh(&d))))
     })
 }
 

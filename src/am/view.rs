@@ -500,6 +500,13 @@ impl IndexStatistics {
             IndexStatistics::Whole(c) => c.query_counts(poses),
         }
     }
+    /// The metapage the statistics were read with (the index's settings).
+    pub fn meta(&self) -> &MetaData {
+        match self {
+            IndexStatistics::InPlace(s) => &s.meta,
+            IndexStatistics::Whole(c) => &c.meta,
+        }
+    }
     /// The tree the statistics count over.
     pub fn tree(&self) -> &VocabTree {
         match self {

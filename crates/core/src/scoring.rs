@@ -133,6 +133,48 @@ impl Vocabulary for VocabTree {
     }
 }
 
+/// A tree whose descents are remembered: each distinct pose descends once
+/// while the memo holds fewer than its capacity (then the others descend
+/// every time). For callers that weigh many clips over one tree (a select
+/// list computing `poses <=> q` row by row): clips of a library share most
+/// of their poses.
+pub struct MemoTree<'a> {
+    tree: &'a VocabTree,
+    leaves: std::cell::RefCell<&'a mut HashMap<u64, u32>>,
+    capacity: usize,
+}
+
+impl<'a> MemoTree<'a> {
+    /// `leaves` must have been filled by descents of this tree only.
+    pub fn new(tree: &'a VocabTree, leaves: &'a mut HashMap<u64, u32>, capacity: usize) -> MemoTree<'a> {
+        MemoTree {
+            tree,
+            leaves: std::cell::RefCell::new(leaves),
+            capacity,
+        }
+    }
+}
+
+impl Vocabulary for MemoTree<'_> {
+    fn num_nodes(&self) -> usize {
+        self.tree.nodes.len()
+    }
+    fn nodes_into(&self, pose: Pose, out: &mut Vec<u32>) {
+        let mut leaves = self.leaves.borrow_mut();
+        let leaf = match leaves.get(&pose.bits()) {
+            Some(&l) => l,
+            None => {
+                let l = self.tree.descend(pose);
+                if leaves.len() < self.capacity {
+                    leaves.insert(pose.bits(), l);
+                }
+                l
+            }
+        };
+        self.tree.leaf_path_into(leaf, out);
+    }
+}
+
 /// The flat-vocabulary baseline: every distinct pose of the vocabulary's
 /// poses is a word (a node); a pose outside the vocabulary reaches no node.
 #[derive(Clone, Debug, Default)]
@@ -227,6 +269,13 @@ impl Weighted {
     /// Weighs node counts ([`node_counts`]: ascending nodes, each once; an
     /// unsorted list is sorted first) under the statistics N and N_i.
     pub fn new(num_clips: u64, node_clips: impl Fn(u32) -> u64, counts: &[(u32, u64)]) -> Weighted {
+        Weighted::with_weights(|i| idf(num_clips, node_clips(i)), counts)
+    }
+
+    /// As [`Weighted::new`], with w_i given (`weight(i)` = ln(N/N_i), kept
+    /// by a caller that weighs many clips under the same statistics): the
+    /// same value, bit for bit.
+    pub fn with_weights(weight: impl Fn(u32) -> f64, counts: &[(u32, u64)]) -> Weighted {
         let sorted;
         let counts = if counts.windows(2).all(|w| w[0].0 < w[1].0) {
             counts
@@ -241,7 +290,7 @@ impl Weighted {
         let entries = counts
             .iter()
             .map(|&(i, k)| {
-                let v = k as f64 * idf(num_clips, node_clips(i));
+                let v = k as f64 * weight(i);
                 norm += v;
                 (i, v)
             })
@@ -675,6 +724,56 @@ pub fn reference_scores<V: Vocabulary + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A memoized descent reaches the nodes a plain one does, whether the
+    /// memo has room or is full.
+    #[test]
+    fn memo_tree_counts_as_the_tree() {
+        let mut x = 11u64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let base: Vec<u64> = (0..200).map(|_| next() & ((1 << 39) - 1)).collect();
+        let pts: HashMap<u64, u64> = base.iter().map(|&b| (b, 1 + next() % 5)).collect();
+        let tree = VocabTree::build_weighted(pts, &crate::vocabtree::TreeParams::default(), &mut |_, _| {});
+        for capacity in [0usize, 10, 1 << 20] {
+            let mut memo = HashMap::new();
+            for _ in 0..20 {
+                let units: Vec<(Pose, u32)> = (0..40)
+                    .map(|_| {
+                        let b = base[(next() % 200) as usize] ^ (1 << (next() % 39));
+                        (Pose::from_bits_truncate(b), 1 + (next() % 3) as u32)
+                    })
+                    .collect();
+                let plain = node_counts(&tree, &units);
+                let memoized = node_counts(&MemoTree::new(&tree, &mut memo, capacity), &units);
+                assert_eq!(plain, memoized, "capacity {capacity}");
+            }
+            assert!(memo.len() <= capacity);
+            if capacity > 100 {
+                assert!(memo.len() > 100, "the memo filled: {}", memo.len());
+            }
+        }
+    }
+
+    /// Weights given are the weights computed.
+    #[test]
+    fn weights_given_weigh_as_computed() {
+        let counts = [(0u32, 3u64), (2, 5), (7, 1)];
+        let nc = |i: u32| [40u64, 0, 12, 0, 0, 0, 0, 39][i as usize];
+        let w: Vec<f64> = (0..8).map(|i| idf(40, nc(i))).collect();
+        assert_eq!(
+            Weighted::new(40, nc, &counts),
+            Weighted::with_weights(|i| w[i as usize], &counts)
+        );
+        assert_ne!(
+            Weighted::new(40, nc, &counts),
+            Weighted::with_weights(|i| w[i as usize] * 2.0, &counts)
+        );
+    }
 
     /// The merge in [`Weighted::score`] computes bit for bit what the
     /// definition over hash maps and a sorted node set computes.
