@@ -112,15 +112,21 @@ pub fn node_counts_of_leaves(tree: &VocabTree, leaves: &[(u32, u64)], scratch: &
     }
     // The leaves are ascending already: only their ancestors (far fewer)
     // need sorting, then the two lists merge.
-    let mut inner = Vec::with_capacity(leaves.len());
-    for &(leaf, m) in leaves {
-        for i in tree.ancestors(leaf).skip(1) {
-            if scratch[i as usize] == 0 {
-                inner.push(i);
+    let mut inner = match inner_by_levels(tree, leaves, scratch) {
+        Some(inner) => inner,
+        None => {
+            let mut inner = Vec::with_capacity(leaves.len());
+            for &(leaf, m) in leaves {
+                for i in tree.ancestors(leaf).skip(1) {
+                    if scratch[i as usize] == 0 {
+                        inner.push(i);
+                    }
+                    scratch[i as usize] += m;
+                }
             }
-            scratch[i as usize] += m;
+            inner
         }
-    }
+    };
     inner.sort_unstable();
     let mut out = Vec::with_capacity(leaves.len() + inner.len());
     let (mut a, mut b) = (0, 0);
@@ -135,6 +141,51 @@ pub fn node_counts_of_leaves(tree: &VocabTree, leaves: &[(u32, u64)], scratch: &
         }
     }
     out
+}
+
+/// The inner nodes above ascending leaves (each once, in no set order)
+/// with their counts added into `scratch`, for a tree numbered breadth
+/// first (as `VocabTree::build` numbers it: a node's parent never follows
+/// the parent of a later node): the parents of an ascending list are
+/// ascending once equal neighbours merge, so each level up is one pass
+/// over fewer nodes than the one below, instead of a walk to the root from
+/// every leaf. `None` (and `scratch` left as it was) when the tree is not
+/// so numbered (an imported tree may not be). `leaves` must be ascending
+/// with counts > 0.
+fn inner_by_levels(tree: &VocabTree, leaves: &[(u32, u64)], scratch: &mut [u64]) -> Option<Vec<u32>> {
+    use crate::vocabtree::NO_PARENT;
+    let mut below: Vec<(u32, u64)> = leaves.to_vec();
+    let mut up: Vec<(u32, u64)> = Vec::with_capacity(below.len());
+    let mut levels: Vec<(u32, u64)> = Vec::with_capacity(2 * below.len());
+    loop {
+        up.clear();
+        for &(i, m) in &below {
+            let p = tree.nodes.get(i as usize)?.parent;
+            if p == NO_PARENT {
+                continue;
+            }
+            match up.last_mut() {
+                Some(last) if last.0 == p => last.1 += m,
+                Some(last) if last.0 > p => return None,
+                _ => up.push((p, m)),
+            }
+        }
+        if up.is_empty() {
+            break;
+        }
+        levels.extend_from_slice(&up);
+        std::mem::swap(&mut below, &mut up);
+    }
+    // A node may lie in several levels (the parent of leaves of different
+    // depths): counted once, its counts summed.
+    let mut inner = Vec::with_capacity(levels.len());
+    for (i, m) in levels {
+        if scratch[i as usize] == 0 {
+            inner.push(i);
+        }
+        scratch[i as usize] += m;
+    }
+    Some(inner)
 }
 
 #[cfg(test)]
@@ -192,6 +243,43 @@ mod tests {
         assert!(decode_tree(&[0u8; 31]).is_err());
     }
 
+    /// A valid tree not numbered breadth first (node 2's children precede
+    /// node 1's): the pass by levels declines, the counts are still right.
+    #[test]
+    fn a_tree_not_breadth_first_counts_by_sorting() {
+        use crate::vocabtree::NO_PARENT;
+        let node = |parent: u32, first_child: u32, num_children: u32, depth: u32| Node {
+            exemplar: Pose::from_bits_truncate(u64::from(first_child) * 7 + u64::from(parent)),
+            parent,
+            first_child,
+            num_children,
+            depth,
+            build_frames: 1,
+        };
+        let tree = VocabTree {
+            nodes: vec![
+                node(NO_PARENT, 1, 2, 0),
+                node(0, 5, 2, 1),
+                node(0, 3, 2, 1),
+                node(2, 0, 0, 2),
+                node(2, 0, 0, 2),
+                node(1, 0, 0, 2),
+                node(1, 0, 0, 2),
+            ],
+            params: TreeParams::default(),
+            stats: BuildStats::default(),
+        };
+        tree.validate().unwrap();
+        let leaves = [(3u32, 2u64), (4, 1), (5, 4), (6, 8)];
+        let mut scratch = vec![0; tree.nodes.len()];
+        assert_eq!(inner_by_levels(&tree, &leaves, &mut scratch), None);
+        assert!(scratch.iter().all(|&v| v == 0));
+        assert_eq!(
+            node_counts_of_leaves(&tree, &leaves, &mut scratch),
+            vec![(0, 15), (1, 12), (2, 3), (3, 2), (4, 1), (5, 4), (6, 8)]
+        );
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig { cases: 64, .. ProptestConfig::default() })]
 
@@ -201,10 +289,13 @@ mod tests {
             let units: Vec<Unit> = bits.iter().map(|&(pose, count)| Unit { pose, count, samples: 0 }).collect();
             let core: Vec<(Pose, u32)> = units.iter().map(|u| (u.core_pose(), u.count)).collect();
             let mut scratch = vec![0; tree.nodes.len()];
-            prop_assert_eq!(
-                node_counts_of_leaves(&tree, &leaf_counts(&tree, &units), &mut scratch),
-                crate::scoring::node_counts(&tree, &core)
-            );
+            let leaves = leaf_counts(&tree, &units);
+            let want = crate::scoring::node_counts(&tree, &core);
+            prop_assert_eq!(&node_counts_of_leaves(&tree, &leaves, &mut scratch), &want);
+            // A built tree is numbered breadth first: the pass by levels
+            // applies.
+            let mut s2 = vec![0; tree.nodes.len()];
+            prop_assert!(inner_by_levels(&tree, &leaves, &mut s2).is_some());
         }
 
         #[test]
