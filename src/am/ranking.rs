@@ -11,7 +11,7 @@
 //!   holds it and nothing changed ([`super::reader::cached_contents`]);
 //! * otherwise in place ([`super::view::best`]: posting pages and single
 //!   clip records read from shared buffers, nothing decoded into the
-//!   backend but the tree), as long as pruning evaluates at most 1/16 of
+//!   backend but the tree), as long as pruning evaluates at most 1/4 of
 //!   the clips ([`pruned_budget`]);
 //! * otherwise over the index read whole (and then held by the backend,
 //!   so that the next searches take the first way).
@@ -278,11 +278,14 @@ pub fn given_weights(s: &pgmotion_core::index::statistics::Statistics) -> Vec<f6
 pub const PRUNED_SHARE: usize = 8;
 
 /// The most clips a pruned search of an index of `n` clips evaluates
-/// before it gives up: in place 1/16 of them, over the index held in
-/// memory 1/64 (where scoring every clip by its postings costs about
-/// what evaluating 1/10 of them one by one does); at least 32.
+/// before it gives up: in place 1/4 of them (an evaluation in place costs
+/// about 17 µs, reading the index whole about 27 µs a clip at 10 M
+/// frames, so even a search that gives up at 1/4 costs less than reading
+/// whole would have), over the index held in memory 1/64 (where scoring
+/// every clip by its postings costs about what evaluating 1/10 of them
+/// one by one does); at least 32.
 pub fn pruned_budget(n: u64, in_place: bool) -> usize {
-    ((n / if in_place { 16 } else { 64 }) as usize).max(32)
+    ((n / if in_place { 4 } else { 64 }) as usize).max(32)
 }
 
 /// The clips of an index in rank order, handed out on demand (see the

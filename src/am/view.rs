@@ -105,7 +105,13 @@ unsafe fn generation_page(
 /// `index` must be an open vocabtree index relation.
 unsafe fn read_view(index: pg_sys::Relation, meta: &MetaData) -> Option<View> {
     let limit = nblocks(index);
-    let mut bytes = Vec::new();
+    // The tree's bytes, in one allocation (a tree at 10 M frames is about
+    // 3 MB), never more than the index's size whatever the metapage says.
+    let mut bytes = Vec::with_capacity(
+        (meta.tree_nodes as usize)
+            .saturating_mul(pgmotion_core::index::NODE_BYTES)
+            .min(limit as usize * page_capacity()),
+    );
     let mut blk = meta.tree_head;
     let mut seen = 0;
     while blk != INVALID_BLOCK {
