@@ -1,11 +1,16 @@
 //! `amcostestimate`: the cost of an ordered scan (`ORDER BY poses <=> q`,
 //! see [`super::scan`]).
 //!
-//! A scan reads the index and scores every clip before it returns its first
-//! tuple, so its startup cost is its whole index cost (PostgreSQL's
-//! `genericcostestimate` over every page and entry, plus one `<=>` per
-//! clip); the heap fetches, which the planner adds, follow the rows the
-//! executor asks for, so `LIMIT k` pays for about k of them.
+//! A scan's first rows come from a pruned search (see `super::view`): the
+//! tree, a few posting pages and a few hundred clips evaluated, which
+//! grows about as the square root of the index; that is its startup cost
+//! (√pages random page reads and √clips evaluations, each costed as one
+//! `<=>`, 1000 operator costs). A scan the executor keeps asking ends up
+//! scoring every clip: its total cost is the whole index (PostgreSQL's
+//! `genericcostestimate` over every page and entry, plus one operator
+//! cost per clip). The planner interpolates between the two for `LIMIT
+//! k`, more when a filter is expected to reject rows, and adds the heap
+//! fetches, which follow the rows the executor asks for.
 //!
 //! A path with no ORDER BY (a partial index whose predicate the query
 //! implies) would read every clip for nothing a sequential scan cannot do:
@@ -22,6 +27,9 @@ use super::heap::ordering_index;
 
 /// Prohibitive cost, as PostgreSQL's own `disable_cost`.
 const DISABLE_COST: f64 = 1.0e10;
+
+/// An exact evaluation of one clip, in operator costs (as `<=>` declares).
+const EVALUATION_COST: f64 = 1000.0;
 
 /// Whether `ORDER BY` on the index's column goes through this index (see
 /// [`ordering_index`]).
@@ -58,9 +66,11 @@ pub unsafe extern "C-unwind" fn amcostestimate(
         *total = DISABLE_COST;
     } else {
         // Scoring every clip: about one operator evaluation each.
-        let scoring = (*info).tuples.max(1.0) * pg_sys::cpu_operator_cost;
-        *startup = costs.indexTotalCost + scoring;
-        *total = *startup;
+        let clips = (*info).tuples.max(1.0);
+        *total = costs.indexTotalCost + clips * pg_sys::cpu_operator_cost;
+        let pruned = costs.numIndexPages.max(1.0).sqrt() * pg_sys::random_page_cost
+            + clips.sqrt() * EVALUATION_COST * pg_sys::cpu_operator_cost;
+        *startup = pruned.min(*total);
     }
     *selectivity = costs.indexSelectivity;
     *correlation = 0.0;

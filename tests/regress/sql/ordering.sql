@@ -98,6 +98,19 @@ SELECT * FROM ord_oracle;
 SELECT * FROM ord_oracle_through_index;
 SELECT ord_plan('SELECT id FROM ord_clips ORDER BY poses <=> (SELECT poses FROM ord_clips WHERE id = 3) LIMIT 20') AS plain;
 SELECT ord_plan('SELECT id FROM ord_clips WHERE id > 20 ORDER BY poses <=> (SELECT poses FROM ord_clips WHERE id = 3) LIMIT 20') AS filtered;
+-- the ordered scan's first rows cost a pruned search, not the whole
+-- index (so that with a filter the planner expects to reject most rows,
+-- LIMIT k still finds the index cheaper than scoring every row): its
+-- startup cost is a small part of its total
+DO $$
+DECLARE j json; node json;
+BEGIN
+  SET LOCAL enable_sort = off;
+  EXECUTE 'EXPLAIN (FORMAT JSON) SELECT id FROM ord_clips ORDER BY poses <=> (SELECT poses FROM ord_clips WHERE id = 3)' INTO j;
+  node := j -> 0 -> 'Plan';
+  RAISE NOTICE '% using %: startup below a quarter of total: %', node ->> 'Node Type', node ->> 'Index Name',
+    (node ->> 'Startup Cost')::float8 < (node ->> 'Total Cost')::float8 / 4;
+END $$;
 -- the index scan keeps going while the executor asks: a filter that keeps
 -- one clip in ten still yields 20 rows
 SELECT count(*) AS north_rows FROM (
