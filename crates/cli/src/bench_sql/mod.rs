@@ -40,6 +40,7 @@ mod report;
 mod scale;
 mod scaled;
 mod sources;
+mod topk;
 
 use peers::*;
 use quality::*;
@@ -47,6 +48,7 @@ use report::*;
 use scale::*;
 use scaled::*;
 use sources::*;
+use topk::*;
 
 use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
@@ -176,6 +178,8 @@ struct SizeResult {
     inverted: PeerRun,
     inverted_build_s: f64,
     inverted_bytes: i64,
+    /// The best 20: k => 20, the ordering operator, first search, memory, throughput.
+    topk: TopK,
 }
 
 #[derive(Serialize, Default)]

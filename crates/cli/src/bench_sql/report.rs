@@ -131,6 +131,53 @@ pub(super) fn write_all(args: &Args, rep: &Report) -> Result<(), String> {
             pts(&|r| r.first_query_s),
             pts(&|r| r.copy_indexed_s / r.copy_indexed_frames.max(1) as f64),
         );
+        let _ = writeln!(m, "### pgmotion, the best 20 (`k => 20` and `ORDER BY poses <=> q LIMIT 20`)\n\nSame session and queries as above, and the same {} sources augmented with seeds no clip of the table has (*held out*: no copy of the query in the table). p50 / p95 in ms, warm ({} rounds after one untimed). First search: `motion_similar(q, k => 20)` as the first search of a new session (after `SELECT 1`), median of {} sessions, held-out queries. Memory: the backend's RssAnon in a new session, after 1 and after 101 searches. Throughput: searches a second over {} s with 1, 2 and 8 clients (each its own session). Filters: `WHERE id % 10 = 0` (10 % of the clips) and `id % 100 = 0` (1 %), in-table queries, one round; the plan's scan in brackets.\n", args.queries, args.rounds, 5, 4);
+        let _ = writeln!(m, "| frames | k => 20 | held out | ORDER BY <=> LIMIT 20 | held out | first search | first ÷ warm | RssAnon MB: new → 1 → 101 | searches/s: 1 / 2 / 8 clients | WHERE keeps 10 % | WHERE keeps 1 % | index bytes / 1,000 frames |\n|---:|---|---|---|---:|---:|---:|---|---|---|---|---:|");
+        for r in &rep.sizes {
+            let t = &r.topk;
+            let mb = |kb: f64| format!("{:.1}", kb / 1024.0);
+            let tps: Vec<String> = t.tps.iter().map(|(_, x)| format!("{x:.0}")).collect();
+            let filt = |i: usize| {
+                t.filtered
+                    .get(i)
+                    .map(|(_, p50, p95, plan)| format!("{p50:.2} / {p95:.2} [{plan}]"))
+                    .unwrap_or("—".into())
+            };
+            let _ = writeln!(
+                m,
+                "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {:.2} / {:.2} [{}] | {:.2} | {:.2} ms | {:.1}× | {} → {} → {} | {} | {} | {} | {:.0} |",
+                r.frames,
+                t.k20_p50_ms,
+                t.k20_p95_ms,
+                t.held_p50_ms,
+                t.held_p95_ms,
+                t.order_p50_ms,
+                t.order_p95_ms,
+                t.order_plan,
+                t.order_held_p50_ms,
+                t.first_ms,
+                t.first_ms / t.held_p50_ms.max(1e-9),
+                mb(t.rss_kb[0]),
+                mb(t.rss_kb[1]),
+                mb(t.rss_kb[2]),
+                tps.join(" / "),
+                filt(0),
+                filt(1),
+                r.index_bytes as f64 / (r.frames as f64 / 1000.0),
+            );
+        }
+        let _ = writeln!(
+            m,
+            "\nGrowth (slope of log p50 on log frames): k => 20 {}, held out {}, ORDER BY <=> {}. Load average (1 min) before / after the timed top-k rounds: {}.\n",
+            pts(&|r| r.topk.k20_p50_ms),
+            pts(&|r| r.topk.held_p50_ms),
+            pts(&|r| r.topk.order_p50_ms),
+            rep.sizes
+                .iter()
+                .map(|r| format!("{:.2} / {:.2}", r.topk.load_before, r.topk.load_after))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
         let _ = writeln!(m, "### Peers, same data, same queries\n\n| frames | pgmotion p50 | (a) exhaustive `ORDER BY motion_score` | (b) Hamming NN, plain SQL | (c) inverted file, plain SQL (p50) | (c) build | (c) bytes / 1,000 frames | (b) frames table bytes / 1,000 frames | P@10 labels: (a) / (b) / (c) |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
         for r in &rep.sizes {
             let p = |x: &PeerRun| x.p_at_10.map(|v| format!("{:.0} %", 100.0 * v)).unwrap_or("—".into());
@@ -158,16 +205,18 @@ pub(super) fn write_all(args: &Args, rep: &Report) -> Result<(), String> {
                 }
             }
         }
-        let _ = writeln!(m, "\n### Ratios (peer ÷ pgmotion, same run)\n\n| frames | (a) exhaustive latency ÷ p50 | (b) Hamming NN ÷ p50 | (c) inverted file ÷ p50 | thesis 5 s ÷ p50 | COPY indexed ÷ thesis 60 frames/s | thesis 8 KB ÷ bytes per 1,000 frames |\n|---:|---:|---:|---:|---:|---:|---:|");
+        let _ = writeln!(m, "\n### Ratios (peer ÷ pgmotion, same run)\n\n| frames | (a) exhaustive latency ÷ p50 | (b) Hamming NN ÷ p50 | (c) inverted file ÷ p50 | (c) inverted file ÷ k => 20 p50 (held out) | thesis 5 s ÷ p50 | COPY indexed ÷ thesis 60 frames/s | thesis 8 KB ÷ bytes per 1,000 frames |\n|---:|---:|---:|---:|---:|---:|---:|---:|");
         for r in &rep.sizes {
             let p50 = Some(r.p50_ms / 1000.0);
             let _ = writeln!(
                 m,
-                "| {} | {} | {} | {} | {} | {:.0}× | {:.1}× |",
+                "| {} | {} | {} | {} | {} ({}) | {} | {:.0}× | {:.1}× |",
                 r.frames,
                 fmt_ratio(r.exhaustive.median(), p50),
                 fmt_ratio(r.hamming.median(), p50),
                 fmt_ratio(r.inverted.median(), p50),
+                fmt_ratio(r.inverted.median(), Some(r.topk.k20_p50_ms / 1000.0)),
+                fmt_ratio(r.inverted.median(), Some(r.topk.held_p50_ms / 1000.0)),
                 fmt_ratio(Some(5.0), p50),
                 r.copy_indexed_frames as f64 / r.copy_indexed_s.max(1e-9) / 60.0,
                 8192.0 / (r.index_bytes as f64 / (r.frames as f64 / 1000.0))

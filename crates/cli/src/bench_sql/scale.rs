@@ -23,6 +23,7 @@ pub(super) fn scale(
     for g in clips {
         cum.push(cum.last().unwrap() + g.poses.len() as u64);
     }
+    let held = held_out(sources, &qs);
     let upto = |frames: u64| cum.partition_point(|&x| x < frames).min(clips.len());
     let mut loaded = 0usize;
     let mut framed = 0usize;
@@ -104,6 +105,14 @@ pub(super) fn scale(
             r.p50_ms, r.p95_ms, r.first_query_s
         ));
         drop(s2);
+        log(&format!(
+            "size {size}: top-k (k => 20, ORDER BY <=>, first search, memory, throughput)"
+        ));
+        r.topk = top_k(args, &texts, &held)?;
+        log(&format!(
+            "size {size}: k => 20 p50 {:.2} ms (held out {:.2}), ORDER BY {:.2} ms, first {:.2} ms",
+            r.topk.k20_p50_ms, r.topk.held_p50_ms, r.topk.order_p50_ms, r.topk.first_ms
+        ));
 
         // (c) inverted file.
         log(&format!("size {size}: inverted file"));
