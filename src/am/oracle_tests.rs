@@ -273,7 +273,7 @@ mod tests {
 
     /// More than 65,536 clips: clip ordinals past 16 bits in the posting
     /// lists (a number a heap TID of offset 0 would have), with pending
-    /// clips (searched in place: 1/16 of 70,000 clips is the budget),
+    /// clips (searched in place: 1/4 of 70,000 clips is the budget),
     /// checked by motion_index_check.
     #[pg_test]
     fn oracle_many_clips() {
