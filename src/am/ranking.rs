@@ -267,10 +267,7 @@ pub fn covers(s: &pgmotion_core::index::statistics::Statistics, clips: u64, own:
 
 /// w_i = ln(N/N_i) under statistics (ln(U/U_i) under unit counts).
 pub fn given_weights(s: &pgmotion_core::index::statistics::Statistics) -> Vec<f64> {
-    s.node_clips
-        .iter()
-        .map(|&n| pgmotion_core::scoring::idf(s.clips, n))
-        .collect()
+    pgmotion_core::scoring::idf_weights(s.clips, s.node_clips.len(), |i| s.node_clips[i as usize])
 }
 
 /// A ranking prunes only while its caller has asked for at most 1/8 of

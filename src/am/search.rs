@@ -749,15 +749,15 @@ struct OperatorCache {
     /// The index (or partitioned table) and the statement
     /// ([`super::heap::statement_key`]).
     key: (pg_sys::Oid, (u32, u32, u32, u32)),
+    /// The index's tree and statistics (on a partitioned parent, a
+    /// partition's: only its tree is used, the weights are the library's).
     statistics: IndexStatistics,
-    /// On a partitioned parent, the library's statistics (`statistics`
-    /// then gives only the tree).
-    given: Option<std::rc::Rc<pgmotion_core::index::statistics::Statistics>>,
     query: Vec<CorePose>,
     query_weights: pgmotion_core::scoring::Weighted,
-    /// w_i under the statistics scored with, computed when first needed
-    /// (NaN until then).
-    weights: Vec<std::cell::Cell<f64>>,
+    /// w_i under the statistics scored with: the index's own as the
+    /// backend keeps them, or on a partitioned parent the library's
+    /// (every partition's statistics summed).
+    weights: std::rc::Rc<Vec<f64>>,
     /// Each distinct pose's leaf, as rows descend (clips share most poses).
     leaves: std::collections::HashMap<u64, u32>,
     /// For an index with `enhanced` scoring: its words, and the last
@@ -841,11 +841,13 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
                     super::enhanced::words(t.index, &p)
                 })
             };
-            let weights = vec![std::cell::Cell::new(f64::NAN); statistics.tree().nodes.len()];
+            let weights = match &given {
+                Some(g) => std::rc::Rc::new(super::ranking::given_weights(g)),
+                None => statistics.weights(),
+            };
             *cache = Some(OperatorCache {
                 key,
                 statistics,
-                given,
                 query: Vec::new(),
                 query_weights: Default::default(),
                 weights,
@@ -866,24 +868,14 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
         }
         let OperatorCache {
             statistics: s,
-            given,
             weights,
             leaves,
             query,
             query_weights,
             ..
         } = c;
-        let (s, given, weights) = (&*s, &*given, &*weights);
-        let weight = |i: u32| {
-            let w = &weights[i as usize];
-            if w.get().is_nan() {
-                w.set(match given {
-                    Some(g) => pgmotion_core::scoring::idf(g.clips, g.node_clips[i as usize]),
-                    None => pgmotion_core::scoring::idf(s.num_clips(), s.node_clips(i)),
-                });
-            }
-            w.get()
-        };
+        let (s, weights) = (&*s, &**weights);
+        let weight = |i: u32| weights[i as usize];
         let memo = pgmotion_core::scoring::MemoTree::new(s.tree(), leaves, LEAF_MEMO);
         let weigh = |poses: &[CorePose]| {
             pgmotion_core::scoring::Weighted::with_weights(weight, &super::reader::counts_in(&memo, s.meta(), poses))

@@ -506,6 +506,22 @@ impl IndexStatistics {
             IndexStatistics::Whole(c) => c.query_counts(poses),
         }
     }
+    /// w_i = ln(N/N_i) of every node under these statistics: the ones the
+    /// backend keeps with the index state (and a pruned search uses),
+    /// computed the first time any caller needs them.
+    pub fn weights(&self) -> Rc<Vec<f64>> {
+        let compute = || {
+            Rc::new(pgmotion_core::scoring::idf_weights(
+                self.num_clips(),
+                self.tree().nodes.len(),
+                |i| self.node_clips(i),
+            ))
+        };
+        match self {
+            IndexStatistics::InPlace(s) => s.pending.weights.get_or_init(compute).clone(),
+            IndexStatistics::Whole(c) => c.weights.get_or_init(compute).clone(),
+        }
+    }
     /// The metapage the statistics were read with (the index's settings).
     pub fn meta(&self) -> &MetaData {
         match self {

@@ -248,6 +248,11 @@ pub fn idf(num_clips: u64, node_clips: u64) -> f64 {
     }
 }
 
+/// w_i = ln(N/N_i) of nodes `0..num_nodes` ([`idf`] of each).
+pub fn idf_weights(num_clips: u64, num_nodes: usize, node_clips: impl Fn(u32) -> u64) -> Vec<f64> {
+    (0..num_nodes as u32).map(|i| idf(num_clips, node_clips(i))).collect()
+}
+
 /// ‖d‖₁ = Σ_i m_i w_i of each clip's node counts under the weights `w`
 /// (0 for a deleted clip, `None`).
 pub fn clip_norms<'a>(

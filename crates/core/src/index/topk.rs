@@ -42,7 +42,7 @@
 
 use std::collections::BinaryHeap;
 
-use crate::scoring::{clip_norms, idf, rank_key, score_from_parts, MemIndex, PostingSource};
+use crate::scoring::{clip_norms, rank_key, score_from_parts, MemIndex, PostingSource};
 use crate::vocabtree::VocabTree;
 
 /// What [`top_k`] reads of an index. Clips are dense ordinals
@@ -71,8 +71,7 @@ pub trait ClipSource {
 
 /// w_i = ln(N/N_i) of every node of a source.
 pub fn node_weights<S: ClipSource + ?Sized>(src: &S, num_nodes: usize) -> Vec<f64> {
-    let n = src.num_clips();
-    (0..num_nodes as u32).map(|i| idf(n, src.node_clips(i))).collect()
+    crate::scoring::idf_weights(src.num_clips(), num_nodes, |i| src.node_clips(i))
 }
 
 /// One clip found: ordered by score grid, then tie-break key.
