@@ -248,9 +248,26 @@ pub fn idf(num_clips: u64, node_clips: u64) -> f64 {
     }
 }
 
-/// w_i = ln(N/N_i) of nodes `0..num_nodes` ([`idf`] of each).
+/// w_i = ln(N/N_i) of nodes `0..num_nodes` ([`idf`] of each). Most nodes
+/// of a large tree are reached by few clips, so the weights of the
+/// smallest N_i are computed once each (the same values: the same
+/// arguments to [`idf`]).
 pub fn idf_weights(num_clips: u64, num_nodes: usize, node_clips: impl Fn(u32) -> u64) -> Vec<f64> {
-    (0..num_nodes as u32).map(|i| idf(num_clips, node_clips(i))).collect()
+    const KNOWN: usize = 1024;
+    let mut known = [f64::NAN; KNOWN];
+    (0..num_nodes as u32)
+        .map(|i| {
+            let n = node_clips(i);
+            match known.get_mut(n as usize) {
+                Some(w) if w.is_nan() => {
+                    *w = idf(num_clips, n);
+                    *w
+                }
+                Some(w) => *w,
+                None => idf(num_clips, n),
+            }
+        })
+        .collect()
 }
 
 /// ‖d‖₁ = Σ_i m_i w_i of each clip's node counts under the weights `w`
@@ -729,6 +746,19 @@ pub fn reference_scores<V: Vocabulary + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The weights of repeated small N_i, computed once, are each node's
+    /// `idf` bit for bit, and so are those of N_i past the table (and 0).
+    #[test]
+    fn idf_weights_are_each_nodes_idf() {
+        for n in [1u64, 7, 1023, 1024, 5000, 1 << 40] {
+            let counts: Vec<u64> = (0..4000u64).map(|i| (i * 2654435761) % (n + 1) + i % 3).collect();
+            let w = idf_weights(n, counts.len(), |i| counts[i as usize]);
+            for (i, &c) in counts.iter().enumerate() {
+                assert_eq!(w[i].to_bits(), idf(n, c).to_bits(), "N {n}, N_i {c}");
+            }
+        }
+    }
 
     /// A memoized descent reaches the nodes a plain one does, whether the
     /// memo has room or is full.
