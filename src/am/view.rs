@@ -28,8 +28,8 @@ use std::rc::Rc;
 use pgmotion_core::index::clips::decode_forward;
 use pgmotion_core::index::topk::{top_k, ClipSource, TopKStats};
 use pgmotion_core::index::{
-    decode_segment, decode_tree, group_clips, node_counts_of_leaves, records_per_page, ClipRecord, HeapTid, NodeStats,
-    CLIP_RECORD_BYTES, NO_BLOCK,
+    decode_segment, group_clips, node_counts_of_leaves_linked, records_per_page, ClipRecord, HeapTid, Links, NodeStats,
+    TreeDecoder, CLIP_RECORD_BYTES, NO_BLOCK,
 };
 use pgmotion_core::scoring::node_counts;
 use pgmotion_core::vocabtree::VocabTree;
@@ -46,6 +46,8 @@ use super::ranking::RankedClip;
 pub struct View {
     pub number: u32,
     pub tree: Rc<VocabTree>,
+    /// The tree's parents and depths, packed (what evaluating a clip reads).
+    pub links: Links,
     pub stats: Vec<NodeStats>,
     pub clips: u64,
     /// The clip table's pages, in chain order.
@@ -105,26 +107,25 @@ unsafe fn generation_page(
 /// `index` must be an open vocabtree index relation.
 unsafe fn read_view(index: pg_sys::Relation, meta: &MetaData) -> Option<View> {
     let limit = nblocks(index);
-    // The tree's bytes, in one allocation (a tree at 10 M frames is about
-    // 3 MB), never more than the index's size whatever the metapage says.
-    let mut bytes = Vec::with_capacity(
-        (meta.tree_nodes as usize)
-            .saturating_mul(pgmotion_core::index::NODE_BYTES)
-            .min(limit as usize * page_capacity()),
+    // Decoded page by page (a tree at 10 M frames is about 3 MB of pages,
+    // never gathered), for no more nodes than the index's pages can hold
+    // whatever the metapage says.
+    let mut decoder = TreeDecoder::with_capacity(
+        (meta.tree_nodes as usize).min(limit as usize * (page_capacity() / pgmotion_core::index::NODE_BYTES)),
     );
     let mut blk = meta.tree_head;
     let mut seen = 0;
     while blk != INVALID_BLOCK {
         pg_sys::check_for_interrupts!();
         let b = generation_page(index, blk, PageKind::Tree, meta.generation, limit)?;
-        bytes.extend_from_slice(b.page().contents());
+        decoder.add(b.page().contents()).ok()?;
         blk = b.page().next();
         seen += 1;
         if seen > limit {
             return None;
         }
     }
-    let (tree, stats) = decode_tree(&bytes).ok()?;
+    let (tree, stats) = decoder.finish().ok()?;
     if tree.nodes.len() != meta.tree_nodes as usize {
         return None;
     }
@@ -145,6 +146,7 @@ unsafe fn read_view(index: pg_sys::Relation, meta: &MetaData) -> Option<View> {
     }
     Some(View {
         number: meta.generation,
+        links: Links::of(&tree),
         tree: Rc::new(tree),
         stats,
         clips: meta.generation_clips,
@@ -385,7 +387,12 @@ impl ClipSource for PageSource<'_> {
         if self.scratch.len() != self.view.tree.nodes.len() {
             self.scratch = vec![0; self.view.tree.nodes.len()];
         }
-        out.extend(node_counts_of_leaves(&self.view.tree, &leaves, &mut self.scratch));
+        out.extend(node_counts_of_leaves_linked(
+            &self.view.tree,
+            &self.view.links,
+            &leaves,
+            &mut self.scratch,
+        ));
         (rec.key, rec.tid.number())
     }
     fn weights(&self) -> Option<Rc<Vec<f64>>> {

@@ -38,4 +38,7 @@ pub use generation::{
 };
 pub use segment::{cut_segments, decode_segment, encode_segment, SegmentEncoder, DIRECTORY_TAG, SEGMENT_HEADER};
 pub use tid::HeapTid;
-pub use tree::{decode_tree, encode_tree, leaf_counts, node_counts_of_leaves, NodeStats, NODE_BYTES};
+pub use tree::{
+    decode_tree, encode_tree, leaf_counts, node_counts_of_leaves, node_counts_of_leaves_linked, Links, NodeStats,
+    TreeDecoder, NODE_BYTES,
+};

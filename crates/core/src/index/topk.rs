@@ -42,7 +42,7 @@
 
 use std::collections::BinaryHeap;
 
-use crate::scoring::{clip_norms, rank_key, score_from_parts, MemIndex, PostingSource};
+use crate::scoring::{rank_key, score_from_parts, MemIndex, PostingSource};
 use crate::vocabtree::VocabTree;
 
 /// What [`top_k`] reads of an index. Clips are dense ordinals
@@ -101,12 +101,15 @@ pub struct TopKStats {
     pub processed_nodes: usize,
 }
 
+thread_local! {
+    /// [`QueryWeights::score`]'s (q̂_i, m_i w_i) where a clip meets Q.
+    static SHARED: std::cell::RefCell<Vec<(f64, f64)>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
 /// The query's weights, per node (what one search computes once).
 pub struct QueryWeights {
     /// w_i of every node under the current N and N_i.
     pub w: std::rc::Rc<Vec<f64>>,
-    /// q̂_i of every node (0 outside Q).
-    pub qh: Vec<f64>,
     /// Q: (node, q̂_i), ascending by node.
     pub nodes: Vec<(u32, f64)>,
 }
@@ -132,33 +135,55 @@ impl QueryWeights {
                 qs.push((i, q));
             }
         }
-        let mut qh = vec![0.0; num_nodes];
         let mut nodes = Vec::with_capacity(qs.len());
         if qnorm > 0.0 {
             for (i, q) in qs {
-                let h = q / qnorm;
-                qh[i as usize] = h;
-                nodes.push((i, h));
+                nodes.push((i, q / qnorm));
             }
         }
-        QueryWeights { w, qh, nodes }
+        QueryWeights { w, nodes }
     }
 
-    /// The exact score of a clip from its node counts (`FastScorer`'s
-    /// evaluation order: bit for bit its score).
+    /// The exact score of a clip from its node counts, ascending by node
+    /// (`FastScorer`'s evaluation order: bit for bit its score). One pass
+    /// sums ‖d‖₁ as `clip_norms` does and keeps m_i w_i where the clip
+    /// meets Q (a merge of the two ascending lists); the second divides
+    /// those few by ‖d‖₁.
     pub fn score(&self, counts: &[(u32, u64)]) -> f64 {
-        let norm = clip_norms(&self.w, std::iter::once(Some(counts))).next().unwrap_or(0.0);
-        let mut acc = 0.0;
-        if norm > 0.0 {
-            for &(i, m) in counts {
-                let qh = self.qh[i as usize];
-                if qh > 0.0 {
-                    let dh = m as f64 * self.w[i as usize] / norm;
+        SHARED.with(|shared| {
+            let mut shared = shared.borrow_mut();
+            shared.clear();
+            // Q from `at` on lies above the clip's nodes so far; a count
+            // out of order (no caller's) looks its node up instead.
+            let (mut at, mut last) = (0usize, None::<u32>);
+            let norm: f64 = counts
+                .iter()
+                .map(|&(i, m)| {
+                    let x = m as f64 * self.w[i as usize];
+                    let found = if last.is_some_and(|l| l >= i) {
+                        self.nodes.binary_search_by_key(&i, |n| n.0).ok()
+                    } else {
+                        while self.nodes.get(at).is_some_and(|n| n.0 < i) {
+                            at += 1;
+                        }
+                        (self.nodes.get(at).map(|n| n.0) == Some(i)).then_some(at)
+                    };
+                    last = Some(i);
+                    if let Some(h) = found.map(|k| self.nodes[k].1).filter(|&h| h > 0.0) {
+                        shared.push((h, x));
+                    }
+                    x
+                })
+                .sum();
+            let mut acc = 0.0;
+            if norm > 0.0 {
+                for &(qh, x) in shared.iter() {
+                    let dh = x / norm;
                     acc += if qh < dh { qh } else { dh };
                 }
             }
-        }
-        score_from_parts(!self.nodes.is_empty(), norm > 0.0, acc)
+            score_from_parts(!self.nodes.is_empty(), norm > 0.0, acc)
+        })
     }
 }
 

@@ -43,46 +43,78 @@ pub fn encode_tree(tree: &VocabTree, stats: &[NodeStats]) -> Vec<u8> {
 
 /// The tree from the bytes of its pages, checked for well-formedness.
 pub fn decode_tree(bytes: &[u8]) -> Result<(VocabTree, Vec<NodeStats>), String> {
-    if bytes.is_empty() || !bytes.len().is_multiple_of(NODE_BYTES) {
-        return Err(format!(
-            "tree has {} bytes, not a positive multiple of {NODE_BYTES}",
-            bytes.len()
-        ));
+    let mut d = TreeDecoder::with_capacity(bytes.len() / NODE_BYTES);
+    d.add(bytes)?;
+    d.finish()
+}
+
+/// The tree decoded page by page, as its pages are read (each page holds
+/// whole nodes), so that its bytes are never gathered into one buffer.
+pub struct TreeDecoder {
+    nodes: Vec<Node>,
+    stats: Vec<NodeStats>,
+}
+
+impl TreeDecoder {
+    /// A decoder expecting about `nodes` nodes.
+    pub fn with_capacity(nodes: usize) -> TreeDecoder {
+        TreeDecoder {
+            nodes: Vec::with_capacity(nodes),
+            stats: Vec::with_capacity(nodes),
+        }
     }
-    let u32_at = |b: &[u8], i: usize| u32::from_le_bytes(b[i..i + 4].try_into().unwrap());
-    let mut nodes: Vec<Node> = Vec::with_capacity(bytes.len() / NODE_BYTES);
-    let mut stats = Vec::with_capacity(bytes.len() / NODE_BYTES);
-    for (k, b) in bytes.chunks_exact(NODE_BYTES).enumerate() {
-        let bits = u64::from_le_bytes(b[0..8].try_into().unwrap());
-        let exemplar = Pose::from_bits(bits).map_err(|e| format!("node {k}: {e}"))?;
-        let parent = u32_at(b, 8);
-        let depth = if parent == u32::MAX {
-            0
-        } else if (parent as usize) < k {
-            nodes[parent as usize].depth + 1
-        } else {
-            return Err(format!("node {k}: parent {parent} does not precede it"));
+
+    /// The next nodes, whole.
+    pub fn add(&mut self, bytes: &[u8]) -> Result<(), String> {
+        if !bytes.len().is_multiple_of(NODE_BYTES) {
+            return Err(format!(
+                "tree bytes after node {} are {} bytes, not whole nodes of {NODE_BYTES}",
+                self.nodes.len(),
+                bytes.len()
+            ));
+        }
+        let u32_at = |b: &[u8], i: usize| u32::from_le_bytes(b[i..i + 4].try_into().unwrap());
+        for b in bytes.chunks_exact(NODE_BYTES) {
+            let k = self.nodes.len();
+            let bits = u64::from_le_bytes(b[0..8].try_into().unwrap());
+            let exemplar = Pose::from_bits(bits).map_err(|e| format!("node {k}: {e}"))?;
+            let parent = u32_at(b, 8);
+            let depth = if parent == u32::MAX {
+                0
+            } else if (parent as usize) < k {
+                self.nodes[parent as usize].depth + 1
+            } else {
+                return Err(format!("node {k}: parent {parent} does not precede it"));
+            };
+            self.nodes.push(Node {
+                exemplar,
+                parent,
+                first_child: u32_at(b, 12),
+                num_children: u32_at(b, 16),
+                depth,
+                build_frames: u32_at(b, 20) as u64,
+            });
+            self.stats.push(NodeStats {
+                clips: u32_at(b, 24),
+                posting_block: u32_at(b, 28),
+            });
+        }
+        Ok(())
+    }
+
+    /// The tree, checked for well-formedness, with its statistics.
+    pub fn finish(self) -> Result<(VocabTree, Vec<NodeStats>), String> {
+        if self.nodes.is_empty() {
+            return Err(format!("tree has 0 bytes, not a positive multiple of {NODE_BYTES}"));
+        }
+        let tree = VocabTree {
+            nodes: self.nodes,
+            params: TreeParams::default(),
+            stats: BuildStats::default(),
         };
-        nodes.push(Node {
-            exemplar,
-            parent,
-            first_child: u32_at(b, 12),
-            num_children: u32_at(b, 16),
-            depth,
-            build_frames: u32_at(b, 20) as u64,
-        });
-        stats.push(NodeStats {
-            clips: u32_at(b, 24),
-            posting_block: u32_at(b, 28),
-        });
+        tree.validate()?;
+        Ok((tree, self.stats))
     }
-    let tree = VocabTree {
-        nodes,
-        params: TreeParams::default(),
-        stats: BuildStats::default(),
-    };
-    tree.validate()?;
-    Ok((tree, stats))
 }
 
 /// A clip's leaf counts, from its units: (leaf, frames), ascending.
@@ -94,10 +126,46 @@ pub fn leaf_counts(tree: &VocabTree, units: &[Unit]) -> Vec<(u32, u64)> {
     m.into_iter().collect()
 }
 
+/// Every node's parent and depth, packed: 8 bytes a node where the tree
+/// keeps 32, so that counting many clips' nodes from their leaves (a
+/// search evaluating clips one by one) reads a quarter of the memory.
+pub struct Links(Vec<(u32, u32)>);
+
+impl Links {
+    pub fn of(tree: &VocabTree) -> Links {
+        Links(tree.nodes.iter().map(|n| (n.parent, n.depth)).collect())
+    }
+}
+
 /// A clip's node counts (as the core's `scoring::node_counts`) from its
 /// leaf counts: each leaf's frames count at the leaf and every ancestor.
 /// `scratch` has one zero per node and is left so.
 pub fn node_counts_of_leaves(tree: &VocabTree, leaves: &[(u32, u64)], scratch: &mut [u64]) -> Vec<(u32, u64)> {
+    node_counts_linked(tree, None, leaves, scratch)
+}
+
+/// As [`node_counts_of_leaves`], reading parents and depths from the
+/// tree's [`Links`] (ignored when they are not as many as its nodes).
+pub fn node_counts_of_leaves_linked(
+    tree: &VocabTree,
+    links: &Links,
+    leaves: &[(u32, u64)],
+    scratch: &mut [u64],
+) -> Vec<(u32, u64)> {
+    node_counts_linked(
+        tree,
+        Some(links).filter(|l| l.0.len() == tree.nodes.len()),
+        leaves,
+        scratch,
+    )
+}
+
+fn node_counts_linked(
+    tree: &VocabTree,
+    links: Option<&Links>,
+    leaves: &[(u32, u64)],
+    scratch: &mut [u64],
+) -> Vec<(u32, u64)> {
     if !leaves.windows(2).all(|w| w[0].0 < w[1].0) || leaves.iter().any(|l| l.1 == 0) {
         let mut sorted: Vec<(u32, u64)> = leaves.iter().copied().filter(|l| l.1 > 0).collect();
         sorted.sort_unstable();
@@ -108,25 +176,26 @@ pub fn node_counts_of_leaves(tree: &VocabTree, leaves: &[(u32, u64)], scratch: &
                 _ => merged.push((l, m)),
             }
         }
-        return node_counts_of_leaves(tree, &merged, scratch);
+        return node_counts_linked(tree, links, &merged, scratch);
     }
-    // The leaves are ascending already: only their ancestors (far fewer)
-    // need sorting, then the two lists merge.
-    let mut inner = match inner_by_levels(tree, leaves, scratch) {
-        Some(inner) => inner,
-        None => {
-            let mut inner = Vec::with_capacity(leaves.len());
-            for &(leaf, m) in leaves {
-                for i in tree.ancestors(leaf).skip(1) {
-                    if scratch[i as usize] == 0 {
-                        inner.push(i);
-                    }
-                    scratch[i as usize] += m;
-                }
-            }
-            inner
-        }
+    let found = match links {
+        Some(l) => counts_by_levels(|i| l.0.get(i as usize).copied(), leaves),
+        None => counts_by_levels(|i| tree.nodes.get(i as usize).map(|n| (n.parent, n.depth)), leaves),
     };
+    if let Some(out) = found {
+        return out;
+    }
+    // Another numbering: each leaf walks to the root, and the ancestors
+    // (far fewer than the leaves) are sorted and merged with them.
+    let mut inner = Vec::with_capacity(leaves.len());
+    for &(leaf, m) in leaves {
+        for i in tree.ancestors(leaf).skip(1) {
+            if scratch[i as usize] == 0 {
+                inner.push(i);
+            }
+            scratch[i as usize] += m;
+        }
+    }
     inner.sort_unstable();
     let mut out = Vec::with_capacity(leaves.len() + inner.len());
     let (mut a, mut b) = (0, 0);
@@ -143,26 +212,46 @@ pub fn node_counts_of_leaves(tree: &VocabTree, leaves: &[(u32, u64)], scratch: &
     out
 }
 
-/// The inner nodes above ascending leaves (each once, in no set order)
-/// with their counts added into `scratch`, for a tree numbered breadth
-/// first (as `VocabTree::build` numbers it: a node's parent never follows
-/// the parent of a later node): the parents of an ascending list are
-/// ascending once equal neighbours merge, so each level up is one pass
-/// over fewer nodes than the one below, instead of a walk to the root from
-/// every leaf. `None` (and `scratch` left as it was) when the tree is not
-/// so numbered (an imported tree may not be). `leaves` must be ascending
-/// with counts > 0.
-fn inner_by_levels(tree: &VocabTree, leaves: &[(u32, u64)], scratch: &mut [u64]) -> Option<Vec<u32>> {
+/// The node counts above ascending leaves for a tree numbered breadth
+/// first (as `VocabTree::build` numbers it): there a node's number grows
+/// with its depth, and a node's parent never follows the parent of a later
+/// node. So the leaves, ascending, come depth after depth; the parents of
+/// one depth's ascending list are ascending once equal neighbours merge,
+/// and merge with the leaves of the depth above; and the lists, depth 0
+/// first, are the answer in order. Each node is visited once, from the
+/// deepest up: no walk to the root from every leaf, no sort. `None` when
+/// the tree is not so numbered (an imported tree may not be). `leaves`
+/// must be ascending with counts > 0.
+/// `link(i)`: node i's parent and depth.
+fn counts_by_levels(link: impl Fn(u32) -> Option<(u32, u32)>, leaves: &[(u32, u64)]) -> Option<Vec<(u32, u64)>> {
     use crate::vocabtree::NO_PARENT;
-    let mut below: Vec<(u32, u64)> = leaves.to_vec();
-    let mut up: Vec<(u32, u64)> = Vec::with_capacity(below.len());
-    let mut levels: Vec<(u32, u64)> = Vec::with_capacity(2 * below.len());
-    loop {
+    let depth = |i: u32| link(i).map(|l| l.1);
+    // The leaves of each depth: `leaves[cut[d]..cut[d + 1]]`.
+    let deepest = depth(leaves.last()?.0)?;
+    let mut cut = vec![0usize; deepest as usize + 2];
+    let mut last = 0;
+    for (k, &(i, _)) in leaves.iter().enumerate() {
+        let d = depth(i)?;
+        if d < last {
+            return None;
+        }
+        for c in &mut cut[last as usize + 1..=d as usize] {
+            *c = k;
+        }
+        last = d;
+    }
+    *cut.last_mut()? = leaves.len();
+    // Depth by depth from the deepest: `lists` holds them one after the
+    // other, `at[j]` where the list of depth `deepest - j` begins.
+    let mut lists: Vec<(u32, u64)> = Vec::with_capacity(2 * leaves.len() + deepest as usize);
+    let mut at: Vec<usize> = Vec::with_capacity(deepest as usize + 2);
+    let mut up: Vec<(u32, u64)> = Vec::with_capacity(leaves.len());
+    for d in (0..=deepest as usize).rev() {
         up.clear();
-        for &(i, m) in &below {
-            let p = tree.nodes.get(i as usize)?.parent;
+        for &(i, m) in &lists[at.last().copied().unwrap_or(0)..] {
+            let p = link(i)?.0;
             if p == NO_PARENT {
-                continue;
+                return None;
             }
             match up.last_mut() {
                 Some(last) if last.0 == p => last.1 += m,
@@ -170,22 +259,45 @@ fn inner_by_levels(tree: &VocabTree, leaves: &[(u32, u64)], scratch: &mut [u64])
                 _ => up.push((p, m)),
             }
         }
-        if up.is_empty() {
-            break;
-        }
-        levels.extend_from_slice(&up);
-        std::mem::swap(&mut below, &mut up);
+        at.push(lists.len());
+        merge_summed(&up, &leaves[cut[d]..cut[d + 1]], &mut lists);
     }
-    // A node may lie in several levels (the parent of leaves of different
-    // depths): counted once, its counts summed.
-    let mut inner = Vec::with_capacity(levels.len());
-    for (i, m) in levels {
-        if scratch[i as usize] == 0 {
-            inner.push(i);
+    // Depth 0 first; each list's nodes must precede the next list's.
+    let mut out: Vec<(u32, u64)> = Vec::with_capacity(lists.len());
+    let mut end = lists.len();
+    for &begin in at.iter().rev() {
+        let list = &lists[begin..end];
+        if let (Some(a), Some(b)) = (out.last(), list.first()) {
+            if a.0 >= b.0 {
+                return None;
+            }
         }
-        scratch[i as usize] += m;
+        out.extend_from_slice(list);
+        end = begin;
     }
-    Some(inner)
+    Some(out)
+}
+
+/// Two ascending lists merged onto the end of `out`, the counts of a node
+/// in both summed.
+fn merge_summed(a: &[(u32, u64)], b: &[(u32, u64)], out: &mut Vec<(u32, u64)>) {
+    let (mut x, mut y) = (0, 0);
+    while x < a.len() && y < b.len() {
+        let (i, j) = (a[x].0, b[y].0);
+        if i < j {
+            out.push(a[x]);
+            x += 1;
+        } else if j < i {
+            out.push(b[y]);
+            y += 1;
+        } else {
+            out.push((i, a[x].1 + b[y].1));
+            x += 1;
+            y += 1;
+        }
+    }
+    out.extend_from_slice(&a[x..]);
+    out.extend_from_slice(&b[y..]);
 }
 
 #[cfg(test)]
@@ -272,12 +384,50 @@ mod tests {
         tree.validate().unwrap();
         let leaves = [(3u32, 2u64), (4, 1), (5, 4), (6, 8)];
         let mut scratch = vec![0; tree.nodes.len()];
-        assert_eq!(inner_by_levels(&tree, &leaves, &mut scratch), None);
-        assert!(scratch.iter().all(|&v| v == 0));
+        assert_eq!(counts_by_levels(tree_links(&tree), &leaves), None);
         assert_eq!(
             node_counts_of_leaves(&tree, &leaves, &mut scratch),
             vec![(0, 15), (1, 12), (2, 3), (3, 2), (4, 1), (5, 4), (6, 8)]
         );
+    }
+
+    /// Leaves at two depths in a tree numbered breadth first: the root is
+    /// in two levels (above leaf 1, and above leaves 3 and 4 through 2),
+    /// and its counts are summed once.
+    #[test]
+    fn levels_of_leaves_at_different_depths_merge() {
+        use crate::vocabtree::NO_PARENT;
+        let node = |parent, first_child, num_children, depth| Node {
+            exemplar: Pose::from_bits_truncate(0),
+            parent,
+            first_child,
+            num_children,
+            depth,
+            build_frames: 1,
+        };
+        let tree = VocabTree {
+            nodes: vec![
+                node(NO_PARENT, 1, 2, 0),
+                node(0, 0, 0, 1),
+                node(0, 3, 2, 1),
+                node(2, 0, 0, 2),
+                node(2, 0, 0, 2),
+            ],
+            params: TreeParams::default(),
+            stats: BuildStats::default(),
+        };
+        tree.validate().unwrap();
+        let leaves = [(1u32, 5u64), (3, 2), (4, 1)];
+        let want = vec![(0, 8), (1, 5), (2, 3), (3, 2), (4, 1)];
+        assert_eq!(counts_by_levels(tree_links(&tree), &leaves), Some(want.clone()));
+        let mut scratch = vec![0; tree.nodes.len()];
+        assert_eq!(node_counts_of_leaves(&tree, &leaves, &mut scratch), want);
+        // One leaf, the root: no level above it.
+        assert_eq!(counts_by_levels(tree_links(&tree), &[(0, 4)]), Some(vec![(0, 4)]));
+    }
+
+    fn tree_links(tree: &VocabTree) -> impl Fn(u32) -> Option<(u32, u32)> + '_ {
+        |i| tree.nodes.get(i as usize).map(|n| (n.parent, n.depth))
     }
 
     proptest! {
@@ -292,10 +442,11 @@ mod tests {
             let leaves = leaf_counts(&tree, &units);
             let want = crate::scoring::node_counts(&tree, &core);
             prop_assert_eq!(&node_counts_of_leaves(&tree, &leaves, &mut scratch), &want);
+            prop_assert_eq!(&node_counts_of_leaves_linked(&tree, &Links::of(&tree), &leaves, &mut scratch), &want);
             // A built tree is numbered breadth first: the pass by levels
             // applies.
-            let mut s2 = vec![0; tree.nodes.len()];
-            prop_assert!(inner_by_levels(&tree, &leaves, &mut s2).is_some());
+            prop_assert_eq!(counts_by_levels(tree_links(&tree), &leaves), Some(want));
+            prop_assert!(scratch.iter().all(|&v| v == 0));
         }
 
         #[test]
