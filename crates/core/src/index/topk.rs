@@ -152,32 +152,38 @@ impl QueryWeights {
     pub fn score(&self, counts: &[(u32, u64)]) -> f64 {
         SHARED.with(|shared| {
             let mut shared = shared.borrow_mut();
+            // Room for every count: the loop below calls nothing.
             shared.clear();
+            shared.resize(counts.len(), (0.0, 0.0));
+            let mut met = 0;
             // Q from `at` on lies above the clip's nodes so far; a count
             // out of order (no caller's) looks its node up instead.
             let (mut at, mut last) = (0usize, None::<u32>);
-            let norm: f64 = counts
-                .iter()
-                .map(|&(i, m)| {
-                    let x = m as f64 * self.w[i as usize];
-                    let found = if last.is_some_and(|l| l >= i) {
-                        self.nodes.binary_search_by_key(&i, |n| n.0).ok()
-                    } else {
-                        while self.nodes.get(at).is_some_and(|n| n.0 < i) {
-                            at += 1;
-                        }
-                        (self.nodes.get(at).map(|n| n.0) == Some(i)).then_some(at)
-                    };
-                    last = Some(i);
-                    if let Some(h) = found.map(|k| self.nodes[k].1).filter(|&h| h > 0.0) {
-                        shared.push((h, x));
+            // As `clip_norms` sums (`Sum` for f64 folds from -0.0).
+            let mut norm = -0.0f64;
+            for &(i, m) in counts {
+                let x = m as f64 * self.w[i as usize];
+                norm += x;
+                let found = if last.is_some_and(|l| l >= i) {
+                    self.nodes.binary_search_by_key(&i, |n| n.0).ok()
+                } else {
+                    while at < self.nodes.len() && self.nodes[at].0 < i {
+                        at += 1;
                     }
-                    x
-                })
-                .sum();
+                    (at < self.nodes.len() && self.nodes[at].0 == i).then_some(at)
+                };
+                last = Some(i);
+                if let Some(k) = found {
+                    let h = self.nodes[k].1;
+                    if h > 0.0 {
+                        shared[met] = (h, x);
+                        met += 1;
+                    }
+                }
+            }
             let mut acc = 0.0;
             if norm > 0.0 {
-                for &(qh, x) in shared.iter() {
+                for &(qh, x) in &shared[..met] {
                     let dh = x / norm;
                     acc += if qh < dh { qh } else { dh };
                 }
@@ -463,6 +469,44 @@ mod tests {
                 }
             }
             assert!(checked > 10);
+        }
+    }
+
+    /// `score` is the definition's arithmetic bit for bit: the norm as
+    /// `clip_norms` sums it, then Σ min(q̂_i, m_i w_i / ‖d‖₁) over Q in
+    /// the clip's order, for ascending counts and for counts out of order.
+    #[test]
+    fn score_is_the_definition_bit_for_bit() {
+        let (tree, idx, all) = corpus(5, 120);
+        let src = Mem {
+            idx: &idx,
+            tree: &tree,
+            skip_from: 120,
+        };
+        for q in all.iter().step_by(11) {
+            let qw = QueryWeights::new(&src, tree.nodes.len(), &node_counts(&tree, &q[..q.len().min(9)]));
+            let qh = |i: u32| qw.nodes.iter().find(|n| n.0 == i).map_or(0.0, |n| n.1);
+            for c in 0..120u32 {
+                let mut counts = idx.clip_counts(c).unwrap_or(&[]).to_vec();
+                for round in 0..2 {
+                    let norm = crate::scoring::clip_norms(&qw.w, std::iter::once(Some(&counts[..])))
+                        .next()
+                        .unwrap();
+                    let mut acc = 0.0;
+                    if norm > 0.0 {
+                        for &(i, m) in &counts {
+                            let h = qh(i);
+                            if h > 0.0 {
+                                let dh = m as f64 * qw.w[i as usize] / norm;
+                                acc += if h < dh { h } else { dh };
+                            }
+                        }
+                    }
+                    let want = score_from_parts(!qw.nodes.is_empty(), norm > 0.0, acc);
+                    assert_eq!(qw.score(&counts).to_bits(), want.to_bits(), "clip {c}, round {round}");
+                    counts.reverse();
+                }
+            }
         }
     }
 
