@@ -216,6 +216,14 @@ impl ClipSource for PrunedSource<'_> {
         let c = &self.0.clips[clip as usize];
         (c.key, c.tid.number())
     }
+    fn leaf_of_every_clip(&self, tree: &pgmotion_core::vocabtree::VocabTree) -> Option<bool> {
+        std::ptr::eq(tree, &*self.0.tree).then(|| {
+            *self
+                .0
+                .every_clip_leaf
+                .get_or_init(|| pgmotion_core::index::topk::leaf_of_every_clip(self, tree))
+        })
+    }
     fn weights(&self) -> Option<Rc<Vec<f64>>> {
         let nodes = self.0.tree.nodes.len();
         Some(

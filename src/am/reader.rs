@@ -56,6 +56,8 @@ pub struct Contents {
     pub pages: usize,
     /// w_i of every node under these statistics, once a search needed them.
     pub weights: std::cell::OnceCell<Rc<Vec<f64>>>,
+    /// Whether some leaf is reached by every clip, under these statistics.
+    pub every_clip_leaf: std::cell::OnceCell<bool>,
     /// Every clip's norm under statistics given to a search (their
     /// fingerprint, the norms), kept for the next search with the same
     /// statistics ([`super::statistics::candidates`]).
@@ -240,6 +242,7 @@ pub unsafe fn read_contents(index: pg_sys::Relation) -> Rc<Contents> {
             meta,
             pages: nblocks as usize,
             weights: std::cell::OnceCell::new(),
+            every_clip_leaf: std::cell::OnceCell::new(),
             given_norms: std::cell::RefCell::new(None),
         });
         if cacheable {

@@ -69,6 +69,8 @@ pub struct PendingSet {
     pub node_clips: Vec<u64>,
     /// w_i of every node under these statistics, once a search needed them.
     weights: std::cell::OnceCell<Rc<Vec<f64>>>,
+    /// Whether some leaf is reached by every clip, under these statistics.
+    every_clip_leaf: std::cell::OnceCell<bool>,
 }
 
 #[derive(Default)]
@@ -237,6 +239,7 @@ unsafe fn read_pending(
         clips,
         node_clips,
         weights: std::cell::OnceCell::new(),
+        every_clip_leaf: std::cell::OnceCell::new(),
     }))
 }
 
@@ -384,7 +387,7 @@ impl ClipSource for PageSource<'_> {
             self.failed = true;
             return (0, 0);
         };
-        if self.scratch.len() != self.view.tree.nodes.len() {
+        if !self.view.links.breadth_first() && self.scratch.len() != self.view.tree.nodes.len() {
             self.scratch = vec![0; self.view.tree.nodes.len()];
         }
         out.extend(node_counts_of_leaves_linked(
@@ -394,6 +397,16 @@ impl ClipSource for PageSource<'_> {
             &mut self.scratch,
         ));
         (rec.key, rec.tid.number())
+    }
+    fn leaf_of_every_clip(&self, tree: &VocabTree) -> Option<bool> {
+        // The index's own statistics only (given ones are not kept).
+        let own = self.given.is_none() && std::ptr::eq(tree, &*self.view.tree);
+        own.then(|| {
+            *self
+                .pending
+                .every_clip_leaf
+                .get_or_init(|| pgmotion_core::index::topk::leaf_of_every_clip(self, tree))
+        })
     }
     fn weights(&self) -> Option<Rc<Vec<f64>>> {
         if let Some(g) = &self.given {

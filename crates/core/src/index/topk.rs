@@ -67,11 +67,27 @@ pub trait ClipSource {
     fn weights(&self) -> Option<std::rc::Rc<Vec<f64>>> {
         None
     }
+    /// Whether some leaf of the tree is reached by every clip (N_i ≥ N),
+    /// when the source keeps the answer with its statistics ([`top_k`]
+    /// then declines); worked out per search otherwise
+    /// ([`leaf_of_every_clip`], a pass over every node).
+    fn leaf_of_every_clip(&self, _tree: &VocabTree) -> Option<bool> {
+        None
+    }
 }
 
 /// w_i = ln(N/N_i) of every node of a source.
 pub fn node_weights<S: ClipSource + ?Sized>(src: &S, num_nodes: usize) -> Vec<f64> {
     crate::scoring::idf_weights(src.num_clips(), num_nodes, |i| src.node_clips(i))
+}
+
+/// Whether some leaf of `tree` is reached by every clip of the source.
+pub fn leaf_of_every_clip<S: ClipSource + ?Sized>(src: &S, tree: &VocabTree) -> bool {
+    let n = src.num_clips();
+    tree.nodes
+        .iter()
+        .enumerate()
+        .any(|(i, node)| node.is_leaf() && src.node_clips(i as u32) >= n)
 }
 
 /// One clip found: ordered by score grid, then tie-break key.
@@ -240,15 +256,12 @@ pub fn top_k<S: ClipSource + ?Sized>(
     budget: usize,
     mut interrupt: impl FnMut(),
 ) -> Option<(Vec<Found>, TopKStats)> {
-    let num_clips = src.num_clips();
     let weights = QueryWeights::new(&*src, tree.nodes.len(), query);
     if weights.nodes.is_empty()
         || k == 0
-        || tree
-            .nodes
-            .iter()
-            .enumerate()
-            .any(|(i, n)| n.is_leaf() && src.node_clips(i as u32) >= num_clips)
+        || src
+            .leaf_of_every_clip(tree)
+            .unwrap_or_else(|| leaf_of_every_clip(&*src, tree))
     {
         return None;
     }
@@ -268,7 +281,8 @@ pub fn top_k<S: ClipSource + ?Sized>(
 
     let slots = src.clip_slots();
     let mut seen = vec![0u64; slots.div_ceil(64)];
-    let mut leaf_done = vec![false; tree.nodes.len()];
+    // Leaves whose lists were read, a bit each.
+    let mut leaf_done = vec![0u64; tree.nodes.len().div_ceil(64)];
     let mut heap: BinaryHeap<Found> = BinaryHeap::with_capacity(k.min(1 << 20) + 1);
     let mut counts = Vec::new();
     let mut evaluate = |src: &mut S, clip: u32, heap: &mut BinaryHeap<Found>, stats: &mut TopKStats| {
@@ -314,7 +328,9 @@ pub fn top_k<S: ClipSource + ?Sized>(
         while let Some(i) = stack.pop() {
             let n = &tree.nodes[i as usize];
             if n.is_leaf() {
-                if !std::mem::replace(&mut leaf_done[i as usize], true) {
+                let (w, b) = (i as usize / 64, 1u64 << (i % 64));
+                if leaf_done[w] & b == 0 {
+                    leaf_done[w] |= b;
                     leaf_clips.clear();
                     src.for_each_leaf_clip(i, &mut |c| leaf_clips.push(c));
                     stats.lists += 1;

@@ -129,17 +129,34 @@ pub fn leaf_counts(tree: &VocabTree, units: &[Unit]) -> Vec<(u32, u64)> {
 /// Every node's parent and depth, packed: 8 bytes a node where the tree
 /// keeps 32, so that counting many clips' nodes from their leaves (a
 /// search evaluating clips one by one) reads a quarter of the memory.
-pub struct Links(Vec<(u32, u32)>);
+pub struct Links {
+    links: Vec<(u32, u32)>,
+    breadth_first: bool,
+}
 
 impl Links {
     pub fn of(tree: &VocabTree) -> Links {
-        Links(tree.nodes.iter().map(|n| (n.parent, n.depth)).collect())
+        let links: Vec<(u32, u32)> = tree.nodes.iter().map(|n| (n.parent, n.depth)).collect();
+        // Parents and depths never decrease from one node to the next (the
+        // root's parent, u32::MAX, is node 0's alone).
+        let breadth_first = links
+            .windows(2)
+            .enumerate()
+            .all(|(k, w)| (k == 0 || w[0].0 <= w[1].0) && w[0].1 <= w[1].1);
+        Links { links, breadth_first }
+    }
+
+    /// Whether the tree is numbered breadth first: then counting a clip's
+    /// nodes needs no scratch array.
+    pub fn breadth_first(&self) -> bool {
+        self.breadth_first
     }
 }
 
 /// A clip's node counts (as the core's `scoring::node_counts`) from its
 /// leaf counts: each leaf's frames count at the leaf and every ancestor.
-/// `scratch` has one zero per node and is left so.
+/// `scratch` has one zero per node and is left so (a tree not numbered
+/// breadth first needs it; it may be empty otherwise).
 pub fn node_counts_of_leaves(tree: &VocabTree, leaves: &[(u32, u64)], scratch: &mut [u64]) -> Vec<(u32, u64)> {
     node_counts_linked(tree, None, leaves, scratch)
 }
@@ -154,7 +171,7 @@ pub fn node_counts_of_leaves_linked(
 ) -> Vec<(u32, u64)> {
     node_counts_linked(
         tree,
-        Some(links).filter(|l| l.0.len() == tree.nodes.len()),
+        Some(links).filter(|l| l.links.len() == tree.nodes.len()),
         leaves,
         scratch,
     )
@@ -179,7 +196,7 @@ fn node_counts_linked(
         return node_counts_linked(tree, links, &merged, scratch);
     }
     let found = match links {
-        Some(l) => counts_by_levels(|i| l.0.get(i as usize).copied(), leaves),
+        Some(l) => counts_by_levels(|i| l.links.get(i as usize).copied(), leaves),
         None => counts_by_levels(|i| tree.nodes.get(i as usize).map(|n| (n.parent, n.depth)), leaves),
     };
     if let Some(out) = found {
@@ -187,6 +204,13 @@ fn node_counts_linked(
     }
     // Another numbering: each leaf walks to the root, and the ancestors
     // (far fewer than the leaves) are sorted and merged with them.
+    let mut own = Vec::new();
+    let scratch = if scratch.len() >= tree.nodes.len() {
+        scratch
+    } else {
+        own.resize(tree.nodes.len(), 0);
+        &mut own[..]
+    };
     let mut inner = Vec::with_capacity(leaves.len());
     for &(leaf, m) in leaves {
         for i in tree.ancestors(leaf).skip(1) {
@@ -227,7 +251,10 @@ fn counts_by_levels(link: impl Fn(u32) -> Option<(u32, u32)>, leaves: &[(u32, u6
     use crate::vocabtree::NO_PARENT;
     let depth = |i: u32| link(i).map(|l| l.1);
     // The leaves of each depth: `leaves[cut[d]..cut[d + 1]]`.
-    let deepest = depth(leaves.last()?.0)?;
+    let Some(&(last_leaf, _)) = leaves.last() else {
+        return Some(Vec::new());
+    };
+    let deepest = depth(last_leaf)?;
     let mut cut = vec![0usize; deepest as usize + 2];
     let mut last = 0;
     for (k, &(i, _)) in leaves.iter().enumerate() {
@@ -385,6 +412,13 @@ mod tests {
         let leaves = [(3u32, 2u64), (4, 1), (5, 4), (6, 8)];
         let mut scratch = vec![0; tree.nodes.len()];
         assert_eq!(counts_by_levels(tree_links(&tree), &leaves), None);
+        let links = Links::of(&tree);
+        assert!(!links.breadth_first());
+        // Without a scratch array of its own, the walk takes one.
+        assert_eq!(
+            node_counts_of_leaves_linked(&tree, &links, &leaves, &mut []),
+            vec![(0, 15), (1, 12), (2, 3), (3, 2), (4, 1), (5, 4), (6, 8)]
+        );
         assert_eq!(
             node_counts_of_leaves(&tree, &leaves, &mut scratch),
             vec![(0, 15), (1, 12), (2, 3), (3, 2), (4, 1), (5, 4), (6, 8)]
@@ -442,7 +476,9 @@ mod tests {
             let leaves = leaf_counts(&tree, &units);
             let want = crate::scoring::node_counts(&tree, &core);
             prop_assert_eq!(&node_counts_of_leaves(&tree, &leaves, &mut scratch), &want);
-            prop_assert_eq!(&node_counts_of_leaves_linked(&tree, &Links::of(&tree), &leaves, &mut scratch), &want);
+            let links = Links::of(&tree);
+            prop_assert!(links.breadth_first());
+            prop_assert_eq!(&node_counts_of_leaves_linked(&tree, &links, &leaves, &mut []), &want);
             // A built tree is numbered breadth first: the pass by levels
             // applies.
             prop_assert_eq!(counts_by_levels(tree_links(&tree), &leaves), Some(want));
