@@ -382,32 +382,40 @@ mod tests {
         assert!(decode_tree(&[0u8; 31]).is_err());
     }
 
+    /// A tree of the nodes given as (parent, first child, children, depth).
+    fn hand_tree(nodes: &[(u32, u32, u32, u32)]) -> VocabTree {
+        let nodes = nodes
+            .iter()
+            .map(|&(parent, first_child, num_children, depth)| Node {
+                exemplar: Pose::from_bits_truncate(u64::from(first_child) * 7 + u64::from(parent)),
+                parent,
+                first_child,
+                num_children,
+                depth,
+                build_frames: 1,
+            })
+            .collect();
+        VocabTree {
+            nodes,
+            params: TreeParams::default(),
+            stats: BuildStats::default(),
+        }
+    }
+
     /// A valid tree not numbered breadth first (node 2's children precede
     /// node 1's): the pass by levels declines, the counts are still right.
     #[test]
     fn a_tree_not_breadth_first_counts_by_sorting() {
         use crate::vocabtree::NO_PARENT;
-        let node = |parent: u32, first_child: u32, num_children: u32, depth: u32| Node {
-            exemplar: Pose::from_bits_truncate(u64::from(first_child) * 7 + u64::from(parent)),
-            parent,
-            first_child,
-            num_children,
-            depth,
-            build_frames: 1,
-        };
-        let tree = VocabTree {
-            nodes: vec![
-                node(NO_PARENT, 1, 2, 0),
-                node(0, 5, 2, 1),
-                node(0, 3, 2, 1),
-                node(2, 0, 0, 2),
-                node(2, 0, 0, 2),
-                node(1, 0, 0, 2),
-                node(1, 0, 0, 2),
-            ],
-            params: TreeParams::default(),
-            stats: BuildStats::default(),
-        };
+        let tree = hand_tree(&[
+            (NO_PARENT, 1, 2, 0),
+            (0, 5, 2, 1),
+            (0, 3, 2, 1),
+            (2, 0, 0, 2),
+            (2, 0, 0, 2),
+            (1, 0, 0, 2),
+            (1, 0, 0, 2),
+        ]);
         tree.validate().unwrap();
         let leaves = [(3u32, 2u64), (4, 1), (5, 4), (6, 8)];
         let mut scratch = vec![0; tree.nodes.len()];
@@ -431,25 +439,13 @@ mod tests {
     #[test]
     fn levels_of_leaves_at_different_depths_merge() {
         use crate::vocabtree::NO_PARENT;
-        let node = |parent, first_child, num_children, depth| Node {
-            exemplar: Pose::from_bits_truncate(0),
-            parent,
-            first_child,
-            num_children,
-            depth,
-            build_frames: 1,
-        };
-        let tree = VocabTree {
-            nodes: vec![
-                node(NO_PARENT, 1, 2, 0),
-                node(0, 0, 0, 1),
-                node(0, 3, 2, 1),
-                node(2, 0, 0, 2),
-                node(2, 0, 0, 2),
-            ],
-            params: TreeParams::default(),
-            stats: BuildStats::default(),
-        };
+        let tree = hand_tree(&[
+            (NO_PARENT, 1, 2, 0),
+            (0, 0, 0, 1),
+            (0, 3, 2, 1),
+            (2, 0, 0, 2),
+            (2, 0, 0, 2),
+        ]);
         tree.validate().unwrap();
         let leaves = [(1u32, 5u64), (3, 2), (4, 1)];
         let want = vec![(0, 8), (1, 5), (2, 3), (3, 2), (4, 1)];
