@@ -2,9 +2,12 @@
 //! buffers, without decoding the index into the backend.
 //!
 //! A backend keeps, per index and generation, only a [`View`]: the tree
-//! with its N_i and each leaf's first posting block (the tree pages), and
-//! the blocks of the clip table (one page per 339 clips); and, per set of
-//! pending pages (by their LSNs), the pending clips' node counts. A search
+//! with its N_i and each leaf's first posting block (the tree pages,
+//! decoded one by one), its parents and depths packed 8 bytes a node (what
+//! counting an evaluated clip's nodes reads), and the blocks of the clip
+//! table (one page per 339 clips); and, per set of pending pages (by their
+//! LSNs), the pending clips' node counts, with the weights and whether some
+//! leaf is reached by every clip once a search needed them. A search
 //! weighs the query with N and N_i of the generation plus the pending
 //! clips, then runs the core's exact pruning (`index::topk`): the posting
 //! lists of the query's most selective leaves are read page by page, and
