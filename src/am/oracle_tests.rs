@@ -271,6 +271,46 @@ mod tests {
         check_top_k("topkp", "topkp_idx", "after deletes");
     }
 
+    /// Every clip has pose P and one has nothing else: P's leaf is reached
+    /// by every clip (w = 0), so that clip's norm is 0 and it scores 1,
+    /// ranking 11th behind the query's family, in no list of the query's
+    /// nodes. The pruned search must decline (the backend keeps that answer
+    /// beside the weights: asked twice, in place and by the operator).
+    #[pg_test]
+    fn oracle_top_k_leaf_of_every_clip() {
+        Spi::run(
+            "CREATE TABLE fullleaf (id bigint PRIMARY KEY, poses pose[]);
+             INSERT INTO fullleaf SELECT g, ARRAY[
+                 ((g % 40) * 2 * 2654435761 % 274877906944 + 1)::bigint::bit(39)::pose,
+                 (((g % 40) * 2 + 1) * 2654435761 % 274877906944 + 1)::bigint::bit(39)::pose,
+                 274877906944::bigint::bit(39)::pose, 274877906944::bigint::bit(39)::pose]
+               FROM generate_series(1, 400) g;
+             INSERT INTO fullleaf VALUES (401, ARRAY(SELECT 274877906944::bigint::bit(39)::pose
+                                                     FROM generate_series(1, 3)));
+             CREATE INDEX fullleaf_idx ON fullleaf USING vocabtree (poses);",
+        )
+        .unwrap();
+        let query = "SELECT poses FROM fullleaf WHERE id = 1";
+        let want = exhaustive("fullleaf", "fullleaf_idx", query);
+        let at = want.iter().position(|w| w.0 == 401).unwrap();
+        assert!(at < 20 && want[at].1 == 1.0, "clip 401: {:?} at {at}", want[at]);
+        let want: Vec<i64> = want[..20].iter().map(|w| w.0).collect();
+        for round in 0..2 {
+            let got = similar(&format!(
+                "SELECT clip_id, score FROM motion_similar(({query}), 'fullleaf_idx', k => 20)"
+            ));
+            assert_eq!(
+                got.iter().map(|g| g.0).collect::<Vec<_>>(),
+                want,
+                "k => 20, round {round}"
+            );
+            let got = similar(&format!(
+                "SELECT id, poses <=> ({query}) FROM fullleaf ORDER BY poses <=> ({query}) LIMIT 20"
+            ));
+            assert_eq!(got.iter().map(|g| g.0).collect::<Vec<_>>(), want, "<=>, round {round}");
+        }
+    }
+
     /// More than 65,536 clips: clip ordinals past 16 bits in the posting
     /// lists (a number a heap TID of offset 0 would have), with pending
     /// clips (searched in place: 1/4 of 70,000 clips is the budget),

@@ -551,6 +551,75 @@ mod tests {
         assert!(top_k(&mut src, &tree, &qc, 200, &[], stats.evaluated / 2, || {}).is_none());
     }
 
+    /// Every clip has pose P, and one clip has nothing else: P's leaf has
+    /// N_i = N (w = 0) and that clip's norm is 0, so it scores 1, in no
+    /// list of Q. `top_k` declines; a source that kept the wrong answer to
+    /// "is some leaf reached by every clip" would make it skip that clip.
+    #[test]
+    fn declines_when_a_leaf_holds_every_clip() {
+        let (_, _, mut all) = corpus(11, 120);
+        let p = Pose::from_bits_truncate(0x5555_5555);
+        for u in &mut all {
+            u.push((p, 2));
+        }
+        all.push(vec![(p, 3)]);
+        let mut pts = std::collections::HashMap::new();
+        for &(q, c) in all.iter().flatten() {
+            *pts.entry(q.bits()).or_insert(0u64) += c as u64;
+        }
+        let tree = VocabTree::build_weighted(pts, &TreeParams::default(), &mut |_, _| {});
+        let mut idx = MemIndex::new(tree.nodes.len());
+        for u in &all {
+            idx.insert_units(&tree, u);
+        }
+        idx.refresh();
+        let zero = all.len() as u32 - 1;
+        assert_eq!(idx.clip_norm(zero), 0.0);
+        let qc = node_counts(&tree, &all[0]);
+        let r = FastScorer::new().query(&idx, &qc);
+        let score = |c: u32| {
+            r.touched
+                .iter()
+                .find(|t| t.0 == c)
+                .map_or_else(|| r.untouched_score(idx.clip_norm(c)), |t| t.1)
+        };
+        let mut full: Vec<(i64, u32)> = (0..all.len() as u32).map(|c| (rank_key(score(c)), c)).collect();
+        full.sort_unstable();
+        let k = 1 + full.iter().position(|f| f.1 == zero).unwrap();
+        assert!(k < 100, "the clip of norm 0 ranks {k}th");
+        let mut src = MemClips {
+            index: &idx,
+            tree: &tree,
+        };
+        assert!(leaf_of_every_clip(&src, &tree));
+        assert!(top_k(&mut src, &tree, &qc, k, &[], usize::MAX, || {}).is_none());
+        // Told otherwise, it prunes and misses the clip.
+        struct Told<'a>(MemClips<'a>);
+        impl ClipSource for Told<'_> {
+            fn num_clips(&self) -> u64 {
+                self.0.num_clips()
+            }
+            fn node_clips(&self, node: u32) -> u64 {
+                self.0.node_clips(node)
+            }
+            fn clip_slots(&self) -> usize {
+                self.0.clip_slots()
+            }
+            fn for_each_leaf_clip(&mut self, leaf: u32, f: &mut dyn FnMut(u32)) {
+                self.0.for_each_leaf_clip(leaf, f)
+            }
+            fn clip(&mut self, clip: u32, out: &mut Vec<(u32, u64)>) -> (i64, u64) {
+                self.0.clip(clip, out)
+            }
+            fn leaf_of_every_clip(&self, _tree: &VocabTree) -> Option<bool> {
+                Some(false)
+            }
+        }
+        let mut told = Told(src);
+        let (got, _) = top_k(&mut told, &tree, &qc, k, &[], usize::MAX, || {}).expect("prunes");
+        assert!(got.iter().all(|f| f.clip != zero));
+    }
+
     #[test]
     fn declines_a_query_of_norm_zero() {
         let (tree, idx, _) = corpus(3, 50);
