@@ -26,7 +26,7 @@
 
 use std::rc::Rc;
 
-use pgmotion_core::index::topk::{top_k, ClipSource};
+use pgmotion_core::index::topk::{top_k, Budget, ClipSource};
 use pgmotion_core::index::HeapTid;
 use pgmotion_core::scoring::{rank_key, FastScorer, PostingSource};
 use pgmotion_core::Pose as CorePose;
@@ -282,16 +282,36 @@ pub fn given_weights(s: &pgmotion_core::index::statistics::Statistics) -> Vec<f6
 /// the clips.
 pub const PRUNED_SHARE: usize = 8;
 
-/// The most clips a pruned search of an index of `n` clips evaluates
-/// before it gives up: in place 1/4 of them (an evaluation in place costs
+/// Over the index held in memory, a pruned search gives up once it has
+/// scored node counts as many as this share of what scoring every clip
+/// reads (the postings of the query's weighted nodes, plus one per clip).
+/// Measured on the bench's data at 1 M and 10 M frames (bench/results/
+/// PROFILE.md), a count costs 6-10 ns and a posting 4-8 ns, so a search
+/// that gives up has cost about a tenth of scoring every clip; and pruning
+/// beats scoring every clip only below about 0.6 counts a posting, which
+/// at 1 M frames no query of the bench reached (each gave up only after
+/// 64 clips, as much again as scoring every clip took).
+pub const IN_MEMORY_SHARE: f64 = 1.0 / 16.0;
+
+/// What a pruned search of an index of `n` clips may do before it gives
+/// up: in place evaluate 1/4 of the clips (an evaluation in place costs
 /// about 17 µs, reading the index whole about 27 µs a clip at 10 M
 /// frames, so even a search that gives up at 1/4 costs less than reading
-/// whole would have), over the index held in memory 1/64 (where scoring
-/// every clip by its postings costs about what evaluating 1/10 of them
-/// one by one does); at least 32.
-pub fn pruned_budget(n: u64, in_place: bool) -> usize {
-    ((n / if in_place { 4 } else { 64 }) as usize).max(32)
+/// whole would have); over the index held in memory 1/64 of them (where
+/// scoring every clip by its postings costs about what evaluating 1/10 of
+/// them one by one does), and score no more node counts than
+/// [`IN_MEMORY_SHARE`] of the postings scoring every clip reads; at least
+/// 32 clips.
+pub fn pruned_budget(n: u64, in_place: bool) -> Budget {
+    let evaluations = ((n / if in_place { 4 } else { 64 }) as usize).max(32);
+    Budget {
+        evaluations,
+        share_of_postings: (!in_place).then_some(IN_MEMORY_SHARE),
+    }
 }
+
+/// A query's (node, count) list under a tree, shared.
+type QueryCounts = Rc<Vec<(u32, u64)>>;
 
 /// The clips of an index in rank order, handed out on demand (see the
 /// module documentation).
@@ -306,6 +326,9 @@ pub struct Ranking {
     statistics: Option<pgmotion_core::index::statistics::Statistics>,
     /// The index read whole, once a ranking needs it.
     contents: Option<Rc<Contents>>,
+    /// The query's node counts under the tree of the index read whole
+    /// (what pruning over it and scoring every clip both descend).
+    counts: Option<(Rc<Contents>, QueryCounts)>,
     /// The best clips by pruning, in rank order, and the next to hand out.
     pruned: Vec<RankedClip>,
     pruned_next: usize,
@@ -334,6 +357,7 @@ impl Ranking {
             enhanced: super::options::enhanced(index),
             statistics: None,
             contents: None,
+            counts: None,
             pruned: Vec::new(),
             pruned_next: 0,
             full: None,
@@ -371,18 +395,32 @@ impl Ranking {
             .clone()
     }
 
+    /// The query's node counts under the tree of `contents`, descended
+    /// once per ranking and index state.
+    fn query_counts(&mut self, contents: &Rc<Contents>, query: &[CorePose]) -> QueryCounts {
+        match &self.counts {
+            Some((c, q)) if Rc::ptr_eq(c, contents) => q.clone(),
+            _ => {
+                let q = Rc::new(contents.query_counts(query));
+                self.counts = Some((contents.clone(), q.clone()));
+                q
+            }
+        }
+    }
+
     /// The best `k` by pruning: in place first ([`super::view::best`]),
     /// else over the index read whole.
     fn prune(&mut self, k: usize) -> Option<Vec<RankedClip>> {
         if self.enhanced.is_some() {
             return None;
         }
-        let query = self.query.clone()?.poses;
+        let query = self.query.take()?;
         // Statistics given: N and N_i (so the weights and the norms) are
         // theirs, in place as over the index read whole.
         let given = self.statistics.take();
-        let found = self.prune_with(k, &query, given.as_ref());
+        let found = self.prune_with(k, &query.poses, given.as_ref());
         self.statistics = given;
+        self.query = Some(query);
         found
     }
 
@@ -413,18 +451,22 @@ impl Ranking {
             return None;
         }
         let found = match given {
-            None => self.prune_over(&mut PrunedSource(&contents), &contents, query, k),
+            None => {
+                let q = self.query_counts(&contents, query);
+                self.prune_over(&mut PrunedSource(&contents), &contents, &q, k)
+            }
             Some(s) => {
                 let p = &contents.postings;
                 if !covers(s, p.num_clips(), |i| p.node_clips(i)) {
                     return None;
                 }
+                let q = self.query_counts(&contents, query);
                 let mut src = StatisticsSource {
                     contents: &contents,
                     statistics: s,
                     weights: Rc::new(given_weights(s)),
                 };
-                self.prune_over(&mut src, &contents, query, k)
+                self.prune_over(&mut src, &contents, &q, k)
             }
         };
         if found.is_some() {
@@ -437,17 +479,17 @@ impl Ranking {
         found
     }
 
-    /// The best `k` by pruning over `src`, a source of `contents`.
+    /// The best `k` by pruning over `src`, a source of `contents`, for
+    /// the query's node counts `q` under its tree.
     fn prune_over<S: ClipSource>(
         &mut self,
         src: &mut S,
         contents: &Contents,
-        query: &[CorePose],
+        q: &[(u32, u64)],
         k: usize,
     ) -> Option<Vec<RankedClip>> {
-        let q = contents.query_counts(query);
         let budget = pruned_budget(contents.clips.len() as u64, false);
-        let (found, stats) = top_k(src, &contents.tree, &q, k, &[], budget, || {
+        let (found, stats) = top_k(src, &contents.tree, q, k, &[], budget, || {
             // SAFETY: called from a backend, outside any critical section.
             pg_sys::check_for_interrupts!();
         })?;
@@ -492,20 +534,25 @@ impl Ranking {
                     }
                     None => {
                         let contents = self.contents();
-                        let full = match (&self.query, &self.enhanced) {
-                            (Some(q), None) if self.statistics.is_some() => super::statistics::candidates(
-                                &contents,
-                                self.statistics.as_ref().unwrap(),
-                                &contents.query_counts(&q.poses),
-                            ),
-                            (Some(q), Some(params)) => {
+                        // The thesis's scoring: the counts pruning descended.
+                        let query = self.query.take();
+                        let counts = match (&query, &self.enhanced) {
+                            (Some(q), None) => Some(self.query_counts(&contents, &q.poses)),
+                            _ => None,
+                        };
+                        self.query = query;
+                        let full = match (&self.query, &self.enhanced, &counts) {
+                            (Some(_), None, Some(counts)) if self.statistics.is_some() => {
+                                super::statistics::candidates(&contents, self.statistics.as_ref().unwrap(), counts)
+                            }
+                            (Some(q), Some(params), _) => {
                                 // SAFETY: the index is open (see `new`).
                                 let words = unsafe { super::enhanced::words(self.index, params) };
                                 let frames = super::enhanced::project(q.poses.clone(), q.cues.clone(), &contents);
                                 words.candidates(&words.query(&frames))
                             }
-                            (Some(q), None) => Candidates::score_counts(&contents, &contents.query_counts(&q.poses)),
-                            (None, _) => Candidates::unscored(&contents),
+                            (Some(_), None, Some(counts)) => Candidates::score_counts(&contents, counts),
+                            _ => Candidates::unscored(&contents),
                         };
                         self.scored += full.clips.len();
                         self.path = if self.query.is_some() && self.enhanced.is_some() {

@@ -540,7 +540,15 @@ impl FastScorer {
                 });
             }
         }
-        self.touched.sort_unstable();
+        if self.touched.len() > slots / 8 {
+            // Most clips touched (lists of inner nodes): read off in
+            // order, which costs less than sorting them.
+            self.touched.clear();
+            self.touched
+                .extend((0..slots).filter(|&d| self.seen[d]).map(|d| d as ClipId));
+        } else {
+            self.touched.sort_unstable();
+        }
         let mut out = Vec::with_capacity(self.touched.len());
         for &d in &self.touched {
             let du = d as usize;
@@ -939,6 +947,45 @@ mod tests {
         }
         // the definition rounds otherwise on some pairs: the test tells them apart
         assert!(differs > 0);
+    }
+
+    /// The clips a query touched come out ascending, each once, whether
+    /// few clips were touched (sorted) or most (read off in order).
+    #[test]
+    fn touched_clips_ascend_few_or_many() {
+        let vocab = FlatVocabulary::new((1..=31).map(p));
+        let mut mem = MemIndex::new(vocab.num_nodes());
+        let mut clips = Vec::new();
+        for k in 0..200u64 {
+            // Three clips in four share pose 1 (the last clip too); the
+            // others have poses of their own.
+            let units: Vec<(Pose, u32)> = if k % 4 != 0 {
+                vec![(p(1), 1), (p(k % 20 + 2), 2)]
+            } else {
+                vec![(p(k % 9 + 22), 3)]
+            };
+            clips.push((mem.insert_units(&vocab, &units), units));
+        }
+        mem.refresh();
+        let mut scorer = FastScorer::new();
+        let (mut few, mut many) = (0, 0);
+        for pose in [p(1), p(3), p(23), p(31)] {
+            let q = (pose, 1u32);
+            let counts = node_counts(&vocab, &[q]);
+            let got: Vec<ClipId> = scorer.query(&mem, &counts).touched.iter().map(|t| t.0).collect();
+            let want: Vec<ClipId> = clips
+                .iter()
+                .filter(|(_, u)| u.iter().any(|&(x, _)| x == q.0))
+                .map(|c| c.0)
+                .collect();
+            assert_eq!(got, want, "query {:?}", q.0);
+            if got.len() > 200 / 8 {
+                many += 1;
+            } else {
+                few += 1;
+            }
+        }
+        assert!(few > 0 && many > 0, "few {few}, many {many}");
     }
 
     fn p(b: u64) -> Pose {

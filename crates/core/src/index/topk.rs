@@ -115,6 +115,30 @@ pub struct TopKStats {
     /// Query nodes (w > 0) and how many of them were processed.
     pub query_nodes: usize,
     pub processed_nodes: usize,
+    /// Node counts scored, over every clip evaluated.
+    pub counts: usize,
+}
+
+/// How much [`top_k`] may do before it gives up (returns `None`, and the
+/// caller scores every clip).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Budget {
+    /// Clips evaluated.
+    pub evaluations: usize,
+    /// Node counts scored, as a share of what scoring every clip by its
+    /// postings reads: Σ N_i over the query's weighted nodes, plus N.
+    /// `None`: no such limit.
+    pub share_of_postings: Option<f64>,
+}
+
+impl From<usize> for Budget {
+    /// At most this many clips evaluated.
+    fn from(evaluations: usize) -> Budget {
+        Budget {
+            evaluations,
+            share_of_postings: None,
+        }
+    }
 }
 
 thread_local! {
@@ -245,17 +269,19 @@ pub const MARGIN: f64 = 1e-9;
 /// the full ranking orders them; `always`: clips to evaluate whatever
 /// the lists say (pending clips, which the source's lists do not hold).
 /// `None` when the bound does not apply (see the module documentation),
-/// or when more than `budget` clips would have to be evaluated (where
-/// pruning costs more than scoring every clip by its postings).
+/// or when it would do more than `budget` allows (where pruning costs
+/// more than scoring every clip by its postings): a number of clips
+/// evaluated, or a [`Budget`] that also bounds the node counts scored.
 pub fn top_k<S: ClipSource + ?Sized>(
     src: &mut S,
     tree: &VocabTree,
     query: &[(u32, u64)],
     k: usize,
     always: &[u32],
-    budget: usize,
+    budget: impl Into<Budget>,
     mut interrupt: impl FnMut(),
 ) -> Option<(Vec<Found>, TopKStats)> {
+    let budget = budget.into();
     let weights = QueryWeights::new(&*src, tree.nodes.len(), query);
     if weights.nodes.is_empty()
         || k == 0
@@ -265,6 +291,10 @@ pub fn top_k<S: ClipSource + ?Sized>(
     {
         return None;
     }
+    let most_counts = budget.share_of_postings.map_or(usize::MAX, |share| {
+        let postings: u64 = weights.nodes.iter().map(|&(i, _)| src.node_clips(i)).sum();
+        (share * (postings + src.num_clips()) as f64) as usize
+    });
     let mut stats = TopKStats {
         query_nodes: weights.nodes.len(),
         ..TopKStats::default()
@@ -294,6 +324,7 @@ pub fn top_k<S: ClipSource + ?Sized>(
         let tie = src.clip(clip, &mut counts);
         let s = weights.score(&counts);
         stats.evaluated += 1;
+        stats.counts += counts.len();
         let f = Found {
             grid: rank_key(s),
             tie,
@@ -337,7 +368,7 @@ pub fn top_k<S: ClipSource + ?Sized>(
                     for &c in &leaf_clips {
                         evaluate(src, c, &mut heap, &mut stats);
                     }
-                    if stats.evaluated > budget {
+                    if stats.evaluated > budget.evaluations || stats.counts > most_counts {
                         return None;
                     }
                 }
@@ -549,6 +580,22 @@ mod tests {
         };
         let (_, stats) = top_k(&mut src, &tree, &qc, 200, &[], usize::MAX, || {}).expect("applies");
         assert!(top_k(&mut src, &tree, &qc, 200, &[], stats.evaluated / 2, || {}).is_none());
+        // The same search under a share of the postings: it applies with
+        // room for the counts it scored, and gives up with half of them.
+        let postings: u64 = QueryWeights::new(&src, tree.nodes.len(), &qc)
+            .nodes
+            .iter()
+            .map(|&(i, _)| src.node_clips(i))
+            .sum::<u64>()
+            + src.num_clips();
+        let share = |counts: usize| Budget {
+            evaluations: usize::MAX,
+            share_of_postings: Some(counts as f64 / postings as f64),
+        };
+        let (got, again) = top_k(&mut src, &tree, &qc, 200, &[], share(stats.counts + 1), || {}).expect("applies");
+        assert_eq!(again, stats);
+        assert_eq!(got.len(), 200);
+        assert!(top_k(&mut src, &tree, &qc, 200, &[], share(stats.counts / 2), || {}).is_none());
     }
 
     /// Every clip has pose P, and one clip has nothing else: P's leaf has
