@@ -286,11 +286,12 @@ pub const PRUNED_SHARE: usize = 8;
 /// scored node counts as many as this share of what scoring every clip
 /// reads (the postings of the query's weighted nodes, plus one per clip).
 /// Measured on the bench's data at 1 M and 10 M frames (bench/results/
-/// PROFILE.md), a count costs 6-10 ns and a posting 4-8 ns, so a search
-/// that gives up has cost about a tenth of scoring every clip; and pruning
-/// beats scoring every clip only below about 0.6 counts a posting, which
-/// at 1 M frames no query of the bench reached (each gave up only after
-/// 64 clips, as much again as scoring every clip took).
+/// PROFILE.md), a count costs 6-10 ns (up to 23 with few counts) and a
+/// posting 4-10 ns, so a search that gives up has cost about a tenth of
+/// scoring every clip; and pruning beats scoring every clip only below
+/// about 0.6 counts a posting, which at 1 M frames no query of the bench
+/// reached (each gave up only after 64 clips, as much again as scoring
+/// every clip took).
 pub const IN_MEMORY_SHARE: f64 = 1.0 / 16.0;
 
 /// What a pruned search of an index of `n` clips may do before it gives

@@ -12,6 +12,35 @@
 
 use super::*;
 
+use postgres::types::{Format, IsNull, ToSql, Type};
+
+/// A query clip as a `pose[]` literal, sent as a text parameter of the
+/// type the statement gives it (`$1::pose[]`), as a driver that sends text
+/// does (psycopg's strings, for one): parsed once, when the statement is
+/// bound. (A `$1::text::pose[]` parameter is parsed wherever the plan
+/// evaluates the cast: once per row under a filter planned as a scan and
+/// a sort.)
+#[derive(Debug)]
+pub(super) struct PoseArrayText<'a>(pub(super) &'a str);
+
+impl ToSql for PoseArrayText<'_> {
+    fn to_sql(
+        &self,
+        _ty: &Type,
+        out: &mut bytes::BytesMut,
+    ) -> Result<IsNull, Box<dyn std::error::Error + Sync + Send>> {
+        out.extend_from_slice(self.0.as_bytes());
+        Ok(IsNull::No)
+    }
+    fn accepts(ty: &Type) -> bool {
+        ty.name() == "_pose"
+    }
+    fn encode_format(&self, _ty: &Type) -> Format {
+        Format::Text
+    }
+    postgres::types::to_sql_checked!();
+}
+
 /// A held-out take's seed: far above any clip ordinal of the table.
 const HELD_OUT_SEED: u64 = 1 << 40;
 
@@ -74,13 +103,13 @@ fn rss_kb(c: &mut postgres::Client) -> f64 {
 fn timed(c: &mut postgres::Client, sql: &str, texts: &[String], rounds: usize) -> Result<Vec<f64>, String> {
     let st = c.prepare(sql).map_err(|e| db_err("prepare", e))?;
     for tx in texts {
-        c.query(&st, &[tx]).map_err(|e| db_err("top-k", e))?;
+        c.query(&st, &[&PoseArrayText(tx)]).map_err(|e| db_err("top-k", e))?;
     }
     let mut lat = Vec::new();
     for _ in 0..rounds.max(1) {
         for tx in texts {
             let t = Instant::now();
-            c.query(&st, &[tx]).map_err(|e| db_err("top-k", e))?;
+            c.query(&st, &[&PoseArrayText(tx)]).map_err(|e| db_err("top-k", e))?;
             lat.push(t.elapsed().as_secs_f64() * 1000.0);
         }
     }
@@ -91,7 +120,7 @@ fn timed(c: &mut postgres::Client, sql: &str, texts: &[String], rounds: usize) -
 fn plan_scan(c: &mut postgres::Client, sql: &str, text: &str) -> String {
     let explain = format!(
         "EXPLAIN (COSTS OFF) {}",
-        sql.replace("$1::text::pose[]", &format!("'{text}'::pose[]"))
+        sql.replace("$1::pose[]", &format!("'{text}'::pose[]"))
     );
     c.query(explain.as_str(), &[])
         .ok()
@@ -104,8 +133,8 @@ fn plan_scan(c: &mut postgres::Client, sql: &str, text: &str) -> String {
         .unwrap_or_default()
 }
 
-const K20: &str = "SELECT clip_id FROM motion_similar($1::text::pose[], 'bench_idx'::regclass, k => 20)";
-const ORDER: &str = "SELECT id FROM bench_clips ORDER BY poses <=> $1::text::pose[] LIMIT 20";
+const K20: &str = "SELECT clip_id FROM motion_similar($1::pose[], 'bench_idx'::regclass, k => 20)";
+const ORDER: &str = "SELECT id FROM bench_clips ORDER BY poses <=> $1::pose[] LIMIT 20";
 
 pub(super) fn top_k(args: &Args, texts: &[String], held: &[String]) -> Result<TopK, String> {
     let mut r = TopK::default();
@@ -116,7 +145,8 @@ pub(super) fn top_k(args: &Args, texts: &[String], held: &[String]) -> Result<To
         exec(&mut s, "SELECT 1")?;
         let tx = &held[j % held.len()];
         let t = Instant::now();
-        s.query(K20, &[tx]).map_err(|e| db_err("first search", e))?;
+        s.query(K20, &[&PoseArrayText(tx)])
+            .map_err(|e| db_err("first search", e))?;
         firsts.push(t.elapsed().as_secs_f64() * 1000.0);
     }
     firsts.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -125,7 +155,8 @@ pub(super) fn top_k(args: &Args, texts: &[String], held: &[String]) -> Result<To
     // Memory of one backend.
     let mut s = connect(&args.db)?;
     r.rss_kb[0] = rss_kb(&mut s);
-    s.query(K20, &[&held[0]]).map_err(|e| db_err("top-k", e))?;
+    s.query(K20, &[&PoseArrayText(&held[0])])
+        .map_err(|e| db_err("top-k", e))?;
     r.rss_kb[1] = rss_kb(&mut s);
     for j in 0..100 {
         let tx = if j % 2 == 0 {
@@ -133,7 +164,7 @@ pub(super) fn top_k(args: &Args, texts: &[String], held: &[String]) -> Result<To
         } else {
             &held[j / 2 % held.len()]
         };
-        s.query(K20, &[tx]).map_err(|e| db_err("top-k", e))?;
+        s.query(K20, &[&PoseArrayText(tx)]).map_err(|e| db_err("top-k", e))?;
     }
     r.rss_kb[2] = rss_kb(&mut s);
 
@@ -148,8 +179,7 @@ pub(super) fn top_k(args: &Args, texts: &[String], held: &[String]) -> Result<To
     let lat = timed(&mut s, ORDER, held, args.rounds)?;
     r.order_held_p50_ms = scale::pct(&lat, 0.5);
     for (share, modulus) in [("10 %", 10), ("1 %", 100)] {
-        let sql =
-            format!("SELECT id FROM bench_clips WHERE id % {modulus} = 0 ORDER BY poses <=> $1::text::pose[] LIMIT 20");
+        let sql = format!("SELECT id FROM bench_clips WHERE id % {modulus} = 0 ORDER BY poses <=> $1::pose[] LIMIT 20");
         let plan = plan_scan(&mut s, &sql, &texts[0]);
         let lat = timed(&mut s, &sql, texts, 1)?;
         r.filtered
@@ -164,7 +194,8 @@ pub(super) fn top_k(args: &Args, texts: &[String], held: &[String]) -> Result<To
         let mut sessions = Vec::new();
         for _ in 0..clients {
             let mut c = connect(&args.db)?;
-            c.query(K20, &[all[0]]).map_err(|e| db_err("top-k", e))?;
+            c.query(K20, &[&PoseArrayText(all[0])])
+                .map_err(|e| db_err("top-k", e))?;
             sessions.push(c);
         }
         let total = AtomicUsize::new(0);
@@ -176,7 +207,7 @@ pub(super) fn top_k(args: &Args, texts: &[String], held: &[String]) -> Result<To
                 sc.spawn(move || {
                     let mut j = n * 7;
                     while start.elapsed().as_secs_f64() < THROUGHPUT_S {
-                        if let Err(e) = c.query(K20, &[all[j % all.len()]]) {
+                        if let Err(e) = c.query(K20, &[&PoseArrayText(all[j % all.len()])]) {
                             *failed.lock().unwrap() = Some(db_err("throughput", e));
                             return;
                         }
