@@ -86,6 +86,12 @@ pub fn counts_in<V: pgmotion_core::scoring::Vocabulary + ?Sized>(
     meta: &MetaData,
     query: &[Pose],
 ) -> Vec<(u32, u64)> {
+    node_counts(tree, &units_in(meta, query))
+}
+
+/// A clip's poses as an index's tree counts them: projected onto the
+/// index's features, made units with its segmentation setting.
+pub fn units_in(meta: &MetaData, query: &[Pose]) -> Vec<(Pose, u32)> {
     let features = meta.features();
     // A whole-body index keeps every feature: no copy of the query.
     let projected;
@@ -95,7 +101,7 @@ pub fn counts_in<V: pgmotion_core::scoring::Vocabulary + ?Sized>(
         projected = features.project_all(query);
         &projected
     };
-    node_counts(tree, &pgmotion_core::segment::units(query, meta.segmented()))
+    pgmotion_core::segment::units(query, meta.segmented())
 }
 
 #[derive(Default)]

@@ -13,6 +13,7 @@
 //! table (or on its key and pose columns); with row-level security on, the
 //! keys the caller may see are read through SQL, so policies apply.
 
+use pgmotion_core::vocabtree::VocabTree;
 use pgmotion_core::Pose as CorePose;
 use pgrx::prelude::*;
 use pgrx::PgSqlErrorCode;
@@ -758,20 +759,51 @@ struct OperatorCache {
     /// backend keeps them, or on a partitioned parent the library's
     /// (every partition's statistics summed).
     weights: std::rc::Rc<Vec<f64>>,
-    /// Each distinct pose's leaf, as rows descend (clips share most poses).
-    leaves: std::collections::HashMap<u64, u32>,
+    /// Each distinct pose's leaf, as rows descend (clips share most
+    /// poses): the backend's memo for this tree ([`leaf_memo`]).
+    leaves: std::rc::Rc<std::cell::RefCell<pgmotion_core::scoring::LeafMemo>>,
+    /// One zero per node (counting a row's nodes in a tree not numbered
+    /// breadth first).
+    scratch: Vec<u64>,
     /// For an index with `enhanced` scoring: its words, and the last
     /// right-hand argument with its words.
     enhanced: Option<std::rc::Rc<super::enhanced::Words>>,
     enhanced_query: Option<(Vec<Pose>, pgmotion_core::enhanced::ClipWords)>,
 }
 
-/// Distinct poses whose leaf `<=>` remembers within a statement (about
-/// 24 bytes each).
+/// Distinct poses whose leaf `<=>` remembers (about 24 bytes each).
 const LEAF_MEMO: usize = 1 << 17;
+
+/// A tree and the leaves of the poses `<=>` descended through it.
+type Memo = (
+    std::rc::Rc<VocabTree>,
+    std::rc::Rc<std::cell::RefCell<pgmotion_core::scoring::LeafMemo>>,
+);
 
 thread_local! {
     static OPERATOR_CACHE: std::cell::RefCell<Option<OperatorCache>> = const { std::cell::RefCell::new(None) };
+    /// The last tree's memo, kept across statements: a session that scores
+    /// rows with `<=>` statement after statement descends each pose once
+    /// while the index's tree stays the same (the backend keeps the same
+    /// tree while the index's generation does not change).
+    static LEAF_MEMOS: std::cell::RefCell<Option<Memo>> = const { std::cell::RefCell::new(None) };
+}
+
+/// The backend's memo of leaves for this tree: the one kept when it is
+/// the same tree (the same `Rc`, which the memo holds so that it cannot be
+/// another tree at the same address), else a new one, kept instead.
+fn leaf_memo(tree: &std::rc::Rc<VocabTree>) -> std::rc::Rc<std::cell::RefCell<pgmotion_core::scoring::LeafMemo>> {
+    LEAF_MEMOS.with(|m| {
+        let mut m = m.borrow_mut();
+        match &*m {
+            Some((t, memo)) if std::rc::Rc::ptr_eq(t, tree) => memo.clone(),
+            _ => {
+                let memo = std::rc::Rc::new(std::cell::RefCell::new(Default::default()));
+                *m = Some((tree.clone(), memo.clone()));
+                memo
+            }
+        }
+    })
 }
 
 /// `a <=> b`, the ordering operator of the vocabtree operator class:
@@ -786,9 +818,12 @@ thread_local! {
 /// `motion_score(index, a, b)` when that is ambiguous.
 ///
 /// Within a statement the index is opened, checked and read once, and the
-/// right-hand argument descended once while it stays the same, so a select
-/// list or a sort computing `poses <=> q` row by row costs one descent of
-/// each row's poses.
+/// right-hand argument descended once while it stays the same; a row's
+/// poses descend to their leaves through the backend's memo of the tree
+/// ([`leaf_memo`]: at most [`LEAF_MEMO`] poses, kept from statement to
+/// statement while the index's tree is the same), so a select list or a
+/// sort computing `poses <=> q` row by row descends each distinct pose
+/// once.
 #[pg_extern(stable, parallel_restricted, name = "motion_score", cost = 1000, support = motion_score_support)]
 fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_sys::FunctionCallInfo) -> Option<f64> {
     let (a, b) = (a?, b?);
@@ -834,6 +869,7 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
             };
             // SAFETY: an open index.
             let statistics = unsafe { IndexStatistics::of(t.index) };
+            let leaves = leaf_memo(statistics.shared_tree());
             // SAFETY: an open index, its table open and locked.
             let enhanced = unsafe {
                 super::options::enhanced(t.index).map(|p| {
@@ -851,7 +887,8 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
                 query: Vec::new(),
                 query_weights: Default::default(),
                 weights,
-                leaves: std::collections::HashMap::new(),
+                leaves,
+                scratch: Vec::new(),
                 enhanced,
                 enhanced_query: None,
             });
@@ -870,15 +907,18 @@ fn motion_score_pair(a: Option<Array<Pose>>, b: Option<Array<Pose>>, fcinfo: pg_
             statistics: s,
             weights,
             leaves,
+            scratch,
             query,
             query_weights,
             ..
         } = c;
         let (s, weights) = (&*s, &**weights);
         let weight = |i: u32| weights[i as usize];
-        let memo = pgmotion_core::scoring::MemoTree::new(s.tree(), leaves, LEAF_MEMO);
-        let weigh = |poses: &[CorePose]| {
-            pgmotion_core::scoring::Weighted::with_weights(weight, &super::reader::counts_in(&memo, s.meta(), poses))
+        let mut leaves = leaves.borrow_mut();
+        let memo = pgmotion_core::scoring::MemoTree::new(s.tree(), &mut leaves, LEAF_MEMO);
+        let mut weigh = |poses: &[CorePose]| {
+            let counts = memo.node_counts(&super::reader::units_in(s.meta(), poses), scratch);
+            pgmotion_core::scoring::Weighted::with_weights(weight, &counts)
         };
         if *query != q {
             *query_weights = weigh(&q);

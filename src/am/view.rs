@@ -554,6 +554,11 @@ impl IndexStatistics {
     }
     /// The tree the statistics count over.
     pub fn tree(&self) -> &VocabTree {
+        self.shared_tree()
+    }
+    /// The same tree, as the backend keeps it (the same `Rc` while the
+    /// index's tree is unchanged).
+    pub fn shared_tree(&self) -> &Rc<VocabTree> {
         match self {
             IndexStatistics::InPlace(s) => &s.view.tree,
             IndexStatistics::Whole(c) => &c.tree,

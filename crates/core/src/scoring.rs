@@ -140,28 +140,49 @@ impl Vocabulary for VocabTree {
 /// of their poses.
 pub struct MemoTree<'a> {
     tree: &'a VocabTree,
-    leaves: std::cell::RefCell<&'a mut HashMap<u64, u32>>,
+    leaves: std::cell::RefCell<&'a mut LeafMemo>,
     capacity: usize,
+}
+
+/// Each remembered pose's leaf, by the pose's bits.
+pub type LeafMemo = HashMap<u64, u32, std::hash::BuildHasherDefault<PoseHasher>>;
+
+/// A hasher for a pose's bits (one `u64` each): a multiply and a shift,
+/// where the default hasher runs SipHash over every key (a quarter of
+/// `<=>`'s time row by row). Not for keys an adversary chooses to collide:
+/// a memo's keys are the poses of the clips it weighs.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PoseHasher(u64);
+
+impl std::hash::Hasher for PoseHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+    fn write_u64(&mut self, x: u64) {
+        // The high bits of the product depend on every bit of the key.
+        self.0 = (self.0 ^ x).wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(26);
+    }
 }
 
 impl<'a> MemoTree<'a> {
     /// `leaves` must have been filled by descents of this tree only.
-    pub fn new(tree: &'a VocabTree, leaves: &'a mut HashMap<u64, u32>, capacity: usize) -> MemoTree<'a> {
+    pub fn new(tree: &'a VocabTree, leaves: &'a mut LeafMemo, capacity: usize) -> MemoTree<'a> {
         MemoTree {
             tree,
             leaves: std::cell::RefCell::new(leaves),
             capacity,
         }
     }
-}
 
-impl Vocabulary for MemoTree<'_> {
-    fn num_nodes(&self) -> usize {
-        self.tree.nodes.len()
-    }
-    fn nodes_into(&self, pose: Pose, out: &mut Vec<u32>) {
+    /// A pose's leaf, remembered.
+    fn leaf(&self, pose: Pose) -> u32 {
         let mut leaves = self.leaves.borrow_mut();
-        let leaf = match leaves.get(&pose.bits()) {
+        match leaves.get(&pose.bits()) {
             Some(&l) => l,
             None => {
                 let l = self.tree.descend(pose);
@@ -170,7 +191,30 @@ impl Vocabulary for MemoTree<'_> {
                 }
                 l
             }
-        };
+        }
+    }
+
+    /// [`node_counts`] of the units over the tree, bit for bit: each
+    /// unit's leaf (remembered), then the counts above the leaves
+    /// ([`crate::index::node_counts_of_leaves`]: depth by depth in a tree
+    /// numbered breadth first) rather than every node of every path
+    /// gathered and sorted.
+    pub fn node_counts(&self, units: &[(Pose, u32)], scratch: &mut Vec<u64>) -> Vec<(u32, u64)> {
+        let leaves: Vec<(u32, u64)> = units.iter().map(|&(p, c)| (self.leaf(p), c as u64)).collect();
+        if scratch.len() != self.tree.nodes.len() {
+            scratch.clear();
+            scratch.resize(self.tree.nodes.len(), 0);
+        }
+        crate::index::node_counts_of_leaves(self.tree, &leaves, scratch)
+    }
+}
+
+impl Vocabulary for MemoTree<'_> {
+    fn num_nodes(&self) -> usize {
+        self.tree.nodes.len()
+    }
+    fn nodes_into(&self, pose: Pose, out: &mut Vec<u32>) {
+        let leaf = self.leaf(pose);
         self.tree.leaf_path_into(leaf, out);
     }
 }
@@ -782,8 +826,9 @@ mod tests {
         let base: Vec<u64> = (0..200).map(|_| next() & ((1 << 39) - 1)).collect();
         let pts: HashMap<u64, u64> = base.iter().map(|&b| (b, 1 + next() % 5)).collect();
         let tree = VocabTree::build_weighted(pts, &crate::vocabtree::TreeParams::default(), &mut |_, _| {});
+        let mut scratch = Vec::new();
         for capacity in [0usize, 10, 1 << 20] {
-            let mut memo = HashMap::new();
+            let mut memo = LeafMemo::default();
             for _ in 0..20 {
                 let units: Vec<(Pose, u32)> = (0..40)
                     .map(|_| {
@@ -794,6 +839,8 @@ mod tests {
                 let plain = node_counts(&tree, &units);
                 let memoized = node_counts(&MemoTree::new(&tree, &mut memo, capacity), &units);
                 assert_eq!(plain, memoized, "capacity {capacity}");
+                let by_leaves = MemoTree::new(&tree, &mut memo, capacity).node_counts(&units, &mut scratch);
+                assert_eq!(plain, by_leaves, "capacity {capacity}, from the leaves");
             }
             assert!(memo.len() <= capacity);
             if capacity > 100 {

@@ -204,5 +204,20 @@ SELECT id FROM ord_big ORDER BY poses <=> (SELECT poses FROM ord_big WHERE id = 
 RESET statement_timeout;
 SELECT count(*) AS after_timeout FROM (SELECT id FROM ord_big ORDER BY poses <=> (SELECT poses FROM ord_big WHERE id = 1) LIMIT 5) x;
 
+-- Row by row, <=> remembers each pose's leaf from one statement to the
+-- next while the index's tree stays the same; another tree (REINDEX with
+-- other settings) is descended anew: row by row it is motion_score again
+SET enable_indexscan = off;
+CREATE TEMP TABLE ord_q AS SELECT poses FROM ord_big WHERE id = 7;
+SELECT count(*) FILTER (WHERE abs((b.poses <=> q.poses) - motion_score('ord_big_motion', q.poses, b.poses)) < 1e-12) AS same_tree
+  FROM ord_big b, ord_q q WHERE b.id <= 2000;
+SELECT count(*) FILTER (WHERE abs((b.poses <=> q.poses) - motion_score('ord_big_motion', q.poses, b.poses)) < 1e-12) AS again
+  FROM ord_big b, ord_q q WHERE b.id <= 2000;
+ALTER INDEX ord_big_motion SET (min_children = 2, max_children = 3);
+REINDEX INDEX ord_big_motion;
+SELECT count(*) FILTER (WHERE abs((b.poses <=> q.poses) - motion_score('ord_big_motion', q.poses, b.poses)) < 1e-12) AS another_tree
+  FROM ord_big b, ord_q q WHERE b.id <= 2000;
+RESET enable_indexscan;
+
 \c pgmotion_regress
 DROP DATABASE regress_ordering;
