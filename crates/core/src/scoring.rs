@@ -202,8 +202,9 @@ impl<'a> MemoTree<'a> {
     pub fn node_counts(&self, units: &[(Pose, u32)], scratch: &mut Vec<u64>) -> Vec<(u32, u64)> {
         let leaves: Vec<(u32, u64)> = units.iter().map(|&(p, c)| (self.leaf(p), c as u64)).collect();
         if scratch.len() != self.tree.nodes.len() {
-            scratch.clear();
-            scratch.resize(self.tree.nodes.len(), 0);
+            // Zeroed by the allocator: a tree numbered breadth first never
+            // touches it.
+            *scratch = vec![0; self.tree.nodes.len()];
         }
         crate::index::node_counts_of_leaves(self.tree, &leaves, scratch)
     }
