@@ -397,13 +397,18 @@ impl Ranking {
     }
 
     /// The query's node counts under the tree of `contents`, descended
-    /// once per ranking and index state.
-    fn query_counts(&mut self, contents: &Rc<Contents>, query: &[CorePose]) -> QueryCounts {
-        match &self.counts {
+    /// once per ranking and index state (`cache` is the ranking's
+    /// `counts`).
+    fn query_counts(
+        cache: &mut Option<(Rc<Contents>, QueryCounts)>,
+        contents: &Rc<Contents>,
+        query: &[CorePose],
+    ) -> QueryCounts {
+        match cache {
             Some((c, q)) if Rc::ptr_eq(c, contents) => q.clone(),
             _ => {
                 let q = Rc::new(contents.query_counts(query));
-                self.counts = Some((contents.clone(), q.clone()));
+                *cache = Some((contents.clone(), q.clone()));
                 q
             }
         }
@@ -453,7 +458,7 @@ impl Ranking {
         }
         let found = match given {
             None => {
-                let q = self.query_counts(&contents, query);
+                let q = Self::query_counts(&mut self.counts, &contents, query);
                 self.prune_over(&mut PrunedSource(&contents), &contents, &q, k)
             }
             Some(s) => {
@@ -461,7 +466,7 @@ impl Ranking {
                 if !covers(s, p.num_clips(), |i| p.node_clips(i)) {
                     return None;
                 }
-                let q = self.query_counts(&contents, query);
+                let q = Self::query_counts(&mut self.counts, &contents, query);
                 let mut src = StatisticsSource {
                     contents: &contents,
                     statistics: s,
@@ -536,12 +541,10 @@ impl Ranking {
                     None => {
                         let contents = self.contents();
                         // The thesis's scoring: the counts pruning descended.
-                        let query = self.query.take();
-                        let counts = match (&query, &self.enhanced) {
-                            (Some(q), None) => Some(self.query_counts(&contents, &q.poses)),
+                        let counts = match (&self.query, &self.enhanced) {
+                            (Some(q), None) => Some(Self::query_counts(&mut self.counts, &contents, &q.poses)),
                             _ => None,
                         };
-                        self.query = query;
                         let full = match (&self.query, &self.enhanced, &counts) {
                             (Some(_), None, Some(counts)) if self.statistics.is_some() => {
                                 super::statistics::candidates(&contents, self.statistics.as_ref().unwrap(), counts)
